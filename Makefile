@@ -1,0 +1,59 @@
+# Lucent: `make demo` runs the main job on a built-in scene; `make test` runs every test tier.
+PYTHON      := /usr/bin/python3
+BLENDER     ?= blender
+BUILD       := build
+NATIVE      := $(BUILD)/native
+JOBS        ?= $(shell nproc)
+# Headless Blender: no display, surfaceless EGL for EEVEE, and a real exit code.
+BLENDER_ENV := env -u DISPLAY -u WAYLAND_DISPLAY EGL_PLATFORM=surfaceless
+BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-exit-code 1
+
+DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev \
+  libopenexr-dev libopenvdb-dev libboost-iostreams-dev libgtest-dev libegl-dev libgl-dev libgles-dev libomp-dev \
+  python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib
+
+.PHONY: deps build native addon test test-native test-python test-blender demo bench clean
+
+deps:
+	@missing=$$(dpkg-query -W -f='$${Package} $${Status}\n' $(DEB_PACKAGES) 2>/dev/null | \
+	  awk '$$4 != "installed" {print $$1}'; for p in $(DEB_PACKAGES); do \
+	  dpkg-query -W $$p >/dev/null 2>&1 || echo $$p; done | sort -u); \
+	if [ -n "$$missing" ]; then \
+	  echo "installing: $$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
+build: native addon
+
+native:
+	@cmake -S native -B $(NATIVE) -DCMAKE_BUILD_TYPE=Release -DPython3_EXECUTABLE=$(PYTHON) >/dev/null
+	@cmake --build $(NATIVE) -j $(JOBS)
+
+# build/addon/lucent: the add-on package with the native module inside; build/lucent.zip installs it.
+addon: native
+	@rm -rf $(BUILD)/addon/lucent && mkdir -p $(BUILD)/addon/lucent
+	@cp -r addon/. $(BUILD)/addon/lucent/
+	@find $(BUILD)/addon/lucent -name '__pycache__' -prune -exec rm -rf {} +
+	@rm -f $(BUILD)/addon/lucent/README.md
+	@cp $(NATIVE)/lucent_native*.so $(BUILD)/addon/lucent/
+	@cd $(BUILD)/addon && rm -f ../lucent.zip && zip -qr ../lucent.zip lucent
+
+test: deps build test-native test-python test-blender
+
+test-native:
+	@cd $(NATIVE) && ctest --output-on-failure -j $(JOBS)
+
+test-python:
+	@LUCENT_BUILD=$(abspath $(BUILD)) $(PYTHON) -m pytest -q tests/python
+
+test-blender:
+	@$(BLENDER_RUN) --python tests/blender/run.py -- -q tests/blender
+
+demo: deps build
+	@$(BLENDER_RUN) --python addon_demo/demo.py -- --out $(BUILD)/demo
+
+bench: build
+	@$(PYTHON) bench/bench_engine.py
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,31 @@
+// Seeding, emitted radiance and surface sampling (Eqs. 1-3 of Ozawa et al. 2016).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "lucent/grid.h"
+#include "lucent/rsm.h"
+
+namespace lucent {
+
+// Eq. 2-3: n0(v) = -ln(P_v), P_v = (1/N^2) sum_i Ft(eta, cos_i) A_i over the texels i that land in
+// solid voxel v, with A_i = flux_i / (voxel_size/N)^2 the texel's power per unit area.
+// seeds: spec.count()*channels, +inf where no texel landed. A texel that lands in an empty voxel is
+// moved to the nearest solid voxel along -normal (at most two voxels). channels is 1 (luminance) or 3.
+void inject_seeds(const std::vector<RsmTexel>& texels, const GridSpec& spec,
+                  const std::uint8_t* solid, int rsm_factor, double eta, int channels, float* seeds);
+
+// Eq. 1: L = ft * exp(-n) per voxel and channel, in float32 with no NaN, Inf or denormal: n above
+// the float32 normal range gives 0, very negative n is clamped to the float maximum.
+void emit_radiance(const float* paths, std::size_t n, double ft, float* radiance);
+
+// Trilinear interpolation of a channels-last voxel field at world points, drawing only on voxels
+// with valid[v] != 0 (solid voxels near the surface): weights are renormalized over valid corners;
+// a point with no valid corner takes the nearest valid voxel within two voxels, else 0.
+// points: num_points by 3, metres. out: num_points*channels.
+void sample_points(const GridSpec& spec, int channels, const float* field, const std::uint8_t* valid,
+                   const float* points, std::size_t num_points, float* out);
+
+}  // namespace lucent

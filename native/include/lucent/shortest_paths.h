@@ -1,0 +1,34 @@
+// Multi-source shortest optical paths on the implicit voxel graph (step 3 of Ozawa et al. 2016).
+//
+// n(v) = min over sources s of seeds(s) + (optical length of the cheapest path s -> v), where a step
+// between neighbours a and b costs |offset| * voxel_size * (sigma_a + sigma_b) / 2 with
+// |offset| in {1, sqrt2, sqrt3}. Solved exactly per channel, with no explicit graph.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+
+#include "lucent/grid.h"
+#include "lucent/interrupt.h"
+
+namespace lucent {
+
+struct PathParams {
+  int connectivity = 26;  // 6, 18 or 26 neighbours
+  // Propagation stops past this path value: voxels beyond it stay +inf. exp(-cutoff) is the
+  // smallest transmittance anyone can see; +inf disables it.
+  float cutoff = std::numeric_limits<float>::infinity();
+  int threads = 0;        // 0: OpenMP default. Results never depend on it.
+};
+
+// dims: nx,ny,nz. channels: C >= 1. Arrays are C order [x][y][z][c] (see grid.h):
+//   sigma  count*C extinction, 1/m, finite and >= 0
+//   seeds  count*C initial values, finite or +inf (no source); may be negative
+//   mask   count flags or nullptr (all voxels); voxels outside it are never entered and get +inf
+//   out    count*C results; +inf where unreachable (or beyond the cutoff)
+// Throws InvalidArgument for bad settings or values, Cancelled if interrupted.
+void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
+                    const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
+                    Interrupter* interrupter = nullptr);
+
+}  // namespace lucent
