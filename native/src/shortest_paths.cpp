@@ -1,6 +1,381 @@
-// PLACEHOLDER
+// Exact multi-source shortest optical paths on the implicit voxel graph.
+//
+// Label-setting with an exact bucket queue (Dial 1969; Dinitz 1978): buckets of width delta = the
+// smallest edge weight. Every tentative distance in the current bucket [k*delta, (k+1)*delta) is
+// final, because a path through another node of the same bucket adds an edge of weight >= delta and
+// so lands in a later bucket. The nodes of one bucket therefore cannot improve each other and are
+// relaxed in parallel (Delta-stepping with no re-relaxation phase). Each distance is the exact
+// minimum over its candidates, so the result does not depend on the order or the thread count.
+// Buckets live on a ring that spans the largest edge weight, so memory is O(voxels). Where delta is
+// zero or the ring would be enormous (sigma spanning many decades) a binary heap takes over.
+// Distances are accumulated in double and stored as float32.
 #include "lucent/shortest_paths.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <queue>
+#include <string>
+#include <utility>
+#include <vector>
+
 #include "lucent/errors.h"
+
 namespace lucent {
-void shortest_paths(const glm::ivec3&, int, const float*, const float*, const std::uint8_t*, double, const PathParams&, float*, Interrupter*) { throw Error("not implemented yet"); }
+namespace {
+
+constexpr double kInfD = std::numeric_limits<double>::infinity();
+constexpr float kInfF = std::numeric_limits<float>::infinity();
+constexpr std::int64_t kMaxRingBuckets = std::int64_t(1) << 20;  // past this, a heap is cheaper
+constexpr std::size_t kPollEvery = std::size_t(1) << 15;         // settled nodes between polls
+constexpr std::size_t kParallelBucket = 2048;                    // smaller buckets run serially
+const double kSqrt2 = std::sqrt(2.0), kSqrt3 = std::sqrt(3.0);
+
+// The padded problem of one channel. A one-voxel border of closed voxels on every side removes the
+// bounds checks from the inner loop, and a closed voxel's half cost is +inf, so a step into it costs
+// +inf and never improves anything: no mask test either.
+struct PaddedGrid {
+  glm::ivec3 dims;               // padded dimensions
+  std::vector<float> half_cost;  // voxel_size * sigma / 2 per unit step length; +inf when closed
+  // Neighbour offsets grouped by length: [0,6) faces (1), [6,18) edges (sqrt 2), [18,26) corners (sqrt 3).
+  std::int64_t offsets[26];
+  int groups = 3;  // 1, 2 or 3 groups for 6-, 18- and 26-connectivity
+
+  std::size_t index(int i, int j, int k) const {
+    return (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k;
+  }
+};
+
+void make_stencil(PaddedGrid& g, int connectivity) {
+  int n = 0;
+  for (int order = 1; order <= 3; ++order)
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz)
+          if (std::abs(dx) + std::abs(dy) + std::abs(dz) == order)
+            g.offsets[n++] = (static_cast<std::int64_t>(dx) * g.dims.y + dy) * g.dims.z + dz;
+  g.groups = connectivity == 6 ? 1 : connectivity == 18 ? 2 : 3;
 }
+
+// Distance storage: plain for one thread, lock-free atomic minimum for several.
+struct SerialDist {
+  double* d;
+  bool lower(std::size_t v, double dv) const {
+    if (dv < d[v]) {
+      d[v] = dv;
+      return true;
+    }
+    return false;
+  }
+};
+struct AtomicDist {
+  double* d;
+  bool lower(std::size_t v, double dv) const {
+    auto* p = reinterpret_cast<std::uint64_t*>(d + v);
+    std::uint64_t bits = __atomic_load_n(p, __ATOMIC_RELAXED), want;
+    double cur;
+    std::memcpy(&cur, &bits, sizeof cur);
+    std::memcpy(&want, &dv, sizeof want);
+    while (dv < cur) {
+      if (__atomic_compare_exchange_n(p, &bits, want, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) return true;
+      std::memcpy(&cur, &bits, sizeof cur);
+    }
+    return false;
+  }
+  double load(std::size_t v) const {
+    std::uint64_t bits = __atomic_load_n(reinterpret_cast<std::uint64_t*>(d + v), __ATOMIC_RELAXED);
+    double x;
+    std::memcpy(&x, &bits, sizeof x);
+    return x;
+  }
+};
+
+// Relaxes the neighbours of u (value du) and calls push(v, dv) for each improvement. dist starts at
+// the cutoff bound, so "improves" already means "within the cutoff".
+template <class Dist, class Push>
+inline void relax(const PaddedGrid& g, const Dist& dist, std::size_t u, double du, Push&& push) {
+  const float* hc = g.half_cost.data();
+  const float hu = hc[u];
+  auto group = [&](int begin, int end, double length) {
+    for (int s = begin; s < end; ++s) {
+      std::size_t v = static_cast<std::size_t>(static_cast<std::int64_t>(u) + g.offsets[s]);
+      double dv = du + length * static_cast<double>(hu + hc[v]);
+      if (dist.lower(v, dv)) push(v, dv);
+    }
+  };
+  group(0, 6, 1.0);
+  if (g.groups > 1) group(6, 18, kSqrt2);
+  if (g.groups > 2) group(18, 26, kSqrt3);
+}
+
+// Polls from the calling thread only, and lets every thread see a stop.
+struct Poller {
+  RegionGuard* guard;
+  std::size_t total;
+  std::size_t settled = 0;
+  std::size_t next = kPollEvery;
+  // Called by the calling thread between units of work; returns true to stop.
+  bool stop(std::size_t done) {
+    settled += done;
+    if (settled >= next) {
+      next = settled + kPollEvery;
+      guard->poll(static_cast<double>(settled) / static_cast<double>(std::max<std::size_t>(total, 1)));
+    }
+    return guard->stopped();
+  }
+};
+
+// Sources sorted by value, fed to the queue as their turn comes.
+struct Source {
+  double value;
+  std::size_t index;
+  bool operator<(const Source& o) const { return value < o.value || (value == o.value && index < o.index); }
+};
+
+void solve_heap(const PaddedGrid& g, std::vector<double>& dist, const std::vector<Source>& sources, Poller& poll) {
+  using Entry = std::pair<double, std::size_t>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
+  std::vector<std::uint8_t> settled(dist.size(), 0);
+  for (const Source& s : sources) heap.push({s.value, s.index});
+  SerialDist d{dist.data()};
+  std::size_t since = 0;
+  while (!heap.empty()) {
+    auto [du, u] = heap.top();
+    heap.pop();
+    if (settled[u] || du > dist[u]) continue;
+    settled[u] = 1;
+    if (++since == 4096 && (since = 0, poll.stop(4096))) return;
+    relax(g, d, u, du, [&](std::size_t v, double dv) { heap.push({dv, v}); });
+  }
+}
+
+// Bucket queue. tag[v] holds the bucket v is queued in (low 31 bits) or kSettled. A node is only
+// re-queued into an earlier bucket, fewer than ring-size buckets away, so 31 bits tell buckets
+// apart, and "earlier" is the smaller distance ahead of the current bucket.
+class BucketQueue {
+ public:
+  static constexpr std::uint32_t kSettled = 0x80000000u, kUnqueued = 0xFFFFFFFFu;
+
+  BucketQueue(std::size_t nodes, std::int64_t ring_needed, int threads) : tag_(nodes, kUnqueued) {
+    ring_size_ = 1;
+    while (ring_size_ < ring_needed) ring_size_ <<= 1;
+    lists_.assign(static_cast<std::size_t>(threads), std::vector<std::vector<std::uint32_t>>(ring_size_));
+    pushed_.assign(static_cast<std::size_t>(threads), 0);
+  }
+
+  static std::uint32_t tag_of(std::int64_t b) { return static_cast<std::uint32_t>(b) & 0x7FFFFFFFu; }
+  std::int64_t ring_size() const { return ring_size_; }
+
+  // Queue v in bucket b >= current; serial version.
+  void push(int thread, std::size_t v, std::int64_t b) {
+    std::uint32_t t = tag_of(b);
+    if (tag_[v] == t) return;  // already waiting there
+    tag_[v] = t;
+    list(thread, b).push_back(static_cast<std::uint32_t>(v));
+    ++pushed_[static_cast<std::size_t>(thread)];
+  }
+
+  // Parallel version: the tag keeps the earliest bucket (an atomic minimum of the distance ahead of
+  // the current bucket). A settled node is only improved by float rounding; it is queued again.
+  void push_atomic(int thread, std::size_t v, std::int64_t b, std::int64_t current) {
+    const std::uint32_t t = tag_of(b), tk = tag_of(current), ahead = tag_of(b - current);
+    std::uint32_t old = __atomic_load_n(&tag_[v], __ATOMIC_RELAXED);
+    while (true) {
+      bool queued_no_later = (old & kSettled) == 0 && ((old - tk) & 0x7FFFFFFFu) <= ahead;
+      if (queued_no_later) return;
+      if (__atomic_compare_exchange_n(&tag_[v], &old, t, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) break;
+    }
+    list(thread, b).push_back(static_cast<std::uint32_t>(v));
+    ++pushed_[static_cast<std::size_t>(thread)];
+  }
+
+  // Claim u for settling in bucket k; false if stale or taken.
+  bool claim(std::size_t u, std::int64_t k) {
+    if (tag_[u] != tag_of(k)) return false;
+    tag_[u] = kSettled;
+    return true;
+  }
+  bool claim_atomic(std::size_t u, std::int64_t k) {
+    std::uint32_t expect = tag_of(k);
+    return __atomic_compare_exchange_n(&tag_[u], &expect, kSettled, false, __ATOMIC_RELAXED, __ATOMIC_RELAXED);
+  }
+
+  std::vector<std::uint32_t>& list(int thread, std::int64_t b) {
+    return lists_[static_cast<std::size_t>(thread)][static_cast<std::size_t>(b & (ring_size_ - 1))];
+  }
+  // Moves every thread's entries of bucket b into out; returns how many.
+  std::size_t take(std::int64_t b, std::vector<std::uint32_t>& out) {
+    out.clear();
+    for (auto& per_thread : lists_) {
+      auto& l = per_thread[static_cast<std::size_t>(b & (ring_size_ - 1))];
+      out.insert(out.end(), l.begin(), l.end());
+      l.clear();
+    }
+    taken_ += out.size();
+    return out.size();
+  }
+  bool empty() const {
+    std::size_t pushed = 0;
+    for (std::size_t p : pushed_) pushed += p;
+    return pushed == taken_;
+  }
+
+ private:
+  std::vector<std::uint32_t> tag_;
+  std::int64_t ring_size_;
+  std::vector<std::vector<std::vector<std::uint32_t>>> lists_;  // [thread][bucket]
+  std::vector<std::size_t> pushed_;  // entries queued, per thread (stale ones included)
+  std::size_t taken_ = 0;            // entries taken off the ring
+};
+
+void solve_buckets(const PaddedGrid& g, std::vector<double>& dist, const std::vector<Source>& sources,
+                   double delta, std::int64_t ring_needed, int threads, Poller& poll) {
+  const double base = sources.front().value;
+  const double inv_delta = 1.0 / delta;
+  // d >= base, so truncation is floor.
+  auto bucket_of = [&](double d) { return static_cast<std::int64_t>((d - base) * inv_delta); };
+  BucketQueue q(dist.size(), ring_needed, threads);
+  const std::int64_t window = q.ring_size() - 1;
+  std::size_t next_source = 0;
+  std::int64_t k = bucket_of(sources.front().value);
+  std::vector<std::uint32_t> current;
+  SerialDist serial{dist.data()};
+  AtomicDist atomic{dist.data()};
+
+  while (true) {
+    // Sources enter the ring once their bucket is within its window.
+    while (next_source < sources.size() && bucket_of(sources[next_source].value) < k + window) {
+      const Source& s = sources[next_source++];
+      if (s.value <= dist[s.index]) q.push(0, s.index, std::max(bucket_of(s.value), k));
+    }
+    // Process bucket k as a worklist: rounding can put a relaxed value back into bucket k itself.
+    bool any = false;
+    while (q.take(k, current) > 0) {
+      any = true;
+      const std::size_t n = current.size();
+      if (threads == 1 || n < kParallelBucket) {
+        for (std::uint32_t u : current) {
+          if (!q.claim(u, k)) continue;
+          relax(g, serial, u, dist[u], [&](std::size_t v, double dv) { q.push(0, v, std::max(bucket_of(dv), k)); });
+        }
+      } else {
+#pragma omp parallel for num_threads(threads) schedule(static)
+        for (std::size_t i = 0; i < n; ++i) {
+          std::uint32_t u = current[i];
+          if (!q.claim_atomic(u, k)) continue;
+          int t = omp_get_thread_num();
+          relax(g, atomic, u, atomic.load(u),
+                [&](std::size_t v, double dv) { q.push_atomic(t, v, std::max(bucket_of(dv), k), k); });
+        }
+      }
+      if (poll.stop(n)) return;
+    }
+    if (!any && q.empty()) {
+      if (next_source == sources.size()) return;
+      k = std::max(k + 1, bucket_of(sources[next_source].value));  // jump over the empty stretch
+      continue;
+    }
+    ++k;
+  }
+}
+
+// The smallest double above x (x itself if infinite): dist starts there, so any candidate that
+// improves on it lies within the cutoff.
+double cutoff_bound(double cutoff) { return std::isinf(cutoff) ? kInfD : std::nextafter(cutoff, kInfD); }
+
+void solve_channel(const glm::ivec3& dims, int channels, int c, const float* sigma, const float* seeds,
+                   const std::uint8_t* mask, double voxel_size, const PathParams& params, int threads, float* out,
+                   Poller& poll) {
+  PaddedGrid g;
+  g.dims = dims + 2;
+  const std::size_t padded = static_cast<std::size_t>(g.dims.x) * g.dims.y * g.dims.z;
+  const double cutoff = static_cast<double>(params.cutoff);
+  g.half_cost.assign(padded, kInfF);
+  std::vector<double> dist(padded, cutoff_bound(cutoff));
+  std::vector<Source> sources;
+  double sigma_min = kInfD, sigma_max = 0.0;
+
+  for (int i = 0; i < dims.x; ++i)
+    for (int j = 0; j < dims.y; ++j)
+      for (int k = 0; k < dims.z; ++k) {
+        std::size_t v = (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k;
+        if (mask && !mask[v]) continue;
+        std::size_t p = g.index(i + 1, j + 1, k + 1);
+        double s = sigma[v * channels + c];
+        g.half_cost[p] = static_cast<float>(0.5 * voxel_size * s);
+        sigma_min = std::min(sigma_min, s);
+        sigma_max = std::max(sigma_max, s);
+        double q = seeds[v * channels + c];
+        if (q < dist[p]) {
+          dist[p] = q;
+          sources.push_back({q, p});
+        }
+      }
+  make_stencil(g, params.connectivity);
+
+  if (!sources.empty()) {
+    std::sort(sources.begin(), sources.end());
+    // An exact bucket width is the smallest possible edge weight: one voxel step through the
+    // smallest sigma. The ring must span the largest edge weight (a sqrt3 step through sigma_max).
+    const double delta = voxel_size * sigma_min;
+    const double max_step = g.groups == 3 ? kSqrt3 : g.groups == 2 ? kSqrt2 : 1.0;
+    const double ring = delta > 0 ? std::ceil(max_step * sigma_max / sigma_min) + 2.0 : kInfD;
+    const double span = (sources.back().value - sources.front().value) / delta;
+    if (delta > 0 && ring <= static_cast<double>(kMaxRingBuckets) && std::isfinite(span) && span < 4e15)
+      solve_buckets(g, dist, sources, delta, static_cast<std::int64_t>(ring), threads, poll);
+    else
+      solve_heap(g, dist, sources, poll);
+  }
+
+  for (int i = 0; i < dims.x; ++i)
+    for (int j = 0; j < dims.y; ++j)
+      for (int k = 0; k < dims.z; ++k) {
+        std::size_t v = (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k;
+        double d = dist[g.index(i + 1, j + 1, k + 1)];
+        out[v * channels + c] = d <= cutoff ? static_cast<float>(d) : kInfF;
+      }
+}
+
+void validate(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds, double voxel_size,
+              const PathParams& params) {
+  if (dims.x < 1 || dims.y < 1 || dims.z < 1) throw InvalidArgument("grid dimensions must be >= 1");
+  if (channels < 1) throw InvalidArgument("channels must be >= 1");
+  if (params.connectivity != 6 && params.connectivity != 18 && params.connectivity != 26)
+    throw InvalidArgument("connectivity must be 6, 18 or 26, got " + std::to_string(params.connectivity));
+  if (!std::isfinite(voxel_size) || voxel_size <= 0) throw InvalidArgument("voxel_size must be finite and > 0");
+  if (std::isnan(params.cutoff)) throw InvalidArgument("cutoff must not be NaN");
+  // Padded indices must fit the 32-bit queue entries.
+  double padded = double(dims.x + 2) * double(dims.y + 2) * double(dims.z + 2);
+  if (padded >= 2147483647.0) throw BudgetExceeded("grid too large for the solver: over 2^31 voxels");
+  std::size_t n = static_cast<std::size_t>(dims.x) * dims.y * dims.z * channels;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(sigma[i]) || sigma[i] < 0.f)
+      throw InvalidArgument("sigma must be finite and >= 0; element " + std::to_string(i) + " is " +
+                            std::to_string(sigma[i]));
+    if (std::isnan(seeds[i]) || seeds[i] == -kInfF)
+      throw InvalidArgument("seeds must be finite or +inf; element " + std::to_string(i) + " is " +
+                            std::to_string(seeds[i]));
+  }
+}
+
+}  // namespace
+
+void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
+                    const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
+                    Interrupter* interrupter) {
+  validate(dims, channels, sigma, seeds, voxel_size, params);
+  RegionGuard guard(interrupter);
+  const std::size_t count = static_cast<std::size_t>(dims.x) * dims.y * dims.z;
+  Poller poll{&guard, count * static_cast<std::size_t>(channels)};
+  const int threads = std::max(1, params.threads > 0 ? params.threads : omp_get_max_threads());
+  // Channels one after another, each bucket in parallel: the calling thread stays the one that
+  // polls, and every result is exact, so nothing depends on the thread count.
+  for (int c = 0; c < channels && !guard.stopped(); ++c)
+    guard.run([&] { solve_channel(dims, channels, c, sigma, seeds, mask, voxel_size, params, threads, out, poll); });
+  guard.rethrow();
+}
+
+}  // namespace lucent
