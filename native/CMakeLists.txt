@@ -10,7 +10,8 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
-set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+# Default symbol visibility: OpenVDB 10's grid registry crashes when its templates are instantiated
+# with -fvisibility=hidden. pybind11_add_module still hides the module's own symbols.
 
 option(LUCENT_TESTS "Build the GoogleTest binary" ON)
 option(LUCENT_FPE_TESTS "Trap floating-point errors in the C++ tests" ON)
@@ -66,7 +67,8 @@ if(LUCENT_TESTS)
   enable_testing()
   file(GLOB LUCENT_TEST_SOURCES CONFIGURE_DEPENDS ${LUCENT_ROOT}/tests/native/*.cpp)
   add_executable(lucent_tests ${LUCENT_TEST_SOURCES})
-  target_link_libraries(lucent_tests PRIVATE lucent_core lucent_io lucent_gpu GTest::gtest GTest::gtest_main)
+  target_link_libraries(lucent_tests PRIVATE lucent_core lucent_io lucent_gpu GTest::gtest GTest::gtest_main
+                        OpenEXR::OpenEXR OpenVDB::openvdb)
   target_compile_definitions(lucent_tests PRIVATE LUCENT_MESH_DIR="${LUCENT_ROOT}/../shared/meshes"
                              $<$<BOOL:${LUCENT_FPE_TESTS}>:LUCENT_FPE_TESTS>)
   include(GoogleTest)
