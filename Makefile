@@ -50,7 +50,7 @@ test-blender:
 	@$(BLENDER_RUN) --python tests/blender/run.py -- -q tests/blender
 
 demo: deps build
-	@$(BLENDER_RUN) --python addon_demo/demo.py -- --out $(BUILD)/demo
+	@$(BLENDER_RUN) --python $(BUILD)/addon/lucent/cli.py -- --demo --frames 1-24 --out $(BUILD)/demo --render --sheet docs/images/demo_contact_sheet.png
 
 bench: build
 	@$(PYTHON) bench/bench_engine.py

@@ -21,6 +21,7 @@
 #include "lucent/io.h"
 #include "lucent/lights.h"
 #include "lucent/mesh.h"
+#include "lucent/model.h"
 #include "lucent/radiance.h"
 #include "lucent/rsm.h"
 #include "lucent/shortest_paths.h"
@@ -116,9 +117,10 @@ IntArray as_index(py::handle obj, const char* name) {
     // Reject values that do not fit int32 before the cast can wrap them.
     py::array as64 = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(a);
     auto* p = static_cast<const std::int64_t*>(as64.data());
+    // Test first, build the message only on failure (a string per index cost ~30 ms on 600k indices).
     for (py::ssize_t i = 0; i < as64.size(); ++i)
-      require(p[i] >= std::numeric_limits<std::int32_t>::min() && p[i] <= std::numeric_limits<std::int32_t>::max(),
-              std::string(name) + " has an index that does not fit int32");
+      if (p[i] < std::numeric_limits<std::int32_t>::min() || p[i] > std::numeric_limits<std::int32_t>::max())
+        throw InvalidArgument(std::string(name) + " has an index that does not fit int32");
   }
   return IntArray::ensure(a);
 }
@@ -186,13 +188,15 @@ InsideTest parse_inside(const std::string& s) {
   if (s == "auto") return InsideTest::Auto;
   if (s == "parity") return InsideTest::Parity;
   if (s == "winding") return InsideTest::WindingNumber;
-  throw InvalidArgument("inside must be 'auto', 'parity' or 'winding', got '" + s + "'");
+  if (s == "vote") return InsideTest::Vote;
+  throw InvalidArgument("inside must be 'auto', 'parity', 'winding' or 'vote', got '" + s + "'");
 }
 
 const char* inside_name(InsideTest t) {
   switch (t) {
     case InsideTest::Parity: return "parity";
     case InsideTest::WindingNumber: return "winding";
+    case InsideTest::Vote: return "vote";
     default: return "auto";
   }
 }
@@ -307,7 +311,7 @@ void bind_grid(py::module_& m) {
       .def_property_readonly("solid", [](const SolidGrid& g) { return make_flags(g.solid, g.spec.dims); },
                              "bool (nx,ny,nz): voxel centre inside the mesh")
       .def_property_readonly("surface", [](const SolidGrid& g) { return make_flags(g.surface, g.spec.dims); },
-                             "bool (nx,ny,nz): solid voxels on the surface")
+                             "bool (nx,ny,nz): voxels that a triangle passes through (centre inside or not)")
       .def_property_readonly("origin", [](const SolidGrid& g) {
             py::array_t<double> o(3);
             for (int i = 0; i < 3; ++i) o.mutable_data()[i] = g.spec.origin[i];
@@ -320,7 +324,9 @@ void bind_grid(py::module_& m) {
       .def_property_readonly("closed", [](const SolidGrid& g) { return g.closed; },
                              "the mesh was closed (every edge shared by two triangles)")
       .def_property_readonly("inside_test", [](const SolidGrid& g) { return inside_name(g.used); },
-                             "'parity' or 'winding': the test that was used")
+                             "'parity', 'vote' or 'winding': the test that was used")
+      .def_property_readonly("ambiguous", [](const SolidGrid& g) { return g.ambiguous; },
+                             "'vote' only: voxels the three-axis vote left tied, decided by winding number")
       .def("__repr__", [](const SolidGrid& g) {
         return "<lucent_native.Grid " + std::to_string(g.spec.dims.x) + "x" + std::to_string(g.spec.dims.y) +
                "x" + std::to_string(g.spec.dims.z) + " voxel_size=" + std::to_string(g.spec.voxel_size) + ">";
@@ -358,7 +364,10 @@ void bind_voxelize(py::module_& m) {
 vertices: float (V,3) world-space positions, metres. triangles: int (T,3) vertex indices.
 resolution: voxels along the longest axis (4 to 2048), used when voxel_size is None.
 voxel_size: metres; overrides resolution. margin: empty voxels on every side.
-inside: 'auto' (parity for closed meshes, generalized winding numbers otherwise), 'parity', 'winding'.
+inside: 'auto' (parity for closed meshes, 'vote' otherwise), 'parity' (z columns), 'vote' (parity
+  along x, y and z, majority of the even columns, winding number where tied), 'winding' (generalized
+  winding number >= 0.5 at every centre: robust, slow). See docs/voxelization.md.
+Grid.solid: voxel centre inside; Grid.surface: voxels a triangle passes through.
 memory_budget: bytes; a larger grid raises MemoryError before allocating.
 progress: optional callable(fraction) -> bool; returning True cancels (raises Cancelled).
 Returns a Grid. Raises ValueError for NaN/Inf, bad indices, empty or zero-extent meshes.)doc");
@@ -473,6 +482,7 @@ void bind_rsm(py::module_& m) {
         }
         py::ssize_t n = static_cast<py::ssize_t>(texels.size());
         py::array_t<float> pos({n, py::ssize_t(3)}), nrm({n, py::ssize_t(3)}), flux({n, py::ssize_t(3)}), cs(n);
+        py::array_t<std::int32_t> tri(n);
         for (py::ssize_t i = 0; i < n; ++i) {
           for (int c = 0; c < 3; ++c) {
             pos.mutable_at(i, c) = texels[i].position[c];
@@ -480,17 +490,20 @@ void bind_rsm(py::module_& m) {
             flux.mutable_at(i, c) = texels[i].flux[c];
           }
           cs.mutable_at(i) = texels[i].cos_theta;
+          tri.mutable_at(i) = texels[i].triangle;
         }
         py::dict d;
         d["position"] = pos;
         d["normal"] = nrm;
         d["flux"] = flux;
         d["cos_theta"] = cs;
+        d["triangle"] = tri;
         return d;
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("light"), py::arg("origin"), py::arg("voxel_size"),
       py::arg("dims"), py::arg("factor") = 2,
-      "Reflective shadow map of the mesh from one light: dict of position, normal, flux (W) and cos_theta per lit texel.");
+      "Reflective shadow map of the mesh from one light: dict of position (T,3) metres, normal (T,3) facing the light,\n"
+      "flux (T,3) W, cos_theta (T,) and triangle (T,) per lit texel, in a fixed order.");
 }
 
 void bind_bake(py::module_& m) {
@@ -652,6 +665,43 @@ void bind_io(py::module_& m) {
       py::arg("path"), py::arg("image"), "Write a (height, width, 4) float RGBA image as OpenEXR (row 0 at the bottom).");
 }
 
+// The calibrated model and the scene-driven settings (model.h; issue 4).
+void bind_model(py::module_& m) {
+  m.def("calibrated_edge_sigma", [](py::handle medium) {
+        Medium md = medium_from(medium);
+        CalibratedParams p = fitted_calibrated_params();
+        std::array<double, 3> s;
+        for (int c = 0; c < 3; ++c) s[c] = calibrated_edge_sigma(md.sigma_t[c], md.albedo[c], md.anisotropy, p);
+        return s;
+      }, py::arg("medium"),
+      "Per-channel edge extinction (1/m) that model='calibrated' charges per metre for a medium dict.");
+  m.def("calibrated_normalization", [](py::handle medium) {
+        return calibrated_normalization(medium_from(medium), fitted_calibrated_params());
+      }, py::arg("medium"),
+      "Per-channel radiometric normalization N that model='calibrated' applies to the seed irradiance.");
+  m.def("calibrated_params", [] {
+        CalibratedParams p = fitted_calibrated_params();
+        py::dict d;
+        d["scale"] = p.scale;
+        d["absorption_floor"] = p.absorption_floor;
+        d["norm_scale"] = p.norm_scale;
+        d["norm_power"] = p.norm_power;
+        return d;
+      }, "The fitted constants of the calibrated model (docs/model.md).");
+  m.def("auto_resolution", [](double extent, py::list media_obj, double voxels_per_length, int min_res, int max_res) {
+        std::vector<Medium> media;
+        for (auto md : media_obj) media.push_back(medium_from(md));
+        return auto_resolution(extent, media, voxels_per_length, min_res, max_res);
+      }, py::arg("extent"), py::arg("media"), py::arg("voxels_per_length") = 2.0, py::arg("min_res") = 16,
+      py::arg("max_res") = 256,
+      "Voxels on the longest axis that resolve the most transmissive channel's attenuation length\n"
+      "with voxels_per_length voxels: ceil(extent * voxels_per_length * min sigma_edge), clamped. extent: metres.");
+  m.def("display_cutoff", &display_cutoff, py::arg("max_irradiance"), py::arg("eta"), py::arg("bits") = 8,
+        py::arg("normalization") = 1.0,
+        "Optical-path cutoff past which a voxel emits under half a step of a bits-deep display scaled to\n"
+        "the brightest seed: -ln(N Ft(eta,1) E_max) + ln(2 (2^bits - 1)).");
+}
+
 void bind_gpu(py::module_& m) {
   m.def("gpu_info", [] {
         py::gil_scoped_release release;
@@ -673,5 +723,6 @@ PYBIND11_MODULE(lucent_native, m) {
   bind_rsm(m);
   bind_bake(m);
   bind_io(m);
+  bind_model(m);
   bind_gpu(m);
 }

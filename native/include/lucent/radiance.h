@@ -14,8 +14,19 @@ namespace lucent {
 // solid voxel v, with A_i = flux_i / (voxel_size/N)^2 the texel's power per unit area.
 // seeds: spec.count()*channels, +inf where no texel landed. A texel that lands in an empty voxel is
 // moved to the nearest solid voxel along -normal (at most two voxels). channels is 1 (luminance) or 3.
+// solid is the medium mask (solid | surface), spec.count() flags. Throws InvalidArgument for a bad
+// factor, channel count or eta.
 void inject_seeds(const std::vector<RsmTexel>& texels, const GridSpec& spec,
                   const std::uint8_t* solid, int rsm_factor, double eta, int channels, float* seeds);
+
+// The two halves of inject_seeds, for several lights: accumulate_irradiance adds one light's
+// texels to P (spec.count()*channels doubles, W/m^2), serially in texel order so the sum is
+// deterministic; triangle_eta (num_triangles IORs, indexed by RsmTexel::triangle) or nullptr for
+// eta everywhere. seeds_from_irradiance writes n0 = -ln(P), +inf where P == 0.
+void accumulate_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
+                           int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles,
+                           int channels, double* P);
+void seeds_from_irradiance(const double* P, std::size_t n, float* seeds);
 
 // Eq. 1: L = ft * exp(-n) per voxel and channel, in float32 with no NaN, Inf or denormal: n above
 // the float32 normal range gives 0, very negative n is clamped to the float maximum.

@@ -1,4 +1,12 @@
 // Solid voxelization of a triangle mesh (step 1 of Ozawa et al. 2016: every solid voxel is a node).
+//
+// Inside tests sample voxel CENTRES. Parity: the mesh's triangles are rasterized onto the centres of
+// columns along an axis with exact integer edge functions (vertices snapped to 1/4096 voxel) and the
+// top-left rule, so a column through a shared edge or vertex is counted exactly once, and each
+// column is XOR-filled. For a closed mesh that is exact. For open meshes (holes make a column's
+// crossing count odd) Vote runs parity along x, y and z and takes the majority of the columns whose
+// crossing count is even; where that is a tie, the generalized winding number decides.
+// docs/voxelization.md says what each mode costs and gives on the project's meshes.
 #pragma once
 
 #include <cstddef>
@@ -12,9 +20,10 @@
 namespace lucent {
 
 enum class InsideTest {
-  Auto,           // parity when the mesh is closed (every edge shared by exactly two triangles), else winding
+  Auto,           // Parity when the mesh is closed (every edge shared by exactly two triangles), else Vote
   Parity,         // exact crossing parity along z columns through voxel centres: closed meshes
-  WindingNumber,  // generalized winding number >= 0.5 (Jacobson et al. 2013): open, non-manifold, soups
+  WindingNumber,  // generalized winding number >= 0.5 (Jacobson et al. 2013) at every centre: exact, slow
+  Vote,           // parity along x, y, z; majority of the even columns; winding number where tied: fast
 };
 
 struct VoxelizeParams {
@@ -27,22 +36,38 @@ struct VoxelizeParams {
   bool deterministic = true;  // results never depend on thread count (always true today; kept for parity with other params)
 };
 
+// Bytes the voxelizer needs per voxel: the solid and surface outputs (the parity bits live in the
+// solid array until the last stage). fit_grid refuses grids whose count() * this exceeds
+// memory_budget; per-column scratch (one byte per column and axis) is not counted.
+constexpr std::size_t kVoxelizeBytesPerVoxel = 2;
+
 struct SolidGrid {
   GridSpec spec;
-  std::vector<std::uint8_t> solid;    // spec.count() flags: voxel centre is inside the mesh
-  std::vector<std::uint8_t> surface;  // spec.count() flags: solid voxel that the surface passes through or that touches an empty 6-neighbour
-  bool closed = false;                // the mesh was found closed (edge-manifold, no boundary)
-  InsideTest used = InsideTest::Parity;
+  std::vector<std::uint8_t> solid;    // spec.count() 0/1 flags: the voxel CENTRE is inside the mesh
+  // spec.count() 0/1 flags: some non-degenerate triangle passes through the voxel, whether or not
+  // the centre is inside: the triangle overlaps the voxel's closed box (exact separating-axis test,
+  // Akenine-Moller 2001 / Schwarz & Seidel 2010) and the voxel lies in the triangle's bounding box
+  // counted half-open, floor(min) .. floor(max) per axis (so a triangle whose lowest x is exactly
+  // on a voxel face marks the voxel above the face, not the one below, as in [i, i+1)). A shell
+  // thinner than a voxel has no solid centres but does have surface voxels, so the bake's medium
+  // mask is solid | surface.
+  std::vector<std::uint8_t> surface;
+  bool closed = false;                // the mesh is closed: every edge (as indexed) has exactly two triangles
+  InsideTest used = InsideTest::Parity;  // Parity, Vote or WindingNumber: the test that ran
+  std::size_t ambiguous = 0;          // Vote only: voxels the vote left tied and the winding number decided
 };
 
 // Fits a grid to the mesh bounds (plus margin) and returns the spec only; throws InvalidArgument
 // for bad settings or a zero-extent mesh, BudgetExceeded past the memory budget.
 GridSpec fit_grid(const MeshView& mesh, const VoxelizeParams& params);
 
-// Validates the mesh and voxelizes it on fit_grid(mesh, params).
+// Validates the mesh and voxelizes it on fit_grid(mesh, params). Deterministic whatever the thread
+// count. Throws InvalidArgument, BudgetExceeded or Cancelled (the interrupter is polled between stages
+// and chunks, from the calling thread only).
 SolidGrid voxelize(const MeshView& mesh, const VoxelizeParams& params, Interrupter* interrupter = nullptr);
 
-// Voxelizes on a given grid (the mesh need not fit inside it).
+// Validates the mesh and voxelizes it on a given grid (the mesh need not fit inside it, but every
+// vertex must lie within 2^18 voxels of it). Auto is resolved as in voxelize.
 SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside,
                       Interrupter* interrupter = nullptr);
 

@@ -1,0 +1,365 @@
+"""Per-frame radiance caches on disk, and playback from them.
+
+Layout of a cache folder (docs/caching.md):
+
+    <root>/objects/<safe object name>/<frame:06d>.npz   one file per object per frame
+    <root>/frames/<frame:06d>.json                      the frame's manifest, written LAST
+
+A frame counts as cached only when its manifest exists and names the object with the same input
+hash and point count as the object file holds. Every file is written to a temporary name and
+renamed into place (os.replace is atomic on POSIX), and a frame's manifest is written after all of
+its object files: a bake that is cancelled, crashes or runs out of disk never leaves a frame that
+looks complete. Chunked farm jobs write disjoint frames, so they never write the same manifest.
+
+The top half of this module is the file format and does not import bpy; the bottom half finds the
+cache folder and runs playback (frame_change_post) inside Blender.
+"""
+
+import hashlib
+import json
+import os
+import re
+import tempfile
+
+import numpy as np
+
+FORMAT_VERSION = 1
+MANIFEST_DIR = "frames"
+OBJECTS_DIR = "objects"
+
+
+class CacheError(Exception):
+    """A cache folder that cannot be used (unwritable, not a folder)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Keys.
+
+def safe_name(name):
+    """A file-system-safe folder name for an object name, unique per name.
+
+    Object names may hold '/', spaces or non-ASCII; the short hash keeps 'a/b' and 'a_b' apart.
+    """
+    clean = re.sub(r"[^A-Za-z0-9._-]", "_", name)[:48] or "_"
+    tag = hashlib.blake2b(name.encode("utf-8"), digest_size=4).hexdigest()
+    return f"{clean}-{tag}"
+
+
+def _canonical(value):
+    """JSON-able, order-stable form of settings, lights and media (numpy arrays -> rounded lists)."""
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _canonical(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        # 9 significant digits: float32 round-trips, float noise below that does not change the key.
+        return float(f"{float(value):.9g}")
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (str, int, bool)) or value is None:
+        return value
+    return str(value)
+
+
+def input_hash(vertices, triangles, params=None):
+    """The key of one object's bake: everything that determines its radiance.
+
+    vertices: float (V,3) world-space positions, metres; triangles: int (T,3); params: a dict of
+    everything else (lights, media, per-triangle media ids, quality settings, engine version).
+    Returns a 32-character hex digest. Geometry is hashed bit-exactly as float32/int32.
+    """
+    h = hashlib.blake2b(digest_size=16)
+    v = np.ascontiguousarray(vertices, dtype=np.float32)
+    t = np.ascontiguousarray(triangles, dtype=np.int32)
+    h.update(f"v{FORMAT_VERSION}:{v.shape}:{t.shape}".encode())
+    h.update(v.tobytes())
+    h.update(t.tobytes())
+    extra = {}
+    for k, val in (params or {}).items():
+        if isinstance(val, np.ndarray) and val.size > 64:
+            h.update(k.encode())
+            h.update(np.ascontiguousarray(val).tobytes())
+        else:
+            extra[k] = val
+    h.update(json.dumps(_canonical(extra), sort_keys=True).encode())
+    return h.hexdigest()
+
+
+# ---------------------------------------------------------------------------------------------
+# Files.
+
+def object_path(root, obj_name, frame):
+    return os.path.join(root, OBJECTS_DIR, safe_name(obj_name), f"{int(frame):06d}.npz")
+
+
+def manifest_path(root, frame):
+    return os.path.join(root, MANIFEST_DIR, f"{int(frame):06d}.json")
+
+
+def _atomic_write(path, write):
+    """Calls write(file) on a temporary file beside path, fsyncs it and renames it onto path."""
+    folder = os.path.dirname(path)
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".part", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def check_writable(root):
+    """Creates root if needed and proves it writable with a probe file. Raises CacheError."""
+    try:
+        if os.path.exists(root) and not os.path.isdir(root):
+            raise CacheError(f"cache folder '{root}' exists and is not a folder")
+        os.makedirs(root, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".probe-", dir=root)
+        os.close(fd)
+        os.unlink(probe)
+    except CacheError:
+        raise
+    except OSError as e:
+        raise CacheError(f"cache folder '{root}' is not writable: {e.strerror or e}") from e
+
+
+def write_object(root, obj_name, frame, radiance, key, extra=None):
+    """Writes one object's radiance for one frame; returns its manifest entry.
+
+    radiance: float (P,C) in emission-shader units, one row per sample point (the evaluated
+    mesh's vertices). key: input_hash() of the inputs. The frame is not cached until
+    write_manifest() names this entry.
+    """
+    rad = np.ascontiguousarray(radiance, dtype=np.float32)
+    if rad.ndim != 2 or not np.isfinite(rad).all():
+        raise ValueError(f"radiance of '{obj_name}' must be a finite (P,C) array")
+    path = object_path(root, obj_name, frame)
+    meta = json.dumps({"version": FORMAT_VERSION, "object": obj_name, "frame": int(frame), "hash": key})
+
+    def write(f):
+        np.savez(f, radiance=rad, meta=np.frombuffer(meta.encode(), np.uint8))
+
+    _atomic_write(path, write)
+    entry = {"file": os.path.relpath(path, root), "hash": key, "num_points": int(rad.shape[0]),
+             "channels": int(rad.shape[1])}
+    if extra:
+        entry.update(_canonical(extra))
+    return entry
+
+
+def write_manifest(root, frame, entries, info=None):
+    """Writes the frame's manifest, after every object file of the frame is in place.
+
+    entries: {object name: write_object() entry}. info: extra JSON-able facts (timings, settings).
+    """
+    doc = {"version": FORMAT_VERSION, "frame": int(frame), "objects": entries}
+    if info:
+        doc["info"] = _canonical(info)
+    data = json.dumps(doc, indent=1, sort_keys=True).encode()
+    _atomic_write(manifest_path(root, frame), lambda f: f.write(data))
+
+
+def read_manifest(root, frame):
+    """The frame's manifest as a dict, or None when the frame is not (completely) cached."""
+    try:
+        with open(manifest_path(root, frame), "rb") as f:
+            doc = json.loads(f.read().decode())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict) or doc.get("version") != FORMAT_VERSION or "objects" not in doc:
+        return None
+    return doc
+
+
+def cached_frames(root):
+    """Sorted frame numbers that have a manifest."""
+    folder = os.path.join(root, MANIFEST_DIR)
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return []
+    return sorted(int(n[:-5]) for n in names if re.fullmatch(r"-?\d+\.json", n))
+
+
+def lookup(root, obj_name, frame, key=None, num_points=None):
+    """Reads one object's cached radiance for a frame.
+
+    Returns (radiance or None, status) with status one of 'hit', 'missing' (no manifest or no
+    entry), 'stale' (the input hash differs), 'topology' (the point count differs from num_points)
+    or 'corrupt' (the file is unreadable or disagrees with its manifest entry).
+    """
+    doc = read_manifest(root, frame)
+    if doc is None or obj_name not in doc["objects"]:
+        return None, "missing"
+    entry = doc["objects"][obj_name]
+    if num_points is not None and entry.get("num_points") != int(num_points):
+        return None, "topology"
+    if key is not None and entry.get("hash") != key:
+        return None, "stale"
+    try:
+        with np.load(os.path.join(root, entry["file"]), allow_pickle=False) as z:
+            rad = np.array(z["radiance"], dtype=np.float32)
+            meta = json.loads(bytes(z["meta"]).decode())
+    except Exception:  # OSError, ValueError, zipfile.BadZipFile, KeyError: any damage is 'corrupt'
+        return None, "corrupt"
+    if (meta.get("hash") != entry.get("hash") or rad.ndim != 2 or rad.shape[0] != entry.get("num_points")
+            or not np.isfinite(rad).all()):
+        return None, "corrupt"
+    return rad, "hit"
+
+
+def clear(root, frames=None):
+    """Removes manifests (first, so nothing looks cached) and then object files for frames (all if None)."""
+    frames = cached_frames(root) if frames is None else list(frames)
+    for f in frames:
+        try:
+            os.unlink(manifest_path(root, f))
+        except OSError:
+            pass
+    objects = os.path.join(root, OBJECTS_DIR)
+    if os.path.isdir(objects):
+        names = {f"{int(f):06d}.npz" for f in frames}
+        for sub in os.listdir(objects):
+            for n in names:
+                try:
+                    os.unlink(os.path.join(objects, sub, n))
+                except OSError:
+                    pass
+
+
+# ---------------------------------------------------------------------------------------------
+# Inside Blender.
+
+DEFAULT_FOLDER = "//lucent_cache/"
+
+
+def preferences(context):
+    """The add-on preferences as a dict (preferences.get), {} where they are not registered."""
+    try:
+        from . import preferences as prefs
+
+        return prefs.get(context)
+    except (ImportError, AttributeError, KeyError):
+        return {}
+
+
+def cache_dir(context, override=None):
+    """The absolute cache folder: override, else the add-on preference (cache_dir), else
+    //lucent_cache/ next to the .blend (a temporary folder while the .blend is unsaved)."""
+    import bpy
+
+    folder = override or preferences(context).get("cache_dir") or DEFAULT_FOLDER
+    if folder.startswith("//") and not bpy.data.filepath:
+        # An unsaved file has no folder for '//': use the session's temporary folder.
+        return os.path.join(bpy.app.tempdir or tempfile.gettempdir(), "lucent_cache")
+    return os.path.abspath(bpy.path.abspath(folder))
+
+
+SCENE_KEY = "lucent_cache_dir"
+
+
+def scene_cache_dir(scene, context):
+    """The folder the scene's last sequence bake wrote (a custom property saved with the .blend,
+    so playback finds it after reloading), else cache_dir()."""
+    folder = scene.get(SCENE_KEY) if scene is not None else None
+    if folder:
+        import bpy
+
+        return os.path.abspath(bpy.path.abspath(folder))
+    return cache_dir(context)
+
+
+def remember(scene, root):
+    """Records root as the scene's cache folder, relative to the .blend where it is beside it."""
+    import bpy
+
+    path = root
+    if bpy.data.filepath:
+        try:
+            rel = bpy.path.relpath(root)
+            if not rel.startswith("//.."):
+                path = rel
+        except ValueError:
+            pass
+    scene[SCENE_KEY] = path
+
+
+# Playback: set by the sequence bake; frame_change_post reads from here.
+_state = {"busy": False, "last_report": {}}
+
+
+def playback_enabled(scene):
+    settings = getattr(scene, "lucent", None)
+    return bool(getattr(settings, "use_cache", True))
+
+
+def on_frame_change_post(scene, depsgraph=None):
+    """Writes cached radiance for the new frame onto every object the frame's manifest names.
+
+    Runs after the depsgraph is evaluated for the frame, so the key is computed from the same
+    evaluated inputs the bake hashed: a stale entry (edited mesh, light or settings) is not used.
+    Nothing is recomputed; objects whose cache misses are left to the live preview.
+    """
+    if _state["busy"] or not playback_enabled(scene):
+        return
+    import bpy
+
+    try:
+        root = scene_cache_dir(scene, bpy.context)
+    except Exception:
+        return
+    frame = scene.frame_current
+    if read_manifest(root, frame) is None:
+        return
+    from . import sequence
+
+    _state["busy"] = True
+    try:
+        depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
+        _state["last_report"] = sequence.apply_cache(bpy.context, scene, depsgraph, root, frame)
+    except Exception as e:  # a handler must never raise into Blender's frame change
+        _state["last_report"] = {"error": str(e)}
+        print(f"lucent: cache playback failed at frame {frame}: {e}")
+    finally:
+        _state["busy"] = False
+
+
+def register_handlers():
+    import bpy
+
+    handlers = bpy.app.handlers.frame_change_post
+    if not any(getattr(h, "__name__", "") == "lucent_cache_playback" for h in handlers):
+        handlers.append(_handler)
+
+
+def unregister_handlers():
+    import bpy
+
+    handlers = bpy.app.handlers.frame_change_post
+    for h in [h for h in handlers if getattr(h, "__name__", "") == "lucent_cache_playback"]:
+        handlers.remove(h)
+
+
+def _make_handler():
+    import bpy
+
+    @bpy.app.handlers.persistent
+    def lucent_cache_playback(scene, depsgraph=None):
+        on_frame_change_post(scene, depsgraph)
+
+    return lucent_cache_playback
+
+
+try:
+    _handler = _make_handler()
+except ImportError:  # imported outside Blender for its file format
+    _handler = None

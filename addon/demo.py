@@ -1,0 +1,125 @@
+"""The demo scene, from Blender's built-ins only (`make demo`, `cli.py --demo`).
+
+Suzanne, subdivided once, with a marble-like Principled material (warm white, subsurface radius
+larger in red as in marble's measured scattering), back-lit by a sun behind her and slightly above,
+bending through an animated Simple Deform modifier over 24 frames, a camera in front, a dark world,
+and the add-on's preview node group (material + baked radiance as emission) on Suzanne.
+The deform modifier keeps the vertex count, so the baked per-vertex radiance maps one to one.
+"""
+
+import math
+
+import bpy
+from mathutils import Vector
+
+from . import writeback
+
+FRAMES = 24
+# Radius (m) times Subsurface: mean free paths of about 0.18, 0.10 and 0.05 m on a 2.7 m wide head, so
+# EEVEE's own screen-space subsurface blurs only a little. The paper model charges the full
+# extinction per metre (Eq. 1, docs/model.md), which would make such a head opaque, so the object's
+# Lucent density scale thins the baked medium: it glows where it is thin (ears, jaw, silhouette).
+SUBSURFACE = 0.6
+RADIUS = (0.3, 0.17, 0.09)
+DENSITY_SCALE = 0.04
+
+
+def _clear(scene):
+    for ob in list(scene.objects):
+        bpy.data.objects.remove(ob, do_unlink=True)
+
+
+def build_scene(context=None, frames=FRAMES, preview=True):
+    """Builds the demo into the current scene (replacing its objects); returns the scene."""
+    context = context or bpy.context
+    scene = context.scene
+    _clear(scene)
+    scene.frame_start, scene.frame_end = 1, frames
+    scene.frame_set(1)
+
+    bpy.ops.mesh.primitive_monkey_add(size=2.0, location=(0.0, 0.0, 0.0))
+    suz = context.active_object
+    suz.name = "Suzanne"
+    sub = suz.modifiers.new("Subdivision", "SUBSURF")
+    sub.levels = sub.render_levels = 1
+    bpy.ops.object.modifier_apply(modifier=sub.name)  # bake at the subdivided vertices
+    bpy.ops.object.shade_smooth()
+
+    mat = bpy.data.materials.new("Lucent Marble")
+    mat.use_nodes = True
+    p = mat.node_tree.nodes["Principled BSDF"]
+    p.inputs["Base Color"].default_value = (0.90, 0.87, 0.80, 1.0)
+    if "Subsurface Weight" in p.inputs:  # 4.x: weight and scale are separate inputs
+        p.inputs["Subsurface Weight"].default_value = 1.0
+        p.inputs["Subsurface Scale"].default_value = SUBSURFACE
+    else:
+        p.inputs["Subsurface"].default_value = SUBSURFACE
+        p.inputs["Subsurface Color"].default_value = (0.92, 0.86, 0.76, 1.0)
+    p.inputs["Subsurface Radius"].default_value = RADIUS
+    p.inputs["Roughness"].default_value = 0.35
+    p.inputs["IOR"].default_value = 1.45
+    suz.data.materials.append(mat)
+
+    bend = suz.modifiers.new("Bend", "SIMPLE_DEFORM")
+    bend.deform_method = "BEND"
+    bend.deform_axis = "X"
+    for f, deg in ((1, -35.0), (frames // 2, 35.0), (frames, -35.0)):
+        bend.angle = math.radians(deg)
+        bend.keyframe_insert("angle", frame=f)
+    for fc in (suz.animation_data.action.fcurves if suz.animation_data and suz.animation_data.action else []):
+        for k in fc.keyframe_points:
+            k.interpolation = "SINE"
+
+    sun_data = bpy.data.lights.new("Back Sun", "SUN")
+    sun_data.energy = 5.0
+    sun_data.angle = math.radians(2.0)
+    sun = bpy.data.objects.new("Back Sun", sun_data)
+    scene.collection.objects.link(sun)
+    # The sun travels along its -Z; rotating -Z by -78 deg about X points it at -Y and a little
+    # down: from behind Suzanne (who faces -Y) toward the camera, and from her left. It is the only
+    # light, so everything bright on her face came through her. The world gives EEVEE a dim fill
+    # (Lucent does not bake the world).
+    sun.rotation_euler = (math.radians(-78.0), 0.0, math.radians(25.0))
+
+    cam_data = bpy.data.cameras.new("Camera")
+    cam_data.lens = 70.0
+    cam = bpy.data.objects.new("Camera", cam_data)
+    scene.collection.objects.link(cam)
+    # Three-quarter view from her right: the face, and the lit rim on the far side of the head.
+    cam.location = Vector((3.2, -7.0, 0.9))
+    cam.rotation_euler = (-cam.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+
+    # A dim sky that is lighter above than below, so EEVEE's ambient shading shows her shape (the
+    # world is not baked by Lucent: all the glow comes from the sun).
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    world.use_nodes = True
+    wt = world.node_tree
+    bg = wt.nodes.get("Background") or wt.nodes.new("ShaderNodeBackground")
+    coord = wt.nodes.new("ShaderNodeTexCoord")
+    sep = wt.nodes.new("ShaderNodeSeparateXYZ")
+    ramp = wt.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].position = 0.3
+    ramp.color_ramp.elements[0].color = (0.01, 0.011, 0.014, 1.0)
+    ramp.color_ramp.elements[1].position = 0.85
+    ramp.color_ramp.elements[1].color = (0.40, 0.46, 0.58, 1.0)
+    wt.links.new(coord.outputs["Generated"], sep.inputs["Vector"])
+    wt.links.new(sep.outputs["Z"], ramp.inputs["Fac"])
+    wt.links.new(ramp.outputs["Color"], bg.inputs["Color"])
+    bg.inputs["Strength"].default_value = 1.0
+
+    scene.render.engine = "BLENDER_EEVEE"
+    scene.eevee.taa_render_samples = 8
+    scene.eevee.use_gtao = True  # ambient occlusion: eye sockets and folds read in the dim light
+    scene.eevee.gtao_distance = 0.4
+    scene.view_settings.view_transform = "Filmic"
+    scene.view_settings.look = "Medium High Contrast"
+
+    suz.lucent.enabled = True
+    suz.lucent.density_scale = DENSITY_SCALE
+    if preview:
+        # The add-on's preview node group: the material's shader plus the baked attribute as emission.
+        writeback.preview_enable(suz)
+    context.view_layer.objects.active = suz
+    return scene

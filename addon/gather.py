@@ -1,0 +1,320 @@
+"""Blender scene -> plain arrays and dicts for one engine bake per object (no engine calls here).
+
+Per enabled mesh object, each frame:
+  * geometry: the evaluated mesh (modifiers, armature, shape keys) through the depsgraph, read with
+    foreach_get into float32/int32 numpy, moved to world space with the evaluated object's
+    matrix_world and to metres with the scene's unit scale. A negative determinant mirrors the
+    mesh, which flips its triangles' winding; we reverse the winding back so that the engine sees
+    outward-facing triangles.
+  * sample points: where the result is written, i.e. the vertices of the original mesh. When the
+    modifiers keep the vertex count (deform-only stacks) these are the evaluated vertices. When they
+    change it (Subsurf, Mirror, Remesh, Geometry Nodes...), the points are the original vertices
+    after the deforming modifiers only (the others are switched off for one evaluation), the volume
+    is still built from the full evaluated mesh, and Blender interpolates the written attribute
+    through the topology-changing modifiers (docs/materials.md, "Modifiers").
+  * media: one per material slot, converted by materials.py; triangle_media from the loop
+    triangles' material_index.
+  * lights: every visible light, converted by units.py.
+"""
+
+import hashlib
+import json
+import math
+
+import bpy
+import numpy as np
+
+from . import materials, units
+
+# Modifiers that move vertices but keep their number and order: the attribute written on the
+# original mesh maps one to one onto their result.
+DEFORM_MODIFIERS = {
+    'ARMATURE', 'CAST', 'CURVE', 'DISPLACE', 'HOOK', 'LAPLACIANDEFORM', 'LATTICE', 'MESH_DEFORM',
+    'SHRINKWRAP', 'SIMPLE_DEFORM', 'SMOOTH', 'CORRECTIVE_SMOOTH', 'LAPLACIANSMOOTH', 'SURFACE_DEFORM',
+    'WARP', 'WAVE', 'MESH_CACHE', 'VERTEX_WEIGHT_EDIT', 'VERTEX_WEIGHT_MIX', 'VERTEX_WEIGHT_PROXIMITY',
+    'UV_PROJECT', 'UV_WARP', 'NORMAL_EDIT', 'WEIGHTED_NORMAL', 'DATA_TRANSFER',
+}
+
+PREVIEW_GROUP = 'Lucent Preview'
+
+
+class GatherError(ValueError):
+    """The scene cannot be baked as it is (no lights, an empty mesh...): a message for the user."""
+
+
+def unit_scale(scene):
+    """Metres per scene unit."""
+    s = float(scene.unit_settings.scale_length)
+    return s if s > 0.0 and math.isfinite(s) else 1.0
+
+
+def _transform(co, matrix, scale):
+    m = np.array(matrix, dtype=np.float64)
+    world = co.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+    return (world * scale).astype(np.float32), float(np.linalg.det(m[:3, :3]))
+
+
+def mesh_arrays(ob_eval, scale):
+    """(vertices (V,3) float32 world metres, triangles (T,3) int32, material_index (T,) int32)
+    of an evaluated mesh object, winding fixed for mirrored transforms."""
+    me = ob_eval.to_mesh()
+    try:
+        me.calc_loop_triangles()
+        nv, nt = len(me.vertices), len(me.loop_triangles)
+        co = np.empty(nv * 3, np.float32)
+        me.vertices.foreach_get('co', co)
+        tri = np.empty(nt * 3, np.int32)
+        me.loop_triangles.foreach_get('vertices', tri)
+        mat = np.empty(nt, np.int32)
+        me.loop_triangles.foreach_get('material_index', mat)
+    finally:
+        ob_eval.to_mesh_clear()
+    verts, det = _transform(co.reshape(-1, 3), ob_eval.matrix_world, scale)
+    tri = tri.reshape(-1, 3)
+    if det < 0.0:
+        tri = np.ascontiguousarray(tri[:, ::-1])
+    return verts, tri, mat
+
+
+def deform_only_points(ob, depsgraph, scale):
+    """World-space (metres) positions of the original mesh's vertices after only the deforming
+    modifiers, or None if even that evaluation does not keep the vertex count."""
+    switched = [m for m in ob.modifiers if m.show_viewport and m.type not in DEFORM_MODIFIERS]
+    try:
+        for m in switched:
+            m.show_viewport = False
+        depsgraph.update()
+        ob_eval = ob.evaluated_get(depsgraph)
+        verts, _, _ = mesh_arrays(ob_eval, scale)
+    finally:
+        for m in switched:
+            m.show_viewport = True
+        depsgraph.update()
+    return verts if len(verts) == len(ob.data.vertices) else None
+
+
+# ---------------------------------------------------------------------------------------------
+# Materials
+
+def _socket_values(node):
+    values, linked = {}, []
+    for s in node.inputs:
+        if not hasattr(s, 'default_value'):
+            continue
+        v = s.default_value
+        try:
+            v = tuple(v)
+        except TypeError:
+            v = float(v)
+        # Sockets share names across versions; the first wins (the node has each name once).
+        values.setdefault(s.name, v)
+        if s.is_linked:
+            linked.append(s.name)
+    return values, linked
+
+
+def _active_output(tree):
+    outs = [n for n in tree.nodes if n.bl_idname == 'ShaderNodeOutputMaterial']
+    for n in outs:
+        if n.is_active_output and n.target in ('ALL', 'CYCLES'):
+            return n
+    for n in outs:
+        if n.is_active_output:
+            return n
+    return outs[0] if outs else None
+
+
+def find_subsurface_node(material):
+    """('PRINCIPLED' | 'SSS', node) for the first subsurface-capable node feeding the active
+    material output's Surface (through Mix/Add Shader and our preview group), or (None, None)."""
+    if material is None or not material.use_nodes or material.node_tree is None:
+        return None, None
+    out = _active_output(material.node_tree)
+    if out is None:
+        return None, None
+    seen = set()
+    stack = [out.inputs['Surface']]
+    while stack:
+        sock = stack.pop()
+        for link in sock.links:
+            n = link.from_node
+            if n.name in seen:
+                continue
+            seen.add(n.name)
+            if n.bl_idname == 'ShaderNodeBsdfPrincipled':
+                return 'PRINCIPLED', n
+            if n.bl_idname == 'ShaderNodeSubsurfaceScattering':
+                return 'SSS', n
+            if n.bl_idname in ('ShaderNodeMixShader', 'ShaderNodeAddShader') or (
+                    n.bl_idname == 'ShaderNodeGroup' and n.node_tree is not None and n.node_tree.name == PREVIEW_GROUP):
+                stack.extend(s for s in reversed(n.inputs) if s.type == 'SHADER')
+    return None, None
+
+
+def material_medium(material, version, scale, density_scale=1.0):
+    """(medium dict, notes) for one material slot."""
+    name = material.name if material else ''
+    kind, node = find_subsurface_node(material)
+    if kind is None:
+        medium = dict(materials.DEFAULT_MEDIUM)
+        note = (f"material '{name}' has no Principled BSDF or Subsurface Scattering node: default medium"
+                if material else "no material: default medium (1 cm mean free path)")
+        notes = [note]
+    else:
+        values, linked = _socket_values(node)
+        method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
+        medium, notes = materials.medium_from_node(kind, values, method, version, scale)
+        notes = [f"material '{name}': {n}" for n in notes]
+        used = {'Subsurface', 'Subsurface Weight', 'Subsurface Scale', 'Subsurface Radius', 'Subsurface Color',
+                'Base Color', 'Subsurface IOR', 'IOR', 'Subsurface Anisotropy', 'Color', 'Scale', 'Radius', 'Anisotropy'}
+        tex = sorted(set(linked) & used)
+        if tex:
+            notes.append(f"material '{name}': linked inputs {', '.join(tex)} are not evaluated; their unlinked values are used")
+    if density_scale != 1.0:
+        medium['sigma_t'] = tuple(min(s * density_scale, materials.SIGMA_T_OPAQUE) for s in medium['sigma_t'])
+    return medium, notes
+
+
+def object_media(ob_eval, version, scale, density_scale=1.0):
+    """(media list, notes): one medium per material slot (at least one)."""
+    media, notes = [], []
+    slots = list(ob_eval.material_slots)
+    if not slots:
+        m, n = material_medium(None, version, scale, density_scale)
+        return [m], n
+    for slot in slots:
+        m, n = material_medium(slot.material, version, scale, density_scale)
+        media.append(m)
+        notes.extend(n)
+    return media, notes
+
+
+# ---------------------------------------------------------------------------------------------
+# Lights
+
+def light_objects(scene, depsgraph, for_render=False):
+    obs = []
+    for ob in scene.objects:
+        if ob.type != 'LIGHT':
+            continue
+        if for_render:
+            if ob.hide_render:
+                continue
+        elif not ob.visible_get():
+            continue
+        obs.append(ob)
+    return obs
+
+
+def scene_lights(scene, depsgraph, for_render=False):
+    """(list of engine light dicts, notes)."""
+    scale = unit_scale(scene)
+    lights, notes = [], []
+    for ob in sorted(light_objects(scene, depsgraph, for_render), key=lambda o: o.name):
+        oe = ob.evaluated_get(depsgraph)
+        ld = oe.data
+        if ld.type not in units.ENERGY_TO_STRENGTH:
+            notes.append(f"light '{ob.name}' of type {ld.type} is not supported")
+            continue
+        try:
+            d, n = units.light_to_engine(
+                ld.type, ld.energy, tuple(ld.color), [list(r) for r in oe.matrix_world], scale,
+                spot_size=getattr(ld, 'spot_size', math.pi), spot_blend=getattr(ld, 'spot_blend', 0.0),
+                area_shape=getattr(ld, 'shape', 'SQUARE'), area_size=getattr(ld, 'size', 1.0),
+                area_size_y=getattr(ld, 'size_y', 1.0), name=ob.name)
+        except units.LightError as e:
+            notes.append(f"light '{ob.name}': {e}")
+            continue
+        if getattr(ld, 'use_nodes', False):
+            notes.append(f"light '{ob.name}': its node tree is ignored (colour and energy are used)")
+        notes.extend(f"light '{ob.name}': {x}" for x in n)
+        if d['strength'] > 0.0 and max(d['color']) > 0.0:
+            lights.append(d)
+    return lights, notes
+
+
+# ---------------------------------------------------------------------------------------------
+# Objects
+
+def enabled_objects(scene, view_layer=None):
+    """Mesh objects with Lucent enabled, in name order."""
+    return sorted((ob for ob in scene.objects if ob.type == 'MESH' and ob.lucent.enabled), key=lambda o: o.name)
+
+
+def bake_settings(scene, ob=None, prefs=None):
+    """Engine settings for an object from the scene's quality and the object's override."""
+    s = scene.lucent
+    settings = {'resolution': s.resolution, 'rsm_factor': s.rsm_factor, 'connectivity': int(s.connectivity),
+                'backend': s.backend, 'model': s.model, 'threads': 0, 'memory_budget': None}
+    if ob is not None and not ob.lucent.use_scene_quality:
+        settings['resolution'] = ob.lucent.resolution
+    if prefs:
+        settings['threads'] = int(prefs.get('threads', 0))
+        if prefs.get('memory_budget_mb'):
+            settings['memory_budget'] = float(prefs['memory_budget_mb']) * 1024.0 * 1024.0
+    return settings
+
+
+def input_hash(job, settings):
+    """A digest of everything the bake depends on (for skip-when-unchanged and cache keys): the
+    evaluated geometry, materials, lights, settings, and how results map to the original vertices.
+    The sample points are not hashed: they are the evaluated vertices, or the deform-only
+    evaluation of the same object, both functions of what is hashed. That lets the live preview
+    decide "unchanged" before paying for the deform-only evaluation."""
+    h = hashlib.blake2b(digest_size=16)
+    h.update(f"{job.get('mapping')}:{job.get('num_points')}".encode())
+    for key in ('vertices', 'triangles', 'triangle_media'):
+        a = job.get(key)
+        if a is not None:
+            h.update(key.encode())
+            h.update(str(a.shape).encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+    h.update(json.dumps([job['lights'], job['media'], settings], sort_keys=True, default=str).encode())
+    return h.hexdigest()
+
+
+def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None, for_render=False,
+                  known_hash=None):
+    """Everything one bake of ob needs, as plain data. lights: the scene's light dicts (gathered once
+    per frame by the caller, or here). known_hash: the input hash of the result ob already holds;
+    if the inputs still hash to it, the job comes back with 'unchanged': True and no points
+    (the costly part is skipped). Raises GatherError when there is nothing to bake."""
+    if ob.type != 'MESH':
+        raise GatherError(f"'{ob.name}' is not a mesh")
+    version = tuple(bpy.app.version) if version is None else version
+    scale = unit_scale(scene)
+    notes = []
+    if lights is None:
+        lights, ln = scene_lights(scene, depsgraph, for_render)
+        notes.extend(ln)
+    ob_eval = ob.evaluated_get(depsgraph)
+    verts, tris, mat_index = mesh_arrays(ob_eval, scale)
+    if len(tris) == 0:
+        raise GatherError(f"'{ob.name}' has no faces after its modifiers")
+    n_orig = len(ob.data.vertices)
+    mapping = 'evaluated' if len(verts) == n_orig else 'deform-only'
+    media, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
+    notes.extend(mn)
+    tri_media = None
+    if len(media) > 1:
+        tri_media = np.clip(mat_index, 0, len(media) - 1).astype(np.int32)
+    job = {'object': ob.name, 'mesh': ob.data.name, 'vertices': verts, 'triangles': tris, 'points': None,
+           'triangle_media': tri_media, 'media': media, 'lights': lights, 'notes': notes, 'mapping': mapping,
+           'num_points': n_orig, 'unit_scale': scale}
+    if settings is not None:
+        job['hash'] = input_hash(job, settings)
+        if known_hash is not None and job['hash'] == known_hash:
+            job['unchanged'] = True
+            return job
+    if mapping == 'evaluated':
+        job['points'] = verts
+    else:
+        points = deform_only_points(ob, depsgraph, scale)
+        if points is None:
+            raise GatherError(
+                f"'{ob.name}': its modifiers change the vertex count ({n_orig} -> {len(verts)}) and even the "
+                f"deform-only evaluation does not keep it; apply the modifiers or bake a mesh without them")
+        job['points'] = points
+        notes.append(f"'{ob.name}': modifiers change the topology ({n_orig} -> {len(verts)} vertices); baked at the "
+                     f"original vertices, the modifiers interpolate the result")
+    return job

@@ -1,0 +1,309 @@
+"""Blender subsurface settings -> engine media (sigma_t, single-scattering albedo, g, ior) per channel.
+
+Pure Python: no bpy, no numpy. gather.py reads the node sockets into plain dicts and calls
+principled_medium() / sss_node_medium(); tests/python/test_materials.py tests this file directly.
+
+The conversion is the one Cycles applies for the Blender version and method at hand
+(docs/materials.md gives the derivation and the sources):
+
+  radius r_c  ->  mean free path d_c            (Cycles bssrdf_setup_radius)
+      Christensen-Burley, Random Walk (Fixed Radius) [3.x] = Random Walk [4.0-5.1],
+      Random Walk (Legacy) [5.2+]:                      d = r / (4 pi)
+      Random Walk [3.x] = Random Walk (Skin) [4.0+]:    d = r * sqrt(3 (1 - alpha'(A, eta)))
+                                                        (alpha' from Jensen's dipole Rd, bisection)
+      Random Walk (new) [5.2]:                          d = r / (4 pi)
+      Random Walk (new) [5.3+]:                         d = r
+  (d, A, g)   ->  sigma_t, alpha                   (Cycles subsurface_random_walk_remap)
+      Chiang-Kutz-Burley 2016 fit, extended to g by Wrenninge-Villemin-Hery:
+          alpha = (1 - A^1/4) a(g) atan(b(g) A)^c(g) + A^1/4 d(g) atan(e(g) A)^f(g)
+          sigma_t = 1 / (d (1 - g))
+      new Random Walk (5.2+) and g < 0 in 5.2+: van de Hulst / d'Eon Eq. 53.7:
+          s = 4.09712 + 4.20863 A - sqrt(9.59217 + 41.6808 A + 17.7126 A^2)
+          alpha = (1 - s^2) / (1 - g s^2),  sigma_t = 1 / d
+
+Lengths: Blender's radius is in scene units; the engine works in metres, so sigma_t is divided by
+the scene's unit scale (metres per scene unit).
+"""
+
+import math
+
+# Cycles treats channels with radius below this as plain diffuse (BSSRDF_MIN_RADIUS). A diffuse
+# channel lets no light through; the engine needs a finite sigma_t, so it gets SIGMA_T_OPAQUE.
+MIN_RADIUS = 1e-8
+SIGMA_T_OPAQUE = 1.0e6  # 1/m: a 1 micrometre mean free path, opaque at any voxel size we use
+ALPHA_MAX = 0.999999     # Cycles' clamp "because of numerical precision"
+
+# Canonical methods (version independent names used below and in docs/materials.md).
+BURLEY = 'BURLEY'
+RW_FIXED = 'RW_FIXED'          # d = r/(4 pi), CKB albedo inversion
+RW_SKIN = 'RW_SKIN'            # albedo- and IOR-adjusted radius, CKB albedo inversion
+RW_VDH_4PI = 'RW_VDH_4PI'      # 5.2: van de Hulst inversion, d = r/(4 pi)
+RW_VDH = 'RW_VDH'              # 5.3+: van de Hulst inversion, d = r
+
+DEFAULT_MEDIUM = {'sigma_t': (100.0, 100.0, 100.0), 'albedo': (0.0, 0.0, 0.0), 'anisotropy': 0.0, 'ior': 1.4}
+
+
+class MaterialError(ValueError):
+    """A node setting that cannot be converted (an unknown method, a malformed value)."""
+
+
+def version_tuple(version):
+    """(major, minor) from bpy.app.version-like input."""
+    v = tuple(int(x) for x in version)
+    return v[:2] if len(v) >= 2 else (v[0], 0)
+
+
+def is_v4_principled(version):
+    """Principled BSDF v2 (Subsurface Weight / Scale, no Subsurface Color) from 4.0 on."""
+    return version_tuple(version) >= (4, 0)
+
+
+def canonical_method(identifier, version):
+    """Map a subsurface_method / falloff enum identifier of the given Blender version to a canonical
+    method. The same identifier means different things across versions: 'RANDOM_WALK' is the
+    albedo-adjusted ('skin') walk in 3.x and the fixed-radius walk in 4.0+."""
+    v = version_tuple(version)
+    ident = str(identifier).upper()
+    if ident == 'BURLEY':
+        return BURLEY
+    if v < (4, 0):
+        if ident == 'RANDOM_WALK_FIXED_RADIUS':
+            return RW_FIXED
+        if ident == 'RANDOM_WALK':
+            return RW_SKIN
+        # 2.8x-2.9x also had CUBIC/GAUSSIAN/CHRISTENSEN on the SSS node; 3.0 versioning maps old
+        # files to Burley, and so do we.
+        if ident in ('CUBIC', 'GAUSSIAN', 'CHRISTENSEN'):
+            return BURLEY
+    else:
+        if ident == 'RANDOM_WALK_SKIN':
+            return RW_SKIN
+        if ident in ('RANDOM_WALK_LEGACY', 'RANDOM_WALK_FIXED_RADIUS'):
+            return RW_FIXED
+        if ident == 'RANDOM_WALK':
+            if v >= (5, 3):
+                return RW_VDH
+            if v >= (5, 2):
+                return RW_VDH_4PI
+            return RW_FIXED
+    raise MaterialError(f"unknown subsurface method '{identifier}' for Blender {v[0]}.{v[1]}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Building blocks, one formula each.
+
+def fresnel_diffuse_reflectance(eta):
+    """F_dr(eta), Egan-Hilgeman fit as Cycles writes it: -1.440/eta^2 + 0.710/eta + 0.668 + 0.0636 eta."""
+    inv = 1.0 / eta
+    return inv * (-1.440 * inv + 0.710) + 0.668 + 0.0636 * eta
+
+
+def dipole_rd(alpha_prime, fourthirds_a):
+    """Jensen et al. 2001 total diffuse reflectance of the dipole for reduced albedo alpha'."""
+    s = math.sqrt(3.0 * (1.0 - alpha_prime))
+    return 0.5 * alpha_prime * (1.0 + math.exp(-fourthirds_a * s)) * math.exp(-s)
+
+
+def dipole_alpha_prime(rd, fourthirds_a):
+    """Inverse of dipole_rd by 12 bisection steps on [0, 1], with Cycles' end cases, so that the
+    radius adjustment matches Cycles to float precision rather than to an exact root."""
+    if rd < 1e-4:
+        return 0.0
+    if rd >= 0.995:
+        return 0.999999
+    x0, x1 = 0.0, 1.0
+    xmid = 0.5
+    for _ in range(12):
+        xmid = 0.5 * (x0 + x1)
+        if dipole_rd(xmid, fourthirds_a) < rd:
+            x0 = xmid
+        else:
+            x1 = xmid
+    return xmid
+
+
+def skin_radius_factor(albedo, eta):
+    """Random Walk (Skin) / 3.x Random Walk: d = r * sqrt(3 (1 - alpha')) with Rd(alpha') = A."""
+    f_dr = fresnel_diffuse_reflectance(eta)
+    fourthirds_a = (4.0 / 3.0) * (1.0 + f_dr) / (1.0 - f_dr)
+    ap = dipole_alpha_prime(albedo, fourthirds_a)
+    return math.sqrt(3.0 * (1.0 - ap))
+
+
+def _poly(c, g):
+    return sum(ci * g ** i for i, ci in enumerate(c))
+
+
+# Wrenninge, Villemin, Hery 2017, "Path traced subsurface scattering using anisotropic phase functions
+# and non-exponential free flights" (Pixar TM 17-07): the coefficients of Chiang et al. 2016's fit
+# as 7th-order polynomials in g (the same numbers Cycles uses).
+_CKB_A = (1.8260523782, -1.28451056436, -1.79904629312, 9.19393289202, -22.8215585862, 32.0234874259,
+          -23.6264803333, 7.21067002658)
+_CKB_B_EXP = (0.0, 31.1491581433, -201.847017512, 841.576016723, -2018.09288505, 2731.71560286,
+              -1935.41424244, 559.009054474)
+_CKB_C = (1.09686102424, -0.394704063468, 1.05258115941, -8.83963712726, 28.8643230661, -46.8802913581,
+          38.5402837518, -12.7181042538)
+_CKB_D = (0.496310210422, 0.360146581622, -2.15139309747, 17.8896899217, -55.2984010333, 82.065982243,
+          -58.5106008578, 15.8478295021)
+_CKB_E_EXP = (0.0, 76.7316253952, -594.356773233, 2448.8834203, -5576.68528998, 7116.60171912,
+              -4763.54467887, 1303.5318055)
+_CKB_F = (2.40602999408, -2.51814844609, 9.18494908356, -79.2191708682, 259.082868209, -403.613804597,
+          302.85712436, -87.4370473567)
+
+
+def ckb_single_scattering_albedo(albedo, g):
+    """Chiang-Kutz-Burley 2016 multiple->single scattering albedo inversion, extended to g."""
+    a = _poly(_CKB_A, g)
+    b = 4.98511194385 + 0.127355959438 * math.exp(_poly(_CKB_B_EXP, g))
+    c = _poly(_CKB_C, g)
+    d = _poly(_CKB_D, g)
+    e = 4.23190299701 + 0.00310603949088 * math.exp(_poly(_CKB_E_EXP, g))
+    f = _poly(_CKB_F, g)
+    blend = albedo ** 0.25
+    alpha = (1.0 - blend) * a * math.atan(b * albedo) ** c + blend * d * math.atan(e * albedo) ** f
+    return min(max(alpha, 0.0), ALPHA_MAX)
+
+
+def van_de_hulst_single_scattering_albedo(albedo, g):
+    """d'Eon, "A Hitchhiker's Guide to Multiple Scattering", Eq. 53.7 (van de Hulst), with g."""
+    s = 4.09712 + 4.20863 * albedo - math.sqrt(9.59217 + 41.6808 * albedo + 17.7126 * albedo * albedo)
+    s2 = s * s
+    alpha = (1.0 - s2) / (1.0 - g * s2)
+    return min(max(alpha, 0.0), ALPHA_MAX)
+
+
+def clamp_anisotropy(g, method, version):
+    """Cycles' clamp: [0, 0.9] up to 5.1; 5.2+ allows negative g ([-0.99, 0.99] for the new walk)."""
+    v = version_tuple(version)
+    if v < (5, 2):
+        return min(max(g, 0.0), 0.9)
+    if method in (RW_VDH, RW_VDH_4PI):
+        return min(max(g, -0.99), 0.99)
+    return min(max(g, -0.99), 0.9)
+
+
+def channel_coefficients(albedo, radius, g, method, eta):
+    """One channel: (sigma_t in 1/scene-unit, single-scattering albedo). radius in scene units."""
+    albedo = min(max(float(albedo), 0.0), 1.0)
+    radius = max(float(radius), 0.0)
+    if radius < MIN_RADIUS or albedo <= 0.0:
+        return None  # Cycles falls back to diffuse: opaque for us
+    if method in (BURLEY, RW_FIXED, RW_VDH_4PI):
+        d = radius / (4.0 * math.pi)
+    elif method == RW_SKIN:
+        d = radius * skin_radius_factor(albedo, eta)
+    elif method == RW_VDH:
+        d = radius
+    else:
+        raise MaterialError(f"unknown canonical method '{method}'")
+    d = max(d, 1e-16)
+    if method in (RW_VDH, RW_VDH_4PI) or g < 0.0:
+        return 1.0 / d, van_de_hulst_single_scattering_albedo(albedo, g)
+    return 1.0 / (d * (1.0 - g)), ckb_single_scattering_albedo(albedo, g)
+
+
+def medium_from_subsurface(albedo_rgb, radius_rgb, anisotropy, ior, method, version, unit_scale=1.0, name=''):
+    """Engine medium dict from Cycles' BSSRDF inputs (albedo A, radius r in scene units, g, eta).
+
+    unit_scale: metres per scene unit (scene.unit_settings.scale_length). Returns
+    (medium, notes): medium has exactly the keys the engine accepts; notes lists what was
+    approximated (opaque channels, clamps)."""
+    if not (unit_scale > 0.0 and math.isfinite(unit_scale)):
+        raise MaterialError(f"unit scale must be finite and > 0, got {unit_scale}")
+    notes = []
+    g = clamp_anisotropy(float(anisotropy), method, version)
+    eta = min(max(float(ior), 1.01), 3.8)  # Cycles' clamp of the BSSRDF IOR
+    sigma_t, alpha = [], []
+    for c in range(3):
+        r = channel_coefficients(albedo_rgb[c], radius_rgb[c], g, method, eta)
+        if r is None:
+            sigma_t.append(SIGMA_T_OPAQUE)
+            alpha.append(0.0)
+            notes.append(f"channel {'RGB'[c]}: radius or colour is zero, treated as opaque")
+        else:
+            st, al = r
+            sigma_t.append(min(st / unit_scale, SIGMA_T_OPAQUE))
+            alpha.append(al)
+    # The engine's ior is the entry interface's relative index; its range is [1, 4].
+    medium = {'sigma_t': tuple(sigma_t), 'albedo': tuple(alpha), 'anisotropy': g, 'ior': eta}
+    if name:
+        medium['name'] = name
+    return medium, notes
+
+
+def _rgb(v):
+    v = tuple(float(x) for x in v)
+    if len(v) < 3:
+        raise MaterialError(f"expected a colour or vector of 3 values, got {v}")
+    return v[:3]
+
+
+def _lerp(a, b, t):
+    return tuple(x + (y - x) * t for x, y in zip(a, b))
+
+
+def principled_subsurface(inputs, method_identifier, version):
+    """Cycles' BSSRDF inputs from a Principled BSDF's socket values.
+
+    inputs: {socket name: value} for the unlinked sockets (colours may have 4 components).
+    Returns dict(albedo, radius, anisotropy, ior, weight, method) or None when the node has no
+    subsurface component (weight or radius zero), following Cycles' svm closure for that version:
+      3.x  (principled v1): radius = Subsurface Radius * Subsurface,
+           albedo = mix(Base Color, Subsurface Color, Subsurface), eta = Subsurface IOR.
+      4.0+ (principled v2): radius = Subsurface Radius * Subsurface Scale, albedo = Base Color,
+           weight = Subsurface Weight (mix of diffuse and subsurface), eta = Subsurface IOR for
+           Skin, else the main IOR."""
+    method = canonical_method(method_identifier, version)
+    if is_v4_principled(version):
+        weight = float(inputs.get('Subsurface Weight', 0.0))
+        scale = float(inputs.get('Subsurface Scale', 0.05))
+        radius = tuple(r * scale for r in _rgb(inputs.get('Subsurface Radius', (1.0, 0.2, 0.1))))
+        albedo = tuple(min(max(x, 0.0), 1.0) for x in _rgb(inputs.get('Base Color', (0.8, 0.8, 0.8))))
+        if method == RW_SKIN:
+            ior = float(inputs.get('Subsurface IOR', 1.4))
+        else:
+            ior = float(inputs.get('IOR', 1.5))
+    else:
+        weight = float(inputs.get('Subsurface', 0.0))
+        radius = tuple(r * weight for r in _rgb(inputs.get('Subsurface Radius', (1.0, 0.2, 0.1))))
+        base = _rgb(inputs.get('Base Color', (0.8, 0.8, 0.8)))
+        sss_color = _rgb(inputs.get('Subsurface Color', (0.8, 0.8, 0.8)))
+        albedo = tuple(min(max(x, 0.0), 1.0) for x in _lerp(base, sss_color, weight))
+        ior = float(inputs.get('Subsurface IOR', 1.4))
+    anisotropy = float(inputs.get('Subsurface Anisotropy', 0.0))
+    if weight <= 1e-5 or max(radius) <= MIN_RADIUS:  # Cycles' CLOSURE_WEIGHT_CUTOFF
+        return None
+    return {'albedo': albedo, 'radius': radius, 'anisotropy': anisotropy, 'ior': ior,
+            'weight': min(weight, 1.0), 'method': method}
+
+
+def sss_node_subsurface(inputs, falloff_identifier, version):
+    """Cycles' BSSRDF inputs from a Subsurface Scattering node: radius = Radius * Scale,
+    albedo = Color, eta = IOR, g = Anisotropy (same sockets in 3.x and 4.x+)."""
+    method = canonical_method(falloff_identifier, version)
+    scale = float(inputs.get('Scale', 1.0))
+    radius = tuple(r * scale for r in _rgb(inputs.get('Radius', (1.0, 0.2, 0.1))))
+    albedo = tuple(min(max(x, 0.0), 1.0) for x in _rgb(inputs.get('Color', (0.8, 0.8, 0.8))))
+    if max(radius) <= MIN_RADIUS:
+        return None
+    return {'albedo': albedo, 'radius': radius, 'anisotropy': float(inputs.get('Anisotropy', 0.0)),
+            'ior': float(inputs.get('IOR', 1.4)), 'weight': 1.0, 'method': method}
+
+
+def medium_from_node(kind, inputs, method_identifier, version, unit_scale=1.0, name=''):
+    """kind: 'PRINCIPLED' or 'SSS'. Returns (medium, notes); a node without subsurface gives an
+    opaque medium and a note saying so."""
+    if kind == 'PRINCIPLED':
+        sss = principled_subsurface(inputs, method_identifier, version)
+    elif kind == 'SSS':
+        sss = sss_node_subsurface(inputs, method_identifier, version)
+    else:
+        raise MaterialError(f"unknown node kind '{kind}'")
+    if sss is None:
+        medium = {'sigma_t': (SIGMA_T_OPAQUE,) * 3, 'albedo': (0.0,) * 3, 'anisotropy': 0.0,
+                  'ior': min(max(float(inputs.get('IOR', 1.45)), 1.0), 4.0)}
+        if name:
+            medium['name'] = name
+        return medium, ['no subsurface scattering (weight or radius is zero): opaque']
+    return medium_from_subsurface(sss['albedo'], sss['radius'], sss['anisotropy'], sss['ior'], sss['method'],
+                                  version, unit_scale, name)

@@ -1,0 +1,45 @@
+"""Add-on preferences: engine threads, cache folder, memory budget."""
+
+import bpy
+from bpy.props import IntProperty, StringProperty
+
+ADDON_ID = __package__ or 'lucent'
+
+DEFAULTS = {'threads': 0, 'cache_dir': '', 'memory_budget_mb': 2048}
+
+
+class LucentPreferences(bpy.types.AddonPreferences):
+    bl_idname = ADDON_ID
+
+    threads: IntProperty(
+        name="Threads", description="Engine threads (0: all cores); results never depend on it",
+        default=0, min=0, max=1024)
+    cache_dir: StringProperty(
+        name="Cache Folder", description="Where Bake Sequence caches its frames (empty: //lucent_cache/ next to the "
+                                         ".blend, or a temporary folder while the file is unsaved)",
+        default="", subtype='DIR_PATH')
+    memory_budget_mb: IntProperty(
+        name="Memory Budget", description="Largest voxel grid the engine may allocate, in MiB; a larger one fails "
+                                          "with an error instead of exhausting memory",
+        default=2048, min=64, max=1 << 20)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(self, "threads")
+        layout.prop(self, "cache_dir")
+        layout.prop(self, "memory_budget_mb")
+
+
+def get(context=None):
+    """The preferences as a plain dict; defaults where the add-on was registered without
+    addon_utils (e.g. `--addons`), which leaves no entry in preferences.addons."""
+    context = context or bpy.context
+    values = dict(DEFAULTS)
+    addon = context.preferences.addons.get(ADDON_ID) if context and context.preferences else None
+    if addon is not None and addon.preferences is not None:
+        p = addon.preferences
+        values.update(threads=p.threads, cache_dir=p.cache_dir, memory_budget_mb=p.memory_budget_mb)
+    return values
+
+
+classes = (LucentPreferences,)

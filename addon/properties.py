@@ -1,0 +1,136 @@
+"""Lucent's data on Blender IDs: Scene.lucent (frame settings, live preview, last timings) and
+Object.lucent (enable, quality). Registered by __init__.py; nothing here computes."""
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+# Presets trade speed for accuracy: grid resolution (voxels on the longest axis), RSM texels per voxel
+# and graph connectivity (6 is fastest, 26 the paper's and the closest to Euclidean path lengths).
+PRESETS = {
+    'DRAFT': {'resolution': 32, 'rsm_factor': 1, 'connectivity': '6'},
+    'PREVIEW': {'resolution': 64, 'rsm_factor': 2, 'connectivity': '18'},
+    'FINAL': {'resolution': 128, 'rsm_factor': 3, 'connectivity': '26'},
+}
+
+STAGES = ('voxelize', 'medium', 'rsm', 'inject', 'solve', 'radiance', 'sample', 'total')
+
+
+def _apply_preset(self, context):
+    values = PRESETS.get(self.preset)
+    if values is None:
+        return
+    for key, value in values.items():
+        if getattr(self, key) != value:
+            setattr(self, key, value)
+
+
+def _mark_custom(self, context):
+    # Editing a preset's value by hand makes the settings custom; compare so the preset's own update
+    # (which sets these values) does not flip it back.
+    values = PRESETS.get(self.preset)
+    if values is not None and any(getattr(self, k) != v for k, v in values.items()):
+        self['preset'] = 3  # index of CUSTOM, set without calling _apply_preset
+
+
+def _live_preview_update(self, context):
+    from . import handlers
+    handlers.live_preview_changed(context.scene if context else None, self.live_preview)
+
+
+class LucentSceneSettings(bpy.types.PropertyGroup):
+    live_preview: BoolProperty(
+        name="Live Preview",
+        description="Rebake enabled objects when the frame or their inputs change, and show the result "
+                    "as emission in their materials (locks the interface while rendering)",
+        default=False, update=_live_preview_update)
+    backend: EnumProperty(
+        name="Backend",
+        description="Where the engine runs the shortest-path solve",
+        items=[('cpu', "CPU", "Multi-threaded C++ solver"),
+               ('gpu', "GPU", "GLSL compute in the engine's own GL context (falls back with an error if unavailable)")],
+        default='cpu')
+    preset: EnumProperty(
+        name="Quality",
+        description="Trade speed for accuracy: grid resolution, RSM density and graph connectivity",
+        items=[('DRAFT', "Draft", "32 voxels, 1 RSM texel per voxel, 6-connected: fastest"),
+               ('PREVIEW', "Preview", "64 voxels, 2 RSM texels per voxel, 18-connected"),
+               ('FINAL', "Final", "128 voxels, 3 RSM texels per voxel, 26-connected: most accurate"),
+               ('CUSTOM', "Custom", "The values below as set by hand")],
+        default='PREVIEW', update=_apply_preset)
+    resolution: IntProperty(
+        name="Resolution", description="Voxels along the longest side of each object's grid",
+        default=64, min=8, max=1024, soft_max=256, update=_mark_custom)
+    rsm_factor: IntProperty(
+        name="RSM Factor", description="Reflective shadow map texels per voxel along each axis",
+        default=2, min=1, max=16, soft_max=4, update=_mark_custom)
+    connectivity: EnumProperty(
+        name="Connectivity", description="Neighbours of each voxel in the shortest-path graph",
+        items=[('6', "6", "Faces only: fastest, paths follow the axes"),
+               ('18', "18", "Faces and edges"),
+               ('26', "26", "Faces, edges and corners: the paper's graph")],
+        default='18', update=_mark_custom)
+    model: EnumProperty(
+        name="Model", description="Radiance model of the engine",
+        items=[('paper', "Paper", "Ozawa et al. 2016 Eqs. 1-3 as published"),
+               ('calibrated', "Calibrated", "Edge cost and normalization fitted to Cycles")],
+        default='paper')
+    playback_draft: BoolProperty(
+        name="Draft During Playback", description="While the animation plays, the live preview bakes with the "
+                                                  "Draft quality so playback stays interactive; the next edit or "
+                                                  "frame change after it stops rebakes at the chosen quality",
+        default=True)
+    intensity: FloatProperty(
+        name="Preview Intensity", description="Multiplier of the baked radiance in the preview shader",
+        default=1.0, min=0.0, soft_max=10.0)
+    debounce: FloatProperty(
+        name="Debounce", description="Seconds to wait after an edit before the live preview rebakes",
+        default=0.2, min=0.0, max=5.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE')
+    use_cache: BoolProperty(
+        name="Play Cache", description="On frame change, load radiance baked by Bake Sequence from the cache "
+                                       "folder instead of recomputing it",
+        default=True)
+    last_message: StringProperty(
+        name="Last Result", description="What the last bake did, or why it failed", default="")
+    last_frame: IntProperty(name="Last Frame", description="Frame of the last bake", default=0)
+    # Times of the last frame's bake, summed over objects (milliseconds per stage).
+    time_voxelize: FloatProperty(name="Voxelize", description="Solid voxelization of the mesh (ms)", default=0.0)
+    time_medium: FloatProperty(name="Medium", description="Per-voxel extinction from materials and density (ms)", default=0.0)
+    time_rsm: FloatProperty(name="RSM", description="Reflective shadow maps of all lights (ms)", default=0.0)
+    time_inject: FloatProperty(name="Inject", description="Seeding lit voxels with n0 = -ln(Ft P) (ms)", default=0.0)
+    time_solve: FloatProperty(name="Solve", description="Multi-source shortest optical paths (ms)", default=0.0)
+    time_radiance: FloatProperty(name="Radiance", description="L = Ft exp(-n) per voxel (ms)", default=0.0)
+    time_sample: FloatProperty(name="Sample", description="Sampling the volume at the vertices (ms)", default=0.0)
+    time_total: FloatProperty(name="Total", description="The whole engine call (ms)", default=0.0)
+    time_addon: FloatProperty(name="Add-on", description="Gathering and writing back in Blender (ms)", default=0.0)
+
+
+class LucentObjectSettings(bpy.types.PropertyGroup):
+    enabled: BoolProperty(
+        name="Enable Lucent", description="Bake translucency for this mesh object", default=False)
+    use_scene_quality: BoolProperty(
+        name="Scene Quality", description="Use the scene's quality preset; off: use this object's resolution",
+        default=True)
+    resolution: IntProperty(
+        name="Resolution", description="Voxels along this object's longest side (when not using the scene quality)",
+        default=64, min=8, max=1024, soft_max=256)
+    density_scale: FloatProperty(
+        name="Density", description="Multiplier of the material's extinction for this object",
+        default=1.0, min=0.0, soft_max=10.0)
+    last_message: StringProperty(
+        name="Status", description="Result or warning of this object's last bake", default="")
+
+
+classes = (LucentSceneSettings, LucentObjectSettings)
+
+
+def register_pointers():
+    bpy.types.Scene.lucent = PointerProperty(type=LucentSceneSettings, name="Lucent",
+                                             description="Lucent translucency settings of the scene")
+    bpy.types.Object.lucent = PointerProperty(type=LucentObjectSettings, name="Lucent",
+                                              description="Lucent translucency settings of the object")
+
+
+def unregister_pointers():
+    for owner in (bpy.types.Object, bpy.types.Scene):
+        if hasattr(owner, 'lucent'):
+            del owner.lucent

@@ -1,0 +1,642 @@
+"""Bake a frame range into per-frame caches (and optional VDB/EXR exports).
+
+The work lives in SequenceJob, a step function with no UI: prepare() checks everything that can
+fail before any frame is baked (objects, lights, settings, writable folders), step() bakes one
+frame, cancel() and finish() put the scene back. LUCENT_OT_bake_sequence is a thin modal shell
+around it (progress bar, status text, Esc cancels between frames or inside the engine via its
+progress callback); execute(), which is what runs in `blender -b` and from the CLI, drives the
+same steps synchronously. Tests call the step function directly.
+
+Core hooks. The add-on core owns gather, bridge and writeback; this module calls them through the
+small functions in the "hooks" section, which use the core's functions where they exist and a
+local stand-in otherwise (the stand-ins are marked; docs/caching.md lists the hooks).
+"""
+
+import os
+import time
+
+import numpy as np
+
+import bpy
+from bpy.props import BoolProperty, IntProperty, StringProperty
+
+from . import cache, export
+
+
+class JobError(Exception):
+    """A bake that cannot start or go on. code is the CLI's exit status (docs/cli.md)."""
+
+    def __init__(self, code, message):
+        super().__init__(message)
+        self.code = code
+
+
+# Exit codes shared with cli.py (docs/cli.md).
+EXIT_USAGE = 2          # bad arguments or settings
+EXIT_NO_OBJECTS = 3     # a named object is missing, or no object is enabled
+EXIT_NO_LIGHTS = 4      # no light in the scene
+EXIT_UNWRITABLE = 5     # output or cache folder cannot be written
+EXIT_BAKE = 6           # the engine failed on a frame
+EXIT_CANCELLED = 7      # cancelled (Esc, Ctrl-C)
+EXIT_INTERNAL = 10      # anything else
+
+
+# ---------------------------------------------------------------------------------------------
+# Hooks into the add-on core: gather (inputs), bridge (engine), writeback (attribute).
+
+from . import bridge, gather, writeback  # noqa: E402
+
+
+def native():
+    """The lucent_native module (through bridge, the only module that imports it)."""
+    return bridge.native()
+
+
+def enabled_objects(scene):
+    return gather.enabled_objects(scene)
+
+
+def gather_lights(scene, depsgraph):
+    """The scene's lights for the render (hide_render counts), as engine dicts; and notes."""
+    return gather.scene_lights(scene, depsgraph, for_render=True)
+
+
+def gather_object(scene, depsgraph, ob, lights, settings):
+    """gather.gather_object plus the UVs the EXR export needs.
+
+    Adds 'uv': float32 (T,3,2) per corner of 'uv_triangles' (T,3), vertex ids into 'points', or
+    None when the mesh has no UV map. Raises gather.GatherError.
+    """
+    job = gather.gather_object(ob, scene, depsgraph, lights=lights, settings=settings, for_render=True)
+    job["uv"], job["uv_triangles"] = None, None
+    return job
+
+
+def attach_uvs(job, ob, depsgraph):
+    """Fills job['uv'] and job['uv_triangles'] from the mesh whose vertices are job's points:
+    the evaluated mesh, or the original one where gather baked at the deform-only points."""
+    if job.get("mapping") == "evaluated":
+        owner = ob.evaluated_get(depsgraph)
+        me = owner.to_mesh()
+    else:
+        owner, me = None, ob.data
+    try:
+        me.calc_loop_triangles()
+        nt = len(me.loop_triangles)
+        layer = me.uv_layers.active
+        if layer is None or nt == 0:
+            return job
+        uv = np.empty(len(layer.data) * 2, np.float32)
+        layer.data.foreach_get("uv", uv)
+        loops = np.empty(nt * 3, np.int32)
+        me.loop_triangles.foreach_get("loops", loops)
+        verts = np.empty(nt * 3, np.int32)
+        me.loop_triangles.foreach_get("vertices", verts)
+        job["uv"] = uv.reshape(-1, 2)[loops.reshape(-1, 3)]
+        job["uv_triangles"] = verts.reshape(-1, 3)
+    finally:
+        if owner is not None:
+            owner.to_mesh_clear()
+    return job
+
+
+def bake_settings(context, ob, overrides=None):
+    """gather.bake_settings with the add-on preferences, then overrides. Raises JobError(EXIT_USAGE)."""
+    s = gather.bake_settings(context.scene, ob, cache.preferences(context))
+    for k, v in (overrides or {}).items():
+        if v is not None:
+            s[k] = v
+    validate_settings(s)
+    return s
+
+
+def validate_settings(s):
+    """Raises JobError(EXIT_USAGE) for settings the engine would refuse, before any bake runs."""
+    def bad(msg):
+        raise JobError(EXIT_USAGE, f"bad settings: {msg}")
+    r = s.get("resolution")
+    if not isinstance(r, (int, np.integer)) or not 4 <= int(r) <= 2048:
+        bad(f"resolution must be an integer in [4, 2048], got {r!r}")
+    if s.get("backend") not in ("cpu", "gpu"):
+        bad(f"backend must be 'cpu' or 'gpu', got {s.get('backend')!r}")
+    if s.get("connectivity") not in (6, 18, 26):
+        bad(f"connectivity must be 6, 18 or 26, got {s.get('connectivity')!r}")
+    if not isinstance(s.get("rsm_factor"), (int, np.integer)) or not 1 <= s["rsm_factor"] <= 16:
+        bad(f"rsm_factor must be an integer in [1, 16], got {s.get('rsm_factor')!r}")
+    if s.get("model") not in ("paper", "calibrated"):
+        bad(f"model must be 'paper' or 'calibrated', got {s.get('model')!r}")
+
+
+def bake_native(job, settings, return_volume=False, progress=None):
+    """Runs the engine on one gathered object (bridge.bake). Returns the engine's dict."""
+    try:
+        return bridge.bake(job, settings, progress=progress, return_volume=return_volume)
+    except bridge.Cancelled as e:
+        raise JobError(EXIT_CANCELLED, f"cancelled: {e}") from None
+
+
+def write_radiance(ob, radiance):
+    """writeback.write_radiance onto ob's mesh; False (nothing written) when the counts differ."""
+    try:
+        writeback.write_radiance(ob.data, radiance)
+    except writeback.WritebackError:
+        return False
+    return True
+
+
+class _LivePreviewOff:
+    """Turns the core's live preview off while the job moves the frame (it would rebake each frame)."""
+
+    NAMES = ("live_preview", "use_live_preview", "live")
+
+    def __init__(self, scene):
+        self.settings = getattr(scene, "lucent", None)
+        self.saved = {}
+
+    def __enter__(self):
+        # Raw ID-property writes: the property's update callback (which registers the live
+        # handlers) must not run for a change that is undone when the job ends.
+        for n in self.NAMES:
+            if self.settings is not None and isinstance(getattr(self.settings, n, None), bool):
+                self.saved[n] = getattr(self.settings, n)
+                self.settings[n] = False
+        cache._state["busy"] = True
+        return self
+
+    def __exit__(self, *exc):
+        for n, v in self.saved.items():
+            self.settings[n] = v
+        cache._state["busy"] = False
+        return False
+
+
+def input_key(job, settings):
+    """The cache key of one object's bake: gather.input_hash (geometry, lights, media, settings)
+    salted with the engine's version and the cache format."""
+    try:
+        version = native().__version__
+    except Exception:
+        version = "?"
+    base = job.get("hash") or gather.input_hash(job, settings)
+    return cache.input_hash(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int32),
+                            {"gather": base, "engine": version})
+
+
+# ---------------------------------------------------------------------------------------------
+# Playback (called by cache.on_frame_change_post).
+
+def apply_cache(context, scene, depsgraph, root, frame, objects=None):
+    """Writes the cached radiance of frame onto each object; returns {object name: status}.
+
+    status is cache.lookup's ('hit', 'stale', 'topology', 'missing', 'corrupt'), 'mismatch' when
+    the attribute could not be written, or 'error: ...' when the object cannot be gathered.
+    """
+    report = {}
+    obs = objects if objects is not None else enabled_objects(scene)
+    if not obs:
+        return report
+    lights, _ = gather_lights(scene, depsgraph)
+    for ob in obs:
+        try:
+            settings = bake_settings(context, ob)
+            job = gather_object(scene, depsgraph, ob, lights, settings)
+        except (gather.GatherError, JobError) as e:
+            report[ob.name] = f"error: {e}"
+            continue
+        rad, status = cache.lookup(root, ob.name, frame, key=input_key(job, settings), num_points=job["num_points"])
+        if status == "hit" and not write_radiance(ob, rad):
+            status = "mismatch"
+        report[ob.name] = status
+    return report
+
+
+# ---------------------------------------------------------------------------------------------
+# The job.
+
+def parse_frames(text):
+    """'1-24', '5', '1-10,20-24' -> sorted unique frames. Raises JobError(EXIT_USAGE)."""
+    frames = set()
+    for part in str(text).split(","):
+        part = part.strip()
+        try:
+            if "-" in part[1:]:
+                i = part.index("-", 1)
+                a, b = int(part[:i]), int(part[i + 1:])
+                if b < a:
+                    raise ValueError
+                frames.update(range(a, b + 1))
+            else:
+                frames.add(int(part))
+        except ValueError:
+            raise JobError(EXIT_USAGE, f"bad frame range '{part}' (use A-B, A or A-B,C-D)") from None
+    if not frames or len(frames) > 1_000_000:
+        raise JobError(EXIT_USAGE, f"bad frame range '{text}'")
+    return sorted(frames)
+
+
+def chunk_frames(frames, chunk):
+    """The k-th of n contiguous, near-equal parts of frames ('2/4': the second quarter)."""
+    try:
+        k, n = (int(x) for x in str(chunk).split("/"))
+    except ValueError:
+        raise JobError(EXIT_USAGE, f"bad chunk '{chunk}' (use K/N, 1 <= K <= N)") from None
+    if not 1 <= k <= n:
+        raise JobError(EXIT_USAGE, f"bad chunk '{chunk}' (use K/N, 1 <= K <= N)")
+    m = len(frames)
+    return frames[(k - 1) * m // n:k * m // n]
+
+
+class SequenceJob:
+    """Bakes frames into the cache folder, one frame per step().
+
+    frames: list of frame numbers. objects: names (None: every enabled mesh). cache_root: the
+    cache folder (None: cache.cache_dir). export_dir: where VDB/EXR sequences go (None: cache_root).
+    overrides: bake settings that win over the objects' (e.g. resolution, backend).
+    reuse: skip objects whose cache entry already holds the same input hash.
+    baker: callable(job, settings, return_volume, progress) -> bake dict (default: bridge.bake).
+    """
+
+    def __init__(self, context, frames, objects=None, cache_root=None, export_dir=None, vdb=False, exr=False,
+                 exr_size=256, overrides=None, reuse=True, baker=None, write_current=True):
+        self.context = context
+        self.scene = context.scene
+        self.frames = list(frames)
+        self.object_names = list(objects) if objects else None
+        self.cache_root = cache_root
+        self.export_dir = export_dir
+        self.vdb, self.exr, self.exr_size = vdb, exr, int(exr_size)
+        self.overrides = dict(overrides or {})
+        self.reuse = reuse
+        self.baker = baker or bake_native
+        self.write_current = write_current
+        self.index = 0
+        self.cancel_requested = False
+        self.records = []        # one dict per baked frame: timings and statuses
+        self.warnings = []
+        self.objects = []
+        self.settings = {}
+        self._frame_saved = None
+        self._live = None
+
+    # -- before anything is baked: every check that can fail ----------------------------------
+    def prepare(self):
+        scene = self.scene
+        if not self.frames:
+            raise JobError(EXIT_USAGE, "no frames to bake")
+        if self.object_names:
+            missing = [n for n in self.object_names if n not in scene.objects]
+            if missing:
+                raise JobError(EXIT_NO_OBJECTS, f"object(s) not in scene '{scene.name}': {', '.join(missing)}")
+            obs = [scene.objects[n] for n in self.object_names]
+            not_mesh = [o.name for o in obs if o.type != "MESH"]
+            if not_mesh:
+                raise JobError(EXIT_NO_OBJECTS, f"not mesh objects: {', '.join(not_mesh)}")
+        else:
+            obs = enabled_objects(scene)
+            if not obs:
+                raise JobError(EXIT_NO_OBJECTS, "no object has Lucent enabled (Object > Lucent > Enabled)")
+        self.objects = obs
+        owners = {}
+        for o in obs:
+            owners.setdefault(o.data.name, []).append(o.name)
+        for mesh, names in owners.items():
+            if len(names) > 1:
+                # Each object gets its own cache entry; the shared mesh can show only one of them.
+                self.warnings.append(f"objects {', '.join(names)} share the mesh '{mesh}': each is cached, but "
+                                     f"playback shows '{names[-1]}' on all (make them single user)")
+        lights, notes = gather_lights(scene, self.context.evaluated_depsgraph_get())
+        if not lights:
+            raise JobError(EXIT_NO_LIGHTS, f"scene '{scene.name}' has no usable light for the render"
+                                           f"{': ' + '; '.join(notes) if notes else ''}")
+        self.settings = {o.name: bake_settings(self.context, o, self.overrides) for o in obs}
+        if self.cache_root is None:
+            self.cache_root = cache.cache_dir(self.context)
+        if self.export_dir is None:
+            self.export_dir = self.cache_root
+        for folder in {self.cache_root, self.export_dir}:
+            try:
+                cache.check_writable(folder)
+            except cache.CacheError as e:
+                raise JobError(EXIT_UNWRITABLE, str(e)) from None
+        if self.vdb or self.exr:
+            export.check_available(vdb=self.vdb, exr=self.exr)
+        if any(s.get("backend") == "gpu" for s in self.settings.values()):
+            try:
+                native().gpu_info()
+            except Exception as e:  # RuntimeError from the engine: no GL 4.3 compute here
+                raise JobError(EXIT_USAGE, f"the GPU backend is not available here: {e}") from None
+        self._frame_saved = (scene.frame_current, scene.frame_subframe)
+        self._live = _LivePreviewOff(scene).__enter__()
+        return self
+
+    @property
+    def done(self):
+        return self.index >= len(self.frames)
+
+    @property
+    def fraction(self):
+        return self.index / max(len(self.frames), 1)
+
+    def _progress(self, obj_index):
+        """The engine's progress callback: True cancels inside the engine."""
+        n_obj = max(len(self.objects), 1)
+
+        def cb(f):
+            self.frame_fraction = (obj_index + f) / n_obj
+            return self.cancel_requested
+
+        return cb
+
+    # -- one frame ----------------------------------------------------------------------------
+    def step(self):
+        """Bakes the next frame for every object, writes its files and then its manifest.
+
+        Returns the frame's record. Raises JobError(EXIT_CANCELLED) when cancelled inside the
+        engine and JobError(EXIT_BAKE) when the engine fails; the frame is then not cached.
+        """
+        if self.done:
+            return None
+        frame = self.frames[self.index]
+        t0 = time.perf_counter()
+        self.scene.frame_set(frame)
+        depsgraph = self.context.evaluated_depsgraph_get()
+        rec = {"frame": frame, "objects": {}, "stages_ms": {}}
+        stages = rec["stages_ms"]
+
+        def add(name, ms):
+            stages[name] = stages.get(name, 0.0) + ms
+
+        add("frame_set_ms", (time.perf_counter() - t0) * 1e3)
+        t = time.perf_counter()
+        lights, notes = gather_lights(self.scene, depsgraph)
+        add("gather_ms", (time.perf_counter() - t) * 1e3)
+        if not lights:
+            raise JobError(EXIT_NO_LIGHTS, f"frame {frame}: no usable light ({'; '.join(notes) or 'none in the scene'})")
+        entries = {}
+        written = []
+        try:
+            for i, ob in enumerate(self.objects):
+                t = time.perf_counter()
+                settings = self.settings[ob.name]
+                try:
+                    job = gather_object(self.scene, depsgraph, ob, lights, settings)
+                except gather.GatherError as e:
+                    raise JobError(EXIT_BAKE, f"frame {frame}: {e}") from None
+                for note in job.get("notes", ()):
+                    if note not in self.warnings:
+                        self.warnings.append(note)
+                key = input_key(job, settings)
+                n = int(job["num_points"])
+                add("gather_ms", (time.perf_counter() - t) * 1e3)
+                if self.reuse and not (self.vdb or self.exr):
+                    rad, status = cache.lookup(self.cache_root, ob.name, frame, key=key, num_points=n)
+                    if status == "hit":
+                        doc = cache.read_manifest(self.cache_root, frame)
+                        entries[ob.name] = doc["objects"][ob.name]
+                        rec["objects"][ob.name] = {"status": "reused", "points": n}
+                        continue
+                try:
+                    res = self.baker(job, settings, return_volume=self.vdb, progress=self._progress(i))
+                except JobError:
+                    raise
+                except Exception as e:
+                    if self.cancel_requested or type(e).__name__ in ("Cancelled", "KeyboardInterrupt"):
+                        raise JobError(EXIT_CANCELLED, f"cancelled at frame {frame}") from None
+                    raise JobError(EXIT_BAKE, f"frame {frame}, object '{ob.name}': {e}") from None
+                for k, v in res.get("times", {}).items():
+                    add(k, float(v))
+                rad = np.asarray(res["radiance"], np.float32)
+                t = time.perf_counter()
+                entry = cache.write_object(self.cache_root, ob.name, frame, rad, key)
+                written.append(entry["file"])
+                add("cache_write_ms", (time.perf_counter() - t) * 1e3)
+                t = time.perf_counter()
+                if self.vdb:
+                    g = res["grid"]
+                    entry["grid"] = {"origin": [float(x) for x in g.origin], "voxel_size": float(g.voxel_size),
+                                     "shape": list(g.shape)}
+                    entry["vdb"] = os.path.relpath(
+                        export.write_vdb_frame(self.export_dir, ob.name, frame, res["volume"], g.origin, g.voxel_size,
+                                               solid=g.solid), self.cache_root)
+                if self.exr:
+                    attach_uvs(job, ob, depsgraph)
+                    if job.get("uv") is None:
+                        self.warnings.append(f"'{ob.name}' has no UV map; no EXR written")
+                    else:
+                        entry["exr"] = os.path.relpath(
+                            export.write_exr_frame(self.export_dir, ob.name, frame, job["uv"], job["uv_triangles"], rad,
+                                                   size=self.exr_size), self.cache_root)
+                if self.vdb or self.exr:
+                    add("export_ms", (time.perf_counter() - t) * 1e3)
+                entries[ob.name] = entry
+                rec["objects"][ob.name] = {"status": "baked", "points": n,
+                                           "max": float(rad.max()) if rad.size else 0.0}
+        except BaseException:
+            # No manifest for this frame: its object files are not a cache. Remove them.
+            for rel in written:
+                try:
+                    os.unlink(os.path.join(self.cache_root, rel))
+                except OSError:
+                    pass
+            raise
+        t = time.perf_counter()
+        cache.write_manifest(self.cache_root, frame, entries,
+                             info={"scene": self.scene.name, "stages_ms": stages})
+        add("manifest_ms", (time.perf_counter() - t) * 1e3)
+        rec["total_ms"] = (time.perf_counter() - t0) * 1e3
+        self.records.append(rec)
+        self.index += 1
+        return rec
+
+    def run(self):
+        """Every remaining step, synchronously (execute(), the CLI)."""
+        try:
+            while not self.done:
+                if self.cancel_requested:
+                    raise JobError(EXIT_CANCELLED, "cancelled")
+                self.step()
+        except KeyboardInterrupt:
+            self.cancel()
+            raise JobError(EXIT_CANCELLED, "cancelled (interrupt)") from None
+        except BaseException:
+            self.cancel()
+            raise
+        self.finish()
+        return self.records
+
+    # -- leaving ------------------------------------------------------------------------------
+    def _restore(self):
+        if self.records and self.cache_root:
+            cache.remember(self.scene, self.cache_root)
+        if self._live is not None:
+            self._live.__exit__(None, None, None)
+            self._live = None
+        if self._frame_saved is not None:
+            f, sub = self._frame_saved
+            self._frame_saved = None
+            self.scene.frame_set(f, subframe=sub)
+
+    def cancel(self):
+        """Stops after the frames done so far; they stay cached, the frame in progress does not."""
+        self.cancel_requested = True
+        self._restore()
+
+    def finish(self):
+        """Restores the frame and shows the cached result of the current frame."""
+        self._restore()
+        if self.write_current:
+            try:
+                dg = self.context.evaluated_depsgraph_get()
+                self.playback = apply_cache(self.context, self.scene, dg, self.cache_root, self.scene.frame_current,
+                                            objects=self.objects)
+                bad = {k: v for k, v in self.playback.items() if v not in ("hit", "missing")}
+                for k, v in bad.items():
+                    self.warnings.append(f"'{k}' at frame {self.scene.frame_current}: cache {v}")
+            except Exception as e:
+                self.warnings.append(f"could not show the cached frame: {e}")
+
+    def summary(self):
+        totals = {}
+        for r in self.records:
+            for k, v in r["stages_ms"].items():
+                totals[k] = totals.get(k, 0.0) + v
+        return {"frames": [r["frame"] for r in self.records], "objects": [o.name for o in self.objects],
+                "cache": self.cache_root, "per_frame": self.records,
+                "stage_totals_ms": {k: round(v, 3) for k, v in totals.items()}, "warnings": self.warnings}
+
+
+# ---------------------------------------------------------------------------------------------
+# The operator.
+
+class LUCENT_OT_bake_sequence(bpy.types.Operator):
+    """Bake Lucent radiance for a frame range into the cache folder (Esc cancels)"""
+
+    bl_idname = "lucent.bake_sequence"
+    bl_label = "Bake Lucent Sequence"
+    bl_options = {"REGISTER"}
+
+    frame_start: IntProperty(name="Start", description="First frame to bake", default=1)
+    frame_end: IntProperty(name="End", description="Last frame to bake (inclusive)", default=250)
+    use_scene_range: BoolProperty(name="Scene Range", description="Bake the scene's frame range instead of Start/End",
+                                  default=False)
+    export_vdb: BoolProperty(name="Export OpenVDB", description="Also write the radiance volume per frame as .vdb",
+                             default=False)
+    export_exr: BoolProperty(name="Export OpenEXR", description="Also write a UV-space radiance texture per frame",
+                             default=False)
+    cache_folder: StringProperty(name="Cache Folder", subtype="DIR_PATH", default="",
+                                 description="Folder for the caches (empty: the add-on preference or //lucent_cache/)")
+
+    _job = None
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and context.mode == "OBJECT"
+
+    @classmethod
+    def register(cls):
+        # Registered through the core's classes tuple; the playback handler comes with it.
+        cache.register_handlers()
+
+    @classmethod
+    def unregister(cls):
+        cache.unregister_handlers()
+
+    def _make_job(self, context):
+        if self.use_scene_range:
+            a, b = context.scene.frame_start, context.scene.frame_end
+        else:
+            a, b = self.frame_start, self.frame_end
+        if b < a:
+            raise JobError(EXIT_USAGE, f"frame_end ({b}) is before frame_start ({a})")
+        root = bpy.path.abspath(self.cache_folder) if self.cache_folder else None
+        return SequenceJob(context, range(a, b + 1), cache_root=root and cache.cache_dir(context, root),
+                           vdb=self.export_vdb, exr=self.export_exr).prepare()
+
+    def execute(self, context):
+        try:
+            job = self._make_job(context)
+            wm = context.window_manager
+            wm.progress_begin(0, len(job.frames))
+            try:
+                while not job.done:
+                    job.step()
+                    wm.progress_update(job.index)
+                job.finish()
+            except BaseException:
+                job.cancel()
+                raise
+            finally:
+                wm.progress_end()
+        except JobError as e:
+            self.report({"WARNING" if e.code == EXIT_CANCELLED else "ERROR"}, str(e))
+            return {"CANCELLED"}
+        for w in job.warnings:
+            self.report({"WARNING"}, w)
+        self.report({"INFO"}, f"Lucent: baked {len(job.records)} frames into {job.cache_root}")
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        try:
+            self._job = self._make_job(context)
+        except JobError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, len(self._job.frames))
+        self._timer = wm.event_timer_add(0.01, window=context.window)
+        wm.modal_handler_add(self)
+        self._status(context)
+        return {"RUNNING_MODAL"}
+
+    def _status(self, context, text=None):
+        job = self._job
+        if text is None and job is not None and not job.done:
+            text = f"Lucent: baking frame {job.frames[job.index]} ({job.index + 1}/{len(job.frames)}), Esc to cancel"
+        if context.workspace is not None:
+            context.workspace.status_text_set(text)
+
+    def _end(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        self._status(context, None)
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        job = self._job
+        if event.type == "ESC":
+            job.cancel()
+            self._end(context)
+            self.report({"WARNING"}, f"Lucent: cancelled; {len(job.records)} frames cached")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            job.step()
+        except JobError as e:
+            job.cancel()
+            self._end(context)
+            self.report({"WARNING" if e.code == EXIT_CANCELLED else "ERROR"}, str(e))
+            return {"CANCELLED"}
+        except Exception as e:
+            job.cancel()
+            self._end(context)
+            self.report({"ERROR"}, f"Lucent: {type(e).__name__}: {e}")
+            return {"CANCELLED"}
+        context.window_manager.progress_update(job.index)
+        if job.done:
+            job.finish()
+            self._end(context)
+            for w in job.warnings:
+                self.report({"WARNING"}, w)
+            self.report({"INFO"}, f"Lucent: baked {len(job.records)} frames into {job.cache_root}")
+            return {"FINISHED"}
+        self._status(context)
+        return {"RUNNING_MODAL"}
+
+
+classes = (LUCENT_OT_bake_sequence,)

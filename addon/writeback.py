@@ -1,0 +1,218 @@
+"""Engine results -> Blender data: the point attribute and the preview node group.
+
+  * write_radiance: POINT-domain FLOAT_COLOR attribute 'lucent_radiance' on the object's mesh,
+    linear, in the units of an Emission shader of strength 1. Called only after every object of
+    the frame baked, so a failed or cancelled bake writes nothing.
+  * preview_enable / preview_disable: put a 'Lucent Preview' group node between the active output's
+    Surface and whatever fed it, adding the attribute as emission. Disabling reconnects the original
+    link and removes the node: the material is left as it was.
+"""
+
+import bpy
+import numpy as np
+
+ATTRIBUTE = 'lucent_radiance'
+GROUP = 'Lucent Preview'
+NODE_NAME = 'Lucent Preview'
+# Custom properties that remember how the material was wired before the preview was inserted.
+KEY_FROM_NODE = 'lucent_from_node'
+KEY_FROM_SOCKET = 'lucent_from_socket'
+KEY_OUTPUT = 'lucent_output'
+KEY_ADDED_MATERIAL = 'lucent_added_material'
+
+
+class WritebackError(ValueError):
+    """The result does not fit the mesh (a changed vertex count): nothing was written."""
+
+
+def write_radiance(mesh, radiance):
+    """radiance: (N,3) or (N,4) float, N == len(mesh.vertices). Replaces the attribute."""
+    r = np.asarray(radiance, dtype=np.float32)
+    n = len(mesh.vertices)
+    if r.ndim != 2 or r.shape[0] != n or r.shape[1] not in (3, 4):
+        raise WritebackError(f"mesh '{mesh.name}' has {n} vertices but the bake returned {r.shape}; not written")
+    if not np.isfinite(r).all():
+        raise WritebackError(f"the bake of mesh '{mesh.name}' returned non-finite values; not written")
+    rgba = np.ones((n, 4), np.float32)
+    rgba[:, :3] = np.maximum(r[:, :3], 0.0)
+    attr = mesh.attributes.get(ATTRIBUTE)
+    if attr is not None and (attr.domain != 'POINT' or attr.data_type != 'FLOAT_COLOR'):
+        mesh.attributes.remove(attr)
+        attr = None
+    if attr is None:
+        attr = mesh.attributes.new(ATTRIBUTE, 'FLOAT_COLOR', 'POINT')
+    attr.data.foreach_set('color', rgba.ravel())
+    mesh.update()
+    return attr
+
+
+def read_radiance(mesh):
+    """(N,3) float32 of the attribute, or None."""
+    attr = mesh.attributes.get(ATTRIBUTE)
+    if attr is None or attr.domain != 'POINT':
+        return None
+    buf = np.empty(len(mesh.vertices) * 4, np.float32)
+    attr.data.foreach_get('color', buf)
+    return buf.reshape(-1, 4)[:, :3].copy()
+
+
+def remove_radiance(mesh):
+    attr = mesh.attributes.get(ATTRIBUTE)
+    if attr is not None:
+        mesh.attributes.remove(attr)
+
+
+# ---------------------------------------------------------------------------------------------
+# Preview node group
+
+def _new_socket(tree, in_out, socket_type, name):
+    # Blender 4.0 replaced tree.inputs/outputs with tree.interface.
+    if hasattr(tree, 'interface'):
+        return tree.interface.new_socket(name=name, in_out=in_out, socket_type=socket_type)
+    coll = tree.inputs if in_out == 'INPUT' else tree.outputs
+    return coll.new(socket_type, name)
+
+
+def preview_group():
+    """The shared 'Lucent Preview' node group: Shader in -> Shader + Emission(attribute * Strength)."""
+    g = bpy.data.node_groups.get(GROUP)
+    if g is not None and g.bl_idname == 'ShaderNodeTree':
+        return g
+    g = bpy.data.node_groups.new(GROUP, 'ShaderNodeTree')
+    _new_socket(g, 'INPUT', 'NodeSocketShader', 'Shader')
+    s = _new_socket(g, 'INPUT', 'NodeSocketFloat', 'Strength')
+    s.default_value = 1.0
+    s.min_value = 0.0
+    _new_socket(g, 'OUTPUT', 'NodeSocketShader', 'Shader')
+    n = g.nodes
+    gi = n.new('NodeGroupInput')
+    gi.location = (-500, 0)
+    go = n.new('NodeGroupOutput')
+    go.location = (300, 0)
+    attr = n.new('ShaderNodeAttribute')
+    attr.attribute_type = 'GEOMETRY'
+    attr.attribute_name = ATTRIBUTE
+    attr.location = (-300, -150)
+    em = n.new('ShaderNodeEmission')
+    em.location = (-100, -150)
+    add = n.new('ShaderNodeAddShader')
+    add.location = (100, 0)
+    g.links.new(attr.outputs['Color'], em.inputs['Color'])
+    g.links.new(gi.outputs['Strength'], em.inputs['Strength'])
+    g.links.new(gi.outputs['Shader'], add.inputs[0])
+    g.links.new(em.outputs['Emission'], add.inputs[1])
+    g.links.new(add.outputs['Shader'], go.inputs['Shader'])
+    return g
+
+
+def _output_node(tree):
+    outs = [n for n in tree.nodes if n.bl_idname == 'ShaderNodeOutputMaterial']
+    for n in outs:
+        if n.is_active_output:
+            return n
+    return outs[0] if outs else None
+
+
+def material_has_preview(material):
+    return bool(material and material.node_tree and material.node_tree.nodes.get(NODE_NAME))
+
+
+def preview_enable_material(material, strength=1.0):
+    """Insert the group into one material (idempotent). Returns True if it changed the material."""
+    if material is None:
+        return False
+    if not material.use_nodes:
+        material.use_nodes = True
+    tree = material.node_tree
+    node = tree.nodes.get(NODE_NAME)
+    if node is not None:
+        node.inputs['Strength'].default_value = strength
+        return False
+    out = _output_node(tree)
+    if out is None:
+        out = tree.nodes.new('ShaderNodeOutputMaterial')
+    surface = out.inputs['Surface']
+    node = tree.nodes.new('ShaderNodeGroup')
+    node.node_tree = preview_group()
+    node.name = NODE_NAME
+    node.label = NODE_NAME
+    node.location = (out.location.x, out.location.y + 200)
+    node.inputs['Strength'].default_value = strength
+    node[KEY_OUTPUT] = out.name
+    if surface.is_linked:
+        link = surface.links[0]
+        node[KEY_FROM_NODE] = link.from_node.name
+        node[KEY_FROM_SOCKET] = link.from_socket.identifier
+        tree.links.new(link.from_socket, node.inputs['Shader'])
+    tree.links.new(node.outputs['Shader'], surface)
+    return True
+
+
+def preview_disable_material(material):
+    """Remove the group and restore the original link. Returns True if it changed the material."""
+    if material is None or material.node_tree is None:
+        return False
+    tree = material.node_tree
+    node = tree.nodes.get(NODE_NAME)
+    if node is None:
+        return False
+    out = tree.nodes.get(node.get(KEY_OUTPUT, '')) or _output_node(tree)
+    from_node = tree.nodes.get(node.get(KEY_FROM_NODE, ''))
+    src = None
+    # Prefer the socket that feeds the group now (the user may have rewired it), else the stored one.
+    if node.inputs['Shader'].is_linked:
+        src = node.inputs['Shader'].links[0].from_socket
+    elif from_node is not None:
+        ident = node.get(KEY_FROM_SOCKET, '')
+        src = next((s for s in from_node.outputs if s.identifier == ident), None)
+    feeds_output = out is not None and any(l.to_node == out for l in node.outputs['Shader'].links)
+    tree.nodes.remove(node)
+    if out is not None and src is not None and feeds_output:
+        tree.links.new(src, out.inputs['Surface'])
+    return True
+
+
+def preview_enable(ob, strength=1.0):
+    """Insert the preview into every material of ob (adds one material if it has none)."""
+    changed = False
+    if not ob.material_slots or all(s.material is None for s in ob.material_slots):
+        mat = bpy.data.materials.new(f"{ob.name} Lucent")
+        mat.use_nodes = True
+        mat[KEY_ADDED_MATERIAL] = True
+        if ob.material_slots:
+            ob.material_slots[0].material = mat
+        else:
+            ob.data.materials.append(mat)
+        ob[KEY_ADDED_MATERIAL] = mat.name
+        changed = True
+    for slot in ob.material_slots:
+        changed |= preview_enable_material(slot.material, strength)
+    return changed
+
+
+def preview_disable(ob):
+    """Remove the preview from ob's materials and the material it added, if any."""
+    changed = False
+    for slot in ob.material_slots:
+        changed |= preview_disable_material(slot.material)
+    added = ob.get(KEY_ADDED_MATERIAL)
+    if added:
+        mat = bpy.data.materials.get(added)
+        if mat is not None and mat.get(KEY_ADDED_MATERIAL):
+            # Remove the slot we added (Mesh.materials.pop leaves the object's slot count stale).
+            for i in reversed(range(len(ob.material_slots))):
+                if ob.material_slots[i].material == mat:
+                    ob.active_material_index = i
+                    with bpy.context.temp_override(object=ob):
+                        bpy.ops.object.material_slot_remove()
+            if mat.users == 0:
+                bpy.data.materials.remove(mat)
+        del ob[KEY_ADDED_MATERIAL]
+        changed = True
+    return changed
+
+
+def remove_preview_group():
+    g = bpy.data.node_groups.get(GROUP)
+    if g is not None and g.users == 0:
+        bpy.data.node_groups.remove(g)

@@ -1,0 +1,23 @@
+// Edge topology of a triangle mesh as indexed: no vertices are merged, so two triangles share an
+// edge only when they use the same two vertex indices.
+#pragma once
+
+#include <cstdint>
+
+#include "lucent/mesh.h"
+
+namespace lucent {
+
+struct EdgeCounts {
+  std::int64_t edges = 0;         // distinct undirected edges
+  std::int64_t boundary = 0;      // edges used by exactly one triangle (holes)
+  std::int64_t non_manifold = 0;  // edges used by three or more triangles
+  bool closed() const { return edges > 0 && boundary == 0 && non_manifold == 0; }
+};
+
+// Counts the edges of a validated mesh (validate_mesh). Triangles that repeat a vertex index are
+// degenerate and ignored; zero-area triangles with three distinct indices count. O(T) time and
+// about 16 bytes per triangle of scratch memory.
+EdgeCounts count_edges(const MeshView& mesh);
+
+}  // namespace lucent

@@ -1,0 +1,79 @@
+// Shared by C++ (native/src/gpu) and GLSL (shaders/*.comp): binding indices and the layouts of the
+// uniform blocks, written in the common subset of both languages. Every block holds 4-byte scalars
+// only, so std140 packs them exactly like the C++ struct (size a multiple of 16, checked in C++).
+#ifdef __cplusplus
+#pragma once
+#include <cstdint>
+namespace lucent::gpu::shared {
+typedef std::int32_t lu_int;
+typedef std::uint32_t lu_uint;
+typedef float lu_float;
+#define LUCENT_BLOCK(name, members) struct name { members };
+#else
+#define lu_int int
+#define lu_uint uint
+#define lu_float float
+#define LUCENT_BLOCK(name, members) layout(std140, binding = LUCENT_BIND_PARAMS) uniform name { members } P;
+#endif
+
+// Uniform block binding (every stage has exactly one parameter block).
+#define LUCENT_BIND_PARAMS 0
+
+// Shader storage bindings.
+#define LUCENT_BIND_DIST 0      // float[count]: path values n(v) of one channel, +inf = none
+#define LUCENT_BIND_HALFCOST 1  // float[count]: voxel_size * sigma / 2 of one channel, < 0 outside the mask
+#define LUCENT_BIND_ACTIVE 2    // uint[tiles]: tile must be relaxed in this pass
+#define LUCENT_BIND_NEXT 3      // uint[tiles]: tile must be relaxed in the next pass
+#define LUCENT_BIND_COUNTER 4   // uint[1]: tiles that changed in this pass
+#define LUCENT_BIND_FIELD 5     // float[count*C]: a channels-last voxel field (radiance)
+#define LUCENT_BIND_VALID 6     // uint[count]: voxel may be sampled (0/1)
+#define LUCENT_BIND_POINTS 7    // float[3*P]: world-space sample points
+#define LUCENT_BIND_OUT 8       // float[...]: output of a stage
+#define LUCENT_BIND_FT 9        // float[count]: exit transmittance per voxel (several media)
+
+#define LUCENT_LINEAR_GROUP 256  // local size of the one-dimensional stages
+
+// Relaxation tiles (block fast-iterative method): TILE^3 voxels per work group, one invocation per
+// voxel, with a one-voxel halo in shared memory.
+#define LUCENT_TILE 8
+#define LUCENT_TILE_HALO (LUCENT_TILE + 2)
+#define LUCENT_MAX_LOCAL_ITERATIONS 64
+
+// paths_mark.comp and paths_relax.comp (a GLSL stage defines LUCENT_STAGE_PATHS before the include).
+#if defined(__cplusplus) || defined(LUCENT_STAGE_PATHS)
+LUCENT_BLOCK(PathsParams,
+  lu_int nx; lu_int ny; lu_int nz; lu_int connectivity;
+  lu_int tiles_x; lu_int tiles_y; lu_int tiles_z; lu_int pad0;
+  lu_float cutoff; lu_float pad1; lu_float pad2; lu_float pad3;)
+#endif
+
+// radiance.comp: Eq. 1 on one channel of the path field, written into a channels-last field.
+#if defined(__cplusplus) || defined(LUCENT_STAGE_RADIANCE)
+LUCENT_BLOCK(RadianceParams,
+  lu_uint count; lu_int channels; lu_int channel; lu_int ft_per_voxel;
+  lu_float ft; lu_float pad0; lu_float pad1; lu_float pad2;)
+#endif
+
+// sample.comp: renormalized trilinear sampling of a channels-last field at points (radiance.h).
+#if defined(__cplusplus) || defined(LUCENT_STAGE_SAMPLE)
+LUCENT_BLOCK(SampleParams,
+  lu_int nx; lu_int ny; lu_int nz; lu_int channels;
+  lu_uint num_points; lu_float origin_x; lu_float origin_y; lu_float origin_z;
+  lu_float voxel_size; lu_float pad0; lu_float pad1; lu_float pad2;)
+#endif
+
+#if !defined(__cplusplus) && defined(LUCENT_STAGE_PATHS)
+// True when the voxel at local tile coordinates l lies on the side of its tile that faces the
+// neighbour tile at offset o (each component -1, 0 or 1): only then is it in that tile's halo.
+bool lucent_on_side(ivec3 o, ivec3 l) {
+  for (int a = 0; a < 3; ++a) {
+    if (o[a] < 0 && l[a] != 0) return false;
+    if (o[a] > 0 && l[a] != LUCENT_TILE - 1) return false;
+  }
+  return true;
+}
+#endif
+
+#ifdef __cplusplus
+}  // namespace lucent::gpu::shared
+#endif

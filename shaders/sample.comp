@@ -1,0 +1,83 @@
+#version 430
+// Sampling of a channels-last voxel field at world points (radiance.h, sample_points): trilinear
+// between voxel centres over the corners with valid != 0, renormalized by their weights; with no
+// valid corner, the nearest valid voxel centre within two voxels (ties: lowest index); else 0.
+// One invocation per point. valid is one byte per voxel, packed four to a uint.
+#define LUCENT_STAGE_SAMPLE
+#include "lucent_shared.h"
+
+layout(local_size_x = LUCENT_LINEAR_GROUP) in;
+
+layout(std430, binding = LUCENT_BIND_FIELD) readonly buffer Field { float field[]; };
+layout(std430, binding = LUCENT_BIND_VALID) readonly buffer Valid { uint valid_bytes[]; };
+layout(std430, binding = LUCENT_BIND_POINTS) readonly buffer Points { float points[]; };
+layout(std430, binding = LUCENT_BIND_OUT) writeonly buffer Out { float result[]; };
+
+bool valid_at(ivec3 c) {
+  if (any(lessThan(c, ivec3(0))) || c.x >= P.nx || c.y >= P.ny || c.z >= P.nz) return false;
+  uint v = uint((c.x * P.ny + c.y) * P.nz + c.z);
+  return ((valid_bytes[v >> 2] >> ((v & 3u) * 8u)) & 0xFFu) != 0u;
+}
+
+int index_of(ivec3 c) { return (c.x * P.ny + c.y) * P.nz + c.z; }
+
+void main() {
+  uint q = gl_GlobalInvocationID.x;
+  if (q >= P.num_points) return;
+  int C = P.channels;
+  for (int c = 0; c < C; ++c) result[q * uint(C) + uint(c)] = 0.0;
+  vec3 p = vec3(points[3 * q], points[3 * q + 1], points[3 * q + 2]);
+  if (any(isnan(p)) || any(isinf(p))) return;
+  vec3 origin = vec3(P.origin_x, P.origin_y, P.origin_z);
+  // Continuous voxel coordinate: voxel centres sit at integers (grid.h).
+  vec3 g = (p - origin) / P.voxel_size - 0.5;
+  if (any(greaterThan(abs(g), vec3(1e9)))) return;
+  vec3 f = floor(g);
+  ivec3 b = ivec3(f);
+  vec3 t = g - f;
+  float wsum = 0.0;
+  for (int corner = 0; corner < 8; ++corner) {
+    ivec3 o = ivec3(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
+    ivec3 c = b + o;
+    if (!valid_at(c)) continue;
+    vec3 wv = mix(1.0 - t, t, vec3(o));
+    float w = wv.x * wv.y * wv.z;
+    if (w <= 0.0) continue;
+    wsum += w;
+  }
+  if (wsum > 1e-9) {
+    for (int ch = 0; ch < C; ++ch) {
+      float acc = 0.0;
+      for (int corner = 0; corner < 8; ++corner) {
+        ivec3 o = ivec3(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
+        ivec3 c = b + o;
+        if (!valid_at(c)) continue;
+        vec3 wv = mix(1.0 - t, t, vec3(o));
+        float w = wv.x * wv.y * wv.z;
+        if (w <= 0.0) continue;
+        acc += w * field[index_of(c) * C + ch];
+      }
+      result[q * uint(C) + uint(ch)] = acc / wsum;
+    }
+    return;
+  }
+  ivec3 n = ivec3(floor(g + 0.5));
+  float h = P.voxel_size;
+  float best = 4.0 * h * h * (1.0 + 1e-6);
+  int pick = -1;
+  for (int i = n.x - 2; i <= n.x + 2; ++i)
+    for (int j = n.y - 2; j <= n.y + 2; ++j)
+      for (int k = n.z - 2; k <= n.z + 2; ++k) {
+        ivec3 c = ivec3(i, j, k);
+        if (!valid_at(c)) continue;
+        vec3 d = origin + (vec3(c) + 0.5) * h - p;
+        float d2 = dot(d, d);
+        int v = index_of(c);
+        if (d2 < best || (d2 == best && v < pick)) {
+          best = d2;
+          pick = v;
+        }
+      }
+  if (pick >= 0)
+    for (int ch = 0; ch < C; ++ch) result[q * uint(C) + uint(ch)] = field[pick * C + ch];
+}

@@ -1,0 +1,102 @@
+"""Fixtures for tests that run inside headless Blender (tests/blender/run.py).
+
+`lucent`: the add-on enabled once per session through addon_utils (as an artist's install does).
+`scene`: an empty scene for each test (objects, meshes, lights, materials removed; Lucent settings
+reset), so tests can share one Blender process."""
+
+import functools
+import os
+import sys
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@pytest.fixture(scope="session")
+def lucent():
+    import addon_utils
+    path = os.environ.get("LUCENT_ADDON_PATH", os.path.join(ROOT, "build", "addon"))
+    if not os.path.isdir(os.path.join(path, "lucent")):
+        pytest.fail(f"{path}/lucent is missing: run 'make build' first")
+    if path not in sys.path:
+        sys.path.insert(0, path)
+    mod = addon_utils.enable("lucent", default_set=True, handle_error=None)
+    assert mod is not None, "addon_utils.enable('lucent') failed"
+    yield mod
+    # test_register checks unregistering; leave it enabled for the rest of the session otherwise.
+
+
+def _clear():
+    for coll in (bpy.data.objects, bpy.data.meshes, bpy.data.lights, bpy.data.materials, bpy.data.cameras,
+                 bpy.data.armatures, bpy.data.node_groups, bpy.data.images, bpy.data.actions):
+        for idb in list(coll):
+            coll.remove(idb)
+
+
+@pytest.fixture
+def scene(lucent):
+    from lucent import handlers
+    _clear()
+    sc = bpy.context.scene
+    sc.unit_settings.scale_length = 1.0
+    sc.frame_set(1)
+    sc.render.engine = 'BLENDER_EEVEE'
+    if hasattr(sc, "lucent"):
+        sc.lucent["live_preview"] = False  # raw write: no update callback
+        sc.lucent.preset = 'DRAFT'
+    handlers.reset()
+    yield sc
+    if hasattr(sc, "lucent"):
+        sc.lucent["live_preview"] = False
+    handlers.reset()
+    _clear()
+
+
+def add_sun(name="sun", energy=10.0, rotation=(0.0, 0.0, 0.0)):
+    ld = bpy.data.lights.new(name, 'SUN')
+    ld.energy = energy
+    ob = bpy.data.objects.new(name, ld)
+    bpy.context.scene.collection.objects.link(ob)
+    ob.rotation_euler = rotation
+    return ob
+
+
+def translucent_material(name="wax", radius=(0.03, 0.015, 0.008), subsurface=1.0):
+    m = bpy.data.materials.new(name)
+    m.use_nodes = True
+    p = m.node_tree.nodes['Principled BSDF']
+    p.inputs['Subsurface'].default_value = subsurface
+    p.inputs['Subsurface Radius'].default_value = radius
+    return m
+
+
+def add_sphere(radius=0.05, location=(0.0, 0.0, 0.0), material=None, segments=16, rings=8):
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=radius, location=location, segments=segments, ring_count=rings)
+    ob = bpy.context.active_object
+    if material is not None:
+        ob.data.materials.append(material)
+    return ob
+
+
+@functools.lru_cache(maxsize=None)
+def engine_ready():
+    """False only while the engine's bake is still the placeholder that throws 'not implemented';
+    any other failure returns True so that the tests run and show it."""
+    from lucent import bridge
+    import numpy as np
+    try:
+        m = bridge.native()
+        v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float32) * 0.1
+        t = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]], np.int32)
+        m.bake(v, t, [{'type': 'SUN', 'direction': (0, 0, -1), 'strength': 1.0}], resolution=8)
+    except Exception as e:  # noqa: BLE001
+        return "not implemented" not in str(e)
+    return True
+
+
+def need_engine():
+    if not engine_ready():
+        pytest.skip("the engine's bake is still a placeholder ('not implemented yet')")

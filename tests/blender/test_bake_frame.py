@@ -1,0 +1,182 @@
+"""bpy.ops.lucent.bake_frame end to end on the engine: the attribute equals the engine called
+directly on the gathered arrays; a cancelled or failed bake leaves the data as it was; topology
+changes (Subsurf, per-frame Decimate) never write mismatched arrays."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import add_sphere, add_sun, need_engine, translucent_material
+
+
+@pytest.fixture
+def lit_sphere(scene):
+    need_engine()
+    ob = add_sphere(radius=0.05, material=translucent_material(), segments=24, rings=12)
+    ob.lucent.enabled = True
+    add_sun(energy=10.0, rotation=(math.radians(90), 0, 0))  # from behind (+y), as the contract check
+    return ob
+
+
+def test_bake_frame_writes_attribute(lit_sphere):
+    from lucent import writeback
+    assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
+    L = writeback.read_radiance(lit_sphere.data)
+    assert L is not None and L.shape == (len(lit_sphere.data.vertices), 3)
+    assert np.isfinite(L).all() and (L >= 0).all()
+    lit = (L.max(1) > 1e-4).mean()
+    print(f'RESULT bake_frame lit fraction {lit:.3f} max {L.max():.4g}')
+    assert lit > 0.05
+    # the evaluated mesh carries it too (what the preview and the contract check read)
+    me = lit_sphere.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    assert me.attributes['lucent_radiance'].domain == 'POINT'
+    s = bpy.context.scene.lucent
+    assert s.time_total > 0.0 and s.last_frame == bpy.context.scene.frame_current
+    assert 'baked' in s.last_message
+
+
+def test_attribute_equals_engine_called_directly(lit_sphere):
+    from lucent import bridge, gather, operators, writeback
+    sc = bpy.context.scene
+    dg = bpy.context.evaluated_depsgraph_get()
+    fr = operators.bake_frame(sc, dg)
+    assert fr.baked == [lit_sphere.name]
+    job = gather.gather_object(lit_sphere, sc, dg)
+    s = gather.bake_settings(sc, lit_sphere)
+    direct = bridge.native().bake(job['vertices'], job['triangles'], job['lights'], media=job['media'],
+                                  points=job['points'], resolution=s['resolution'], rsm_factor=s['rsm_factor'],
+                                  connectivity=s['connectivity'], backend='cpu', model=s['model'])
+    got = writeback.read_radiance(lit_sphere.data)
+    assert np.allclose(got, np.maximum(direct['radiance'], 0), rtol=1e-6, atol=0), np.abs(got - direct['radiance']).max()
+
+
+def test_cancel_leaves_data_untouched(lit_sphere):
+    from lucent import bridge, operators, writeback
+    sc = bpy.context.scene
+    before = np.full((len(lit_sphere.data.vertices), 3), 0.125, np.float32)
+    writeback.write_radiance(lit_sphere.data, before)
+    calls = []
+
+    def cancel(f):
+        calls.append(f)
+        return True
+    with pytest.raises(bridge.Cancelled):
+        operators.bake_frame(sc, bpy.context.evaluated_depsgraph_get(), progress=cancel)
+    assert calls, "the engine never called progress"
+    assert np.array_equal(writeback.read_radiance(lit_sphere.data), before)
+
+
+def test_failed_bake_leaves_data_untouched(lit_sphere):
+    from lucent import writeback
+    before = np.full((len(lit_sphere.data.vertices), 3), 0.25, np.float32)
+    writeback.write_radiance(lit_sphere.data, before)
+    prefs = bpy.context.preferences.addons['lucent'].preferences
+    old = prefs.memory_budget_mb
+    lit_sphere.lucent.use_scene_quality = False
+    lit_sphere.lucent.resolution = 1024          # ~1 G voxels
+    prefs.memory_budget_mb = 64                  # far too little: the engine refuses before allocating
+    try:
+        # an ERROR report from an operator called from Python raises RuntimeError
+        with pytest.raises(RuntimeError, match='nothing baked'):
+            bpy.ops.lucent.bake_frame()
+    finally:
+        prefs.memory_budget_mb = old
+    assert np.array_equal(writeback.read_radiance(lit_sphere.data), before)
+    assert 'failed' in bpy.context.scene.lucent.last_message
+    assert 'memory' in lit_sphere.lucent.last_message.lower(), lit_sphere.lucent.last_message
+
+
+def test_subsurf_bakes_original_vertices(lit_sphere):
+    from lucent import writeback
+    sub = lit_sphere.modifiers.new('sub', 'SUBSURF')
+    sub.levels = 1
+    assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
+    L = writeback.read_radiance(lit_sphere.data)
+    assert L.shape == (len(lit_sphere.data.vertices), 3) and np.isfinite(L).all()
+    me = lit_sphere.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    assert len(me.vertices) > len(lit_sphere.data.vertices)
+    a = me.attributes['lucent_radiance']  # interpolated by Subsurf onto the evaluated mesh
+    buf = np.empty(len(me.vertices) * 4, np.float32)
+    a.data.foreach_get('color', buf)
+    assert np.isfinite(buf).all() and buf.reshape(-1, 4)[:, :3].max() > 1e-4
+
+
+def test_topology_changing_per_frame(lit_sphere):
+    from lucent import writeback
+    dec = lit_sphere.modifiers.new('dec', 'DECIMATE')
+    dec.ratio = 1.0
+    dec.keyframe_insert('ratio', frame=1)
+    dec.ratio = 0.3
+    dec.keyframe_insert('ratio', frame=3)
+    sc = bpy.context.scene
+    counts = set()
+    for f in (1, 2, 3):
+        sc.frame_set(f)
+        counts.add(len(lit_sphere.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices))
+        assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
+        L = writeback.read_radiance(lit_sphere.data)
+        assert L.shape == (len(lit_sphere.data.vertices), 3) and np.isfinite(L).all()
+    assert len(counts) > 1  # the evaluated topology really changed
+
+
+def test_several_materials(lit_sphere):
+    from lucent import writeback
+    lit_sphere.data.materials.append(translucent_material('dense', radius=(0.002, 0.002, 0.002)))
+    mi = np.zeros(len(lit_sphere.data.polygons), np.int32)
+    mi[::2] = 1
+    lit_sphere.data.polygons.foreach_set('material_index', mi)
+    assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
+    assert np.isfinite(writeback.read_radiance(lit_sphere.data)).all()
+
+
+def test_no_enabled_object(scene):
+    add_sun()
+    assert bpy.ops.lucent.bake_frame() == {'CANCELLED'}
+
+
+def test_linked_duplicates_made_single_user(lit_sphere):
+    from lucent import writeback
+    dup = bpy.data.objects.new('dup', lit_sphere.data)
+    bpy.context.scene.collection.objects.link(dup)
+    dup.location.x = 0.5
+    dup.lucent.enabled = True
+    bpy.ops.lucent.bake_frame()  # shared: one result, the other reported
+    assert dup.data == lit_sphere.data
+    assert bpy.ops.lucent.bake_frame(make_single_user=True) == {'FINISHED'}
+    assert dup.data != lit_sphere.data
+    a, b = writeback.read_radiance(lit_sphere.data), writeback.read_radiance(dup.data)
+    assert a is not None and b is not None and a.shape == b.shape
+
+
+def test_cancel_from_another_thread_as_esc_does(lit_sphere):
+    """The UI path: the engine runs on a worker thread (no bpy there) and the main thread raises the
+    cancel flag, which the progress callback returns; nothing is written."""
+    import threading
+    from lucent import bridge, operators, writeback
+    sc = bpy.context.scene
+    before = np.full((len(lit_sphere.data.vertices), 3), 0.5, np.float32)
+    writeback.write_radiance(lit_sphere.data, before)
+    jobs, fr = operators.gather_jobs(sc, bpy.context.evaluated_depsgraph_get())
+    flag = threading.Event()
+    seen, errors = [], []
+
+    def progress(f):
+        seen.append(f)
+        flag.wait(5.0)  # hold the engine at its first poll until the main thread "presses Esc"
+        return flag.is_set()
+
+    def work():
+        try:
+            operators.bake_jobs(jobs, fr, progress)
+        except BaseException as e:  # noqa: BLE001
+            errors.append(e)
+    t = threading.Thread(target=work)
+    t.start()
+    flag.set()
+    t.join(30.0)
+    assert not t.is_alive()
+    assert len(errors) == 1 and isinstance(errors[0], bridge.Cancelled), errors
+    assert fr.results == {}
+    assert np.array_equal(writeback.read_radiance(lit_sphere.data), before)

@@ -1,0 +1,138 @@
+"""Per-frame caches: the round trip through a saved and reloaded .blend, playback without
+recomputing, stale and topology checks, and files that never look complete (issue 3)."""
+import os
+
+import numpy as np
+import pytest
+
+import _seq_common as C
+
+C.enable()
+
+import bmesh  # noqa: E402
+import bpy  # noqa: E402
+from lucent import bridge, cache, sequence  # noqa: E402
+
+
+def attribute(ob):
+    a = ob.data.attributes.get("lucent_radiance")
+    if a is None:
+        return None
+    buf = np.empty(len(ob.data.vertices) * 4, np.float32)
+    a.data.foreach_get("color", buf)
+    return buf.reshape(-1, 4)[:, :3]
+
+
+def refuse_engine(monkeypatch):
+    """Makes any engine call fail from here on, so a test proves playback does not recompute."""
+    calls = []
+
+    def refuse(*a, **k):
+        calls.append(1)
+        raise AssertionError("playback called the engine")
+
+    monkeypatch.setattr(bridge, "bake", refuse)
+    return calls
+
+
+def test_round_trip_through_a_reloaded_blend_without_recomputing(lucent, tmp_path, monkeypatch):
+    # Not on conftest's `scene`: reloading replaces the scene that fixture holds.
+    C.demo_scene()
+    blend = str(tmp_path / "demo.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    assert bpy.ops.lucent.bake_sequence(frame_start=1, frame_end=4) == {"FINISHED"}
+    root = str(tmp_path / "lucent_cache")  # the default: //lucent_cache/ next to the .blend
+    assert cache.cached_frames(root) == [1, 2, 3, 4]
+    bpy.ops.wm.save_mainfile()
+    bpy.ops.wm.open_mainfile(filepath=blend)
+
+    calls = refuse_engine(monkeypatch)
+    scene = bpy.context.scene
+    assert cache.scene_cache_dir(scene, bpy.context) == root
+    ob = bpy.data.objects["Suzanne"]
+    for f in (3, 1, 4):
+        scene.frame_set(f)
+        want, status = cache.lookup(root, "Suzanne", f)
+        assert status == "hit"
+        assert cache._state["last_report"] == {"Suzanne": "hit"}
+        np.testing.assert_array_equal(attribute(ob), want)
+    assert calls == []
+    bpy.ops.wm.read_homefile(use_empty=True)  # leave an unsaved file for the tests after this one
+    assert hasattr(bpy.types.Scene, "lucent")
+
+
+def test_stale_cache_is_not_used(scene, tmp_path, monkeypatch):
+    C.demo_scene()
+    root = str(tmp_path)
+    sequence.SequenceJob(bpy.context, [1, 2], cache_root=root).prepare().run()
+    calls = refuse_engine(monkeypatch)
+    ob = bpy.data.objects["Suzanne"]
+    scene.frame_set(1)
+    before = attribute(ob).copy()
+    bpy.data.objects["Back Sun"].data.energy *= 3.0
+    scene.frame_set(2)
+    assert cache._state["last_report"] == {"Suzanne": "stale"}
+    np.testing.assert_array_equal(attribute(ob), before)  # not overwritten by a stale entry
+    assert calls == []
+
+
+def test_topology_change_is_detected_and_rebaked(scene, tmp_path):
+    C.demo_scene()
+    root = str(tmp_path)
+    sequence.SequenceJob(bpy.context, [1, 2], cache_root=root).prepare().run()
+    ob = bpy.data.objects["Suzanne"]
+    n0 = len(ob.data.vertices)
+    bm = bmesh.new()
+    bm.from_mesh(ob.data)
+    bmesh.ops.subdivide_edges(bm, edges=bm.edges[:40], cuts=1)
+    bm.to_mesh(ob.data)
+    bm.free()
+    ob.data.update()
+    assert len(ob.data.vertices) > n0
+    scene.frame_set(2)
+    assert cache._state["last_report"]["Suzanne"] in ("topology", "stale")
+    dg = bpy.context.evaluated_depsgraph_get()
+    report = sequence.apply_cache(bpy.context, scene, dg, root, 2)
+    assert report == {"Suzanne": "topology"}
+    job = sequence.SequenceJob(bpy.context, [1, 2], cache_root=root).prepare()
+    job.run()
+    assert [r["objects"]["Suzanne"]["status"] for r in job.records] == ["baked", "baked"]
+    r, status = cache.lookup(root, "Suzanne", 2, num_points=len(ob.data.vertices))
+    assert status == "hit" and r.shape[0] == len(ob.data.vertices)
+
+
+def test_files_without_their_manifest_or_damaged_are_not_a_cache(scene, tmp_path):
+    root = str(tmp_path)
+    r = np.random.default_rng(1).random((50, 3)).astype(np.float32)
+    key = cache.input_hash(np.zeros((50, 3)), np.zeros((1, 3), int), {"s": 1})
+    entry = cache.write_object(root, "Obj", 9, r, key)
+    assert cache.lookup(root, "Obj", 9, key=key) == (None, "missing")  # no manifest yet
+    cache.write_manifest(root, 9, {"Obj": entry})
+    got, status = cache.lookup(root, "Obj", 9, key=key, num_points=50)
+    assert status == "hit" and np.array_equal(got, r)
+    assert cache.lookup(root, "Obj", 9, key="other")[1] == "stale"
+    assert cache.lookup(root, "Obj", 9, key=key, num_points=49)[1] == "topology"
+    path = os.path.join(root, entry["file"])
+    with open(path, "r+b") as f:
+        f.truncate(os.path.getsize(path) // 2)
+    assert cache.lookup(root, "Obj", 9, key=key)[1] == "corrupt"
+    cache.clear(root)
+    assert cache.cached_frames(root) == [] and not os.path.exists(path)
+
+
+def test_write_is_atomic_when_the_writer_fails(scene, tmp_path):
+    root = str(tmp_path)
+    with pytest.raises(ValueError):
+        cache.write_object(root, "Obj", 1, np.array([[np.nan, 0, 0]], np.float32), "k")
+    with pytest.raises(ZeroDivisionError):
+        cache._atomic_write(os.path.join(root, "x.bin"), lambda f: (f.write(b"half"), 1 / 0))
+    assert [n for _, _, fs in os.walk(root) for n in fs] == []
+
+
+def test_unwritable_cache_folder_is_reported(scene, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(cache.CacheError):
+        cache.check_writable(str(blocker))
+    with pytest.raises(cache.CacheError):
+        cache.check_writable(str(blocker / "sub"))

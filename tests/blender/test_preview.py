@@ -1,0 +1,217 @@
+"""writeback.py: the point attribute and the 'Lucent Preview' node group, inserted and removed
+without changing anything else; EEVEE and Cycles render the attribute as emission."""
+
+import os
+import tempfile
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import translucent_material
+
+
+def _links(tree):
+    return sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
+                  for l in tree.links)
+
+
+def test_write_radiance_attribute(scene):
+    from lucent import writeback
+    bpy.ops.mesh.primitive_cube_add()
+    me = bpy.context.active_object.data
+    vals = np.arange(24, dtype=np.float32).reshape(8, 3) / 10.0
+    writeback.write_radiance(me, vals)
+    a = me.attributes['lucent_radiance']
+    assert (a.domain, a.data_type) == ('POINT', 'FLOAT_COLOR')
+    assert np.array_equal(writeback.read_radiance(me), vals)
+    # wrong sizes and non-finite values are refused and leave the old values
+    with pytest.raises(writeback.WritebackError):
+        writeback.write_radiance(me, np.zeros((9, 3)))
+    bad = vals.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(writeback.WritebackError):
+        writeback.write_radiance(me, bad)
+    assert np.array_equal(writeback.read_radiance(me), vals)
+    # an attribute of the same name but another type is replaced
+    me.attributes.remove(me.attributes['lucent_radiance'])
+    me.attributes.new('lucent_radiance', 'FLOAT', 'FACE')
+    writeback.write_radiance(me, vals)
+    assert me.attributes['lucent_radiance'].domain == 'POINT'
+
+
+def test_preview_toggle_restores_links(scene):
+    from lucent import writeback
+    bpy.ops.mesh.primitive_cube_add()
+    ob = bpy.context.active_object
+    m = translucent_material('wax')
+    ob.data.materials.append(m)
+    before_links = _links(m.node_tree)
+    before_nodes = sorted(n.name for n in m.node_tree.nodes)
+    assert writeback.preview_enable(ob, strength=2.0)
+    node = m.node_tree.nodes[writeback.NODE_NAME]
+    assert node.node_tree.name == writeback.GROUP and node.inputs['Strength'].default_value == 2.0
+    out = m.node_tree.nodes['Material Output']
+    assert out.inputs['Surface'].links[0].from_node == node
+    assert node.inputs['Shader'].links[0].from_node.name == 'Principled BSDF'
+    assert not writeback.preview_enable(ob)  # idempotent
+    assert len([n for n in m.node_tree.nodes if n.bl_idname == 'ShaderNodeGroup']) == 1
+    assert writeback.preview_disable(ob)
+    assert _links(m.node_tree) == before_links
+    assert sorted(n.name for n in m.node_tree.nodes) == before_nodes
+    writeback.remove_preview_group()
+    assert writeback.GROUP not in bpy.data.node_groups
+    assert not writeback.preview_disable(ob)
+
+
+def test_preview_on_unlinked_output_and_no_material(scene):
+    from lucent import writeback
+    bpy.ops.mesh.primitive_cube_add()
+    ob = bpy.context.active_object
+    m = bpy.data.materials.new('bare')
+    m.use_nodes = True
+    out = m.node_tree.nodes['Material Output']
+    for l in list(out.inputs['Surface'].links):
+        m.node_tree.links.remove(l)
+    ob.data.materials.append(m)
+    writeback.preview_enable(ob)
+    assert out.inputs['Surface'].is_linked
+    writeback.preview_disable(ob)
+    assert not out.inputs['Surface'].is_linked and writeback.NODE_NAME not in m.node_tree.nodes
+    # No material at all: one is added for the preview, and removed again.
+    bpy.ops.mesh.primitive_cube_add(location=(3, 0, 0))
+    ob2 = bpy.context.active_object
+    n_mats = len(bpy.data.materials)
+    writeback.preview_enable(ob2)
+    assert len(ob2.material_slots) == 1 and len(bpy.data.materials) == n_mats + 1
+    writeback.preview_disable(ob2)
+    assert len(ob2.material_slots) == 0 and len(bpy.data.materials) == n_mats
+    assert 'lucent_added_material' not in ob2
+
+
+def test_live_preview_toggle_inserts_and_removes(scene):
+    bpy.ops.mesh.primitive_cube_add()
+    ob = bpy.context.active_object
+    m = translucent_material('wax')
+    ob.data.materials.append(m)
+    ob.lucent.enabled = True
+    before = _links(m.node_tree)
+    scene.render.use_lock_interface = False
+    scene.lucent.live_preview = True
+    assert scene.render.use_lock_interface
+    assert 'Lucent Preview' in m.node_tree.nodes
+    scene.lucent.live_preview = False
+    assert 'Lucent Preview' not in m.node_tree.nodes and _links(m.node_tree) == before
+
+
+def _emission_scene(scene, engine):
+    """A plane facing an orthographic camera, black Principled, attribute = (0.5, 0.25, 1.0) on the
+    right half's vertices and 0 on the left."""
+    from lucent import writeback
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=4, y_subdivisions=4, size=2.0)
+    ob = bpy.context.active_object
+    m = bpy.data.materials.new('black')
+    m.use_nodes = True
+    p = m.node_tree.nodes['Principled BSDF']
+    p.inputs['Base Color'].default_value = (0, 0, 0, 1)
+    p.inputs['Specular'].default_value = 0.0
+    ob.data.materials.append(m)
+    co = np.empty(len(ob.data.vertices) * 3, np.float32)
+    ob.data.vertices.foreach_get('co', co)
+    x = co.reshape(-1, 3)[:, 0]
+    vals = np.zeros((len(x), 3), np.float32)
+    vals[x > 0.01] = (0.5, 0.25, 1.0)
+    writeback.write_radiance(ob.data, vals)
+    writeback.preview_enable(ob, strength=1.0)
+    cam = bpy.data.objects.new('cam', bpy.data.cameras.new('cam'))
+    scene.collection.objects.link(cam)
+    cam.data.type = 'ORTHO'
+    cam.data.ortho_scale = 2.0
+    cam.location = (0, 0, 3)
+    scene.camera = cam
+    w = bpy.data.worlds.get('lucent_black') or bpy.data.worlds.new('lucent_black')
+    w.use_nodes = False
+    w.color = (0, 0, 0)
+    scene.world = w
+    scene.render.engine = engine
+    scene.render.resolution_x = scene.render.resolution_y = 16
+    scene.render.resolution_percentage = 100
+    scene.view_settings.view_transform = 'Standard'
+    scene.view_settings.look = 'None'
+    scene.render.image_settings.file_format = 'OPEN_EXR'
+    scene.render.image_settings.color_depth = '32'
+    if engine == 'CYCLES':
+        scene.cycles.samples = 4
+        scene.cycles.use_denoising = False
+        scene.cycles.device = 'CPU'
+    else:
+        scene.eevee.taa_render_samples = 1
+    return ob
+
+
+@pytest.mark.parametrize('engine', ['BLENDER_EEVEE', 'CYCLES'])
+def test_preview_renders_attribute_as_emission(scene, engine):
+    _emission_scene(scene, engine)
+    path = os.path.join(tempfile.mkdtemp(prefix='lucent_preview_'), 'p.exr')
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path)
+    px = np.array(img.pixels[:], np.float32).reshape(16, 16, 4)[..., :3]
+    bpy.data.images.remove(img)
+    # away from the interpolated middle column of faces and from the image border (pixel filter)
+    right, left = px[2:-2, 12:-2], px[2:-2, 2:4]
+    print(f'RESULT {engine} right {right.reshape(-1, 3).mean(0)} left {left.reshape(-1, 3).mean(0)}')
+    assert np.allclose(right.reshape(-1, 3).mean(0), (0.5, 0.25, 1.0), atol=0.02)
+    assert left.max() < 0.02
+
+
+def test_baked_sphere_preview_lit_side_is_bright(scene):
+    """A real bake shown through the preview group: in a Cycles render (emission only) the half of
+    the sphere facing the sun is brighter than the far half."""
+    import math
+    from conftest import add_sphere, add_sun, need_engine
+    need_engine()
+    m = translucent_material('wax')
+    p = m.node_tree.nodes['Principled BSDF']
+    p.inputs['Base Color'].default_value = (0, 0, 0, 1)
+    ob = add_sphere(radius=0.05, segments=24, rings=12)
+    ob.data.materials.append(m)
+    ob.lucent.enabled = True
+    # Bake with the translucent material, then make its surface black (no subsurface, no specular)
+    # so that the render shows the preview's emission alone.
+    add_sun(energy=10.0, rotation=(math.radians(90), 0, 0))  # light travels +y: the -y side is lit
+    assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
+    p.inputs['Subsurface'].default_value = 0.0
+    p.inputs['Specular'].default_value = 0.0
+    from lucent import writeback
+    writeback.preview_enable(ob)
+    for o in list(scene.objects):
+        if o.type == 'LIGHT':
+            o.hide_render = True  # only the emission is seen
+    cam = bpy.data.objects.new('cam', bpy.data.cameras.new('cam'))
+    scene.collection.objects.link(cam)
+    cam.data.type = 'ORTHO'
+    cam.data.ortho_scale = 0.12
+    cam.location = (0.5, 0.0, 0.0)
+    cam.rotation_euler = (math.radians(90), 0.0, math.radians(90))  # looks along -x; image x = +y
+    scene.camera = cam
+    w = bpy.data.worlds.get('lucent_black') or bpy.data.worlds.new('lucent_black')
+    w.use_nodes = False
+    w.color = (0, 0, 0)
+    scene.world = w
+    scene.render.engine = 'CYCLES'
+    scene.cycles.samples = 4
+    scene.cycles.use_denoising = False
+    scene.cycles.device = 'CPU'
+    scene.render.resolution_x = scene.render.resolution_y = 16
+    scene.render.image_settings.file_format = 'OPEN_EXR'
+    scene.render.image_settings.color_depth = '32'
+    path = os.path.join(tempfile.mkdtemp(prefix='lucent_preview_'), 'sphere.exr')
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path)
+    px = np.array(img.pixels[:], np.float32).reshape(16, 16, 4)[..., :3].max(-1)
+    bpy.data.images.remove(img)
+    lit, far = px[4:12, 2:6].mean(), px[4:12, 10:14].mean()  # image left = -y (lit), right = +y
+    print(f'RESULT baked preview lit {lit:.4g} far {far:.4g}')
+    assert lit > 1e-3 and lit > 2.0 * far

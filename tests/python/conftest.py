@@ -1,0 +1,72 @@
+"""Shared fixtures for the module tests.
+
+ln: the lucent_native module, imported from $LUCENT_BUILD/native (what `make build` makes) or from
+$LUCENT_BUILD itself (a private CMake build directory such as build/<name>). LUCENT_BUILD defaults to
+build. mesh_dir: ../shared/meshes next to the repository. read_ply (also the fixture `ply`): path ->
+(V float32 (N,3), F int32 (T,3)). ROOT and _native_dir() are imported by some test modules.
+"""
+import glob
+import importlib
+import os
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _native_dir():
+    """The directory that holds lucent_native*.so."""
+    build = os.environ.get('LUCENT_BUILD', 'build')
+    if not os.path.isabs(build):
+        build = os.path.join(ROOT, build)
+    for d in (os.path.join(build, 'native'), build):
+        if glob.glob(os.path.join(d, 'lucent_native*.so')):
+            return d
+    raise RuntimeError(f'lucent_native is not built under {build} (looked in {build}/native and {build})')
+
+
+@pytest.fixture(scope='session')
+def ln():
+    d = _native_dir()
+    if d not in sys.path:
+        sys.path.insert(0, d)
+    return importlib.import_module('lucent_native')
+
+
+@pytest.fixture(scope='session')
+def mesh_dir():
+    d = os.path.normpath(os.path.join(ROOT, '..', 'shared', 'meshes'))
+    if not os.path.isdir(d):
+        pytest.skip(f'test meshes not found at {d}')
+    return d
+
+
+def read_ply(path):
+    """Binary little-endian PLY with float x y z and uchar-count int faces (the shared meshes)."""
+    with open(path, 'rb') as f:
+        header = b''
+        while not header.endswith(b'end_header\n'):
+            c = f.read(1)
+            if not c:
+                raise ValueError(f'{path}: no end_header')
+            header += c
+        lines = header.decode('ascii').split('\n')
+        nv = int(next(l for l in lines if l.startswith('element vertex')).split()[-1])
+        nf = int(next(l for l in lines if l.startswith('element face')).split()[-1])
+        V = np.frombuffer(f.read(nv * 12), dtype='<f4').reshape(-1, 3)
+        R = np.frombuffer(f.read(nf * 13), dtype=[('n', 'u1'), ('i', '<i4', (3,))])
+    if not (R['n'] == 3).all():
+        raise ValueError(f'{path}: only triangles are supported')
+    return V.astype(np.float32), R['i'].astype(np.int32)
+
+
+@pytest.fixture(scope='session', name='read_ply')
+def read_ply_fixture():
+    return read_ply
+
+
+@pytest.fixture(scope='session')
+def ply():
+    return read_ply

@@ -1,0 +1,93 @@
+"""bake through the module, on real meshes: shapes, finiteness, lit against shadowed side, the
+result dict, and validation."""
+import numpy as np
+import pytest
+
+TIME_KEYS = {"voxelize_ms", "medium_ms", "rsm_ms", "inject_ms", "solve_ms", "radiance_ms", "sample_ms", "total_ms"}
+
+
+def _lit_vs_shadow(ln, v, t, resolution, sigma):
+    d = np.array([0.0, -0.6, -0.8])  # light travels down and to -y: lights the +y, +z side
+    sun = {"type": "SUN", "direction": list(d), "strength": 3.0}
+    r = ln.bake(v, t, [sun], {"sigma_t": sigma}, resolution=resolution)
+    L = r["radiance"]
+    assert L.shape == (len(v), 3) and L.dtype == np.float32
+    assert np.isfinite(L).all() and (L >= 0).all()
+    assert set(r["times"]) == TIME_KEYS
+    assert all(x >= 0 for x in r["times"].values())
+    assert r["times"]["total_ms"] >= r["times"]["solve_ms"]
+    # Vertices on the side facing the light against those on the far side.
+    s = (v - v.mean(0)) @ (-d)
+    lit, shadow = L[s > np.quantile(s, 0.8), 0], L[s < np.quantile(s, 0.2), 0]
+    assert lit.mean() > 5 * shadow.mean()
+    return r
+
+
+def test_bunny(ln, mesh_dir, ply):
+    v, t = ply(f"{mesh_dir}/bunny.ply")
+    r = _lit_vs_shadow(ln, v, t, 48, sigma=30.0 / 9.9)
+    assert r["grid"].shape[0] > 40
+
+
+def test_dragon_5k(ln, mesh_dir, ply):
+    v, t = ply(f"{mesh_dir}/dragon_5k.ply")
+    _lit_vs_shadow(ln, v, t, 48, sigma=30.0 / 0.2)
+
+
+def test_volume_channels_and_grey_shortcut(ln, mesh_dir, ply):
+    v, t = ply(f"{mesh_dir}/bunny.ply")
+    sun = {"type": "SUN", "direction": [0, 0, -1], "strength": 1.0}
+    r3 = ln.bake(v, t, [sun], {"sigma_t": 2.0}, resolution=24, return_volume=True)
+    g = r3["grid"]
+    assert r3["volume"].shape == g.shape + (3,) and r3["paths"].shape == g.shape + (3,)
+    medium = g.solid | g.surface
+    assert np.isinf(r3["paths"][~medium]).all()                     # never entered
+    assert (r3["volume"][~medium] == 0).all()
+    r1 = ln.bake(v, t, [sun], {"sigma_t": 2.0}, resolution=24, channels=1)
+    assert r1["radiance"].shape == (len(v), 1)
+    np.testing.assert_allclose(r1["radiance"][:, 0], r3["radiance"][:, 0], rtol=1e-6)
+    # A coloured medium: red (least extinction) is brightest on average.
+    rc = ln.bake(v, t, [sun], {"sigma_t": [1.0, 3.0, 9.0]}, resolution=24)["radiance"]
+    assert rc[:, 0].mean() > rc[:, 1].mean() > rc[:, 2].mean()
+    # Two lights add power: at least as bright everywhere.
+    back = {"type": "SUN", "direction": [0, 0, 1], "strength": 1.0}
+    r2 = ln.bake(v, t, [sun, back], {"sigma_t": 2.0}, resolution=24)["radiance"]
+    assert (r2 >= r3["radiance"] * (1 - 1e-6)).all()
+
+
+def test_thread_count_does_not_change_results(ln, mesh_dir, ply):
+    v, t = ply(f"{mesh_dir}/dragon_5k.ply")
+    spot = {"type": "SPOT", "position": [0.0, 0.3, 0.0], "direction": [0, -1, 0], "spot_angle": 1.2,
+            "spot_blend": 0.3, "strength": 2.0, "color": [1.0, 0.8, 0.6]}
+    a = ln.bake(v, t, [spot], {"sigma_t": 100.0}, resolution=32, threads=1)["radiance"]
+    b = ln.bake(v, t, [spot], {"sigma_t": 100.0}, resolution=32, threads=2)["radiance"]
+    np.testing.assert_array_equal(a, b)
+    assert a.max() > 0
+
+
+def test_validation(ln, mesh_dir, ply):
+    v, t = ply(f"{mesh_dir}/bunny.ply")
+    sun = {"type": "SUN"}
+    with pytest.raises(ValueError, match="model"):
+        ln.bake(v, t, [sun], model="exact", resolution=16)
+    with pytest.raises(ValueError, match="channels"):
+        ln.bake(v, t, [sun], channels=2, resolution=16)
+    with pytest.raises(ValueError, match="rsm_factor"):
+        ln.bake(v, t, [sun], rsm_factor=0, resolution=16)
+    with pytest.raises(ValueError, match="connectivity"):
+        ln.bake(v, t, [sun], connectivity=7, resolution=16)
+    with pytest.raises(ValueError, match="strength"):
+        ln.bake(v, t, [{"type": "SUN", "strength": -1.0}], resolution=16)
+    with pytest.raises(ValueError, match="sigma_t"):
+        ln.bake(v, t, [sun], {"sigma_t": -1.0}, resolution=16)
+    with pytest.raises(ValueError, match="point"):
+        pts = np.zeros((2, 3), np.float32)
+        pts[1, 0] = np.nan
+        ln.bake(v, t, [sun], points=pts, resolution=16)
+    with pytest.raises(ValueError):
+        ln.bake(v, t, [sun], points=np.zeros((3, 2), np.float32), resolution=16)
+    with pytest.raises(ValueError, match="density"):
+        ln.bake(v, t, [sun], density=-np.ones((2, 2, 2), np.float32), density_origin=[0, 0, 0],
+                density_voxel_size=1.0, resolution=16)
+    with pytest.raises(ln.Cancelled):
+        ln.bake(v, t, [sun], resolution=16, progress=lambda f: True)

@@ -1,0 +1,105 @@
+"""The GLSL backend (backend='gpu', llvmpipe in CI) against the CPU backend through the module:
+distances, radiance volumes and sampled values on the bunny, a dragon and random grids; run-to-run
+determinism; the fallback message. Tolerances are those of docs/gpu.md."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, _native_dir, read_ply
+
+GPU_OFF = os.environ.get("LUCENT_GPU") in ("off", "0")
+pytestmark = pytest.mark.skipif(GPU_OFF, reason="LUCENT_GPU=off")
+
+
+def rel_max(a, b, floor=1e-3):
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    fin = np.isfinite(b)
+    assert np.array_equal(fin, np.isfinite(a)), "reachability differs"
+    if not fin.any():
+        return 0.0
+    return float((np.abs(a[fin] - b[fin]) / np.maximum(np.abs(b[fin]), floor)).max())
+
+
+def test_gpu_info_names_a_gl43_context(ln):
+    info = ln.gpu_info()
+    assert "4." in info, info
+
+
+@pytest.mark.parametrize("conn", [6, 18, 26])
+def test_paths_match_cpu_with_mask_channels_and_cutoff(ln, conn):
+    rng = np.random.default_rng(conn)
+    shape = (21, 26, 17, 2)
+    sigma = rng.uniform(0.1, 4.0, shape).astype(np.float32)
+    mask = rng.random(shape[:3]) < 0.85
+    seeds = np.full(shape, np.inf, np.float32)
+    pick = rng.random(shape) < 0.01
+    seeds[pick] = rng.uniform(0, 2, pick.sum())
+    for cutoff in (np.inf, 1.5):
+        cpu = ln.shortest_paths(sigma, seeds, 0.03, connectivity=conn, mask=mask, cutoff=cutoff, backend="cpu")
+        gpu = ln.shortest_paths(sigma, seeds, 0.03, connectivity=conn, mask=mask, cutoff=cutoff, backend="gpu")
+        either = np.where(np.isfinite(cpu), cpu, gpu)
+        near_cut = np.isfinite(either) & (np.abs(np.where(np.isfinite(either), either, 0) - cutoff) < 1e-5 * max(1.0, cutoff))
+        ok = ~near_cut  # a value within rounding of the cutoff may fall on either side of it
+        assert rel_max(gpu[ok], cpu[ok]) <= 1e-5
+        assert np.isfinite(cpu).sum() > cpu.size // 20
+        assert not np.isfinite(gpu[~mask]).any()
+
+
+def _bake_pair(ln, v, t, **kw):
+    lights = [{"type": "SUN", "direction": [0.3, -1.0, 0.2], "strength": 3.0},
+              {"type": "POINT", "position": (v.max(0) * 1.5).tolist(), "strength": 2.0}]
+    ext = float((v.max(0) - v.min(0)).max())
+    media = {"sigma_t": [40 / ext, 60 / ext, 90 / ext], "ior": 1.4}
+    out = {}
+    for b in ("cpu", "gpu"):
+        out[b] = ln.bake(v, t, lights, media=media, backend=b, return_volume=True, **kw)
+    return out["cpu"], out["gpu"]
+
+
+@pytest.mark.parametrize("mesh,res", [("bunny.ply", 40), ("dragon_5k.ply", 40)])
+def test_bake_matches_cpu(ln, mesh_dir, mesh, res):
+    v, t = read_ply(os.path.join(mesh_dir, mesh))
+    cpu, gpu = _bake_pair(ln, v, t, resolution=res)
+    assert np.array_equal(np.asarray(cpu["grid"].solid), np.asarray(gpu["grid"].solid))
+    # Paths: float accumulation on the GPU against double on the CPU. Seeds -ln(P) are negative
+    # where the irradiance is above 1 W/m^2, so values near 0 are differences of O(1) terms: the
+    # error is relative to max(|n|, 1) (cancellation, docs/gpu.md).
+    assert rel_max(gpu["paths"], cpu["paths"], floor=1.0) <= 1e-5
+    # Radiance: the path error times GLSL exp's error; both flush below FLT_MIN.
+    assert rel_max(gpu["volume"], cpu["volume"], floor=1e-30) <= 5e-5
+    # Sampled values: float trilinear weights against double.
+    assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 1e-4
+    assert np.asarray(cpu["radiance"]).max() > 0
+    for k in ("solve_ms", "radiance_ms", "sample_ms"):
+        assert gpu["times"][k] > 0
+
+
+def test_bake_is_bitwise_deterministic(ln, mesh_dir):
+    v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
+    lights = [{"type": "SUN", "direction": [0.0, -1.0, 0.3], "strength": 2.0}]
+    runs = [ln.bake(v, t, lights, media={"sigma_t": 8.0}, resolution=32, backend="gpu", return_volume=True)
+            for _ in range(2)]
+    for key in ("radiance", "paths", "volume"):
+        assert np.asarray(runs[0][key]).tobytes() == np.asarray(runs[1][key]).tobytes(), key
+
+
+def test_gpu_refuses_the_calibrated_model_clearly(ln, mesh_dir):
+    v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
+    with pytest.raises(ValueError, match="paper model"):
+        ln.bake(v, t, [{"type": "SUN"}], resolution=16, model="calibrated", backend="gpu")
+
+
+def test_fallback_message_when_the_backend_is_unavailable():
+    # A fresh process: the worker thread and its context are created once per process.
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import numpy as np, lucent_native as ln\n"
+            "try:\n    ln.shortest_paths(np.ones((4,4,4),np.float32), np.zeros((4,4,4),np.float32), 1.0, backend='gpu')\n"
+            "except RuntimeError as e:\n    print('RuntimeError:', e); sys.exit(0)\n"
+            "sys.exit(1)\n")
+    env = dict(os.environ, LUCENT_GPU="off")
+    r = subprocess.run([sys.executable, "-c", code, _native_dir()], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "LUCENT_GPU=off" in r.stdout
