@@ -278,9 +278,16 @@ def scene_cache_dir(scene, context):
     return cache_dir(context)
 
 
-def remember(scene, root):
-    """Records root as the scene's cache folder, relative to the .blend where it is beside it."""
+OVERRIDES_KEY = "lucent_cache_overrides"
+
+
+def remember(scene, root, overrides=None):
+    """Records root as the scene's cache folder (relative to the .blend where it is beside it) and
+    the settings overrides the bake used (the CLI's --resolution, --backend), so playback computes
+    the same keys."""
     import bpy
+
+    scene[OVERRIDES_KEY] = json.dumps({k: v for k, v in (overrides or {}).items() if v is not None}, sort_keys=True)
 
     path = root
     if bpy.data.filepath:
@@ -291,6 +298,14 @@ def remember(scene, root):
         except ValueError:
             pass
     scene[SCENE_KEY] = path
+
+
+def scene_overrides(scene):
+    try:
+        value = json.loads(scene.get(OVERRIDES_KEY, "{}"))
+        return value if isinstance(value, dict) else {}
+    except (TypeError, ValueError):
+        return {}
 
 
 # Playback: set by the sequence bake; frame_change_post reads from here.

@@ -115,8 +115,8 @@ def main(argv=None):
 def _run(args, summary, t_start):
     import bpy
 
-    lucent = _enable_addon()
-    from lucent import cache, sequence
+    _enable_addon()
+    from lucent import sequence
 
     scene = bpy.context.scene
     if args.demo:
@@ -199,7 +199,6 @@ def render_frames(context, scene, frames, out, size=256, sheet=None):
     """Renders each baked frame with EEVEE (playback writes the cached radiance in
     frame_change_post), then tiles the PNGs into DIR/contact_sheet.png. Returns timings."""
     import bpy
-    import numpy as np
 
     folder = os.path.join(out, "render")
     os.makedirs(folder, exist_ok=True)

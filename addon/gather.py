@@ -25,6 +25,7 @@ import bpy
 import numpy as np
 
 from . import materials, units
+from . import media as media_sources
 
 # Modifiers that move vertices but keep their number and order: the attribute written on the
 # original mesh maps one to one onto their result.
@@ -270,6 +271,8 @@ def input_hash(job, settings):
             h.update(str(a.shape).encode())
             h.update(np.ascontiguousarray(a).tobytes())
     h.update(json.dumps([job['lights'], job['media'], settings], sort_keys=True, default=str).encode())
+    if job.get('medium_key') is not None:  # heterogeneous sources (media.source_key); absent: hash as before
+        h.update(json.dumps(job['medium_key'], sort_keys=True, default=str).encode())
     return h.hexdigest()
 
 
@@ -301,6 +304,7 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     job = {'object': ob.name, 'mesh': ob.data.name, 'vertices': verts, 'triangles': tris, 'points': None,
            'triangle_media': tri_media, 'media': media, 'lights': lights, 'notes': notes, 'mapping': mapping,
            'num_points': n_orig, 'unit_scale': scale}
+    job['medium_key'] = media_sources.source_key(ob, depsgraph)
     if settings is not None:
         job['hash'] = input_hash(job, settings)
         if known_hash is not None and job['hash'] == known_hash:

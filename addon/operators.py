@@ -10,7 +10,7 @@ import time
 import bpy
 from bpy.props import BoolProperty
 
-from . import bridge, gather, preferences, properties, writeback
+from . import bridge, gather, media, preferences, properties, writeback
 
 
 class FrameResult:
@@ -21,6 +21,7 @@ class FrameResult:
         self.messages = []    # user-facing notes and warnings
         self.times = {k: 0.0 for k in properties.STAGES}
         self.addon_ms = 0.0
+        self.medium_source_ms = 0.0  # add-on side medium source evaluation (media.apply), included in addon_ms
         self.results = {}     # object name -> engine result dict (not kept by the operator)
         self.jobs = {}
         self.errors = {}      # object name -> why it failed
@@ -90,6 +91,14 @@ def gather_jobs(scene, depsgraph, objects=None, for_render=False, prefs=None, ov
             continue
         job['settings'] = settings
         if not job.get('unchanged'):
+            try:
+                media.apply(job, ob, depsgraph, settings)
+            except media.MediaError as e:
+                fr.status[ob.name] = 'failed'
+                fr.errors[ob.name] = str(e)
+                fr.messages.append(str(e))
+                continue
+            fr.medium_source_ms += job.get('medium_source_ms', 0.0)
             fr.messages.extend(job['notes'])
         jobs.append(job)
     if jobs and not lights:
@@ -142,6 +151,7 @@ def record(scene, fr):
     for k in properties.STAGES:
         setattr(s, 'time_' + k, fr.times[k])
     s.time_addon = fr.addon_ms
+    s.time_medium_source = fr.medium_source_ms
     s.last_frame = scene.frame_current
     for name, err in fr.errors.items():
         ob = scene.objects.get(name)

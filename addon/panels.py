@@ -30,6 +30,18 @@ class LUCENT_PT_object(bpy.types.Panel):
         row.active = not s.use_scene_quality
         row.prop(s, "resolution")
         layout.prop(s, "density_scale")
+        # Heterogeneous medium sources (addon/media.py, docs/media.md).
+        layout.prop(s, "medium_source")
+        if s.medium_source == 'VOLUME':
+            layout.prop(s, "medium_volume")
+            layout.prop(s, "medium_grid")
+        elif s.medium_source == 'FIELD':
+            layout.prop(s, "medium_field")
+        elif s.medium_source == 'ATTRIBUTE':
+            layout.prop_search(s, "medium_attribute", context.object.data, "attributes")
+        if s.medium_source != 'NONE':
+            layout.prop(s, "medium_strength")
+        layout.prop(s, "medium_inclusions")
         row = layout.row(align=True)
         row.operator("lucent.preview_enable", icon='SHADING_RENDERED', text="Preview On")
         row.operator("lucent.preview_disable", icon='X', text="Preview Off")
@@ -88,6 +100,8 @@ class LUCENT_PT_scene_timings(bpy.types.Panel):
         col.label(text=f"Frame {s.last_frame}")
         for k in properties.STAGES + ('addon',):
             col.label(text=f"{k.capitalize():<10} {getattr(s, 'time_' + k):9.1f} ms")
+        # Heterogeneous media: the engine's medium stage plus the add-on's source evaluation.
+        col.label(text=f"Medium src {s.time_medium_source:9.1f} ms  (frame medium {s.time_medium + s.time_medium_source:.1f} ms)")
 
 
 classes = (LUCENT_PT_object, LUCENT_PT_scene, LUCENT_PT_scene_timings)

@@ -101,6 +101,8 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     time_radiance: FloatProperty(name="Radiance", description="L = Ft exp(-n) per voxel (ms)", default=0.0)
     time_sample: FloatProperty(name="Sample", description="Sampling the volume at the vertices (ms)", default=0.0)
     time_total: FloatProperty(name="Total", description="The whole engine call (ms)", default=0.0)
+    time_medium_source: FloatProperty(
+        name="Medium Sources", description="Evaluating the heterogeneous medium sources in the add-on (ms)", default=0.0)
     time_addon: FloatProperty(name="Add-on", description="Gathering and writing back in Blender (ms)", default=0.0)
 
 
@@ -116,6 +118,30 @@ class LucentObjectSettings(bpy.types.PropertyGroup):
     density_scale: FloatProperty(
         name="Density", description="Multiplier of the material's extinction for this object",
         default=1.0, min=0.0, soft_max=10.0)
+    # Heterogeneous media (issue 5; addon/media.py, docs/media.md).
+    medium_source: EnumProperty(
+        name="Medium", description="Where this object's per-voxel density comes from",
+        items=[('NONE', "Homogeneous", "One medium per material slot, no density field"),
+               ('VOLUME', "Volume Object", "A grid of a Volume object, sampled at the rest-pose material point"),
+               ('FIELD', "Geometry Nodes Field", "A node group's field at the rest-pose Object coordinates"),
+               ('ATTRIBUTE', "Painted Attribute", "A point attribute of the mesh, carried inward from the surface"),
+               ('ARRAY', "Python Array", "A numpy array given with lucent.media.set_array()")],
+        default='NONE')
+    medium_volume: PointerProperty(
+        name="Volume", type=bpy.types.Object, poll=lambda self, ob: ob.type == 'VOLUME',
+        description="Volume object (imported VDB or Mesh to Volume); parent it to this mesh to follow its motion")
+    medium_grid: StringProperty(
+        name="Grid", description="Grid of the Volume to read (empty: the first float grid)", default="density")
+    medium_field: PointerProperty(
+        name="Field", type=bpy.types.NodeTree, poll=lambda self, t: t.bl_idname == 'GeometryNodeTree',
+        description="Geometry Nodes group whose first output is the density (Position = rest Object coordinates)")
+    medium_attribute: StringProperty(
+        name="Attribute", description="Point attribute (float or colour) painted on the mesh", default="")
+    medium_inclusions: PointerProperty(
+        name="Inclusions", type=bpy.types.Collection,
+        description="Closed meshes marking regions of another material (their material's extinction)")
+    medium_strength: FloatProperty(
+        name="Strength", description="Multiplier of the source's density", default=1.0, min=0.0, soft_max=10.0)
     last_message: StringProperty(
         name="Status", description="Result or warning of this object's last bake", default="")
 

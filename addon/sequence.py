@@ -7,9 +7,8 @@ around it (progress bar, status text, Esc cancels between frames or inside the e
 progress callback); execute(), which is what runs in `blender -b` and from the CLI, drives the
 same steps synchronously. Tests call the step function directly.
 
-Core hooks. The add-on core owns gather, bridge and writeback; this module calls them through the
-small functions in the "hooks" section, which use the core's functions where they exist and a
-local stand-in otherwise (the stand-ins are marked; docs/caching.md lists the hooks).
+The add-on core owns gather, bridge and writeback; this module reaches them only through the small
+functions of the "hooks" section below (plus attach_uvs, the UVs the EXR export needs).
 """
 
 import os
@@ -198,7 +197,7 @@ def apply_cache(context, scene, depsgraph, root, frame, objects=None):
     lights, _ = gather_lights(scene, depsgraph)
     for ob in obs:
         try:
-            settings = bake_settings(context, ob)
+            settings = bake_settings(context, ob, cache.scene_overrides(scene))
             job = gather_object(scene, depsgraph, ob, lights, settings)
         except (gather.GatherError, JobError) as e:
             report[ob.name] = f"error: {e}"
@@ -271,6 +270,7 @@ class SequenceJob:
         self.write_current = write_current
         self.index = 0
         self.cancel_requested = False
+        self.frame_fraction = 0.0  # progress inside the current frame, from the engine's callback
         self.records = []        # one dict per baked frame: timings and statuses
         self.warnings = []
         self.objects = []
@@ -467,7 +467,7 @@ class SequenceJob:
     # -- leaving ------------------------------------------------------------------------------
     def _restore(self):
         if self.records and self.cache_root:
-            cache.remember(self.scene, self.cache_root)
+            cache.remember(self.scene, self.cache_root, self.overrides)
         if self._live is not None:
             self._live.__exit__(None, None, None)
             self._live = None

@@ -31,7 +31,22 @@ typedef float lu_float;
 #define LUCENT_BIND_OUT 8       // float[...]: output of a stage
 #define LUCENT_BIND_FT 9        // float[count]: exit transmittance per voxel (several media)
 
+// Stages 1-3 (voxelize_*.comp, rsm_*.comp, seeds.comp, medium.comp). Indices stay below 16, the
+// smallest GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS an implementation may have; a stage binds at most
+// seven buffers.
+#define LUCENT_BIND_VERTS 10    // float[3*V]: mesh vertices, metres
+#define LUCENT_BIND_TRIS 11     // int[3*T]: triangle vertex indices
+#define LUCENT_BIND_SOLID 12    // uint[nx*ny*wz]: solid parity bits, bit k%32 of word (i*ny+j)*wz+k/32
+#define LUCENT_BIND_SURFACE 13  // uint[nx*ny*wz]: surface bits, same layout
+#define LUCENT_BIND_DOUBLES 14  // double[]: a stage's double parameters (grid, view), std430
+#define LUCENT_BIND_FLAGS 15    // uint[4]: status flags a stage reports back
+#define LUCENT_BIND_DEPTH 2     // uint[w*h]: RSM depth test, float bits of t (positive floats order as uints)
+#define LUCENT_BIND_WINNER 3    // uint[w*h]: RSM winner, lowest triangle index among the nearest
+#define LUCENT_BIND_ACCUM 5     // uint[2*count*Ci]: irradiance P in 64-bit fixed point, (lo, hi) words
+#define LUCENT_BIND_TRI_ETA 9   // float[T]: IOR per triangle (several media)
+
 #define LUCENT_LINEAR_GROUP 256  // local size of the one-dimensional stages
+#define LUCENT_TRIANGLE_GROUP 64 // local size of the per-triangle stages (voxelize_columns, rsm_raster)
 
 // Relaxation tiles (block fast-iterative method): TILE^3 voxels per work group, one invocation per
 // voxel, with a one-voxel halo in shared memory.
@@ -56,10 +71,42 @@ LUCENT_BLOCK(RadianceParams,
 
 // sample.comp: renormalized trilinear sampling of a channels-last field at points (radiance.h).
 #if defined(__cplusplus) || defined(LUCENT_STAGE_SAMPLE)
+// Origin and voxel size travel as float pairs (hi + lo == the double value to ~1e-14) so the
+// shader rebuilds the CPU's double grid coordinate.
 LUCENT_BLOCK(SampleParams,
   lu_int nx; lu_int ny; lu_int nz; lu_int channels;
   lu_uint num_points; lu_float origin_x; lu_float origin_y; lu_float origin_z;
-  lu_float voxel_size; lu_float pad0; lu_float pad1; lu_float pad2;)
+  lu_float voxel_size; lu_float origin_lo_x; lu_float origin_lo_y; lu_float origin_lo_z;
+  lu_float voxel_size_lo; lu_float pad0; lu_float pad1; lu_float pad2;)
+#endif
+
+// voxelize_columns.comp and voxelize_prefix.comp. Doubles (origin, 1/h) in LUCENT_BIND_DOUBLES:
+// [0..2] origin, [3] 1 / voxel_size, as voxelize.cpp computes them.
+#if defined(__cplusplus) || defined(LUCENT_STAGE_VOXELIZE)
+LUCENT_BLOCK(VoxelizeParams,
+  lu_int nx; lu_int ny; lu_int nz; lu_int wz;
+  lu_uint num_triangles; lu_uint num_vertices; lu_uint first; lu_int pad0;)
+#endif
+
+// rsm_raster.comp and rsm_inject.comp: one view of rsm.cpp (ortho sun or a perspective cube face).
+// Doubles in LUCENT_BIND_DOUBLES: [0..2] o, [3..5] e1, [6..8] e2, [9..11] d, [12] x0, [13] y0,
+// [14] dx, [15] dy, [16..18] flux (sun: E pitch^2; perspective: I per eye), [19..21] spot/area
+// axis, [22] cos of the spot's half angle, [23] spot smooth width (cosine), [24..26] grid origin,
+// [27] voxel size, [28] Eq. 3 scale 1/(pitch^2 N^2), [29] fixed-point scale S, [30] eta.
+#if defined(__cplusplus) || defined(LUCENT_STAGE_RSM)
+LUCENT_BLOCK(RsmViewParams,
+  lu_int w; lu_int h; lu_int ortho; lu_int pass;
+  lu_uint num_triangles; lu_int light_type; lu_int channels; lu_int per_triangle_eta;
+  lu_int nx; lu_int ny; lu_int nz; lu_int wz;
+  lu_uint first; lu_int pad0; lu_int pad1; lu_int pad2;)
+#endif
+
+// seeds.comp (Eq. 2 from the fixed-point P, into one planar channel of the path field) and
+// medium.comp (voxel_size sigma / 2 of one channel for a uniform medium).
+#if defined(__cplusplus) || defined(LUCENT_STAGE_SEEDS)
+LUCENT_BLOCK(SeedParams,
+  lu_uint count; lu_int channels; lu_int channel; lu_int wz;
+  lu_int nz; lu_float cutoff; lu_float half_cost; lu_float pad0;)
 #endif
 
 #if !defined(__cplusplus) && defined(LUCENT_STAGE_PATHS)

@@ -251,9 +251,9 @@ def setup_eevee(sc, samples):
     ee.sss_jitter_threshold = 0.3
 
 
-def lucent_bake(ln, ob, lo, desc, bake_kw):
-    """Bake the object with lucent_native (world-space vertices, the add-on's material and light
-    conversions) and store the radiance as the point attribute lucent_radiance."""
+def lucent_inputs(ob, lo, desc):
+    """The bake's inputs: world-space vertices (V,3) float32, triangles (T,3) int32, material index
+    per triangle, media dicts (the add-on's Cycles conversion) and the light dict."""
     me = ob.data
     n = len(me.vertices)
     co = np.empty(n * 3, np.float32)
@@ -271,6 +271,14 @@ def lucent_bake(ln, ob, lo, desc, bake_kw):
         media.append(m)
     L = desc['light']
     light, _ = units.light_to_engine('SUN', L['strength'], (1.0, 1.0, 1.0), [list(r) for r in lo.matrix_world])
+    return co, tris, mi, media, light
+
+
+def lucent_bake(ln, ob, lo, desc, bake_kw):
+    """Bake the object with lucent_native and store the radiance as the point attribute lucent_radiance."""
+    me = ob.data
+    co, tris, mi, media, light = lucent_inputs(ob, lo, desc)
+    n = len(co)
     kw = dict(bake_kw)
     res = ln.bake(co, tris, [light], media=media, triangle_media=mi if len(media) > 1 else None, **kw)
     rad = np.asarray(res['radiance'], np.float32)
@@ -298,6 +306,13 @@ def run_job(job, ln_holder):
         setup_cycles(sc, job['samples'])
     elif job['renderer'] == 'eevee':
         setup_eevee(sc, job['samples'])
+    elif job['renderer'] == 'dump':  # the bake inputs, for timing.py (no render)
+        co, tris, mi, media, light = lucent_inputs(ob, lo, desc)
+        np.savez(out_npy[:-4] + '.npz', vertices=co, triangles=tris, triangle_media=mi)
+        np.save(out_npy, np.zeros((1, 1, 4), np.float32))
+        with open(out_json, 'w') as f:
+            json.dump(dict(info, media=media, light=light), f)
+        return
     elif job['renderer'] == 'lucent':
         if 'ln' not in ln_holder:
             ln_holder['ln'] = _import_native()

@@ -41,8 +41,19 @@ def extent_of(scene):
     return g['height'] * 1.6  # PLYs: scaled by height; the longest axis is a little longer
 
 
+def chord_of(scene):
+    """Mean chord 4V/A of the scene's mesh (from timing.py's dump of the bake inputs), 0 if not dumped yet."""
+    j = harness.job(scene, 'dump', 0)
+    p = os.path.join(harness.CACHE, j['key'] + '.npz')
+    if not os.path.exists(p):
+        return 0.0
+    import numpy as np
+    d = np.load(p)
+    return ln.mean_chord_length(d['vertices'], d['triangles'])
+
+
 def auto_res(scene, voxels_per_length=2.0):
-    return ln.auto_resolution(extent_of(scene), media_of(scene), voxels_per_length, 16, 256)
+    return ln.auto_resolution(extent_of(scene), media_of(scene), chord_of(scene), voxels_per_length, 6.0, 16, 256)
 
 
 def cutoff_for(scene, bits, model):

@@ -19,12 +19,15 @@
 #include "lucent/fresnel.h"
 #include "lucent/gpu.h"
 #include "lucent/io.h"
+#include "lucent/grid_sample.h"
 #include "lucent/lights.h"
 #include "lucent/mesh.h"
+#include "lucent/material_coords.h"
 #include "lucent/model.h"
 #include "lucent/radiance.h"
 #include "lucent/rsm.h"
 #include "lucent/shortest_paths.h"
+#include "lucent/surface_field.h"
 #include "lucent/voxelize.h"
 
 namespace py = pybind11;
@@ -623,6 +626,210 @@ Returns a dict: 'radiance' float32 (P,C) in emission-shader units, 'grid', 'time
 and with return_volume 'volume' and 'paths' of shape (nx,ny,nz[,C]).)doc");
 }
 
+// Heterogeneous media sources (issue 5): surface map, carried vertex attributes, rest-pose material
+// coordinates, affine grid sampling, VDB reading and voxelizing an inclusion on a given grid.
+GridSpec spec_from(py::handle origin, double voxel_size, const glm::ivec3& dims) {
+  GridSpec s;
+  s.origin = vec3_from(origin, "origin");
+  require(std::isfinite(voxel_size) && voxel_size > 0, "voxel_size must be finite and > 0");
+  s.voxel_size = voxel_size;
+  s.dims = dims;
+  return s;
+}
+
+glm::ivec3 dims_from(py::handle shape) {
+  py::tuple t = py::tuple(py::reinterpret_borrow<py::object>(shape));
+  require(t.size() == 3, "shape must be (nx, ny, nz)");
+  glm::ivec3 d;
+  for (int i = 0; i < 3; ++i) {
+    d[i] = t[i].cast<int>();
+    require(d[i] >= 1 && d[i] <= 4096, "shape entries must be in [1, 4096]");
+  }
+  return d;
+}
+
+glm::ivec3 mask_dims(py::handle mask) {
+  py::array a = py::array::ensure(mask);
+  require(static_cast<bool>(a) && a.ndim() == 3, "mask must be a (nx,ny,nz) array");
+  return {int(a.shape(0)), int(a.shape(1)), int(a.shape(2))};
+}
+
+py::array_t<double> mat4_to_numpy(const glm::dmat4& m) {  // row-major (4,4): out[r][c] = m[c][r]
+  py::array_t<double> out({4, 4});
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) out.mutable_data()[4 * r + c] = m[c][r];
+  return out;
+}
+
+glm::dmat4 mat4_from(py::handle obj, const char* name) {
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  require(static_cast<bool>(a) && a.ndim() == 2 && a.shape(0) == 4 && a.shape(1) == 4,
+          std::string(name) + " must be a (4,4) matrix");
+  glm::dmat4 m;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) m[c][r] = a.data()[4 * r + c];
+  return m;
+}
+
+void bind_media(py::module_& m) {
+  m.def(
+      "material_coords",
+      [](py::handle vertices, py::handle triangles, py::handle rest_vertices, py::handle origin, double voxel_size,
+         py::handle mask_obj) {
+        auto v = as_float(vertices, "vertices");
+        auto t = as_index(triangles, "triangles");
+        MeshView mesh = mesh_view(v, t);
+        auto r = as_float(rest_vertices, "rest_vertices");
+        require(r.ndim() == 2 && r.shape(0) == v.shape(0) && r.shape(1) == 3,
+                "rest_vertices must have the shape of vertices (V,3)");
+        GridSpec spec = spec_from(origin, voxel_size, mask_dims(mask_obj));
+        auto mask = mask_from(mask_obj, spec.dims, "mask");
+        std::vector<float> coords;
+        std::vector<std::int32_t> tri;
+        {
+          py::gil_scoped_release release;
+          SurfaceMap map = map_to_surface(mesh, spec, mask.data());
+          coords = material_coords(mesh, r.data(), map, spec);
+          tri = std::move(map.triangle);
+        }
+        py::dict out;
+        out["coords"] = make_field(coords, spec.dims, 3);
+        py::array_t<std::int32_t> ta({spec.dims.x, spec.dims.y, spec.dims.z});
+        std::memcpy(ta.mutable_data(), tri.data(), tri.size() * sizeof(std::int32_t));
+        out["triangle"] = ta;
+        return out;
+      },
+      py::arg("vertices"), py::arg("triangles"), py::arg("rest_vertices"), py::arg("origin"), py::arg("voxel_size"),
+      py::arg("mask"),
+      R"doc(Rest-pose material coordinates of every voxel of a grid (issue 5; material_coords.h).
+
+vertices: float (V,3) deformed positions (the bake's space). triangles: int (T,3).
+rest_vertices: float (V,3) rest-pose positions (same topology). origin (3,), voxel_size, mask
+(nx,ny,nz) bool: the grid (usually a Grid from voxelize(): solid | surface).
+Returns {'coords': float32 (nx,ny,nz,3) rest-space point per voxel (0 outside mask),
+'triangle': int32 (nx,ny,nz) the surface triangle each voxel maps through (-1 outside)}.)doc");
+
+  m.def(
+      "carry_vertex_field",
+      [](py::handle vertices, py::handle triangles, py::handle values_obj, py::handle origin, double voxel_size,
+         py::handle mask_obj, float outside) {
+        auto v = as_float(vertices, "vertices");
+        auto t = as_index(triangles, "triangles");
+        MeshView mesh = mesh_view(v, t);
+        auto vals = as_float(values_obj, "values");
+        require((vals.ndim() == 1 || vals.ndim() == 2) && vals.shape(0) == v.shape(0),
+                "values must have shape (V,) or (V,C) with one row per vertex");
+        int C = vals.ndim() == 2 ? int(vals.shape(1)) : 1;
+        require(C >= 1 && C <= 16, "values must have 1 to 16 channels");
+        GridSpec spec = spec_from(origin, voxel_size, mask_dims(mask_obj));
+        auto mask = mask_from(mask_obj, spec.dims, "mask");
+        std::vector<float> out;
+        {
+          py::gil_scoped_release release;
+          SurfaceMap map = map_to_surface(mesh, spec, mask.data());
+          out = carry_vertex_field(mesh, map, spec, vals.data(), C, outside);
+        }
+        return make_field(out, spec.dims, C);
+      },
+      py::arg("vertices"), py::arg("triangles"), py::arg("values"), py::arg("origin"), py::arg("voxel_size"),
+      py::arg("mask"), py::arg("outside") = 0.f,
+      R"doc(Carry a per-vertex attribute (V,) or (V,C) into the mask voxels (surface_field.h): surface
+voxels take the barycentric value at the closest point of their nearest triangle, interior voxels the
+value of their nearest surface voxel. Returns float32 (nx,ny,nz[,C]); `outside` off the mask.)doc");
+
+  m.def(
+      "sample_grid",
+      [](py::handle data_obj, py::handle index_to_world, py::handle points_obj, float background) {
+        auto d = as_float(data_obj, "data");
+        AffineGrid g;
+        field_shape(d, "data", g.dims, g.channels);
+        g.data = d.data();
+        g.index_to_world = mat4_from(index_to_world, "index_to_world");
+        auto p = as_float(points_obj, "points");
+        require_rows(p, 3, "points");
+        std::size_t n = std::size_t(p.shape(0));
+        std::vector<py::ssize_t> shape{py::ssize_t(n)};
+        if (g.channels > 1) shape.push_back(g.channels);
+        py::array_t<float> out(shape);
+        float* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          sample_affine_grid(g, p.data(), n, background, o);
+        }
+        return out;
+      },
+      py::arg("data"), py::arg("index_to_world"), py::arg("points"), py::arg("background") = 0.f,
+      R"doc(Trilinear samples of a dense (nx,ny,nz[,C]) grid whose sample (i,j,k) sits at
+index_to_world @ (i,j,k,1) ((4,4), row-major, e.g. Volume.matrix_world @ read_vdb()['index_to_local']),
+at points (P,3). `background` more than half a voxel outside. Returns float32 (P[,C]).)doc");
+
+  m.def(
+      "list_vdb_grids",
+      [](const std::string& path) {
+        std::vector<io::VdbGridInfo> l;
+        {
+          py::gil_scoped_release release;
+          l = io::list_vdb_grids(path);
+        }
+        py::list out;
+        for (auto& g : l) {
+          py::dict d;
+          d["name"] = g.name;
+          d["value_type"] = g.value_type;
+          d["channels"] = g.channels;
+          out.append(d);
+        }
+        return out;
+      },
+      py::arg("path"), "The grids of a .vdb file: list of {'name', 'value_type', 'channels' (0: unsupported)}.");
+
+  m.def(
+      "read_vdb",
+      [](const std::string& path, const std::string& name, std::optional<double> max_bytes) {
+        std::size_t budget = std::size_t(1) << 30;
+        if (max_bytes) {
+          require(std::isfinite(*max_bytes) && *max_bytes > 0, "max_bytes must be > 0");
+          budget = static_cast<std::size_t>(*max_bytes);
+        }
+        io::VdbDense g;
+        {
+          py::gil_scoped_release release;
+          g = io::read_vdb_grid(path, name, budget);
+        }
+        py::dict out;
+        out["name"] = g.name;
+        out["data"] = make_field(g.data, g.dims, g.channels);
+        out["index_to_local"] = mat4_to_numpy(g.index_to_local);
+        out["background"] = g.background;
+        return out;
+      },
+      py::arg("path"), py::arg("name") = "", py::arg("max_bytes") = py::none(),
+      R"doc(Read one float/double/vec3 grid of a .vdb file (the first one when name is '') as a dense
+array over its active bounding box: {'name', 'data' float32 (nx,ny,nz[,3]), 'index_to_local' (4,4)
+row-major (dense index = voxel centre -> grid space), 'background'}. OSError for an unreadable file,
+ValueError for a missing grid, wrong type, frustum transform or empty grid, MemoryError over max_bytes.)doc");
+
+  m.def(
+      "voxelize_on",
+      [](py::handle vertices, py::handle triangles, py::handle origin, double voxel_size, py::handle shape,
+         const std::string& inside, bool require_closed) {
+        auto v = as_float(vertices, "vertices");
+        auto t = as_index(triangles, "triangles");
+        MeshView mesh = mesh_view(v, t);
+        GridSpec spec = spec_from(origin, voxel_size, dims_from(shape));
+        InsideTest it = parse_inside(inside);
+        py::gil_scoped_release release;
+        SolidGrid g = voxelize_on(mesh, spec, it);
+        if (require_closed && !g.closed)
+          throw InvalidArgument("the inclusion mesh is not closed (some edge is not shared by exactly two triangles); "
+                                "an inclusion must be a closed mesh, so that its inside is defined");
+        return g;
+      },
+      py::arg("vertices"), py::arg("triangles"), py::arg("origin"), py::arg("voxel_size"), py::arg("shape"),
+      py::arg("inside") = "auto", py::arg("require_closed") = false,
+      "Voxelize a mesh on a given grid (e.g. an inclusion on the bake's grid). require_closed: ValueError unless closed.");
+}
+
 void bind_io(py::module_& m) {
   m.def(
       "write_vdb",
@@ -688,14 +895,21 @@ void bind_model(py::module_& m) {
         d["norm_power"] = p.norm_power;
         return d;
       }, "The fitted constants of the calibrated model (docs/model.md).");
-  m.def("auto_resolution", [](double extent, py::list media_obj, double voxels_per_length, int min_res, int max_res) {
+  m.def("auto_resolution", [](double extent, py::list media_obj, double mean_chord, double voxels_per_length,
+                              double voxels_per_chord, int min_res, int max_res) {
         std::vector<Medium> media;
         for (auto md : media_obj) media.push_back(medium_from(md));
-        return auto_resolution(extent, media, voxels_per_length, min_res, max_res);
-      }, py::arg("extent"), py::arg("media"), py::arg("voxels_per_length") = 2.0, py::arg("min_res") = 16,
-      py::arg("max_res") = 256,
-      "Voxels on the longest axis that resolve the most transmissive channel's attenuation length\n"
-      "with voxels_per_length voxels: ceil(extent * voxels_per_length * min sigma_edge), clamped. extent: metres.");
+        return auto_resolution(extent, media, mean_chord, voxels_per_length, voxels_per_chord, min_res, max_res);
+      }, py::arg("extent"), py::arg("media"), py::arg("mean_chord") = 0.0, py::arg("voxels_per_length") = 2.0,
+      py::arg("voxels_per_chord") = 6.0, py::arg("min_res") = 16, py::arg("max_res") = 256,
+      "Voxels on the longest axis: max(extent * voxels_per_length * min sigma_edge, extent * voxels_per_chord /\n"
+      "mean_chord), clamped to [min_res, max_res]. extent, mean_chord: metres (mean_chord 0: ignored).");
+  m.def("mean_chord_length", [](py::handle vertices, py::handle triangles) {
+        auto v = as_float(vertices, "vertices");
+        auto t = as_index(triangles, "triangles");
+        MeshView mesh = mesh_view(v, t);
+        return mean_chord_length(mesh);
+      }, py::arg("vertices"), py::arg("triangles"), "Mean chord length 4V/A of a closed mesh, metres.");
   m.def("display_cutoff", &display_cutoff, py::arg("max_irradiance"), py::arg("eta"), py::arg("bits") = 8,
         py::arg("normalization") = 1.0,
         "Optical-path cutoff past which a voxel emits under half a step of a bits-deep display scaled to\n"
@@ -723,6 +937,7 @@ PYBIND11_MODULE(lucent_native, m) {
   bind_rsm(m);
   bind_bake(m);
   bind_io(m);
+  bind_media(m);
   bind_model(m);
   bind_gpu(m);
 }

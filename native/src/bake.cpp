@@ -163,7 +163,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     for (std::int64_t f = 0; f < mesh.num_triangles; ++f) triangle_eta[f] = media[triangle_media[f]].ior;
   }
   const double eta = media[uniform_medium].ior;
-  std::vector<double> P(count * Ci, 0.0);
+  // P in sparse form (radiance.h): entries only where texels land, summed in light and texel order.
+  std::vector<IrradianceEntry> P;
   RsmParams rp;
   rp.factor = params.rsm_factor;
   rp.threads = params.threads;
@@ -172,29 +173,31 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     std::vector<RsmTexel> texels = render_rsm(mesh, lights[li], spec, rp, interrupter);
     r.times.rsm_ms += ms_since(t);
     t = Clock::now();
-    accumulate_irradiance(texels, spec, mask.data(), params.rsm_factor, eta,
-                          several ? triangle_eta.data() : nullptr, triangle_eta.size(), Ci, P.data());
+    collect_irradiance(texels, spec, mask.data(), params.rsm_factor, eta,
+                       several ? triangle_eta.data() : nullptr, triangle_eta.size(), Ci, P);
     r.times.inject_ms += ms_since(t);
     check_interrupt(interrupter, 0.3 + 0.2 * double(li + 1) / lights.size());
   }
   t = Clock::now();
+  reduce_irradiance(P);
   if (params.model == Model::Calibrated) {
     // The calibrated radiometric normalization N (model.h) of each voxel's medium scales its seed
     // irradiance: L = Ft exp(-(n0 + path)) = N Ft P exp(-path) for n0 = -ln(N P).
     std::vector<std::array<double, 3>> norm(media.size());
     for (std::size_t m = 0; m < media.size(); ++m) norm[m] = calibrated_normalization(media[m], calibrated);
-    for (std::size_t v = 0; v < count; ++v) {
+    for (IrradianceEntry& e : P) {
+      const std::size_t v = e.index / Ci;
       const auto& n = norm[several && voxel_media[v] >= 0 ? voxel_media[v] : uniform_medium];
       if (Ci == 3) {
-        for (int c = 0; c < 3; ++c) P[v * 3 + c] *= n[c];
+        e.value *= n[e.index % 3];
       } else {  // grey (equal channels) or luminance: Rec. 709 weights, as build_sigma
-        P[v] *= C == 1 ? 0.2126 * n[0] + 0.7152 * n[1] + 0.0722 * n[2] : n[0];
+        e.value *= C == 1 ? 0.2126 * n[0] + 0.7152 * n[1] + 0.0722 * n[2] : n[0];
       }
     }
   }
   std::vector<float> seeds(count * Ci);
-  seeds_from_irradiance(P.data(), P.size(), seeds.data());
-  std::vector<double>().swap(P);
+  seeds_from_irradiance(P, seeds.size(), seeds.data());
+  std::vector<IrradianceEntry>().swap(P);
   r.times.inject_ms += ms_since(t);
 
   // 4. Shortest optical paths, per channel.
@@ -213,7 +216,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   //    surface in every direction, so Ft is the hemispherical average 1 - F_dr(eta) of the voxel's
   //    medium (docs/model.md).
   t = Clock::now();
-  std::vector<float> volume(count * Ci);
+  std::vector<float> volume = std::move(sigma);  // same size, no longer needed: no fresh pages
+  volume.resize(count * Ci);
   if (!several) {
     emit_radiance(paths.data(), paths.size(), diffuse_transmittance(eta), volume.data());
   } else {

@@ -13,8 +13,8 @@ EdgeCounts count_edges(const MeshView& mesh) {
   // bucket's few b's and counts runs of equal b. The counts are sums, so they do not depend on the
   // thread count.
   const std::int64_t nv = mesh.num_vertices;
-  std::int64_t edges = 0, boundary = 0, non_manifold = 0;
-#pragma omp parallel reduction(+ : edges, boundary, non_manifold)
+  std::int64_t edges = 0, boundary = 0, non_manifold = 0, odd = 0;
+#pragma omp parallel reduction(+ : edges, boundary, non_manifold, odd)
   {
     const int t = omp_get_thread_num(), n = omp_get_num_threads();
     const std::int64_t lo = nv * t / n, hi = nv * (t + 1) / n;
@@ -52,6 +52,7 @@ EdgeCounts count_edges(const MeshView& mesh) {
         ++edges;
         if (count == 1) ++boundary;
         else if (count > 2) ++non_manifold;
+        if (count % 2 == 1) ++odd;
         it = run_end;
       }
     }
@@ -60,6 +61,7 @@ EdgeCounts count_edges(const MeshView& mesh) {
   out.edges = edges;
   out.boundary = boundary;
   out.non_manifold = non_manifold;
+  out.odd = odd;
   return out;
 }
 

@@ -49,19 +49,32 @@ std::array<double, 3> calibrated_normalization(const Medium& m, const Calibrated
   return n;
 }
 
-int auto_resolution(double extent, const std::vector<Medium>& media, double voxels_per_length, int min_res,
-                    int max_res, const CalibratedParams& p) {
+int auto_resolution(double extent, const std::vector<Medium>& media, double mean_chord, double voxels_per_length,
+                    double voxels_per_chord, int min_res, int max_res, const CalibratedParams& p) {
   if (!(extent > 0) || !std::isfinite(extent)) throw InvalidArgument("auto_resolution: extent must be finite and > 0");
   if (media.empty()) throw InvalidArgument("auto_resolution: no media");
-  if (!(voxels_per_length > 0) || min_res < 4 || max_res < min_res)
-    throw InvalidArgument("auto_resolution: voxels_per_length must be > 0 and 4 <= min_res <= max_res");
+  if (!(voxels_per_length > 0) || !(voxels_per_chord >= 0) || !(mean_chord >= 0) || min_res < 4 || max_res < min_res)
+    throw InvalidArgument("auto_resolution: need voxels_per_length > 0, voxels_per_chord >= 0, mean_chord >= 0 "
+                          "and 4 <= min_res <= max_res");
   // The most transmissive channel of any medium sets the scale of the visible gradients.
   double s = std::numeric_limits<double>::infinity();
   for (const Medium& m : media)
     for (int c = 0; c < 3; ++c) s = std::min(s, calibrated_edge_sigma(m.sigma_t[c], m.albedo[c], m.anisotropy, p));
-  if (!(s > 0)) return min_res;  // transparent: nothing to resolve
-  const double want = std::ceil(extent * voxels_per_length * s);
+  double want = s > 0 ? std::ceil(extent * voxels_per_length * s) : 0.0;
+  if (mean_chord > 0 && voxels_per_chord > 0) want = std::max(want, std::ceil(extent * voxels_per_chord / mean_chord));
   return static_cast<int>(std::clamp(want, double(min_res), double(max_res)));
+}
+
+double mean_chord_length(const MeshView& mesh) {
+  // V = (1/6) sum p0 . (p1 x p2) (divergence theorem), A = (1/2) sum |(p1 - p0) x (p2 - p0)|.
+  double V = 0, A = 0;
+  for (std::int64_t f = 0; f < mesh.num_triangles; ++f) {
+    const glm::dvec3 a = mesh.vertex(mesh.triangles[3 * f]), b = mesh.vertex(mesh.triangles[3 * f + 1]),
+                     c = mesh.vertex(mesh.triangles[3 * f + 2]);
+    V += glm::dot(a, glm::cross(b, c)) / 6.0;
+    A += 0.5 * glm::length(glm::cross(b - a, c - a));
+  }
+  return A > 0 ? 4.0 * std::abs(V) / A : 0.0;
 }
 
 double display_cutoff(double max_irradiance, double eta, int bits, double normalization) {

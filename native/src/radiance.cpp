@@ -38,19 +38,20 @@ void check_spec(const GridSpec& spec, const char* who) {
 
 }  // namespace
 
-void accumulate_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
-                           int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles,
-                           int channels, double* P) {
+void collect_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
+                        int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles,
+                        int channels, std::vector<IrradianceEntry>& out) {
   check_spec(spec, "inject_seeds");
   if (rsm_factor < 1) throw InvalidArgument("inject_seeds: rsm_factor must be >= 1");
   if (channels != 1 && channels != 3) throw InvalidArgument("inject_seeds: channels must be 1 or 3");
   if (!std::isfinite(eta) || eta < 1.0) throw InvalidArgument("inject_seeds: eta must be finite and >= 1");
-  if (!solid || !P) throw InvalidArgument("inject_seeds: null mask or output");
+  if (!solid) throw InvalidArgument("inject_seeds: null mask");
   // Eq. 3: P = (1/N^2) sum_i A_i with A_i = flux_i / (voxel_size/N)^2, so (1/N^2) A_i is
   // flux_i / voxel_size^2 whatever the texel's true footprint: P is an irradiance (W/m^2) that does
   // not depend on N. Ft(eta, cos_i) sits inside the sum, per texel (docs/model.md says why).
   const double pitch = spec.voxel_size / rsm_factor;
   const double scale = 1.0 / (pitch * pitch) / (double(rsm_factor) * rsm_factor);
+  out.reserve(out.size() + texels.size() * channels);
   for (const RsmTexel& t : texels) {
     glm::dvec3 p(t.position), n(t.normal);
     int i, j, k;
@@ -67,19 +68,44 @@ void accumulate_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& 
     if (triangle_eta && t.triangle >= 0 && static_cast<std::size_t>(t.triangle) < num_triangles)
       e = triangle_eta[t.triangle];
     double w = fresnel_transmittance(e, t.cos_theta) * scale;
-    std::size_t v = spec.index(i, j, k);
+    std::uint64_t v = spec.index(i, j, k);
     if (channels == 1) {
       // Luminance; a grey flux is taken as is (the weights sum to 1 only up to rounding).
       double f = t.flux.x == t.flux.y && t.flux.x == t.flux.z
                      ? double(t.flux.x)
                      : kLum[0] * t.flux.x + kLum[1] * t.flux.y + kLum[2] * t.flux.z;
-      P[v] += w * f;
+      out.push_back({v, w * f});
     } else {
-      P[3 * v + 0] += w * t.flux.x;
-      P[3 * v + 1] += w * t.flux.y;
-      P[3 * v + 2] += w * t.flux.z;
+      out.push_back({3 * v + 0, w * t.flux.x});
+      out.push_back({3 * v + 1, w * t.flux.y});
+      out.push_back({3 * v + 2, w * t.flux.z});
     }
   }
+}
+
+void reduce_irradiance(std::vector<IrradianceEntry>& e) {
+  std::stable_sort(e.begin(), e.end(), [](const IrradianceEntry& a, const IrradianceEntry& b) { return a.index < b.index; });
+  std::size_t w = 0;
+  for (std::size_t r = 0; r < e.size(); ++r) {
+    if (w > 0 && e[w - 1].index == e[r].index) e[w - 1].value += e[r].value;
+    else e[w++] = e[r];
+  }
+  e.resize(w);
+}
+
+void seeds_from_irradiance(const std::vector<IrradianceEntry>& reduced, std::size_t n, float* seeds) {
+  std::fill(seeds, seeds + n, std::numeric_limits<float>::infinity());
+  for (const IrradianceEntry& x : reduced)
+    if (x.index < n && x.value > 0.0) seeds[x.index] = static_cast<float>(-std::log(x.value));  // Eq. 2
+}
+
+void accumulate_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
+                           int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles,
+                           int channels, double* P) {
+  if (!P) throw InvalidArgument("inject_seeds: null output");
+  std::vector<IrradianceEntry> e;
+  collect_irradiance(texels, spec, solid, rsm_factor, eta, triangle_eta, num_triangles, channels, e);
+  for (const IrradianceEntry& x : e) P[x.index] += x.value;  // texel order: deterministic
 }
 
 void seeds_from_irradiance(const double* P, std::size_t n, float* seeds) {
@@ -93,11 +119,10 @@ void seeds_from_irradiance(const double* P, std::size_t n, float* seeds) {
 
 void inject_seeds(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
                   int rsm_factor, double eta, int channels, float* seeds) {
-  check_spec(spec, "inject_seeds");
-  if (channels != 1 && channels != 3) throw InvalidArgument("inject_seeds: channels must be 1 or 3");
-  std::vector<double> P(spec.count() * channels, 0.0);
-  accumulate_irradiance(texels, spec, solid, rsm_factor, eta, nullptr, 0, channels, P.data());
-  seeds_from_irradiance(P.data(), P.size(), seeds);
+  std::vector<IrradianceEntry> e;
+  collect_irradiance(texels, spec, solid, rsm_factor, eta, nullptr, 0, channels, e);
+  reduce_irradiance(e);
+  seeds_from_irradiance(e, spec.count() * channels, seeds);
 }
 
 void emit_radiance(const float* paths, std::size_t n, double ft, float* radiance) {

@@ -238,9 +238,12 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   const std::size_t count = spec.count();
   const std::size_t plane = static_cast<std::size_t>(ny) * nz;
 
-  out.closed = count_edges(mesh).closed();
+  const EdgeCounts edges = count_edges(mesh);
+  out.closed = edges.closed();
   InsideTest mode = inside;
-  if (mode == InsideTest::Auto) mode = out.closed ? InsideTest::Parity : InsideTest::Vote;
+  // Parity is exact whenever every edge is used an even number of times (mod-2 cycle), which
+  // covers closed manifolds and meshes whose non-manifold edges pair up, like the dragons.
+  if (mode == InsideTest::Auto) mode = edges.even() ? InsideTest::Parity : InsideTest::Vote;
   out.used = mode;
   VOX_MARK("edges");
   const bool vote = mode == InsideTest::Vote;

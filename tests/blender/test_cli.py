@@ -96,3 +96,23 @@ def test_a_killed_job_leaves_no_frame_that_looks_complete(blends, tmp_path):
         r, status = cache.lookup(out, "Suzanne", f, key=doc["objects"]["Suzanne"]["hash"])
         assert status == "hit"
     assert len(frames) < 400
+
+
+def test_demo_bakes_renders_and_tiles_a_contact_sheet(tmp_path):
+    # What `make demo` runs, at 2 frames and 48 px: playback must drive the EEVEE render.
+    out = str(tmp_path / "demo")
+    rc, s, err = C.run_cli(["--demo", "--frames", "1,12", "--out", out, "--render", "--render-size", "48"] + RES)
+    assert rc == 0, err[-2000:]
+    assert s["render"]["playback"] == {"Suzanne": "hit"}
+    assert len(s["render"]["frames_ms"]) == 2
+    imgs = []
+    for f in (1, 12):
+        img = bpy.data.images.load(os.path.join(out, "render", f"frame_{f:04d}.png"), check_existing=False)
+        import numpy as np
+        px = np.empty(img.size[0] * img.size[1] * 4, np.float32)
+        img.pixels.foreach_get(px)
+        bpy.data.images.remove(img)
+        imgs.append(px.reshape(48, 48, 4)[..., :3])
+    assert imgs[0].max() > 0.3  # Suzanne's glow, not a black frame
+    assert abs(imgs[0] - imgs[1]).max() > 0.05  # she bends between the frames
+    assert os.path.getsize(os.path.join(out, "contact_sheet.png")) > 1000

@@ -79,13 +79,16 @@ TEST(GpuRadiance, SampleMatchesCpu) {
   std::size_t nonzero = 0, differ = 0;
   for (std::size_t i = 0; i < np * C; ++i) {
     nonzero += c[i] != 0.f;
-    // float vs double corner weights: 1e-5 relative to the field's scale. A point almost exactly
-    // on the two-voxel fallback radius or between two equidistant fallback voxels may pick the
-    // other one; allow a handful of those.
-    if (std::abs(g[i] - c[i]) > 1e-5f * 2.f) ++differ;
+    // Double weights and sums on both sides: only the final float rounding differs (field scale
+    // 2). A point exactly on the two-voxel fallback radius or between two equidistant fallback
+    // voxels could still pick the other one; allow a handful of those.
+    if (std::abs(g[i] - c[i]) > 1e-6f) ++differ;
   }
   EXPECT_GT(nonzero, np * C / 2);
   EXPECT_LE(differ, 3u * C) << "of " << np << " points";
+  double worst = 0;
+  for (std::size_t i = 0; i < np * C; ++i) worst = std::max(worst, double(std::abs(g[i] - c[i])));
+  RecordProperty("max_abs_diff", std::to_string(worst));
   EXPECT_EQ(g[(np - 1) * C], 0.f);
 }
 

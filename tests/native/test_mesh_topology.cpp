@@ -24,6 +24,38 @@ TEST(MeshTopology, CubeIsClosedAndHolesAndFinsAreFound) {
   EXPECT_EQ(f.non_manifold, 1);
   EXPECT_EQ(f.boundary, 2);
   EXPECT_FALSE(f.closed());
+  EXPECT_FALSE(f.even());
+  EXPECT_TRUE(c.even());
+  EXPECT_EQ(open.odd, 4);
+  EXPECT_FALSE(open.even());
+}
+
+TEST(MeshTopology, TwoCubesSharingAnEdgeAreEvenButNotClosed) {
+  // Two unit cubes touching along one edge (vertex indices shared): that edge is used by four
+  // triangles, so the mesh is not a manifold but still a cycle mod 2, and parity stays exact.
+  const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  testing::TestMesh a = testing::box_mesh(lo, hi);
+  const float lo2[3] = {1, 1, 0}, hi2[3] = {2, 2, 1};
+  testing::TestMesh b = testing::box_mesh(lo2, hi2);
+  // Weld b's vertices at (1,1,0) and (1,1,1) onto a's, so the shared edge is one edge as indexed.
+  auto find = [](const testing::TestMesh& m, float x, float y, float z) {
+    for (std::size_t v = 0; v < m.vertices.size() / 3; ++v)
+      if (m.vertices[3 * v] == x && m.vertices[3 * v + 1] == y && m.vertices[3 * v + 2] == z) return int(v);
+    return -1;
+  };
+  int base = int(a.vertices.size() / 3);
+  testing::TestMesh both = a;
+  both.vertices.insert(both.vertices.end(), b.vertices.begin(), b.vertices.end());
+  for (std::int32_t t : b.triangles) {
+    int v = t;
+    float x = b.vertices[3 * v], y = b.vertices[3 * v + 1], z = b.vertices[3 * v + 2];
+    int weld = (x == 1 && y == 1) ? find(a, x, y, z) : -1;
+    both.triangles.push_back(weld >= 0 ? weld : base + v);
+  }
+  EdgeCounts c = count_edges(both.view());
+  EXPECT_GE(c.non_manifold, 1);
+  EXPECT_FALSE(c.closed());
+  EXPECT_TRUE(c.even());
 }
 
 TEST(MeshTopology, ProjectMeshesAndThreadCounts) {

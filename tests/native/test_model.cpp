@@ -166,15 +166,27 @@ TEST(Model, AutoResolution) {
   std::vector<Medium> media{grey_medium(1847.5f, 0.9992274f)};
   const CalibratedParams p = fitted_calibrated_params();
   const double se = calibrated_edge_sigma(1847.5, 0.9992274, 0.0, p);
-  EXPECT_EQ(auto_resolution(0.05, media, 2.0, 16, 256), int(std::ceil(0.05 * 2.0 * se)));
+  // Scattering length only (no chord).
+  EXPECT_EQ(auto_resolution(0.05, media, 0.0, 2.0, 6.0, 16, 256), int(std::ceil(0.05 * 2.0 * se)));
   EXPECT_EQ(auto_resolution(1e-4, media), 16);   // clamped below
   EXPECT_EQ(auto_resolution(100.0, media), 256); // clamped above
   EXPECT_LE(auto_resolution(0.02, media), auto_resolution(0.04, media));
+  // A thin object: the chord term wins (a 2 mm slab, mean chord ~4 mm, 6 voxels per chord).
+  EXPECT_EQ(auto_resolution(0.08, media, 0.004, 2.0, 6.0, 16, 1024), int(std::ceil(0.08 * 6.0 / 0.004)));
   media.push_back(grey_medium(50.f, 0.5f));      // the most transmissive medium decides
-  EXPECT_EQ(auto_resolution(0.05, media, 2.0, 4, 256),
+  EXPECT_EQ(auto_resolution(0.05, media, 0.0, 2.0, 6.0, 4, 256),
             std::max(4, int(std::ceil(0.05 * 2.0 * calibrated_edge_sigma(50.0, 0.5, 0.0, p)))));
   EXPECT_THROW(auto_resolution(0.0, media), InvalidArgument);
   EXPECT_THROW(auto_resolution(1.0, {}), InvalidArgument);
+}
+
+TEST(Model, MeanChordLength) {
+  // A closed box of w x w x T: 4 V / A = 4 w^2 T / (2 w^2 + 4 w T).
+  Slab s(0.08, 0.002);
+  const double w = 0.08, T = 0.002;
+  EXPECT_NEAR(mean_chord_length(s.view()), 4 * w * w * T / (2 * w * w + 4 * w * T), 1e-9);
+  MeshView empty;
+  EXPECT_EQ(mean_chord_length(empty), 0.0);
 }
 
 TEST(Model, DisplayCutoffIsHalfAStep) {

@@ -91,3 +91,27 @@ def test_validation(ln, mesh_dir, ply):
                 density_voxel_size=1.0, resolution=16)
     with pytest.raises(ln.Cancelled):
         ln.bake(v, t, [sun], resolution=16, progress=lambda f: True)
+
+
+@pytest.mark.parametrize("light", [
+    {"type": "POINT", "position": [0.0, 0.0, 0.0], "strength": 1e9},        # inside the object
+    {"type": "SUN", "direction": [1.0, 0.0, -1e-4], "strength": 1e-6},      # grazing and faint
+    {"type": "SPOT", "position": [0.0, 0.0, 30.0], "direction": [0, 0, -1], "spot_angle": 0.05,
+     "spot_blend": 1.0, "strength": 10.0},                                   # narrow cone
+    {"type": "AREA", "position": [0.0, 0.0, 30.0], "direction": [0, 0, -1], "area_u": [3, 0, 0],
+     "area_v": [0, 2, 0], "area_samples": 2, "strength": 10.0},
+])
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e3])
+def test_extreme_lights_and_scales_stay_finite(ln, mesh_dir, ply, light, scale):
+    v, t = ply(f"{mesh_dir}/bunny.ply")
+    v = (v - v.mean(0)) * np.float32(scale / 10.0)
+    light = dict(light)
+    if "position" in light:
+        light["position"] = list(np.asarray(light["position"]) * scale / 10.0)
+    for k in ("area_u", "area_v"):
+        if k in light:
+            light[k] = list(np.asarray(light[k]) * scale / 10.0)
+    r = ln.bake(v, t, [light], {"sigma_t": 20.0 / scale}, resolution=20)
+    L = r["radiance"]
+    assert np.isfinite(L).all() and (L >= 0).all()
+    assert L.max() > 0

@@ -71,8 +71,8 @@ def test_bake_matches_cpu(ln, mesh_dir, mesh, res):
     assert rel_max(gpu["paths"], cpu["paths"], floor=1.0) <= 1e-5
     # Radiance: the path error times GLSL exp's error; both flush below FLT_MIN.
     assert rel_max(gpu["volume"], cpu["volume"], floor=1e-30) <= 5e-5
-    # Sampled values: float trilinear weights against double.
-    assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 1e-4
+    # Sampled values: double weights on both sides; the field itself carries the volume's error.
+    assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 5e-5
     assert np.asarray(cpu["radiance"]).max() > 0
     for k in ("solve_ms", "radiance_ms", "sample_ms"):
         assert gpu["times"][k] > 0

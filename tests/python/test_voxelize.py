@@ -90,12 +90,14 @@ def test_bunny_matches_independent_parity(ln, mesh_dir, read_ply):
     assert (mine ^ ref).sum() <= 10  # exact arithmetic against float64: only ties may differ
 
 
-@pytest.mark.parametrize('name,closed', [('teapot.ply', False), ('dragon_100k.ply', False)])
-def test_open_and_holed_meshes_give_sensible_solids(ln, mesh_dir, read_ply, name, closed):
+# The teapot has boundary edges (used once): Auto votes. The dragon's non-manifold edges are all
+# used an even number of times: Auto keeps exact parity.
+@pytest.mark.parametrize('name,closed,test', [('teapot.ply', False, 'vote'), ('dragon_100k.ply', False, 'parity')])
+def test_open_and_holed_meshes_give_sensible_solids(ln, mesh_dir, read_ply, name, closed, test):
     V, F = read_ply(os.path.join(mesh_dir, name))
     g = ln.voxelize(V, F, resolution=64)
     solid, surface = np.asarray(g.solid), np.asarray(g.surface)
-    assert g.closed == closed and g.inside_test == 'vote'
+    assert g.closed == closed and g.inside_test == test
     assert 0.05 < solid.mean() < 0.6
     # Solid voxels are enclosed: none touch the empty margin, and almost every solid voxel that is
     # not a surface voxel has only solid or surface 6-neighbours.

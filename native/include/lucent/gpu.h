@@ -7,6 +7,7 @@
 
 #include "lucent/bake.h"
 #include "lucent/shortest_paths.h"
+#include "lucent/voxelize.h"
 
 namespace lucent::gpu {
 
@@ -25,9 +26,27 @@ void emit_radiance(const float* paths, std::size_t n, double ft, float* radiance
 void sample_points(const GridSpec& spec, int channels, const float* field, const std::uint8_t* valid,
                    const float* points, std::size_t num_points, float* out);
 
-// Same contract as lucent::bake. Today voxelization, the medium, the RSMs and seed injection run
-// on the CPU core (the same functions lucent::bake calls); the solve, radiance and sampling run
-// on the GPU with the volume resident there (docs/gpu.md says what is left).
+// Same contracts as lucent::voxelize and lucent::voxelize_on, run as shaders/voxelize_columns.comp
+// and shaders/voxelize_prefix.comp when the test is parity (Auto on closed or even-edge meshes, or
+// Parity asked for): voxel for voxel the CPU's result. Vote and WindingNumber (odd-edge meshes)
+// and vertices over 4096 voxels from the grid fall back to the CPU voxelizer (docs/gpu.md).
+SolidGrid voxelize(const MeshView& mesh, const VoxelizeParams& params, Interrupter* interrupter = nullptr);
+SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside,
+                      Interrupter* interrupter = nullptr);
+
+// Stages 2-3 on the GPU (shaders/rsm_raster.comp, rsm_inject.comp, seeds.comp): every light's
+// RSM rasterized on the given grid and injected into the medium mask (spec.count() flags), then
+// n0 = -ln P; the same result as render_rsm + collect_irradiance over the lights in order +
+// reduce_irradiance + seeds_from_irradiance, within the tolerances of docs/gpu.md.
+// triangle_eta: num_triangles IORs or nullptr for eta. seeds: spec.count()*channels, +inf unlit.
+void inject_seeds(const MeshView& mesh, const std::vector<Light>& lights, const GridSpec& spec,
+                  const std::uint8_t* mask, int rsm_factor, double eta, const float* triangle_eta, int channels,
+                  float* seeds, Interrupter* interrupter = nullptr);
+
+// Same contract as lucent::bake, every stage on the GPU in one job: voxelization, the RSMs and
+// injection, the solve, radiance and sampling. The medium of a bake with several media or a
+// density field (assign_media, build_sigma) is computed on the CPU from the GPU's mask and uploaded;
+// an odd-edge mesh is voxelized on the CPU (docs/gpu.md).
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const DensityField* density, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);

@@ -19,6 +19,30 @@ struct VdbGrid {
 void write_vdb(const std::string& path, const GridSpec& spec, const std::vector<VdbGrid>& grids,
                float background = 0.f);
 
+// Reading a grid back (issue 5: a Volume object's grid as a density source; native/src/io/vdb_read.cpp).
+struct VdbGridInfo {
+  std::string name;
+  std::string value_type;  // OpenVDB's name: "float", "vec3s", ...
+  int channels = 0;        // 1 or 3 for a grid read_vdb_grid accepts, 0 otherwise
+};
+// The grids in a .vdb file, in file order. Throws IoError.
+std::vector<VdbGridInfo> list_vdb_grids(const std::string& path);
+
+// One grid's active bounding box as a dense channels-last array (grid.h storage order).
+struct VdbDense {
+  std::string name;
+  int channels = 1;
+  glm::ivec3 dims{0};
+  std::vector<float> data;          // dims.x*dims.y*dims.z*channels; inactive voxels hold the background
+  glm::dmat4 index_to_local{1.0};   // dense index (i,j,k) = voxel centre -> the grid's space (column-major)
+  float background = 0.f;
+};
+// Reads grid `name` (the first float/vector grid when empty). Throws IoError (unreadable file),
+// InvalidArgument (no such grid, wrong value type, frustum transform, no active voxels, NaN/Inf),
+// BudgetExceeded (dense copy over max_bytes; nothing allocated).
+VdbDense read_vdb_grid(const std::string& path, const std::string& name = "",
+                       std::size_t max_bytes = std::size_t(1) << 30);
+
 // Writes a width x height RGBA float32 image (row 0 at the bottom, as Blender stores pixels).
 void write_exr(const std::string& path, int width, int height, const float* rgba);
 

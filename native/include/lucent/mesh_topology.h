@@ -12,7 +12,12 @@ struct EdgeCounts {
   std::int64_t edges = 0;         // distinct undirected edges
   std::int64_t boundary = 0;      // edges used by exactly one triangle (holes)
   std::int64_t non_manifold = 0;  // edges used by three or more triangles
+  std::int64_t odd = 0;           // edges used by an odd number of triangles (boundary ones included)
   bool closed() const { return edges > 0 && boundary == 0 && non_manifold == 0; }
+  // Every edge used an even number of times: the mesh is a cycle mod 2, so the parity of the
+  // crossings along a line is the same whichever way the line goes round an edge, and column
+  // parity is exact even with non-manifold edges (the Stanford dragons: edges of 2, 4 and 6).
+  bool even() const { return edges > 0 && odd == 0; }
 };
 
 // Counts the edges of a validated mesh (validate_mesh). Triangles that repeat a vertex index are

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "lucent/bake.h"
+#include "lucent/mesh.h"
 
 namespace lucent {
 
@@ -47,12 +48,21 @@ std::array<double, 3> calibrated_normalization(const Medium& m, const Calibrated
 
 // Model only what the scene needs (docs/fidelity.md).
 //
-// Resolution (voxels on the longest axis) that resolves the attenuation length of the most
-// transmissive channel with voxels_per_length voxels: ceil(extent * voxels_per_length *
-// min_c sigma_edge_c), clamped to [min_res, max_res]. extent: longest axis of the object, metres.
+// Resolution (voxels on the longest axis) from the scattering length and the object's thickness:
+// the larger of ceil(extent * voxels_per_length * min_c sigma_edge_c) (resolve the attenuation
+// length of the most transmissive channel, which carries most of the light) and
+// ceil(extent * voxels_per_chord / mean_chord) (keep thin parts several voxels thick: a 2 mm slab
+// on 2.5 mm voxels has no inside), clamped to [min_res, max_res]. extent: longest axis of the
+// object, metres; mean_chord: its mean chord length 4V/A (mean_chord_length), 0 to ignore it.
 // The edge sigma is the calibrated one (what the light actually does), whatever model is baked.
-int auto_resolution(double extent, const std::vector<Medium>& media, double voxels_per_length = 2.0,
-                    int min_res = 16, int max_res = 256, const CalibratedParams& p = fitted_calibrated_params());
+int auto_resolution(double extent, const std::vector<Medium>& media, double mean_chord = 0.0,
+                    double voxels_per_length = 2.0, double voxels_per_chord = 6.0, int min_res = 16,
+                    int max_res = 256, const CalibratedParams& p = fitted_calibrated_params());
+
+// Mean chord length of a closed mesh, 4 V / A (Cauchy's formula for convex bodies; for a slab of
+// thickness T it is about 2T, for a sphere of radius R 4R/3). Metres; 0 for an empty or flat mesh.
+// Open or inconsistently oriented meshes give |V| from the signed divergence sum, an estimate.
+double mean_chord_length(const MeshView& mesh);
 
 // Cutoff tau_max from display precision: the brightest seed is n_min = -ln(N Ft(1) E_max) (normal
 // incidence, E_max the largest irradiance on the object, W/m^2); a voxel whose path exceeds

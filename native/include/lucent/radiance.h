@@ -28,6 +28,21 @@ void accumulate_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& 
                            int channels, double* P);
 void seeds_from_irradiance(const double* P, std::size_t n, float* seeds);
 
+// The same in sparse form, which touches memory only where light lands (a dense double P is the
+// size of the grid, and fresh pages are expensive): collect_irradiance appends one entry per texel
+// and channel, reduce_irradiance sorts them stably by index (so each voxel sums in light and texel
+// order: deterministic) and sums duplicates in double, and seeds_from_irradiance fills seeds
+// (n entries) with -ln P there and +inf elsewhere.
+struct IrradianceEntry {
+  std::uint64_t index;  // voxel * channels + channel
+  double value;         // W/m^2
+};
+void collect_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
+                        int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles,
+                        int channels, std::vector<IrradianceEntry>& out);
+void reduce_irradiance(std::vector<IrradianceEntry>& entries);
+void seeds_from_irradiance(const std::vector<IrradianceEntry>& reduced, std::size_t n, float* seeds);
+
 // Eq. 1: L = ft * exp(-n) per voxel and channel, in float32 with no NaN, Inf or denormal: n above
 // the float32 normal range gives 0, very negative n is clamped to the float maximum.
 void emit_radiance(const float* paths, std::size_t n, double ft, float* radiance);

@@ -20,7 +20,8 @@
 namespace lucent {
 
 enum class InsideTest {
-  Auto,           // Parity when the mesh is closed (every edge shared by exactly two triangles), else Vote
+  Auto,           // Parity when every edge is used by an even number of triangles (closed, or
+                  // non-manifold edges that pair up), else Vote
   Parity,         // exact crossing parity along z columns through voxel centres: closed meshes
   WindingNumber,  // generalized winding number >= 0.5 (Jacobson et al. 2013) at every centre: exact, slow
   Vote,           // parity along x, y, z; majority of the even columns; winding number where tied: fast

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <fenv.h>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
@@ -151,6 +152,11 @@ GlWorker& GlWorker::instance() {
 GlWorker::GlWorker() { thread_ = std::thread([this] { thread_main(); }); }
 
 void GlWorker::thread_main() {
+  // A thread inherits its creator's floating-point environment. Tests that trap FP errors on the
+  // main thread (LUCENT_FPE_TESTS) must not pass the traps to the driver: llvmpipe compiles and
+  // runs shaders on threads it creates from this one, and IEEE inf/NaN handling in a shader (or in
+  // the driver itself) is not an error there.
+  fedisableexcept(FE_ALL_EXCEPT);
   std::string failure;
   const char* env = std::getenv("LUCENT_GPU");
   if (env && (std::strcmp(env, "off") == 0 || std::strcmp(env, "0") == 0)) {

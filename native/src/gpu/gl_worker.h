@@ -20,8 +20,13 @@
 #include <string>
 #include <thread>
 
+#include <vector>
+
 #include "lucent/errors.h"
 #include "lucent/interrupt.h"
+#include "lucent/lights.h"
+#include "lucent/mesh.h"
+#include "lucent/voxelize.h"
 #include "lucent_shared.h"
 
 namespace lucent::gpu::detail {
@@ -149,5 +154,64 @@ class GlWorker {
 // voxel_size * sigma / 2, negative outside the mask. Returns the number of passes.
 int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectivity, float cutoff,
                 const Buffer& dist, const Buffer& half_cost, double progress_lo, double progress_hi);
+
+// ---- Stages 1-3 on the GL thread (gpu_voxelize.cpp, gpu_rsm.cpp) ----
+
+// The mesh as two storage buffers (float vertices, int triangles), uploaded once per job.
+struct MeshBuffers {
+  Buffer verts, tris;
+  std::uint32_t num_triangles = 0;
+};
+MeshBuffers upload_mesh(const MeshView& mesh);
+
+// Solid and surface flags bit-packed along z: bit k%32 of word (i*ny + j)*wz + k/32.
+struct VoxelBits {
+  Buffer solid, surface;
+  int wz = 0;  // words per z column
+};
+
+// Whether gpu voxelization can reproduce the CPU's on this mesh and grid: parity (closed or
+// even-edge meshes, the mode Auto picks there) and every vertex within 4096 voxels of the grid
+// (doubles then hold the CPU's int64 edge functions exactly). mode receives the resolved test.
+bool gpu_voxelizable(const MeshView& mesh, const GridSpec& spec, InsideTest inside, InsideTest& mode, bool& closed);
+
+// Parity voxelization into bits (allocated here); the mesh must pass gpu_voxelizable.
+void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const GridSpec& spec, VoxelBits& bits);
+// Reads the bits back into a SolidGrid's 0/1 flag arrays.
+void download_bits(const VoxelBits& bits, const GridSpec& spec, SolidGrid& out);
+// Packs host 0/1 flags (count) into bits (solid = flags, surface = 0).
+void upload_bits(const std::uint8_t* flags, const GridSpec& spec, VoxelBits& bits);
+
+// One RSM view of rsm.cpp with the light's weights (gpu_rsm.cpp).
+struct RsmView {
+  bool ortho = true;
+  glm::dvec3 o{0.0}, e1{1, 0, 0}, e2{0, 1, 0}, d{0, 0, 1};
+  double x0 = 0, y0 = 0, dx = 1, dy = 1;
+  int w = 0, h = 0;
+  glm::dvec3 flux{0.0};  // sun: E pitch^2 (W per texel); perspective: I per eye (W/sr)
+  int light_type = 0;    // LightType as int
+  glm::dvec3 axis{0, 0, -1};
+  double cos_half = -1, smooth = 0;
+};
+// The views render_rsm would rasterize for this light (same sizes, same budget rules).
+std::vector<RsmView> light_views(const Light& light, const GridSpec& grid, int factor, std::size_t max_texels);
+// An upper bound on the sum of Eq. 3 contributions (W/m^2) these views can put into one voxel.
+double contribution_bound(const std::vector<RsmView>& views, const GridSpec& grid, int factor);
+
+// Milliseconds spent rasterizing and injecting (glFinish after each view's dispatches).
+struct InjectTimes {
+  double raster_ms = 0, inject_ms = 0;
+};
+// Rasterizes the views and adds their texels' irradiance to accum (2*count*channels uints, 64-bit
+// fixed point with scale S) for the medium mask in bits. tri_eta: per-triangle IORs or nullptr.
+void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const VoxelBits& bits,
+                     const GridSpec& spec, const std::vector<RsmView>& views, int factor, double eta,
+                     const Buffer* tri_eta, int channels, double S, const Buffer& accum,
+                     InjectTimes* times = nullptr);
+// The fixed-point scale S for these lights' views: 2^62 over the bound on any voxel's sum.
+double fixed_point_scale(const std::vector<std::vector<RsmView>>& views, const GridSpec& spec, int factor);
+// Eq. 2 for channel c of accum into dist (count floats), +inf past the cutoff.
+void seeds_gl(GlContext& gl, const Buffer& accum, std::size_t count, int channels, int channel, double S,
+              float cutoff, const Buffer& dist);
 
 }  // namespace lucent::gpu::detail

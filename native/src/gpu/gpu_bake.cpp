@@ -1,9 +1,12 @@
 // gpu::bake, gpu::emit_radiance, gpu::sample_points.
 //
-// Stages 1-3 (voxelize, medium, RSM + injection) call the same CPU core functions as lucent::bake,
-// in the same order, so the seeds and sigma the GPU receives are bitwise the CPU's. Stages 4-6
-// (solve, Eq. 1, sampling) run in one GL job: the path field and the radiance volume stay on the
-// GPU between them and only the point values (and the volumes, if asked) come back.
+// Every stage in one GL job: voxelization (gpu_voxelize.cpp), the RSMs and seed injection
+// (gpu_rsm.cpp), the solve (gpu_paths.cpp), Eq. 1 and sampling. The voxel bits, the irradiance, the
+// path field and the radiance volume stay on the GPU between stages; what comes back is the solid
+// and surface flags (the result's SolidGrid, and the mask the sampler and the CPU medium need) and
+// the point values (and the volumes, if asked). What still runs on the CPU: the per-light view set-up
+// (a few numbers), the medium of a bake with several media or a density field (assign_media,
+// build_sigma on the GPU's mask), and the voxelization of odd-edge meshes (docs/gpu.md).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -16,6 +19,7 @@
 #include "lucent/fresnel.h"
 #include "lucent/gpu.h"
 #include "lucent/medium.h"
+#include "lucent/mesh_topology.h"
 #include "lucent/radiance.h"
 #include "lucent/rsm.h"
 
@@ -73,10 +77,15 @@ void sample_gl(detail::GlContext& gl, detail::Buffer& ubo, const GridSpec& spec,
   p.nz = spec.dims.z;
   p.channels = channels;
   p.num_points = static_cast<std::uint32_t>(num_points);
-  p.origin_x = static_cast<float>(spec.origin.x);
-  p.origin_y = static_cast<float>(spec.origin.y);
-  p.origin_z = static_cast<float>(spec.origin.z);
-  p.voxel_size = static_cast<float>(spec.voxel_size);
+  // hi + lo float pairs carry the doubles (lucent_shared.h).
+  auto split = [](double x, float& hi, float& lo) {
+    hi = static_cast<float>(x);
+    lo = static_cast<float>(x - static_cast<double>(hi));
+  };
+  split(spec.origin.x, p.origin_x, p.origin_lo_x);
+  split(spec.origin.y, p.origin_y, p.origin_lo_y);
+  split(spec.origin.z, p.origin_z, p.origin_lo_z);
+  split(spec.voxel_size, p.voxel_size, p.voxel_size_lo);
   glUseProgram(gl.program("sample.comp"));
   set_params(ubo, p);
   field.bind_storage(LUCENT_BIND_FIELD);
@@ -133,7 +142,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
                 const std::int32_t* triangle_media, const DensityField* density, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
   const auto t_total = Clock::now();
-  // Validation as lucent::bake (bake.cpp); the checks it shares with the core run there again.
+  // Validation as lucent::bake (bake.cpp).
   if (params.rsm_factor < 1 || params.rsm_factor > 16) throw InvalidArgument("rsm_factor must be in [1, 16]");
   if (params.connectivity != 6 && params.connectivity != 18 && params.connectivity != 26)
     throw InvalidArgument("connectivity must be 6, 18 or 26");
@@ -155,136 +164,195 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     for (std::int64_t f = 0; f < mesh.num_triangles; ++f)
       if (triangle_media[f] < 0 || triangle_media[f] >= static_cast<std::int32_t>(media.size()))
         throw InvalidArgument("triangle_media[" + std::to_string(f) + "] is outside the media list");
-  gpu::device_info();  // fail fast (BackendUnavailable) before the CPU stages
+  gpu::device_info();  // fail fast (BackendUnavailable)
 
   const int C = params.channels;
+  // Grey scenes solve one channel, exactly as lucent::bake decides it (bake.cpp).
+  bool grey = C == 3 && (!density || density->channels == 1);
+  for (const Light& l : lights) grey = grey && l.color.x == l.color.y && l.color.x == l.color.z;
+  auto grey_medium = [](const Medium& m) { return m.sigma_t[0] == m.sigma_t[1] && m.sigma_t[0] == m.sigma_t[2]; };
+  if (triangle_media) {
+    for (std::int64_t f = 0; f < mesh.num_triangles && grey; ++f) grey = grey_medium(media[triangle_media[f]]);
+  } else {
+    grey = grey && grey_medium(media[0]);
+  }
+  const int Ci = grey ? 1 : C;
+
   BakeResult r;
   r.channels = C;
+  const GridSpec spec = fit_grid(mesh, params.voxelize);
   {
-    GridSpec spec = fit_grid(mesh, params.voxelize);
-    double bytes = double(spec.count()) * (2 + 4 + C * (4.0 * 4 + 8));
+    double bytes = double(spec.count()) * (3 + 4 + Ci * (4.0 * 4 + 8) + (params.return_volume ? 8.0 * C : 0.0));
     if (bytes > double(params.voxelize.memory_budget))
       throw BudgetExceeded("the bake needs about " + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
                            " MiB for a " + std::to_string(spec.dims.x) + "x" + std::to_string(spec.dims.y) + "x" +
                            std::to_string(spec.dims.z) + " grid, over the memory budget; lower the resolution");
     check_spec(spec, "gpu bake");
   }
-
-  // 1-3 on the CPU core, exactly as lucent::bake.
-  auto t = Clock::now();
-  r.grid = voxelize(mesh, params.voxelize, interrupter);
-  r.times.voxelize_ms = ms_since(t);
-  const GridSpec& spec = r.grid.spec;
   const std::size_t count = spec.count();
-  check_interrupt(interrupter, 0.2);
 
-  t = Clock::now();
-  std::vector<std::uint8_t> mask(count);
-  for (std::size_t v = 0; v < count; ++v) mask[v] = (r.grid.solid[v] | r.grid.surface[v]) ? 1 : 0;
+  // Host-side set-up: the voxelizer's mode, the media, the RSM views and the fixed-point scale.
+  InsideTest mode;
+  bool closed;
+  const bool gpu_vox = detail::gpu_voxelizable(mesh, spec, params.voxelize.inside, mode, closed);
+  auto t = Clock::now();
+  if (!gpu_vox) r.grid = lucent::voxelize_on(mesh, spec, params.voxelize.inside, interrupter);  // odd edges
+  const double cpu_vox_ms = gpu_vox ? 0.0 : ms_since(t);
   bool several = false;
   if (triangle_media)
     for (std::int64_t f = 1; f < mesh.num_triangles && !several; ++f) several = triangle_media[f] != triangle_media[0];
-  std::vector<std::int32_t> voxel_media;
   const int uniform_medium = triangle_media ? triangle_media[0] : 0;
-  if (several) voxel_media = assign_media(mesh, triangle_media, int(media.size()), spec, mask.data(), interrupter);
-  std::vector<float> sigma(count * C);
-  if (several) {
-    build_sigma(media, voxel_media.data(), density, spec, mask.data(), C, sigma.data());
-  } else {
-    std::vector<Medium> one{media[uniform_medium]};
-    build_sigma(one, nullptr, density, spec, mask.data(), C, sigma.data());
-  }
-  r.times.medium_ms = ms_since(t);
-  check_interrupt(interrupter, 0.3);
-
+  const double eta = media[uniform_medium].ior;
+  const bool host_medium = several || density;  // sigma varies per voxel: built on the CPU from the mask
   std::vector<float> triangle_eta;
   if (several) {
     triangle_eta.resize(mesh.num_triangles);
     for (std::int64_t f = 0; f < mesh.num_triangles; ++f) triangle_eta[f] = media[triangle_media[f]].ior;
   }
-  const double eta = media[uniform_medium].ior;
-  std::vector<double> P(count * C, 0.0);
-  RsmParams rp;
-  rp.factor = params.rsm_factor;
-  rp.threads = params.threads;
-  for (std::size_t li = 0; li < lights.size(); ++li) {
-    t = Clock::now();
-    std::vector<RsmTexel> texels = render_rsm(mesh, lights[li], spec, rp, interrupter);
-    r.times.rsm_ms += ms_since(t);
-    t = Clock::now();
-    accumulate_irradiance(texels, spec, mask.data(), params.rsm_factor, eta,
-                          several ? triangle_eta.data() : nullptr, triangle_eta.size(), C, P.data());
-    r.times.inject_ms += ms_since(t);
-    check_interrupt(interrupter, 0.3 + 0.2 * double(li + 1) / std::max<std::size_t>(lights.size(), 1));
+  float uniform_sigma[3] = {0, 0, 0};
+  if (!host_medium) {  // build_sigma's own value for a one-voxel grid of this medium
+    GridSpec one_spec;
+    one_spec.dims = {1, 1, 1};
+    const std::uint8_t one_mask = 1;
+    std::vector<Medium> one{media[uniform_medium]};
+    build_sigma(one, nullptr, nullptr, one_spec, &one_mask, Ci, uniform_sigma);
   }
   t = Clock::now();
-  std::vector<float> seeds(count * C);
-  seeds_from_irradiance(P.data(), P.size(), seeds.data());
-  std::vector<double>().swap(P);
-  r.times.inject_ms += ms_since(t);
+  std::vector<std::vector<detail::RsmView>> views;
+  for (const Light& l : lights) views.push_back(detail::light_views(l, spec, params.rsm_factor, RsmParams().max_texels));
+  const double S = detail::fixed_point_scale(views, spec, params.rsm_factor);
+  const double views_ms = ms_since(t);
+  check_interrupt(interrupter, 0.05);
 
-  // Exit transmittance per voxel when there are several media (Eq. 1 with Ft of the voxel's medium).
-  std::vector<float> ft_voxel;
-  if (several) {
-    std::vector<double> ft(media.size());
-    for (std::size_t m = 0; m < media.size(); ++m) ft[m] = diffuse_transmittance(media[m].ior);
-    ft_voxel.resize(count);
-    for (std::size_t v = 0; v < count; ++v) ft_voxel[v] = static_cast<float>(ft[voxel_media[v] >= 0 ? voxel_media[v] : 0]);
-  }
   const double ft_uniform = diffuse_transmittance(eta);
-
-  // 4-6 on the GPU in one job.
-  bool grey = C == 3;
-  for (std::size_t v = 0; v < count && grey; ++v)
-    grey = sigma[3 * v] == sigma[3 * v + 1] && sigma[3 * v] == sigma[3 * v + 2] && seeds[3 * v] == seeds[3 * v + 1] &&
-           seeds[3 * v] == seeds[3 * v + 2];
   r.point_radiance.assign(num_points * C, 0.f);
   std::vector<float> paths, volume;
   if (params.return_volume) {
     paths.resize(count * C);
     volume.resize(count * C);
   }
-  const float inf = std::numeric_limits<float>::infinity();
+  std::vector<std::uint8_t> mask;
   detail::GlWorker::instance().run(
       [&](detail::GlContext& gl, detail::JobState& state) {
         check_fits(gl, count * C * 4, "radiance volume");
+        check_fits(gl, count * Ci * 8, "irradiance accumulator");
+        // 1. Voxelize.
         auto tg = Clock::now();
+        detail::MeshBuffers m = detail::upload_mesh(mesh);
+        detail::VoxelBits bits;
+        if (gpu_vox) {
+          detail::voxelize_gl(gl, state, m, spec, bits);
+          r.grid.spec = spec;
+          r.grid.closed = closed;
+          r.grid.used = InsideTest::Parity;
+          detail::download_bits(bits, spec, r.grid);
+        }
+        mask.resize(count);
+        for (std::size_t v = 0; v < count; ++v) mask[v] = (r.grid.solid[v] | r.grid.surface[v]) ? 1 : 0;
+        if (!gpu_vox) {
+          detail::upload_bits(mask.data(), spec, bits);
+          bits.solid.bind_storage(LUCENT_BIND_SOLID);
+        }
+        glFinish();
+        r.times.voxelize_ms = cpu_vox_ms + ms_since(tg);
+        state.progress.store(0.2, std::memory_order_relaxed);
+        state.check();
+
+        // 2. Medium on the CPU where it varies per voxel (no interrupter here: this is the GL thread).
+        tg = Clock::now();
+        std::vector<float> sigma;
+        std::vector<float> ft_voxel;
+        if (host_medium) {
+          std::vector<std::int32_t> voxel_media;
+          if (several) voxel_media = assign_media(mesh, triangle_media, int(media.size()), spec, mask.data(), nullptr);
+          sigma.resize(count * Ci);
+          if (several) {
+            build_sigma(media, voxel_media.data(), density, spec, mask.data(), Ci, sigma.data());
+            std::vector<double> ft(media.size());
+            for (std::size_t k = 0; k < media.size(); ++k) ft[k] = diffuse_transmittance(media[k].ior);
+            ft_voxel.resize(count);
+            for (std::size_t v = 0; v < count; ++v) ft_voxel[v] = static_cast<float>(ft[voxel_media[v] >= 0 ? voxel_media[v] : 0]);
+          } else {
+            std::vector<Medium> one{media[uniform_medium]};
+            build_sigma(one, nullptr, density, spec, mask.data(), Ci, sigma.data());
+          }
+        }
+        r.times.medium_ms = ms_since(tg);
+        state.check();
+
+        // 3. RSMs and injection (Eqs. 2-3), lights in order, into the fixed-point P.
+        std::unique_ptr<detail::Buffer> te;
+        if (several) te = std::make_unique<detail::Buffer>(std::size_t(mesh.num_triangles) * 4, triangle_eta.data());
+        detail::Buffer accum(count * Ci * 8);
+        accum.clear_uint(0);
+        detail::InjectTimes it;
+        for (std::size_t li = 0; li < views.size(); ++li) {
+          detail::inject_views_gl(gl, state, m, bits, spec, views[li], params.rsm_factor, eta, te.get(), Ci, S, accum,
+                                  &it);
+          state.progress.store(0.2 + 0.3 * double(li + 1) / views.size(), std::memory_order_relaxed);
+        }
+        r.times.rsm_ms = views_ms + it.raster_ms;
+        r.times.inject_ms = it.inject_ms;
+
+        // 4-5. Per channel: seeds (Eq. 2), edge costs, relaxation, Eq. 1.
         detail::Buffer ubo, dist(count * 4), half_cost(count * 4), field(count * C * 4);
         std::unique_ptr<detail::Buffer> ftb;
         if (several) ftb = std::make_unique<detail::Buffer>(count * 4, ft_voxel.data());
-        std::vector<float> d(count), h(count);
+        std::vector<float> d(count), h;
         const float half_h = static_cast<float>(0.5 * spec.voxel_size);
         const int dm[3] = {spec.dims.x, spec.dims.y, spec.dims.z};
-        const int solves = grey ? 1 : C;
-        double solve_ms = 0, radiance_ms = 0;
-        for (int c = 0; c < solves; ++c) {
-          for (std::size_t v = 0; v < count; ++v) {
-            const float q = seeds[v * C + c];
-            d[v] = mask[v] && q <= params.cutoff ? q : inf;
-            h[v] = mask[v] ? half_h * sigma[v * C + c] : -1.f;
+        double solve_ms = 0, radiance_ms = 0, seed_ms = 0, medium_gpu_ms = 0;
+        for (int c = 0; c < Ci; ++c) {
+          tg = Clock::now();
+          detail::seeds_gl(gl, accum, count, Ci, c, S, params.cutoff, dist);
+          glFinish();
+          seed_ms += ms_since(tg);
+          tg = Clock::now();
+          if (host_medium) {
+            h.resize(count);
+            for (std::size_t v = 0; v < count; ++v) h[v] = mask[v] ? half_h * sigma[v * Ci + c] : -1.f;
+            half_cost.upload(h.data(), count * 4);
+          } else {
+            shared::SeedParams p{};
+            p.count = static_cast<std::uint32_t>(count);
+            p.nz = spec.dims.z;
+            p.wz = bits.wz;
+            p.half_cost = half_h * uniform_sigma[c];  // the CPU's float product
+            glUseProgram(gl.program("medium.comp"));
+            set_params(ubo, p);
+            bits.solid.bind_storage(LUCENT_BIND_SOLID);
+            bits.surface.bind_storage(LUCENT_BIND_SURFACE);
+            half_cost.bind_storage(LUCENT_BIND_HALFCOST);
+            glMemoryBarrier(GL_ALL_BARRIER_BITS);
+            glDispatchCompute(groups(count), 1, 1);
+            glMemoryBarrier(GL_ALL_BARRIER_BITS);
+            gl.check_gl("medium");
           }
-          dist.upload(d.data(), count * 4);
-          half_cost.upload(h.data(), count * 4);
+          glFinish();
+          medium_gpu_ms += ms_since(tg);
+          tg = Clock::now();
           detail::relax_paths(gl, state, dm, params.connectivity, params.cutoff, dist, half_cost,
-                              0.5 + 0.4 * c / solves, 0.5 + 0.4 * (c + 1) / solves);
+                              0.5 + 0.4 * c / Ci, 0.5 + 0.4 * (c + 1) / Ci);
           glFinish();
           solve_ms += ms_since(tg);
           tg = Clock::now();
           // Grey: one solve feeds all three channels (as lucent::bake does).
-          for (int e = grey ? 0 : c; e <= (grey ? C - 1 : c); ++e)
-            emit_gl(gl, ubo, dist, ftb.get(), ft_uniform, count, C, e, field);
+          const int e0 = Ci == C ? c : 0, e1 = Ci == C ? c : C - 1;
+          for (int e = e0; e <= e1; ++e) emit_gl(gl, ubo, dist, ftb.get(), ft_uniform, count, C, e, field);
           glFinish();
           radiance_ms += ms_since(tg);
           if (params.return_volume) {
             dist.download(d.data(), count * 4);
-            for (int e = grey ? 0 : c; e <= (grey ? C - 1 : c); ++e)
+            for (int e = e0; e <= e1; ++e)
               for (std::size_t v = 0; v < count; ++v) paths[v * C + e] = d[v];
           }
-          tg = Clock::now();
           state.check();
         }
+        r.times.medium_ms += medium_gpu_ms;
+        r.times.inject_ms += seed_ms;
         r.times.solve_ms = solve_ms;
         r.times.radiance_ms = radiance_ms;
+        // 6. Sampling.
         tg = Clock::now();
         sample_gl(gl, ubo, spec, C, field, mask.data(), points, num_points, r.point_radiance.data());
         r.times.sample_ms = ms_since(tg);

@@ -1,0 +1,174 @@
+#version 430
+// Seed injection, Eqs. 2-3 of Ozawa et al. 2016, straight from one RSM view: one invocation per
+// texel turns its winner into the texel of rsm.cpp's gather (position, normal facing the light,
+// flux, cosine, all rounded to float as RsmTexel stores them), finds its voxel as radiance.cpp's
+// collect_irradiance does (stepping inward along -normal in half-voxel steps, at most two voxels,
+// until the voxel is in the medium mask), and adds Ft(eta, cos) * flux / voxel_size^2 to P.
+//
+// Determinism: P is a 64-bit fixed-point integer per voxel and channel, value * S rounded to an
+// integer, kept as two uint words with an explicit carry. Integer addition is associative, so the
+// sum is the same bits whatever the order of the atomics. The host picks S = 2^62 / (sum over the
+// lights of texels * largest contribution), so no sum can overflow, and one unit is at most
+// 2^-37 of the largest contribution (docs/gpu.md: the error this adds to n0).
+#define LUCENT_STAGE_RSM
+#include "lucent_shared.h"
+
+layout(local_size_x = 16, local_size_y = 16) in;
+
+layout(std430, binding = LUCENT_BIND_VERTS) readonly buffer Verts { float verts[]; };
+layout(std430, binding = LUCENT_BIND_TRIS) readonly buffer Tris { int tris[]; };
+layout(std430, binding = LUCENT_BIND_DOUBLES) readonly buffer Doubles { double dparam[]; };
+layout(std430, binding = LUCENT_BIND_DEPTH) readonly buffer Depth { uint depth[]; };
+layout(std430, binding = LUCENT_BIND_WINNER) readonly buffer Winner { uint winner[]; };
+layout(std430, binding = LUCENT_BIND_SOLID) readonly buffer Solid { uint solid_bits[]; };
+layout(std430, binding = LUCENT_BIND_SURFACE) readonly buffer Surface { uint surface_bits[]; };
+layout(std430, binding = LUCENT_BIND_ACCUM) buffer Accum { uint accum[]; };
+layout(std430, binding = LUCENT_BIND_TRI_ETA) readonly buffer TriEta { float tri_eta[]; };
+
+dvec3 vertex(int v) { return dvec3(verts[3 * v], verts[3 * v + 1], verts[3 * v + 2]); }
+dvec3 O() { return dvec3(dparam[0], dparam[1], dparam[2]); }
+dvec3 E1() { return dvec3(dparam[3], dparam[4], dparam[5]); }
+dvec3 E2() { return dvec3(dparam[6], dparam[7], dparam[8]); }
+dvec3 D() { return dvec3(dparam[9], dparam[10], dparam[11]); }
+double dot3(dvec3 a, dvec3 b) {
+  precise double s = a.x * b.x + a.y * b.y + a.z * b.z;
+  return s;
+}
+
+// atan for a double argument (GLSL has no double transcendentals): the series below 0.01, where it
+// is exact to double rounding, float atan above (only cube faces coarsened to a few texels).
+double atan_d(double x) {
+  if (abs(x) < 0.01) {
+    double x2 = x * x;
+    return x * (1.0 - x2 * (1.0 / 3.0 - x2 * (1.0 / 5.0 - x2 * (1.0 / 7.0 - x2 / 9.0))));
+  }
+  return double(atan(float(x)));
+}
+
+// Exact solid angle of a perspective texel (rsm.cpp, View::solid_angle): F(xb,yb) - F(xa,yb) -
+// F(xb,ya) + F(xa,ya) with F(x,y) = atan(x y / sqrt(1 + x^2 + y^2)). Inside a cube face |x|,|y| <= 1,
+// so every F argument is in (-1, 1) and atan(A) - atan(B) = atan((A - B) / (1 + A B)): the
+// differences are formed before the atan, which keeps the small result accurate in double.
+double solid_angle(int a, int b) {
+  double xa = dparam[12] + double(a) * dparam[14], xb = xa + dparam[14];
+  double ya = dparam[13] + double(b) * dparam[15], yb = ya + dparam[15];
+  double A1 = xb * yb / sqrt(1.0 + xb * xb + yb * yb), B1 = xa * yb / sqrt(1.0 + xa * xa + yb * yb);
+  double A2 = xb * ya / sqrt(1.0 + xb * xb + ya * ya), B2 = xa * ya / sqrt(1.0 + xa * xa + ya * ya);
+  double D1 = (A1 - B1) / (1.0 + A1 * B1), D2 = (A2 - B2) / (1.0 + A2 * B2);
+  return atan_d((D1 - D2) / (1.0 + D1 * D2));
+}
+
+// fresnel.cpp, fresnel_transmittance: unpolarized 1 - R of a smooth boundary, entering from index 1.
+double fresnel_t(double eta, double cos_i) {
+  cos_i = clamp(cos_i, 0.0, 1.0);
+  if (eta == 1.0) return 1.0;
+  double sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
+  if (sin2_t >= 1.0) return 0.0;
+  double cos_t = sqrt(1.0 - sin2_t);
+  double rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+  double rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+  return clamp(1.0 - 0.5 * (rs * rs + rp * rp), 0.0, 1.0);
+}
+
+bool in_mask(ivec3 c) {
+  uint w = uint((c.x * P.ny + c.y) * P.wz + (c.z >> 5));
+  uint bit = 1u << uint(c.z & 31);
+  return ((solid_bits[w] | surface_bits[w]) & bit) != 0u;
+}
+
+void add_fixed(uint slot, double value) {
+  double x = floor(value * dparam[29] + 0.5);  // value * S, an integer below 2^62
+  if (!(x > 0.0)) return;
+  double hi_d = floor(x * (1.0 / 4294967296.0));
+  uint hi = uint(hi_d), lo = uint(x - hi_d * 4294967296.0);
+  uint old = atomicAdd(accum[2u * slot], lo);
+  uint carry = old + lo < old ? 1u : 0u;  // the low word wrapped
+  if (hi + carry != 0u) atomicAdd(accum[2u * slot + 1u], hi + carry);
+}
+
+void main() {
+  int a = int(gl_GlobalInvocationID.x), b = int(gl_GlobalInvocationID.y);
+  if (a >= P.w || b >= P.h) return;
+  uint ti = uint(b) * uint(P.w) + uint(a);
+  if (depth[ti] == 0xffffffffu) return;
+  uint f = winner[ti];
+  if (f >= P.num_triangles) return;
+  dvec3 v0 = vertex(tris[3 * f]), v1 = vertex(tris[3 * f + 1]), v2 = vertex(tris[3 * f + 2]);
+  precise dvec3 e1 = v1 - v0, e2 = v2 - v0;
+  precise dvec3 cr = dvec3(e1.y * e2.z - e2.y * e1.z, e1.z * e2.x - e2.z * e1.x, e1.x * e2.y - e2.x * e1.y);
+  dvec3 n = normalize(cr);
+  dvec3 ro, rd;
+  if (P.ortho != 0) {
+    precise dvec3 r = O() + (dparam[12] + (double(a) + 0.5) * dparam[14]) * E1() +
+                      (dparam[13] + (double(b) + 0.5) * dparam[15]) * E2();
+    ro = r;
+    rd = D();
+  } else {
+    ro = O();
+    precise dvec3 r = (dparam[12] + (double(a) + 0.5) * dparam[14]) * E1() +
+                      (dparam[13] + (double(b) + 0.5) * dparam[15]) * E2() + D();
+    rd = normalize(r);
+  }
+  double dn = dot3(n, rd);
+  if (dn > 0.0) {  // the normal faces the light
+    n = -n;
+    dn = -dn;
+  }
+  if (!(dn < 0.0)) return;
+  // Flux (rsm.cpp's weights): sun E pitch^2; perspective I dOmega per eye, times the spot's
+  // smoothstep cone or the area sample's Lambert lobe.
+  dvec3 flux = dvec3(dparam[16], dparam[17], dparam[18]);
+  if (P.ortho == 0) {
+    double w = solid_angle(a, b);
+    dvec3 axis = dvec3(dparam[19], dparam[20], dparam[21]);
+    if (P.light_type == 2) {  // spot
+      double c = dot3(rd, axis), cos_half = dparam[22], smooth_w = dparam[23];
+      double s = 1.0;
+      if (c <= cos_half) s = 0.0;
+      else if (smooth_w > 0.0 && c - cos_half < smooth_w) {
+        double u = (c - cos_half) / smooth_w;
+        s = u * u * (3.0 - 2.0 * u);
+      }
+      w *= s;
+    } else if (P.light_type == 3) {  // area
+      w *= max(0.0, dot3(rd, axis));
+    }
+    flux *= w;
+  }
+  if (!(flux.x > 0.0 || flux.y > 0.0 || flux.z > 0.0)) return;
+  precise double t = dot3(n, v0 - ro) / dn;
+  // RsmTexel holds floats: round as it does, then widen as collect_irradiance does.
+  vec3 pos_f = vec3(ro + t * rd), n_f = vec3(n), flux_f = vec3(flux);
+  float cos_f = float(-dn);
+  dvec3 p = dvec3(pos_f), nn = dvec3(n_f);
+  double h = dparam[27];
+  ivec3 cell;
+  bool found = false;
+  for (int s = 0; s <= 4 && !found; ++s) {
+    precise dvec3 q = p - nn * (0.5 * double(s) * h);
+    precise dvec3 g = (q - dvec3(dparam[24], dparam[25], dparam[26])) / h;
+    dvec3 fl = floor(g);
+    if (any(isnan(fl)) || any(isinf(fl))) continue;
+    if (fl.x < 0.0 || fl.y < 0.0 || fl.z < 0.0 || fl.x >= double(P.nx) || fl.y >= double(P.ny) || fl.z >= double(P.nz))
+      continue;
+    cell = ivec3(fl);
+    found = in_mask(cell);
+  }
+  if (!found) return;
+  double eta = P.per_triangle_eta != 0 ? double(tri_eta[f]) : dparam[30];
+  double w = fresnel_t(eta, double(cos_f)) * dparam[28];
+  uint v = uint((cell.x * P.ny + cell.y) * P.nz + cell.z);
+  if (P.channels == 1) {
+    double fl;
+    if (flux_f.x == flux_f.y && flux_f.x == flux_f.z) fl = double(flux_f.x);
+    else {
+      precise double lum = 0.2126 * double(flux_f.x) + 0.7152 * double(flux_f.y) + 0.0722 * double(flux_f.z);
+      fl = lum;
+    }
+    add_fixed(v, w * fl);
+  } else {
+    add_fixed(3u * v, w * double(flux_f.x));
+    add_fixed(3u * v + 1u, w * double(flux_f.y));
+    add_fixed(3u * v + 2u, w * double(flux_f.z));
+  }
+}

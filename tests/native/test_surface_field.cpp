@@ -1,0 +1,86 @@
+#include "lucent/surface_field.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "lucent/errors.h"
+#include "lucent/voxelize.h"
+#include "voxel_test_meshes.h"
+
+namespace lucent {
+namespace {
+
+TEST(SurfaceField, ClosestBarycentricCoversEveryVoronoiRegion) {
+  glm::dvec3 a(0, 0, 0), b(1, 0, 0), c(0, 1, 0);
+  glm::dvec3 w = closest_barycentric({0.25, 0.25, 3.0}, a, b, c);  // above the face
+  EXPECT_NEAR(w.x, 0.5, 1e-12);
+  EXPECT_NEAR(w.y, 0.25, 1e-12);
+  EXPECT_NEAR(w.z, 0.25, 1e-12);
+  w = closest_barycentric({-1, -1, 0}, a, b, c);  // beyond vertex a
+  EXPECT_EQ(w, glm::dvec3(1, 0, 0));
+  w = closest_barycentric({2, -0.5, 0}, a, b, c);  // beyond vertex b
+  EXPECT_EQ(w, glm::dvec3(0, 1, 0));
+  w = closest_barycentric({0.5, -2, 1}, a, b, c);  // beyond edge ab, at its midpoint
+  EXPECT_NEAR(w.x, 0.5, 1e-12);
+  EXPECT_NEAR(w.y, 0.5, 1e-12);
+  EXPECT_NEAR(w.z, 0.0, 1e-12);
+  w = closest_barycentric({1, 1, 0}, a, b, c);  // beyond edge bc
+  EXPECT_NEAR(w.x, 0.0, 1e-12);
+  EXPECT_NEAR(w.y, 0.5, 1e-12);
+}
+
+// A linear attribute (value = x) carried into a long box: barycentric blending reproduces a
+// linear field on every face, so a surface voxel reads the x of its closest surface point (within
+// half a voxel diagonal of its centre); away from the end caps an interior voxel's nearest surface
+// voxel (in BFS steps) lies straight across in y or z, so it reads its own x within that bound too.
+TEST(SurfaceField, LinearAttributeIsCarriedInward) {
+  const float lo[3] = {0.f, 0.f, 0.f}, hi[3] = {2.f, 0.5f, 0.5f};
+  auto box = testing::box_mesh(lo, hi);
+  VoxelizeParams p;
+  p.resolution = 40;
+  SolidGrid g = voxelize(box.view(), p);
+  std::vector<std::uint8_t> mask(g.spec.count());
+  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = g.solid[v] | g.surface[v];
+  SurfaceMap map = map_to_surface(box.view(), g.spec, mask.data());
+  std::vector<float> values;
+  for (std::size_t i = 0; i < box.vertices.size(); i += 3) values.push_back(box.vertices[i]);
+  std::vector<float> f = carry_vertex_field(box.view(), map, g.spec, values.data(), 1, -1.f);
+  const double h = g.spec.voxel_size;
+  std::size_t checked = 0;
+  for (int i = 0; i < g.spec.dims.x; ++i)
+    for (int j = 0; j < g.spec.dims.y; ++j)
+      for (int k = 0; k < g.spec.dims.z; ++k) {
+        std::size_t v = g.spec.index(i, j, k);
+        if (!mask[v]) {
+          EXPECT_EQ(f[v], -1.f);
+          continue;
+        }
+        ASSERT_GE(map.triangle[v], 0);
+        double x = g.spec.centre(i, j, k).x;
+        if (x < 0.3 || x > 1.7) continue;
+        EXPECT_NEAR(f[v], x, 0.87 * h) << "voxel " << i << "," << j << "," << k;
+        ++checked;
+      }
+  EXPECT_GT(checked, 1000u);
+}
+
+TEST(SurfaceField, NanAttributeIsAClearError) {
+  const float lo[3] = {0.f, 0.f, 0.f}, hi[3] = {1.f, 1.f, 1.f};
+  auto box = testing::box_mesh(lo, hi);
+  VoxelizeParams p;
+  p.resolution = 8;
+  SolidGrid g = voxelize(box.view(), p);
+  SurfaceMap map = map_to_surface(box.view(), g.spec, g.solid.data());
+  std::vector<float> values(8, 1.f);
+  values[5] = std::nanf("");
+  try {
+    carry_vertex_field(box.view(), map, g.spec, values.data(), 1);
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("vertex 5"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace lucent
