@@ -309,12 +309,20 @@ def scene_overrides(scene):
 
 
 # Playback: set by the sequence bake; frame_change_post reads from here.
-_state = {"busy": False, "last_report": {}}
+_state = {"busy": False, "last_report": {}, "frame": None}
 
 
 def playback_enabled(scene):
     settings = getattr(scene, "lucent", None)
     return bool(getattr(settings, "use_cache", True))
+
+
+def served_from_cache(scene):
+    """True when playback has just written every enabled object's radiance for the current frame
+    from the cache, so the live preview has nothing to recompute."""
+    report = _state["last_report"]
+    return (_state["frame"] == scene.frame_current and bool(report)
+            and all(status == "hit" for status in report.values()))
 
 
 def on_frame_change_post(scene, depsgraph=None):
@@ -338,6 +346,7 @@ def on_frame_change_post(scene, depsgraph=None):
     from . import sequence
 
     _state["busy"] = True
+    _state["frame"] = frame
     try:
         depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
         _state["last_report"] = sequence.apply_cache(bpy.context, scene, depsgraph, root, frame)

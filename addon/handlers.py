@@ -15,7 +15,7 @@ import time
 import bpy
 from bpy.app.handlers import persistent
 
-from . import bridge, gather, operators, preferences, properties, writeback
+from . import bridge, cache, gather, operators, preferences, properties, writeback
 
 
 class _State:
@@ -132,7 +132,9 @@ def _guarded(scene, depsgraph, reason):
 
 @persistent
 def on_frame_change_post(scene, depsgraph=None):
-    if scene.lucent.live_preview:
+    # Cache playback's handler is registered first (with the sequence operator), so a frame it
+    # served entirely from the cache is not baked again here.
+    if scene.lucent.live_preview and not cache.served_from_cache(scene):
         _guarded(scene, depsgraph, 'frame')
 
 

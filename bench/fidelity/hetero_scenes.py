@@ -252,7 +252,9 @@ def run_scene(name, build, args, ln, tmp):
         s = float((ref[m, :3] * luc[m, :3]).sum() / max((luc[m, :3] ** 2).sum(), 1e-20)) if m.any() else float('nan')
         scaled = luc.copy()
         scaled[..., :3] *= s
-        rows.append(dict(scene=name, medium='heterogeneous' if hetero else 'homogeneous',
+        # Pixel correlation of luminance: does the pattern (gradient, veins) match, whatever the level?
+        corr = float(np.corrcoef(luc[m, :3].mean(1), ref[m, :3].mean(1))[0, 1]) if m.sum() > 2 else float('nan')
+        rows.append(dict(scene=name, medium='heterogeneous' if hetero else 'homogeneous', corr=corr,
                          l1=rel_l1(luc, ref), l1_scaled=rel_l1(scaled, ref), scale=s,
                          cycles_s=t_cyc, bake_ms=times['total_ms'], medium_ms=times['medium_ms'],
                          field_ms=field_ms, pixels=int(m.sum())))
@@ -300,11 +302,12 @@ def main():
         f'Lucent: the paper model, {args.resolution} voxels on the longest side, luminance channel, the field sampled',
         'at the bake grid\'s voxel centres, rendered as emission through the same camera. Relative L1 over pixels',
         'covered in both images; "scaled" after the single best global scale of Lucent\'s image (shape of the',
-        'light distribution, not its level). Times on this shared 2-core machine.', '',
-        '| scene | medium | rel. L1 | rel. L1 scaled | scale | Cycles (s) | Lucent bake (ms) | medium stage (ms) | field eval (ms) | pixels |',
-        '|---|---|---|---|---|---|---|---|---|---|']
+        'light distribution, not its level); "pixel corr." is the correlation of pixel luminance between the two',
+        'images (1: the same pattern). Times on this shared 2-core machine.', '',
+        '| scene | medium | rel. L1 | rel. L1 scaled | scale | pixel corr. | Cycles (s) | Lucent bake (ms) | medium stage (ms) | field eval (ms) | pixels |',
+        '|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['medium']} | {r['l1']:.3f} | {r['l1_scaled']:.3f} | {r['scale']:.3g} | "
+        lines.append(f"| {r['scene']} | {r['medium']} | {r['l1']:.3f} | {r['l1_scaled']:.3f} | {r['scale']:.3g} | {r['corr']:.3f} | "
                      f"{r['cycles_s']:.1f} | {r['bake_ms']:.1f} | {r['medium_ms']:.2f} | {r['field_ms']:.1f} | {r['pixels']} |")
     with open(args.out, 'w') as f:
         f.write('\n'.join(lines) + '\n')

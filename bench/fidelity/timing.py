@@ -1,6 +1,6 @@
 """Lucent's time per frame, measured apart from the renders: every sweep job's bake re-run in
-plain Python (no Blender, no Cycles in the same process), best of REPEAT, threads = 2 (the cores
-this machine has). Also the "model only what the scene needs" savings. Writes cache/timing.json
+plain Python (no Blender, no Cycles in the same process), best of REPEAT, threads = FID_THREADS (default 1,
+see THREADS). Also the "model only what the scene needs" savings. Writes cache/timing.json
 and cache/savings.json."""
 import importlib.util
 import json
@@ -17,6 +17,9 @@ import sweep
 
 ln = sweep.ln
 REPEAT = int(os.environ.get('FID_REPEAT', 3))
+# One thread: on this shared 2-core machine (load ~10) two OpenMP threads stall at every barrier
+# when one is descheduled, which made timings vary 10x; one thread is the stable (upper) bound.
+THREADS = int(os.environ.get('FID_THREADS', 1))
 
 
 def dump_jobs():
@@ -34,7 +37,7 @@ def bake(scene, kw, repeat=REPEAT, **extra):
     v, t, tm, media, light = inputs(scene)
     best = None
     for _ in range(repeat):
-        r = ln.bake(v, t, [light], media=media, triangle_media=tm if len(media) > 1 else None, threads=2,
+        r = ln.bake(v, t, [light], media=media, triangle_media=tm if len(media) > 1 else None, threads=THREADS,
                     **dict(kw, **extra))
         if best is None or r['times']['total_ms'] < best['times']['total_ms']:
             best = r
@@ -64,8 +67,8 @@ def savings():
     v, t, tm, media, light = inputs(s)
     grey = dict(media[0], sigma_t=(600.0, 600.0, 600.0), albedo=(0.99, 0.99, 0.99))
     almost = dict(grey, sigma_t=(600.0, 600.0, 600.0 * (1 + 1e-6)))
-    rg = min((ln.bake(v, t, [light], media=grey, threads=2, **prev) for _ in range(REPEAT)), key=lambda r: r['times']['total_ms'])
-    ra = min((ln.bake(v, t, [light], media=almost, threads=2, **prev) for _ in range(REPEAT)), key=lambda r: r['times']['total_ms'])
+    rg = min((ln.bake(v, t, [light], media=grey, threads=THREADS, **prev) for _ in range(REPEAT)), key=lambda r: r['times']['total_ms'])
+    ra = min((ln.bake(v, t, [light], media=almost, threads=THREADS, **prev) for _ in range(REPEAT)), key=lambda r: r['times']['total_ms'])
     out['grey'] = {'one_solve_ms': rg['times']['total_ms'], 'three_solves_ms': ra['times']['total_ms'],
                    'one_solve_solve_ms': rg['times']['solve_ms'], 'three_solves_solve_ms': ra['times']['solve_ms'],
                    'max_abs_diff': float(np.abs(np.asarray(rg['radiance']) - np.asarray(ra['radiance'])).max())}

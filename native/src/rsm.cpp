@@ -319,9 +319,11 @@ double texel_count(const std::vector<View>& views) {
   return n;
 }
 
-// Smoothstep edge of a spot cone, as Blender defines it: zero outside the half angle, one inside
-// the blend zone, with spot_smooth = (1 - cos_half) * blend wide in cosine (the form Cycles uses in
-// its spot_attenuation; EEVEE's spotmask is the same smoothstep).
+// Spot cone as Cycles 3.x evaluates it (spot_attenuation in kernel/light/light.h): the cosine to
+// the axis itself, times a smoothstep over the blend zone, zero outside the half angle. The
+// spot_smooth width is (1 - cos_half) * blend, in cosine. So a spot is not a masked point light:
+// off axis it is dimmer by cos(angle), which the add-on's Cycles renders confirm
+// (tests/blender/test_lights_units.py: 0.928 at 22 degrees, 0.802 at 37).
 double spot_factor(const Light& l, const glm::dvec3& axis, const glm::dvec3& dir) {
   double cos_half = std::cos(0.5 * l.spot_angle);
   double c = glm::dot(dir, axis);
@@ -330,9 +332,9 @@ double spot_factor(const Light& l, const glm::dvec3& axis, const glm::dvec3& dir
   double t = c - cos_half;
   if (smooth > 0 && t < smooth) {
     double s = t / smooth;
-    return s * s * (3.0 - 2.0 * s);
+    return c * s * s * (3.0 - 2.0 * s);
   }
-  return 1.0;
+  return c;
 }
 
 // Perspective texel size (tan units) for an eye: the footprint at the grid's farthest corner is

@@ -76,6 +76,22 @@ def test_stale_cache_is_not_used(scene, tmp_path, monkeypatch):
     assert calls == []
 
 
+def test_live_preview_does_not_rebake_a_frame_the_cache_served(scene, tmp_path, monkeypatch):
+    C.demo_scene()
+    root = str(tmp_path)
+    sequence.SequenceJob(bpy.context, [1, 2], cache_root=root).prepare().run()
+    scene.lucent.live_preview = True
+    try:
+        calls = refuse_engine(monkeypatch)
+        scene.frame_set(2)
+        scene.frame_set(1)
+        assert cache._state["last_report"] == {"Suzanne": "hit"}
+        assert cache.served_from_cache(scene)
+        assert calls == []  # neither playback nor the live preview called the engine
+    finally:
+        scene.lucent.live_preview = False
+
+
 def test_topology_change_is_detected_and_rebaked(scene, tmp_path):
     C.demo_scene()
     root = str(tmp_path)

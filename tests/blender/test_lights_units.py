@@ -157,9 +157,7 @@ def _rsm_ready():
     return True
 
 
-@pytest.mark.parametrize('kind', ['SUN', 'POINT', pytest.param('SPOT', marks=pytest.mark.xfail(
-    strict=True, reason="Cycles 3.4 multiplies spot intensity by cos(angle to the axis); the engine's "
-                        "spot (lights.h) does not (docs/blender_units.md)")), 'AREA'])
+@pytest.mark.parametrize('kind', ['SUN', 'POINT', 'SPOT', 'AREA'])
 def test_engine_rsm_flux_matches_prediction(scene, kind):
     from lucent import bridge, units
     if not _rsm_ready():

@@ -155,8 +155,10 @@ TEST(Rsm, SpotConeEdgeAndPower) {
   for (auto& t : tx) rmax = std::max(rmax, double(glm::length(glm::vec2(t.position))));
   EXPECT_LE(rmax, r_edge + 1e-6);
   EXPECT_GE(rmax, r_edge - 0.05);
-  double omega = 2 * M_PI * (1 - std::cos(M_PI / 6));
-  EXPECT_NEAR(total_flux(tx).x, omega, 0.02 * omega);
+  // Cycles' spot falls off as cos(angle to the axis): the flux in a cone of half angle a is
+  // the integral of cos over it, pi sin^2 a.
+  double cone = M_PI * std::pow(std::sin(M_PI / 6), 2);
+  EXPECT_NEAR(total_flux(tx).x, cone, 0.02 * cone);
   // Blend softens the edge: less power, same outer radius.
   l.spot_blend = 0.5;
   auto soft = render_rsm(m.view(), l, g, RsmParams{});
@@ -167,7 +169,14 @@ TEST(Rsm, SpotConeEdgeAndPower) {
   l.spot_blend = 0;
   l.position = {0, 0, 0.1};
   double half = total_flux(render_rsm(m.view(), l, g, RsmParams{})).x;
-  double plane = 4 * std::atan(25.0 / (0.1 * std::sqrt(50.0 + 0.01)));
+  // Flux on the square through a cos-weighted intensity: the integral of h^2 / r^4 over it,
+  // by the midpoint rule.
+  double plane = 0, hh = 0.1, step = 10.0 / 2000;
+  for (int i = 0; i < 2000; ++i)
+    for (int j = 0; j < 2000; ++j) {
+      double x = -5 + (i + 0.5) * step, y = -5 + (j + 0.5) * step, r2 = x * x + y * y + hh * hh;
+      plane += hh * hh / (r2 * r2) * step * step;
+    }
   EXPECT_NEAR(half, plane, 0.02 * plane);
 }
 

@@ -16,7 +16,8 @@ struct Light {
   glm::dvec3 direction{0.0, 0.0, -1.0};// unit; the direction light travels (sun, spot axis, area normal)
   glm::dvec3 color{1.0};               // linear RGB multiplier of strength
   // Sun: irradiance on a plane normal to direction, W/m^2.
-  // Point, spot: radiant intensity, W/sr (a point light of power P has P / (4 pi)).
+  // Point, spot: radiant intensity, W/sr (a point light of power P has P / (4 pi)); a spot's is
+  // that on its axis, falling off as cos(angle to the axis) times the blend (as in Cycles 3.x).
   // Area: radiant intensity along the normal, W/sr; it falls off as cos(theta) (power P gives P / pi).
   double strength = 1.0;
   double spot_angle = 3.14159265358979;  // spot: full cone angle, radians
