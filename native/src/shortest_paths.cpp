@@ -31,7 +31,7 @@ constexpr double kInfD = std::numeric_limits<double>::infinity();
 constexpr float kInfF = std::numeric_limits<float>::infinity();
 constexpr std::int64_t kMaxRingBuckets = std::int64_t(1) << 20;  // past this, a heap is cheaper
 constexpr std::size_t kPollEvery = std::size_t(1) << 15;         // settled nodes between polls
-constexpr std::size_t kParallelBucket = 2048;                    // smaller buckets run serially
+constexpr std::size_t kParallelBucket = 8192;                    // smaller buckets run serially
 const double kSqrt2 = std::sqrt(2.0), kSqrt3 = std::sqrt(3.0);
 
 // The padded problem of one channel. A one-voxel border of closed voxels on every side removes the
@@ -159,7 +159,10 @@ class BucketQueue {
  public:
   static constexpr std::uint32_t kSettled = 0x80000000u, kUnqueued = 0xFFFFFFFFu;
 
-  BucketQueue(std::size_t nodes, std::int64_t ring_needed, int threads) : tag_(nodes, kUnqueued) {
+  // tag: scratch storage reused across channels (assign keeps its pages: no new page faults).
+  BucketQueue(std::vector<std::uint32_t>& tag, std::size_t nodes, std::int64_t ring_needed, int threads)
+      : tag_(tag) {
+    tag_.assign(nodes, kUnqueued);
     ring_size_ = 1;
     while (ring_size_ < ring_needed) ring_size_ <<= 1;
     lists_.assign(static_cast<std::size_t>(threads), std::vector<std::vector<std::uint32_t>>(ring_size_));
@@ -224,20 +227,21 @@ class BucketQueue {
   }
 
  private:
-  std::vector<std::uint32_t> tag_;
+  std::vector<std::uint32_t>& tag_;
   std::int64_t ring_size_;
   std::vector<std::vector<std::vector<std::uint32_t>>> lists_;  // [thread][bucket]
   std::vector<std::size_t> pushed_;  // entries queued, per thread (stale ones included)
   std::size_t taken_ = 0;            // entries taken off the ring
 };
 
-void solve_buckets(const PaddedGrid& g, std::vector<double>& dist, const std::vector<Source>& sources,
-                   double delta, std::int64_t ring_needed, int threads, Poller& poll) {
+void solve_buckets(const PaddedGrid& g, std::vector<double>& dist, std::vector<std::uint32_t>& tag,
+                   const std::vector<Source>& sources, double delta, std::int64_t ring_needed, int threads,
+                   Poller& poll) {
   const double base = sources.front().value;
   const double inv_delta = 1.0 / delta;
   // d >= base, so truncation is floor.
   auto bucket_of = [&](double d) { return static_cast<std::int64_t>((d - base) * inv_delta); };
-  BucketQueue q(dist.size(), ring_needed, threads);
+  BucketQueue q(tag, dist.size(), ring_needed, threads);
   const std::int64_t window = q.ring_size() - 1;
   std::size_t next_source = 0;
   std::int64_t k = bucket_of(sources.front().value);
@@ -286,15 +290,24 @@ void solve_buckets(const PaddedGrid& g, std::vector<double>& dist, const std::ve
 // improves on it lies within the cutoff.
 double cutoff_bound(double cutoff) { return std::isinf(cutoff) ? kInfD : std::nextafter(cutoff, kInfD); }
 
-void solve_channel(const glm::ivec3& dims, int channels, int c, const float* sigma, const float* seeds,
+// Scratch arrays of one call, reused by every channel: fresh pages cost a fault each, which on
+// this project's VMs was a fifth of a 64^3 solve.
+struct Workspace {
+  PaddedGrid g;
+  std::vector<double> dist;
+  std::vector<std::uint32_t> tag;
+};
+
+void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, const float* sigma, const float* seeds,
                    const std::uint8_t* mask, double voxel_size, const PathParams& params, int threads, float* out,
                    Poller& poll) {
-  PaddedGrid g;
+  PaddedGrid& g = ws.g;
   g.dims = dims + 2;
   const std::size_t padded = static_cast<std::size_t>(g.dims.x) * g.dims.y * g.dims.z;
   const double cutoff = static_cast<double>(params.cutoff);
   g.half_cost.assign(padded, kInfF);
-  std::vector<double> dist(padded, cutoff_bound(cutoff));
+  std::vector<double>& dist = ws.dist;
+  dist.assign(padded, cutoff_bound(cutoff));
   std::vector<Source> sources;
   double sigma_min = kInfD, sigma_max = 0.0;
 
@@ -325,7 +338,7 @@ void solve_channel(const glm::ivec3& dims, int channels, int c, const float* sig
     const double ring = delta > 0 ? std::ceil(max_step * sigma_max / sigma_min) + 2.0 : kInfD;
     const double span = (sources.back().value - sources.front().value) / delta;
     if (delta > 0 && ring <= static_cast<double>(kMaxRingBuckets) && std::isfinite(span) && span < 4e15)
-      solve_buckets(g, dist, sources, delta, static_cast<std::int64_t>(ring), threads, poll);
+      solve_buckets(g, dist, ws.tag, sources, delta, static_cast<std::int64_t>(ring), threads, poll);
     else
       solve_heap(g, dist, sources, poll);
   }
@@ -373,8 +386,9 @@ void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, co
   const int threads = std::max(1, params.threads > 0 ? params.threads : omp_get_max_threads());
   // Channels one after another, each bucket in parallel: the calling thread stays the one that
   // polls, and every result is exact, so nothing depends on the thread count.
+  Workspace ws;
   for (int c = 0; c < channels && !guard.stopped(); ++c)
-    guard.run([&] { solve_channel(dims, channels, c, sigma, seeds, mask, voxel_size, params, threads, out, poll); });
+    guard.run([&] { solve_channel(ws, dims, channels, c, sigma, seeds, mask, voxel_size, params, threads, out, poll); });
   guard.rethrow();
 }
 
