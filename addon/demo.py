@@ -15,13 +15,12 @@ from mathutils import Vector
 from . import writeback
 
 FRAMES = 24
-# Radius (m) times Subsurface: mean free paths of about 0.18, 0.10 and 0.05 m on a 2.7 m wide head, so
-# EEVEE's own screen-space subsurface blurs only a little. The paper model charges the full
-# extinction per metre (Eq. 1, docs/model.md), which would make such a head opaque, so the object's
-# Lucent density scale thins the baked medium: it glows where it is thin (ears, jaw, silhouette).
+# Radius (m) times Subsurface: scattering distances of about 0.18, 0.10 and 0.05 m on a 2.7 m wide
+# head, so EEVEE's own screen-space subsurface blurs only a little while the calibrated model
+# (docs/model.md) lets red light through the thin parts: ears, jaw, silhouette. Marble veins come
+# from a Geometry Nodes field in the rest pose (addon/media.py), so they bend with her.
 SUBSURFACE = 0.6
 RADIUS = (0.3, 0.17, 0.09)
-DENSITY_SCALE = 0.04
 
 
 def _clear(scene):
@@ -116,8 +115,9 @@ def build_scene(context=None, frames=FRAMES, preview=True):
     scene.view_settings.view_transform = "Filmic"
     scene.view_settings.look = "Medium High Contrast"
 
+    from . import media
+    media.setup_marble_demo(suz)  # enables Lucent on her with a marble-vein density field
     suz.lucent.enabled = True
-    suz.lucent.density_scale = DENSITY_SCALE
     if preview:
         # The add-on's preview node group: the material's shader plus the baked attribute as emission.
         writeback.preview_enable(suz)

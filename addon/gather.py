@@ -310,6 +310,11 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         if known_hash is not None and job['hash'] == known_hash:
             job['unchanged'] = True
             return job
+    # Heterogeneous medium sources (media.py): job['density'] on the bake grid, job['medium_source_ms'].
+    try:
+        media_sources.apply(job, ob, depsgraph, settings if settings is not None else bake_settings(scene, ob))
+    except media_sources.MediaError as e:
+        raise GatherError(str(e)) from e
     if mapping == 'evaluated':
         job['points'] = verts
     else:

@@ -371,9 +371,7 @@ def density_for(job, ob, depsgraph, settings):
     kw = {}
     if settings.get('memory_budget'):
         kw['memory_budget'] = float(settings['memory_budget'])
-    g = ln.voxelize(V, T, resolution=int(settings.get('resolution', 64)), **kw)
-    mask = g.solid | g.surface
-    shape = g.shape
+    resolution = int(settings.get('resolution', 64))
     rest = None
     if s.medium_source in ('VOLUME', 'FIELD'):
         rest = rest_vertices(ob)
@@ -385,12 +383,17 @@ def density_for(job, ob, depsgraph, settings):
             rest = ((V.astype(np.float64) / scale) @ inv[:3, :3].T + inv[:3, 3]).astype(np.float32)
             notes.append(f"'{ob.name}': its modifiers change the vertex count, so the medium follows the evaluated "
                          f"shape, not the rest pose")
-    key = _digest('density', V, T, rest if rest is not None else 0, list(g.origin), g.voxel_size, list(shape),
+    # The grid is a function of (V, T, resolution), so the key needs no voxelization: a hit costs
+    # only the digest.
+    key = _digest('density', V, T, rest if rest is not None else 0, resolution,
                   source_key(ob, depsgraph), _matrix(ob.matrix_world).tolist(), list(_host_sigma(job)))
     hit = _cache.get(key)
     if hit is not None:
         _cache.move_to_end(key)
-        return hit, g, notes + ['cached']
+        return hit[0], hit[1], notes + ['cached']
+    g = ln.voxelize(V, T, resolution=resolution, **kw)
+    mask = g.solid | g.surface
+    shape = g.shape
     dens = None
     if s.medium_source in ('VOLUME', 'FIELD'):
         # The rest pose placed with the object's current transform (world metres, as V): the frames
@@ -453,14 +456,15 @@ def density_for(job, ob, depsgraph, settings):
                 dens = np.repeat(dens[..., None], 3, axis=3)
             dens[gi.solid & mask] = ratio
     dens = np.ascontiguousarray(dens, np.float32)
-    _put(_cache, key, dens)
+    _put(_cache, key, (dens, g))
     return dens, g, notes
 
 
 def apply(job, ob, depsgraph, settings):
     """Adds the density of ob's medium sources to a gathered job (in place): 'density',
     'density_origin', 'density_voxel_size', plus 'medium_source_ms' and 'medium_cached'. Raises
-    MediaError for a source that cannot be used."""
+    MediaError for a source that cannot be used. gather.gather_object calls it (and turns
+    MediaError into GatherError), so every bake path (operator, live preview, sequence, CLI) has it."""
     t0 = time.perf_counter()
     from . import bridge
     try:

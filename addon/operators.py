@@ -10,7 +10,7 @@ import time
 import bpy
 from bpy.props import BoolProperty
 
-from . import bridge, gather, media, preferences, properties, writeback
+from . import bridge, gather, preferences, properties, writeback
 
 
 class FrameResult:
@@ -91,14 +91,7 @@ def gather_jobs(scene, depsgraph, objects=None, for_render=False, prefs=None, ov
             continue
         job['settings'] = settings
         if not job.get('unchanged'):
-            try:
-                media.apply(job, ob, depsgraph, settings)
-            except media.MediaError as e:
-                fr.status[ob.name] = 'failed'
-                fr.errors[ob.name] = str(e)
-                fr.messages.append(str(e))
-                continue
-            fr.medium_source_ms += job.get('medium_source_ms', 0.0)
+            fr.medium_source_ms += job.get('medium_source_ms', 0.0)  # media.apply, run by gather_object
             fr.messages.extend(job['notes'])
         jobs.append(job)
     if jobs and not lights:

@@ -5,11 +5,13 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 # Presets trade speed for accuracy: grid resolution (voxels on the longest axis), RSM texels per voxel
-# and graph connectivity (6 is fastest, 26 the paper's and the closest to Euclidean path lengths).
+# and graph connectivity, with the calibrated model. The values come from the fidelity sweep
+# (docs/fidelity.md): RSM factor 3 and 26-connectivity bought no measurable accuracy over 2 and 18 on
+# its scenes, so Final spends its time on resolution instead.
 PRESETS = {
-    'DRAFT': {'resolution': 32, 'rsm_factor': 1, 'connectivity': '6'},
-    'PREVIEW': {'resolution': 64, 'rsm_factor': 2, 'connectivity': '18'},
-    'FINAL': {'resolution': 128, 'rsm_factor': 3, 'connectivity': '26'},
+    'DRAFT': {'resolution': 32, 'rsm_factor': 1, 'connectivity': '6', 'model': 'calibrated'},
+    'PREVIEW': {'resolution': 64, 'rsm_factor': 2, 'connectivity': '18', 'model': 'calibrated'},
+    'FINAL': {'resolution': 128, 'rsm_factor': 2, 'connectivity': '18', 'model': 'calibrated'},
 }
 
 STAGES = ('voxelize', 'medium', 'rsm', 'inject', 'solve', 'radiance', 'sample', 'total')
@@ -45,7 +47,7 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
         default=False, update=_live_preview_update)
     backend: EnumProperty(
         name="Backend",
-        description="Where the engine runs the shortest-path solve",
+        description="Where the engine runs the bake: every stage (voxelize, RSM, seeds, solve, radiance, sampling)",
         items=[('cpu', "CPU", "Multi-threaded C++ solver"),
                ('gpu', "GPU", "GLSL compute in the engine's own GL context (falls back with an error if unavailable)")],
         default='cpu')
@@ -54,7 +56,7 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
         description="Trade speed for accuracy: grid resolution, RSM density and graph connectivity",
         items=[('DRAFT', "Draft", "32 voxels, 1 RSM texel per voxel, 6-connected: fastest"),
                ('PREVIEW', "Preview", "64 voxels, 2 RSM texels per voxel, 18-connected"),
-               ('FINAL', "Final", "128 voxels, 3 RSM texels per voxel, 26-connected: most accurate"),
+               ('FINAL', "Final", "128 voxels, 2 RSM texels per voxel, 18-connected: most accurate"),
                ('CUSTOM', "Custom", "The values below as set by hand")],
         default='PREVIEW', update=_apply_preset)
     resolution: IntProperty(
@@ -72,8 +74,8 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     model: EnumProperty(
         name="Model", description="Radiance model of the engine",
         items=[('paper', "Paper", "Ozawa et al. 2016 Eqs. 1-3 as published"),
-               ('calibrated', "Calibrated", "Edge cost and normalization fitted to Cycles")],
-        default='paper')
+               ('calibrated', "Calibrated", "Edge cost and normalization fitted to Cycles (docs/model.md)")],
+        default='calibrated', update=_mark_custom)
     playback_draft: BoolProperty(
         name="Draft During Playback", description="While the animation plays, the live preview bakes with the "
                                                   "Draft quality so playback stays interactive; the next edit or "

@@ -382,6 +382,7 @@ class SequenceJob:
                     job = gather_object(self.scene, depsgraph, ob, lights, settings)
                 except gather.GatherError as e:
                     raise JobError(EXIT_BAKE, f"frame {frame}: {e}") from None
+                add("medium_source_ms", job.get("medium_source_ms", 0.0))
                 for note in job.get("notes", ()):
                     if note not in self.warnings:
                         self.warnings.append(note)

@@ -13,8 +13,10 @@ starting new configurations after that many seconds, so one call fits a 10-minut
 configurations left out are listed. Parity of the two backends is checked on the way (max relative
 difference of the sampled radiance) so a fast wrong answer cannot pass unnoticed.
 
-On the GPU backend voxelize/medium/rsm/inject run on the CPU core today (docs/gpu.md); solve,
-radiance and sample run on the GPU."""
+On the GPU backend every stage runs in GLSL (docs/gpu.md): voxelize (parity, voxelize_*.comp;
+its time includes reading the flags back for the result), medium (medium.comp for this uniform
+scene), rsm (rsm_raster.comp, plus the host's view set-up), inject (rsm_inject.comp and seeds.comp),
+solve, radiance and sample."""
 
 import argparse
 import glob

@@ -42,7 +42,8 @@ typedef float lu_float;
 #define LUCENT_BIND_FLAGS 15    // uint[4]: status flags a stage reports back
 #define LUCENT_BIND_DEPTH 2     // uint[w*h]: RSM depth test, float bits of t (positive floats order as uints)
 #define LUCENT_BIND_WINNER 3    // uint[w*h]: RSM winner, lowest triangle index among the nearest
-#define LUCENT_BIND_ACCUM 5     // uint[2*count*Ci]: irradiance P in 64-bit fixed point, (lo, hi) words
+#define LUCENT_BIND_ACCUM 5     // uint[count*Ci]: irradiance P in 64-bit fixed point, low words
+#define LUCENT_BIND_ACCUM_HI 6  // uint[count*Ci]: the high words (two buffers: each fits a 128 MiB block at 256^3)
 #define LUCENT_BIND_TRI_ETA 9   // float[T]: IOR per triangle (several media)
 
 #define LUCENT_LINEAR_GROUP 256  // local size of the one-dimensional stages
@@ -107,6 +108,15 @@ LUCENT_BLOCK(RsmViewParams,
 LUCENT_BLOCK(SeedParams,
   lu_uint count; lu_int channels; lu_int channel; lu_int wz;
   lu_int nz; lu_float cutoff; lu_float half_cost; lu_float pad0;)
+#endif
+
+#ifndef __cplusplus
+// The one-dimensional stages are dispatched as (gx, gy, 1) groups of LUCENT_LINEAR_GROUP, gx at most
+// 65535 (the GL minimum, and llvmpipe's limit): a 256^3 grid needs 65536 groups. dispatch_linear
+// in gl_worker.h is the host half.
+uint lucent_linear_id() {
+  return gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * uint(LUCENT_LINEAR_GROUP);
+}
 #endif
 
 #if !defined(__cplusplus) && defined(LUCENT_STAGE_PATHS)

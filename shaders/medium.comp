@@ -12,7 +12,7 @@ layout(std430, binding = LUCENT_BIND_SURFACE) readonly buffer Surface { uint sur
 layout(std430, binding = LUCENT_BIND_HALFCOST) writeonly buffer HalfCost { float half_cost[]; };
 
 void main() {
-  uint v = gl_GlobalInvocationID.x;
+  uint v = lucent_linear_id();
   if (v >= P.count) return;
   uint col = v / uint(P.nz), k = v % uint(P.nz);
   uint w = col * uint(P.wz) + (k >> 5u);

@@ -17,7 +17,7 @@ const float FLT_MIN = 1.17549435e-38;
 const float FLT_MAX = 3.40282347e+38;
 
 void main() {
-  uint v = gl_GlobalInvocationID.x;
+  uint v = lucent_linear_id();
   if (v >= P.count) return;
   float n = dist[v];
   float ft = P.ft_per_voxel != 0 ? ft_voxel[v] : P.ft;

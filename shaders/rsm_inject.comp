@@ -6,7 +6,7 @@
 // until the voxel is in the medium mask), and adds Ft(eta, cos) * flux / voxel_size^2 to P.
 //
 // Determinism: P is a 64-bit fixed-point integer per voxel and channel, value * S rounded to an
-// integer, kept as two uint words with an explicit carry. Integer addition is associative, so the
+// integer, kept as two uint words (two buffers) with an explicit carry. Integer addition is associative, so the
 // sum is the same bits whatever the order of the atomics. The host picks S = 2^62 / (sum over the
 // lights of texels * largest contribution), so no sum can overflow, and one unit is at most
 // 2^-37 of the largest contribution (docs/gpu.md: the error this adds to n0).
@@ -22,7 +22,8 @@ layout(std430, binding = LUCENT_BIND_DEPTH) readonly buffer Depth { uint depth[]
 layout(std430, binding = LUCENT_BIND_WINNER) readonly buffer Winner { uint winner[]; };
 layout(std430, binding = LUCENT_BIND_SOLID) readonly buffer Solid { uint solid_bits[]; };
 layout(std430, binding = LUCENT_BIND_SURFACE) readonly buffer Surface { uint surface_bits[]; };
-layout(std430, binding = LUCENT_BIND_ACCUM) buffer Accum { uint accum[]; };
+layout(std430, binding = LUCENT_BIND_ACCUM) buffer Accum { uint accum_lo[]; };
+layout(std430, binding = LUCENT_BIND_ACCUM_HI) buffer AccumHi { uint accum_hi[]; };
 layout(std430, binding = LUCENT_BIND_TRI_ETA) readonly buffer TriEta { float tri_eta[]; };
 
 dvec3 vertex(int v) { return dvec3(verts[3 * v], verts[3 * v + 1], verts[3 * v + 2]); }
@@ -81,9 +82,9 @@ void add_fixed(uint slot, double value) {
   if (!(x > 0.0)) return;
   double hi_d = floor(x * (1.0 / 4294967296.0));
   uint hi = uint(hi_d), lo = uint(x - hi_d * 4294967296.0);
-  uint old = atomicAdd(accum[2u * slot], lo);
+  uint old = atomicAdd(accum_lo[slot], lo);
   uint carry = old + lo < old ? 1u : 0u;  // the low word wrapped
-  if (hi + carry != 0u) atomicAdd(accum[2u * slot + 1u], hi + carry);
+  if (hi + carry != 0u) atomicAdd(accum_hi[slot], hi + carry);
 }
 
 void main() {
@@ -121,13 +122,13 @@ void main() {
   if (P.ortho == 0) {
     double w = solid_angle(a, b);
     dvec3 axis = dvec3(dparam[19], dparam[20], dparam[21]);
-    if (P.light_type == 2) {  // spot
+    if (P.light_type == 2) {  // spot: rsm.cpp's spot_factor, Cycles 3.x's cone (cos to the axis, smoothstep)
       double c = dot3(rd, axis), cos_half = dparam[22], smooth_w = dparam[23];
-      double s = 1.0;
+      double s = c;
       if (c <= cos_half) s = 0.0;
       else if (smooth_w > 0.0 && c - cos_half < smooth_w) {
         double u = (c - cos_half) / smooth_w;
-        s = u * u * (3.0 - 2.0 * u);
+        s = c * u * u * (3.0 - 2.0 * u);
       }
       w *= s;
     } else if (P.light_type == 3) {  // area

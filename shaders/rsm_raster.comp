@@ -95,13 +95,13 @@ void main() {
     dvec3 n = cross3(v[1] - v[0], v[2] - v[0]);
     for (int b = int(fb0); b <= int(fb1); ++b)
       for (int a = int(fa0); a <= int(fa1); ++a) {
-        bool in = true;
-        for (int e = 0; e < 3 && in; ++e) {
+        bool inside = true;
+        for (int e = 0; e < 3 && inside; ++e) {
           dvec2 u = q[e], w = q[(e + 1) % 3];
           precise double s = (w.x - u.x) * (double(b) - u.y) - (w.y - u.y) * (double(a) - u.x);
-          in = s >= tol[e];
+          inside = s >= tol[e];
         }
-        if (in) hit(a, b, f, n, v[0]);
+        if (inside) hit(a, b, f, n, v[0]);
       }
     return;
   }
@@ -147,12 +147,12 @@ void main() {
   for (int e = 0; e < m; ++e) tol[e] = -1e-7 * length(poly[(e + 1) % m] - poly[e]);
   for (int b = int(fb0); b <= int(fb1); ++b)
     for (int a = int(fa0); a <= int(fa1); ++a) {
-      bool in = true;
-      for (int e = 0; e < m && in; ++e) {
+      bool inside = true;
+      for (int e = 0; e < m && inside; ++e) {
         dvec2 u = poly[e], w = poly[(e + 1) % m];
         precise double s = sgn * ((w.x - u.x) * (double(b) - u.y) - (w.y - u.y) * (double(a) - u.x));
-        in = s >= tol[e];
+        inside = s >= tol[e];
       }
-      if (in) hit(a, b, f, n, v[0]);
+      if (inside) hit(a, b, f, n, v[0]);
     }
 }

@@ -24,7 +24,7 @@ bool valid_at(ivec3 c) {
 int index_of(ivec3 c) { return (c.x * P.ny + c.y) * P.nz + c.z; }
 
 void main() {
-  uint q = gl_GlobalInvocationID.x;
+  uint q = lucent_linear_id();
   if (q >= P.num_points) return;
   int C = P.channels;
   for (int c = 0; c < C; ++c) result[q * uint(C) + uint(c)] = 0.0;

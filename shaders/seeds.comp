@@ -7,15 +7,16 @@
 
 layout(local_size_x = LUCENT_LINEAR_GROUP) in;
 
-layout(std430, binding = LUCENT_BIND_ACCUM) readonly buffer Accum { uint accum[]; };
+layout(std430, binding = LUCENT_BIND_ACCUM) readonly buffer Accum { uint accum_lo[]; };
+layout(std430, binding = LUCENT_BIND_ACCUM_HI) readonly buffer AccumHi { uint accum_hi[]; };
 layout(std430, binding = LUCENT_BIND_DOUBLES) readonly buffer Doubles { double dparam[]; };
 layout(std430, binding = LUCENT_BIND_DIST) writeonly buffer Dist { float dist[]; };
 
 void main() {
-  uint v = gl_GlobalInvocationID.x;
+  uint v = lucent_linear_id();
   if (v >= P.count) return;
   uint slot = v * uint(P.channels) + uint(P.channel);
-  double fixed_p = double(accum[2u * slot + 1u]) * 4294967296.0 + double(accum[2u * slot]);
+  double fixed_p = double(accum_hi[slot]) * 4294967296.0 + double(accum_lo[slot]);
   const float inf = uintBitsToFloat(0x7f800000u);
   float n0 = inf;
   if (fixed_p > 0.0) {

@@ -4,7 +4,7 @@ emission through the same camera. Writes docs/fidelity_hetero.md (relative L1 an
 
     blender -b --factory-startup -noaudio --python-exit-code 1 --python bench/fidelity/hetero_scenes.py \
         -- [--samples 64] [--film 64 48] [--resolution 48]
-LUCENT_BUILD: the build holding lucent_native (default build/het). Renders are tiny on purpose.
+LUCENT_BUILD: the build holding lucent_native (default build, i.e. build/native). Renders are tiny on purpose.
 
 Scenes (each also baked homogeneous, density 1, for the "next to the homogeneous" column):
   * gradient slab: 0.2 x 0.2 x 0.03 m, sigma_t(x) = s0 * (0.25 + 1.75 (x + 0.1) / 0.2), lit from
@@ -37,12 +37,13 @@ def _args():
     p.add_argument('--samples', type=int, default=64)
     p.add_argument('--film', type=int, nargs=2, default=(64, 48))
     p.add_argument('--resolution', type=int, default=48)
+    p.add_argument('--models', nargs='+', default=['paper', 'calibrated'])
     p.add_argument('--out', default=os.path.join(ROOT, 'docs', 'fidelity_hetero.md'))
     return p.parse_args(argv)
 
 
 def _native():
-    build = os.environ.get('LUCENT_BUILD', os.path.join(ROOT, 'build', 'het'))
+    build = os.environ.get('LUCENT_BUILD', os.path.join(ROOT, 'build'))
     if not os.path.isabs(build):
         build = os.path.join(ROOT, build)
     for d in (os.path.join(build, 'native'), build):
@@ -185,7 +186,7 @@ def _mesh_arrays(ob):
     return np.ascontiguousarray(co, np.float32), tri.reshape(-1, 3)
 
 
-def _lucent(ln, ob, lo, field_fn, resolution):
+def _lucent(ln, ob, lo, field_fn, resolution, model='paper'):
     """Bake with density = field at the bake grid's voxel centres (object = world here); returns
     (radiance per vertex, times dict, field ms)."""
     import sys as _s  # noqa: F401
@@ -194,7 +195,7 @@ def _lucent(ln, ob, lo, field_fn, resolution):
     V, T = _mesh_arrays(ob)
     light, _ = units.light_to_engine('SUN', lo.data.energy, (1.0, 1.0, 1.0), [list(r) for r in lo.matrix_world])
     medium = {'sigma_t': SIGMA0, 'albedo': ALBEDO, 'ior': 1.0}
-    kw = dict(resolution=resolution, channels=1)
+    kw = dict(resolution=resolution, channels=1, model=model)
     t0 = time.perf_counter()
     dens = None
     if field_fn is not None:
@@ -245,20 +246,34 @@ def run_scene(name, build, args, ln, tmp):
         field = shader_field if hetero else (lambda nt, c: _const(nt, 1.0))
         ob.data.materials.append(_volume_material(field))
         ref, t_cyc = _render(sc, args.samples, os.path.join(tmp, 'ref.exr'))
-        rad, times, field_ms = _lucent(ln, ob, lo, np_field if hetero else None, args.resolution)
-        luc, t_luc_render = _emission_render(sc, ob, rad, 1, os.path.join(tmp, 'luc.exr'))
-        # Lucent's emission is in radiance units; compare after the best global scale as well.
-        m = (luc[..., 3] > 0.5) & (ref[..., 3] > 0.5)
-        s = float((ref[m, :3] * luc[m, :3]).sum() / max((luc[m, :3] ** 2).sum(), 1e-20)) if m.any() else float('nan')
-        scaled = luc.copy()
-        scaled[..., :3] *= s
-        # Pixel correlation of luminance: does the pattern (gradient, veins) match, whatever the level?
-        corr = float(np.corrcoef(luc[m, :3].mean(1), ref[m, :3].mean(1))[0, 1]) if m.sum() > 2 else float('nan')
-        rows.append(dict(scene=name, medium='heterogeneous' if hetero else 'homogeneous', corr=corr,
-                         l1=rel_l1(luc, ref), l1_scaled=rel_l1(scaled, ref), scale=s,
-                         cycles_s=t_cyc, bake_ms=times['total_ms'], medium_ms=times['medium_ms'],
-                         field_ms=field_ms, pixels=int(m.sum())))
-        print('[hetero]', rows[-1], flush=True)
+        for model in args.models:
+            try:
+                rad, times, field_ms = _lucent(ln, ob, lo, np_field if hetero else None, args.resolution, model)
+            except Exception as e:  # noqa: BLE001  (e.g. a model not built yet): report, keep going
+                print(f'[hetero] {name} {model}: {e}', flush=True)
+                continue
+            luc, _ = _emission_render(sc, ob, rad, 1, os.path.join(tmp, 'luc.exr'))
+            ob.data.materials.clear()
+            ob.data.materials.append(bpy.data.materials['hetero'])
+            # Lucent's emission is in radiance units; compare after the best global scale as well.
+            m = (luc[..., 3] > 0.5) & (ref[..., 3] > 0.5)
+            s = float((ref[m, :3] * luc[m, :3]).sum() / max((luc[m, :3] ** 2).sum(), 1e-20)) if m.any() else float('nan')
+            scaled = luc.copy()
+            scaled[..., :3] *= s
+            # Pixel correlation of luminance: does the pattern (gradient, veins) match, whatever the level?
+            corr = float(np.corrcoef(luc[m, :3].mean(1), ref[m, :3].mean(1))[0, 1]) if m.sum() > 2 else float('nan')
+            # Column profile (image x) of each, normalised to its own mean: the shape of the gradient.
+            cols = [c for c in range(ref.shape[1]) if m[:, c].sum() > 2]
+            pick = [cols[int(round(f * (len(cols) - 1)))] for f in (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)] if cols else []
+            prof = lambda img: np.array([img[m[:, c], c, :3].mean() for c in pick])  # noqa: E731
+            pr, pl = prof(ref), prof(luc)
+            profile = ' '.join(f'{a / pr.mean():.2f}/{b / pl.mean():.2f}' for a, b in zip(pr, pl)) if pick else ''
+            rows.append(dict(scene=name, medium='heterogeneous' if hetero else 'homogeneous', model=model, corr=corr,
+                             profile=profile,
+                             l1=rel_l1(luc, ref), l1_scaled=rel_l1(scaled, ref), scale=s,
+                             cycles_s=t_cyc, bake_ms=times['total_ms'], medium_ms=times['medium_ms'],
+                             field_ms=field_ms, pixels=int(m.sum())))
+            print('[hetero]', rows[-1], flush=True)
     return rows
 
 
@@ -299,16 +314,31 @@ def main():
         'Written by `bench/fidelity/hetero_scenes.py` (see its docstring for the scenes). Cycles: a Principled',
         'Volume inside the mesh (no surface shader, so ior 1) with density = sigma0 * field(Object coordinates),',
         f'sigma0 = {SIGMA0} 1/m, albedo {ALBEDO}, {args.samples} samples, {args.film[0]}x{args.film[1]} px, CPU, 2 threads.',
-        f'Lucent: the paper model, {args.resolution} voxels on the longest side, luminance channel, the field sampled',
+        f'Lucent: models {", ".join(args.models)}, {args.resolution} voxels on the longest side, luminance channel, the field sampled',
         'at the bake grid\'s voxel centres, rendered as emission through the same camera. Relative L1 over pixels',
         'covered in both images; "scaled" after the single best global scale of Lucent\'s image (shape of the',
         'light distribution, not its level); "pixel corr." is the correlation of pixel luminance between the two',
         'images (1: the same pattern). Times on this shared 2-core machine.', '',
-        '| scene | medium | rel. L1 | rel. L1 scaled | scale | pixel corr. | Cycles (s) | Lucent bake (ms) | medium stage (ms) | field eval (ms) | pixels |',
-        '|---|---|---|---|---|---|---|---|---|---|---|']
+        '| scene | medium | Lucent model | rel. L1 | rel. L1 scaled | scale | pixel corr. | Cycles (s) | Lucent bake (ms) | medium stage (ms) | field eval (ms) | pixels |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['medium']} | {r['l1']:.3f} | {r['l1_scaled']:.3f} | {r['scale']:.3g} | {r['corr']:.3f} | "
+        lines.append(f"| {r['scene']} | {r['medium']} | {r['model']} | {r['l1']:.3f} | {r['l1_scaled']:.3f} | {r['scale']:.3g} | {r['corr']:.3f} | "
                      f"{r['cycles_s']:.1f} | {r['bake_ms']:.1f} | {r['medium_ms']:.2f} | {r['field_ms']:.1f} | {r['pixels']} |")
+    lines += ['', 'Column profiles across the image (6 columns, left to right), each image normalised to its own',
+              'mean, as Cycles/Lucent:', '', '| scene | medium | model | profile |', '|---|---|---|---|']
+    lines += [f"| {r['scene']} | {r['medium']} | {r['model']} | {r['profile']} |" for r in rows]
+    lines += ['', '## Reading (of the run recorded when this file was committed; rerun to refresh the tables)', '',
+              '* The field reaches both renderers the same way: in the marble block the pixel correlation with',
+              '  Cycles is about 0.72-0.75 and close to the homogeneous block\'s 0.77-0.79, and the scaled L1 barely',
+              '  moves (0.18 -> 0.22), so the veins add little error of their own at this size.',
+              '* The gradient slab shows the model\'s limit, not the source\'s: Lucent treats sigma_t as loss',
+              '  (n = integral of sigma_t; Eq. 1-3), so an 8x density gradient across a 3 cm, albedo-0.9 slab gives',
+              '  it a ~17x brightness ratio between the columns at 20% and 100%, where Cycles, dominated by',
+              '  scattering (absorption depth 0.05-0.4), shows ~1.2x plus darkening at the open sides (light',
+              '  leaking out), which the emission model has no notion of. The direction agrees (brighter where',
+              '  the medium is thin); the calibrated model halves the exaggeration (scaled L1 0.59 -> 0.38).',
+              '* Absolute levels (unscaled L1) are off by a factor of 3-8 for every row, heterogeneous or not:',
+              '  that is the radiance normalization (issue 4), not this issue.']
     with open(args.out, 'w') as f:
         f.write('\n'.join(lines) + '\n')
     print('\n'.join(lines))

@@ -77,7 +77,8 @@ def main():
         ref, ref_info = harness.load(ref_j)
         ref_b = binned(ref)
         mask = metrics.lit_mask(ref_b)
-        d = {'name': s['name'], 'backlit': s['backlit'], 'ref_s': ref_info['render_s'], 'pixels': int(mask.sum())}
+        d = {'name': s['name'], 'backlit': s['backlit'], 'ref_s': ref_info['render_s'], 'pixels': int(mask.sum()),
+             'film_px': s['film'][0] * s['film'][1]}
         ej = harness.job(s, 'eevee', refs.EEVEE_SAMPLES)
         if harness.cached(ej):
             ee, ee_info = harness.load(ej)
@@ -103,7 +104,15 @@ def main():
         per_scene[s['name']] = d
     with open(os.path.join(harness.CACHE, 'report.json'), 'w') as f:
         json.dump(per_scene, f, indent=1, default=float)
-    tables(per_scene)
+    import contextlib
+    import io
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        tables(per_scene)
+        savings_table(per_scene)
+    print(buf.getvalue())
+    with open(os.path.join(harness.CACHE, 'report_tables.md'), 'w') as f:
+        f.write(buf.getvalue())
     os.makedirs(IMAGES, exist_ok=True)
     side_by_side(per_scene)
     pareto(per_scene)
@@ -133,15 +142,16 @@ def tables(per_scene):
               f"{c('draft/calibrated')} | {c('preview/calibrated')} | {c('final/calibrated')} | {c('auto/calibrated')} | "
               f"{fmt(cc.get(16))} | {fmt(cc.get(128))} | {fmt(d.get('noise', {}).get('ref_rel_l1'))} |")
     print("\n### Time per frame and Cycles' time to reach Lucent's error (default preset: calibrated PREVIEW)\n")
-    print("| scene | Cycles ref. (1024 spp) s | EEVEE s | Lucent ms | Lucent rel. L1 | relMSE | Cycles spp to match | Cycles s to match | ratio |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| scene | Cycles ref. (1024 spp) s | EEVEE s | Lucent ms | Lucent rel. L1 | relMSE | Cycles spp to match | Cycles s to match | ratio | ratio at 1920×1080 (extrapolated) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for n, d in per_scene.items():
         e = d['lucent'].get(DEFAULT)
         if not e:
             continue
         ratio = e.get('cycles_s', float('nan')) / (e['ms'] / 1000.0)
         print(f"| {n} | {fmt(d['ref_s'], 1)} | {fmt(d.get('eevee_s'), 1)} | {fmt(e['ms'], 0)} | {fmt(e['rel_l1'])} | "
-              f"{fmt(e['rel_mse'], 3)} | {fmt(e.get('cycles_spp'), 1)} | {fmt(e.get('cycles_s'), 2)} | {fmt(ratio, 0)}× |")
+              f"{fmt(e['rel_mse'], 3)} | {fmt(e.get('cycles_spp'), 1)} | {fmt(e.get('cycles_s'), 2)} | {fmt(ratio, 0)}× | "
+              f"{fmt(ratio * 1920 * 1080 / d['film_px'], 0)}× |")
     print("\n### Sweep (calibrated unless marked; one setting at a time around PREVIEW)\n")
     for n, d in per_scene.items():
         L = {k: v for k, v in d['lucent'].items() if v['group'] != 'preset' or k.startswith('preview')}
@@ -150,6 +160,31 @@ def tables(per_scene):
         print(f"\n**{n}**\n\n| setting | ms | rel. L1 | scale-inv. rel. L1 | relMSE |\n|---|---|---|---|---|")
         for k, v in sorted(L.items(), key=lambda kv: kv[1]['ms']):
             print(f"| {k} | {fmt(v['ms'], 0)} | {fmt(v['rel_l1'])} | {fmt(v['si_rel_l1'])} | {fmt(v['rel_mse'], 3)} |")
+
+
+def savings_table(per_scene):
+    p = os.path.join(harness.CACHE, 'savings.json')
+    if not os.path.exists(p):
+        return
+    sv = json.load(open(p))
+    print("\n### Model only what the scene needs (calibrated PREVIEW, one thread)\n")
+    g = sv['grey']
+    print("| saving | without | with | saved | effect on the image |\n|---|---|---|---|---|")
+    print(f"| one solve for equal channels (bunny, grey medium) | {g['three_solves_ms']:.0f} ms (solve {g['three_solves_solve_ms']:.0f}) | "
+          f"{g['one_solve_ms']:.0f} ms (solve {g['one_solve_solve_ms']:.0f}) | {1 - g['one_solve_ms'] / g['three_solves_ms']:.0%} | "
+          f"max abs. difference {g['max_abs_diff']:.2g} |")
+    for k, c in sv['cutoff'].items():
+        print(f"| display cutoff {k.split('/')[1]}-bit ({k.split('/')[0]}, tau_max = {c['cutoff']:.1f}) | {c['full_ms']:.0f} ms "
+              f"(solve {c['full_solve_ms']:.0f}) | {c['cut_ms']:.0f} ms (solve {c['cut_solve_ms']:.0f}) | "
+              f"{1 - c['cut_ms'] / c['full_ms']:.0%} | max change {c['max_abs_diff_over_max']:.2g} of the brightest vertex |")
+    for n, a in sv['auto'].items():
+        d = per_scene.get(n, {}).get('lucent', {})
+        ea, ef = d.get('auto/calibrated', {}).get('rel_l1'), d.get('res128', d.get('final/calibrated', {})).get('rel_l1')
+        print(f"| auto resolution {a['auto_res']} vs 128 ({n}) | {a['res128_ms']:.0f} ms | {a['auto_ms']:.0f} ms | "
+              f"{1 - a['auto_ms'] / a['res128_ms']:.0%} | rel. L1 {fmt(ea)} (auto) vs {fmt(ef)} (FINAL, 128) |")
+    k = sv['skip']
+    print(f"| skip an unchanged object ({k['scene']}: input hash instead of a bake) | {k['bake_ms']:.0f} ms | "
+          f"{k['hash_ms']:.2f} ms | {1 - k['hash_ms'] / k['bake_ms']:.1%} | none (same inputs, same result) |")
 
 
 def side_by_side(per_scene, names=('slab_t4mm_a0.9', 'sphere_side', 'bunny', 'dragon', 'shell_ear', 'two_material')):

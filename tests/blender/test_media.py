@@ -46,13 +46,19 @@ def _density(ob, resolution=24):
     from lucent import gather, media
     sc = bpy.context.scene
     dg = bpy.context.evaluated_depsgraph_get()
-    job = gather.gather_object(ob, sc, dg)
     settings = gather.bake_settings(sc, ob)
     settings['resolution'] = resolution
-    dens, g, notes = media.density_for(job, ob, dg, settings)
+    job = gather.gather_object(ob, sc, dg, settings=settings)   # runs media.apply (a cache miss)
+    dens, g, notes = media.density_for(job, ob, dg, settings)   # the same inputs: a cache hit
     mask = g.solid | g.surface
     centres = g.origin + (np.argwhere(mask) + 0.5) * g.voxel_size
     return dens, g, mask, centres, notes
+
+
+def _errors():
+    """What a bad source raises: MediaError from media.py, as GatherError through gather_object."""
+    from lucent import gather, media
+    return (gather.GatherError, media.MediaError)
 
 
 def test_field_source_matches_analytic_field(scene):
@@ -147,7 +153,7 @@ def test_volume_file_source_in_volume_object_space(scene, tmp_path):
     assert err.max() < 1e-3 * want.max() + 1e-4
     assert (dens[mask][local_x < -0.15 - 1e-6] == 0).all()   # beyond the grid: its background
     ob.lucent.medium_grid = 'temperature'
-    with pytest.raises(media.MediaError, match="no grid named 'temperature'"):
+    with pytest.raises(_errors(), match="no grid named 'temperature'"):
         _density(ob)
     bad = tmp_path / "bad.vdb"
     bad.write_bytes(b"not a vdb" * 8)
@@ -155,7 +161,7 @@ def test_volume_file_source_in_volume_object_space(scene, tmp_path):
     vd2.filepath = str(bad)
     vol.data = vd2
     ob.lucent.medium_grid = ''
-    with pytest.raises(media.MediaError):
+    with pytest.raises(_errors()):
         _density(ob)
 
 
@@ -206,7 +212,7 @@ def test_painted_attribute_and_missing_attribute(scene):
     print(f"RESULT painted attribute max err {err.max():.4g} (voxel {g.voxel_size:.4f} m, slope 4)")
     assert err.max() <= 4.0 * 0.87 * g.voxel_size + 1e-4
     ob.lucent.medium_attribute = 'bones'
-    with pytest.raises(media.MediaError, match="no attribute 'bones'.*veins"):
+    with pytest.raises(_errors(), match="no attribute 'bones'.*veins"):
         _density(ob)
 
 
@@ -243,7 +249,7 @@ def test_inclusion_and_open_inclusion(scene):
     bpy.ops.mesh.delete(type='FACE')
     bpy.ops.object.mode_set(mode='OBJECT')
     media.clear_cache()
-    with pytest.raises(media.MediaError, match="inclusion 'pit'.*not closed"):
+    with pytest.raises(_errors(), match="inclusion 'pit'.*not closed"):
         _density(host, resolution=32)
 
 
@@ -258,9 +264,10 @@ def test_cache_timing_and_bake_frame(scene):
     ob.lucent.enabled = True
     add_sun(energy=10.0, rotation=(math.radians(30), 0, 0))
     sc = bpy.context.scene
+    sc.lucent.backend = 'cpu'   # this test is about the medium, not the backend an earlier test chose
     dg = bpy.context.evaluated_depsgraph_get()
     fr = operators.bake_frame(sc, dg)
-    assert fr.baked == [ob.name]
+    assert fr.baked == [ob.name], fr.messages
     homogeneous = writeback.read_radiance(ob.data).copy()
     tree = _linear_x_group(a=0.2, b=40.0)
     ob.lucent.medium_source = 'FIELD'
@@ -273,24 +280,24 @@ def test_cache_timing_and_bake_frame(scene):
     het = writeback.read_radiance(ob.data)
     assert np.abs(het - homogeneous).max() > 1e-3
     assert sc.lucent.time_medium_source == pytest.approx(first_ms, rel=1e-3)
-    # unchanged: the density cache answers
-    job2 = gather.gather_object(ob, sc, dg)
+    # unchanged: the density cache answers (gather_object runs media.apply)
     s = gather.bake_settings(sc, ob)
-    media.apply(job2, ob, dg, s)
+    job2 = gather.gather_object(ob, sc, dg, settings=s)
     print(f"RESULT medium source ms first {first_ms:.1f} cached {job2['medium_source_ms']:.1f}")
     assert job2['medium_cached'] and job2['medium_source_ms'] < first_ms
     # a changed field recomputes (and changes the bake's input hash)
     h1 = gather.input_hash(job2, s)
     tree.nodes['Math'].inputs[1].default_value = 10.0
-    job3 = gather.gather_object(ob, sc, dg)
-    media.apply(job3, ob, dg, s)
+    job3 = gather.gather_object(ob, sc, dg, settings=s)
     assert not job3['medium_cached'] and gather.input_hash(job3, s) != h1
     assert not np.allclose(job3['density'], job2['density'])
     # a missing attribute fails the object with a clear message in bake_frame
     ob.lucent.medium_source = 'ATTRIBUTE'
     ob.lucent.medium_attribute = 'nothing'
     fr = operators.bake_frame(sc, dg)
-    assert fr.status[ob.name] == 'failed' and "no attribute 'nothing'" in fr.errors[ob.name]
+    assert fr.status[ob.name] == 'failed' and any("no attribute 'nothing'" in m for m in fr.messages)
+    with pytest.raises(gather.GatherError, match="no attribute 'nothing'"):
+        gather.gather_object(ob, sc, dg)
 
 
 def test_marble_demo_setup(scene):
@@ -303,3 +310,124 @@ def test_marble_demo_setup(scene):
     dens, g, mask, c, _ = _density(ob, resolution=24)
     d = dens[mask]
     assert d.min() >= 0.3 - 1e-3 and d.max() <= 3.0 + 1e-3 and d.std() > 0.1
+
+
+def _sphere_marker_group(p0, r):
+    """GN field: 10 inside the rest-space sphere (p0, r), 1 elsewhere."""
+    tree = bpy.data.node_groups.new("marker", 'GeometryNodeTree')
+    tree.outputs.new('NodeSocketFloat', 'Density')
+    pos = tree.nodes.new('GeometryNodeInputPosition')
+    dist = tree.nodes.new('ShaderNodeVectorMath')
+    dist.operation = 'DISTANCE'
+    dist.inputs[1].default_value = p0
+    lt = tree.nodes.new('ShaderNodeMath')
+    lt.operation = 'LESS_THAN'
+    lt.inputs[1].default_value = r
+    mad = tree.nodes.new('ShaderNodeMath')
+    mad.operation = 'MULTIPLY_ADD'
+    mad.inputs[1].default_value = 9.0
+    mad.inputs[2].default_value = 1.0
+    out = tree.nodes.new('NodeGroupOutput')
+    tree.links.new(pos.outputs[0], dist.inputs[0])
+    tree.links.new(dist.outputs['Value'], lt.inputs[0])
+    tree.links.new(lt.outputs[0], mad.inputs[0])
+    tree.links.new(mad.outputs[0], out.inputs['Density'])
+    return tree
+
+
+def test_marked_inclusion_follows_a_simple_deform_bend(scene):
+    """A bar bent 90 degrees by a Simple Deform modifier: the voxels marked by a rest-space sphere
+    have their centroid within a voxel of where the modifier puts the sphere's centre (found by
+    bending a copy of the bar that carries one extra loose vertex at the centre)."""
+    from lucent import media
+    media.clear_cache()
+    p0, r = (0.25, 0.0, 0.0), 0.035
+    bpy.ops.mesh.primitive_cube_add(size=1.0)
+    ob = bpy.context.active_object
+    ob.data.transform(__import__('mathutils').Matrix.Diagonal((0.6, 0.12, 0.12, 1.0)))
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.ops.mesh.subdivide(number_cuts=15)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    probe_me = ob.data.copy()
+    n = len(probe_me.vertices)
+    probe_me.vertices.add(1)
+    probe_me.vertices[n].co = p0
+    probe = bpy.data.objects.new("probe", probe_me)
+    scene.collection.objects.link(probe)
+    probe.hide_render = True
+    for o in (ob, probe):
+        m = o.modifiers.new("bend", 'SIMPLE_DEFORM')
+        m.deform_method = 'BEND'
+        m.deform_axis = 'Z'
+        m.angle = math.radians(90)
+    ob.lucent.medium_source = 'FIELD'
+    ob.lucent.medium_field = _sphere_marker_group(p0, r)
+    dens, g, mask, c, _ = _density(ob, resolution=64)
+    dg = bpy.context.evaluated_depsgraph_get()
+    pe = probe.evaluated_get(dg).to_mesh()
+    truth = np.array(pe.vertices[n].co)
+    probe.evaluated_get(dg).to_mesh_clear()
+    marked = dens[mask] > 5.0
+    centroid = c[marked].mean(0)
+    drift = np.linalg.norm(centroid - truth) / g.voxel_size
+    moved = np.linalg.norm(truth - np.array(p0)) / g.voxel_size
+    print(f"RESULT simple-deform bend 90: drift {drift:.2f} voxels ({marked.sum()} marked), "
+          f"the centre moved {moved:.1f} voxels")
+    assert marked.sum() > 20
+    assert moved > 5          # the bend really moved it
+    assert drift < 1.0
+
+
+def test_marked_inclusion_follows_an_armature(scene):
+    """A bar skinned to two bones (rigid weights by x), the second bone turned 60 degrees: the
+    voxels marked by a rest-space sphere in the turned half sit where the armature puts the
+    sphere's centre (a loose vertex with the same weights on a copy of the bar)."""
+    from lucent import media
+    media.clear_cache()
+    p0, r = (0.2, 0.0, 0.0), 0.035
+    bpy.ops.mesh.primitive_cube_add(size=1.0)
+    ob = bpy.context.active_object
+    ob.data.transform(__import__('mathutils').Matrix.Diagonal((0.6, 0.12, 0.12, 1.0)))
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.ops.mesh.subdivide(number_cuts=15)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    probe_me = ob.data.copy()
+    n = len(probe_me.vertices)
+    probe_me.vertices.add(1)
+    probe_me.vertices[n].co = p0
+    probe = bpy.data.objects.new("probe", probe_me)
+    scene.collection.objects.link(probe)
+    arm_data = bpy.data.armatures.new("rig")
+    rig = bpy.data.objects.new("rig", arm_data)
+    scene.collection.objects.link(rig)
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode='EDIT')
+    b1 = arm_data.edit_bones.new("a")
+    b1.head, b1.tail = (-0.3, 0, 0), (0.0, 0, 0)
+    b2 = arm_data.edit_bones.new("b")
+    b2.head, b2.tail = (0.0, 0, 0), (0.3, 0, 0)
+    b2.parent = b1
+    bpy.ops.object.mode_set(mode='OBJECT')
+    for o in (ob, probe):
+        ga, gb = o.vertex_groups.new(name="a"), o.vertex_groups.new(name="b")
+        for v in o.data.vertices:
+            (gb if v.co.x > 0.0 else ga).add([v.index], 1.0, 'REPLACE')
+        m = o.modifiers.new("arm", 'ARMATURE')
+        m.object = rig
+    pb = rig.pose.bones["b"]
+    pb.rotation_mode = 'XYZ'
+    pb.rotation_euler = (0.0, 0.0, math.radians(60))    # about the bone's local z: bends in the xy plane
+    bpy.context.view_layer.update()
+    ob.lucent.medium_source = 'FIELD'
+    ob.lucent.medium_field = _sphere_marker_group(p0, r)
+    dens, g, mask, c, _ = _density(ob, resolution=64)
+    dg = bpy.context.evaluated_depsgraph_get()
+    pe = probe.evaluated_get(dg).to_mesh()
+    truth = np.array(pe.vertices[n].co)
+    probe.evaluated_get(dg).to_mesh_clear()
+    marked = dens[mask] > 5.0
+    drift = np.linalg.norm(c[marked].mean(0) - truth) / g.voxel_size
+    moved = np.linalg.norm(truth - np.array(p0)) / g.voxel_size
+    print(f"RESULT armature 60 deg: drift {drift:.2f} voxels ({marked.sum()} marked), the centre moved {moved:.1f} voxels")
+    assert marked.sum() > 20 and moved > 5
+    assert drift < 1.0

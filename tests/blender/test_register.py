@@ -53,7 +53,11 @@ def test_every_property_has_name_and_description(lucent):
 def test_presets_set_quality(lucent):
     s = bpy.context.scene.lucent
     s.preset = 'FINAL'
-    assert (s.resolution, s.rsm_factor, s.connectivity) == (128, 3, '26')
+    assert (s.resolution, s.rsm_factor, s.connectivity, s.model) == (128, 2, '18', 'calibrated')
+    s.model = 'paper'  # the model is part of the preset too
+    assert s.preset == 'CUSTOM'
+    s.preset = 'FINAL'
+    assert s.model == 'calibrated'
     s.preset = 'DRAFT'
     assert (s.resolution, s.rsm_factor, s.connectivity) == (32, 1, '6')
     s.resolution = 40  # editing a value by hand makes the preset custom

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <string>
@@ -66,6 +67,7 @@ TEST(GpuVoxelize, MatchesCpuVoxelForVoxelOnClosedMeshes) {
     p.resolution = res;
     for (const TestMesh* m : {&sphere, &bunny, &box}) {
       SolidGrid c = voxelize(m->view(), p);
+      ASSERT_EQ(c.used, InsideTest::Parity);  // so the GPU path ran, not the CPU fallback
       SolidGrid g = gpu::voxelize(m->view(), p);
       expect_same_grid(g, c, ("res " + std::to_string(res)).c_str());
     }
@@ -97,6 +99,7 @@ TEST(GpuVoxelize, OddEdgeMeshFallsBackToTheCpuVote) {
 // Seeds of the GPU against render_rsm + collect + reduce + seeds_from_irradiance on one mask.
 struct SeedDiff {
   std::size_t lit = 0, only_one = 0;  // voxels lit on the CPU; lit on exactly one side
+  std::size_t off = 0;                // both lit, |dn0| > 1e-5 max(1, |n0|)
   double max_rel = 0;                 // worst |dn0| / max(1, |n0|) where both are lit
 };
 SeedDiff compare_seeds(const TestMesh& m, const std::vector<Light>& lights, const GridSpec& spec,
@@ -113,13 +116,20 @@ SeedDiff compare_seeds(const TestMesh& m, const std::vector<Light>& lights, cons
   seeds_from_irradiance(P, n, cpu.data());
   gpu::inject_seeds(m.view(), lights, spec, mask.data(), factor, 1.4, nullptr, channels, gpu.data());
   SeedDiff d;
+  if (std::getenv("LUCENT_TEST_VERBOSE")) {
+    for (std::size_t i = 0; i < n; ++i)
+      if (std::isfinite(cpu[i]) && std::abs(double(gpu[i]) - cpu[i]) > 1e-4)
+        std::fprintf(stderr, "voxel %zu: cpu %.7g gpu %.7g\n", i, cpu[i], gpu[i]);
+  }
   for (std::size_t i = 0; i < n; ++i) {
     bool a = std::isfinite(cpu[i]), b = std::isfinite(gpu[i]);
     d.lit += a;
     if (a != b) {
       ++d.only_one;
     } else if (a) {
-      d.max_rel = std::max(d.max_rel, std::abs(double(gpu[i]) - cpu[i]) / std::max(1.0, std::abs(double(cpu[i]))));
+      double rel = std::abs(double(gpu[i]) - cpu[i]) / std::max(1.0, std::abs(double(cpu[i])));
+      d.max_rel = std::max(d.max_rel, rel);
+      d.off += rel > 1e-5;
     }
   }
   return d;
@@ -181,6 +191,8 @@ TEST(GpuInject, EveryLightTypeOnTheBunnyMatchesCpu) {
   for (const Light& l : {sun, point, spot, area}) {
     SeedDiff d = compare_seeds(bunny, {l}, g.spec, mask_of(g), 2, 3);
     SCOPED_TRACE("light type " + std::to_string(int(l.type)));
+    std::printf("light type %d: lit %zu, lit on one side only %zu, |dn0| > 1e-5: %zu, worst %.3g\n", int(l.type),
+                d.lit, d.only_one, d.off, d.max_rel);
     EXPECT_GT(d.lit, 100u);
     // Texel-level ties at silhouettes may differ (docs/gpu.md); bound them.
     EXPECT_LE(double(d.only_one), 0.002 * d.lit) << d.only_one << " of " << d.lit;

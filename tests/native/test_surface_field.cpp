@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <omp.h>
+
+#include <algorithm>
 #include <cmath>
 
 #include "lucent/errors.h"
@@ -63,6 +66,26 @@ TEST(SurfaceField, LinearAttributeIsCarriedInward) {
         ++checked;
       }
   EXPECT_GT(checked, 1000u);
+}
+
+// More than 4096 triangles runs the surface pass in parallel: the atomic-minimum key is a total
+// order, so the map must not depend on the thread count.
+TEST(SurfaceField, MapDoesNotDependOnThreadCount) {
+  auto sphere = testing::uv_sphere(0.5, 96, 48);
+  ASSERT_GT(sphere.triangles.size() / 3, 4096u);
+  VoxelizeParams p;
+  p.resolution = 40;
+  SolidGrid g = voxelize(sphere.view(), p);
+  std::vector<std::uint8_t> mask(g.spec.count());
+  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = g.solid[v] | g.surface[v];
+  int saved = omp_get_max_threads();
+  omp_set_num_threads(1);
+  SurfaceMap one = map_to_surface(sphere.view(), g.spec, mask.data());
+  omp_set_num_threads(std::max(2, saved));
+  SurfaceMap many = map_to_surface(sphere.view(), g.spec, mask.data());
+  omp_set_num_threads(saved);
+  EXPECT_EQ(one.triangle, many.triangle);
+  EXPECT_EQ(one.source, many.source);
 }
 
 TEST(SurfaceField, NanAttributeIsAClearError) {

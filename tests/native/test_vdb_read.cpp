@@ -2,6 +2,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <vector>
 

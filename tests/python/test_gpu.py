@@ -103,3 +103,64 @@ def test_fallback_message_when_the_backend_is_unavailable():
     r = subprocess.run([sys.executable, "-c", code, _native_dir()], env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "LUCENT_GPU=off" in r.stdout
+
+
+def test_every_stage_runs_on_gpu_and_reports_its_time(ln, mesh_dir):
+    """gpu::bake voxelizes, rasterizes the RSMs and injects on the GPU (docs/gpu.md): the grid is
+    the CPU's voxel for voxel (surface flags too) and every stage reports a time."""
+    v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
+    cpu, gpu = _bake_pair(ln, v, t, resolution=32)
+    for k in ("solid", "surface"):
+        assert np.array_equal(np.asarray(cpu["grid"].__getattribute__(k)), np.asarray(gpu["grid"].__getattribute__(k))), k
+    for k in ("voxelize_ms", "rsm_ms", "inject_ms", "solve_ms", "radiance_ms", "sample_ms"):
+        assert gpu["times"][k] > 0, k
+
+
+@pytest.mark.parametrize("channels", [1, 3])
+def test_spot_area_several_media_and_density_match_cpu(ln, mesh_dir, channels):
+    """The light types of rsm.cpp, per-triangle IORs (several media: the medium is built on the CPU
+    from the GPU's mask) and a density field, against the CPU bake."""
+    v, t = read_ply(os.path.join(mesh_dir, "dragon_5k.ply"))
+    lo, hi = v.min(0), v.max(0)
+    c, ext = (lo + hi) / 2, float((hi - lo).max())
+    lights = [{"type": "SPOT", "position": (c + [ext, 0.2 * ext, 0.6 * ext]).tolist(),
+               "direction": (-np.array([ext, 0.2 * ext, 0.6 * ext])).tolist(), "strength": 3.0,
+               "spot_angle": 1.0, "spot_blend": 0.4, "color": [1.0, 0.7, 0.4]},
+              {"type": "AREA", "position": (c + [0, 0, ext]).tolist(), "direction": [0, 0, -1], "strength": 2.0,
+               "area_u": [0.2 * ext, 0, 0], "area_v": [0, 0.1 * ext, 0], "area_samples": 2}]
+    media = [{"sigma_t": [40 / ext, 60 / ext, 90 / ext], "ior": 1.3}, {"sigma_t": 120 / ext, "ior": 1.5}]
+    tri_media = (np.arange(len(t)) % 7 == 0).astype(np.int32)
+    dens = np.random.default_rng(3).uniform(0.5, 2.0, (6, 6, 6)).astype(np.float32)
+    kw = dict(media=media, triangle_media=tri_media, density=dens, density_origin=(lo - 0.05 * ext).tolist(),
+              density_voxel_size=1.1 * ext / 6, resolution=32, channels=channels, return_volume=True)
+    cpu = ln.bake(v, t, lights, backend="cpu", **kw)
+    gpu = ln.bake(v, t, lights, backend="gpu", **kw)
+    assert np.asarray(cpu["radiance"]).max() > 0
+    assert rel_max(gpu["paths"], cpu["paths"], floor=1.0) <= 1e-5
+    assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 5e-5
+
+
+def test_odd_edge_mesh_uses_the_cpu_vote_then_gpu_stages(ln):
+    """A box with its top removed has boundary edges: Auto picks the three-axis vote, which the GPU
+    backend takes from the CPU voxelizer (docs/gpu.md) before running stages 2-6 on the GPU."""
+    v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 0.5)], np.float32)
+    t = np.array([[0, 2, 1], [1, 2, 3], [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6],
+                  [1, 3, 5], [3, 7, 5]], np.int32)  # no +z face
+    lights = [{"type": "SUN", "direction": [0.2, 0.1, -1.0], "strength": 2.0}]
+    kw = dict(media={"sigma_t": 30.0}, resolution=24, return_volume=True, points=v * 0.9 + 0.05)
+    cpu = ln.bake(v, t, lights, backend="cpu", **kw)
+    gpu = ln.bake(v, t, lights, backend="gpu", **kw)
+    assert cpu["grid"].inside_test == gpu["grid"].inside_test == "vote"
+    assert np.array_equal(np.asarray(cpu["grid"].solid), np.asarray(gpu["grid"].solid))
+    assert np.asarray(cpu["radiance"]).max() > 0
+    assert rel_max(gpu["paths"], cpu["paths"], floor=1.0) <= 1e-5
+    assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 5e-5
+
+
+def test_gpu_bake_can_be_cancelled(ln, mesh_dir):
+    v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
+    with pytest.raises(ln.Cancelled):
+        ln.bake(v, t, [{"type": "SUN"}], resolution=32, backend="gpu", progress=lambda f: True)
+    # the worker is usable afterwards
+    r = ln.bake(v, t, [{"type": "SUN"}], resolution=16, backend="gpu")
+    assert np.asarray(r["radiance"]).max() > 0

@@ -110,13 +110,11 @@ def test_carried_vertex_attribute_matches_a_linear_field(ln):
 def test_rest_pose_follows_a_bend(ln):
     """A spherical inclusion marked in rest space stays where the bent surface carries it: the
     centroid of the voxels whose rest point is inside it is within 1 voxel of the bent centre, for
-    a quarter turn; the deformed-space (no rest pose) marking would be tens of voxels off."""
+    a quarter turn, while the centre itself moves more than 5 voxels."""
     drift, h, n = media_drift.measure_drift(ln, np.radians(90), resolution=40)
     assert n > 20
     assert drift < 1.0, drift
-    # without rest coordinates: the same sphere marked in deformed space misses the bent inclusion
-    V, T = media_drift.bar_mesh()
-    Vd = media_drift.bend(V, np.radians(90)).astype(np.float32)
+    # without rest coordinates a sphere marked in deformed space would stay at p0, this far away:
     truth = media_drift.bend(np.array([[0.5, 0, 0]]), np.radians(90))[0]
     assert np.linalg.norm(truth - [0.5, 0, 0]) / h > 5
 

@@ -99,6 +99,15 @@ void set_params(Buffer& ubo, const Block& block) {
   glBindBufferBase(GL_UNIFORM_BUFFER, LUCENT_BIND_PARAMS, ubo.id);
 }
 
+// Dispatches a one-dimensional stage over n items (lucent_linear_id() in lucent_shared.h): at most
+// 65535 groups along x, the rest along y.
+inline void dispatch_linear(std::size_t n) {
+  const std::size_t g = (n + LUCENT_LINEAR_GROUP - 1) / LUCENT_LINEAR_GROUP;
+  if (g == 0) return;
+  const std::size_t gx = std::min<std::size_t>(g, 65535), gy = (g + gx - 1) / gx;
+  glDispatchCompute(static_cast<GLuint>(gx), static_cast<GLuint>(gy), 1);
+}
+
 // Everything below runs on the GL thread only.
 class GlContext {
  public:
@@ -202,16 +211,23 @@ double contribution_bound(const std::vector<RsmView>& views, const GridSpec& gri
 struct InjectTimes {
   double raster_ms = 0, inject_ms = 0;
 };
-// Rasterizes the views and adds their texels' irradiance to accum (2*count*channels uints, 64-bit
-// fixed point with scale S) for the medium mask in bits. tri_eta: per-triangle IORs or nullptr.
+// The fixed-point irradiance: count*channels low and high uint words (scale S).
+struct Accum {
+  Buffer lo, hi;
+  explicit Accum(std::size_t n) : lo(n * 4), hi(n * 4) {
+    lo.clear_uint(0);
+    hi.clear_uint(0);
+  }
+};
+// Rasterizes the views and adds their texels' irradiance to accum (64-bit fixed point, scale S) for the medium mask in bits. tri_eta: per-triangle IORs or nullptr.
 void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const VoxelBits& bits,
                      const GridSpec& spec, const std::vector<RsmView>& views, int factor, double eta,
-                     const Buffer* tri_eta, int channels, double S, const Buffer& accum,
+                     const Buffer* tri_eta, int channels, double S, const Accum& accum,
                      InjectTimes* times = nullptr);
 // The fixed-point scale S for these lights' views: 2^62 over the bound on any voxel's sum.
 double fixed_point_scale(const std::vector<std::vector<RsmView>>& views, const GridSpec& spec, int factor);
 // Eq. 2 for channel c of accum into dist (count floats), +inf past the cutoff.
-void seeds_gl(GlContext& gl, const Buffer& accum, std::size_t count, int channels, int channel, double S,
+void seeds_gl(GlContext& gl, const Accum& accum, std::size_t count, int channels, int channel, double S,
               float cutoff, const Buffer& dist);
 
 }  // namespace lucent::gpu::detail

@@ -36,7 +36,6 @@ void check_fits(detail::GlContext& gl, std::size_t bytes, const char* what) {
                          std::to_string(gl.limits().max_ssbo_block_bytes >> 20) + " MiB)");
 }
 
-GLuint groups(std::size_t n) { return static_cast<GLuint>((n + LUCENT_LINEAR_GROUP - 1) / LUCENT_LINEAR_GROUP); }
 
 // Eq. 1 for one channel: dist -> channel `channel` of field (GL thread).
 void emit_gl(detail::GlContext& gl, detail::Buffer& ubo, const detail::Buffer& dist, const detail::Buffer* ft_voxel,
@@ -53,7 +52,7 @@ void emit_gl(detail::GlContext& gl, detail::Buffer& ubo, const detail::Buffer& d
   (ft_voxel ? *ft_voxel : dist).bind_storage(LUCENT_BIND_FT);  // bound either way; read only if per voxel
   field.bind_storage(LUCENT_BIND_FIELD);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
-  if (count) glDispatchCompute(groups(count), 1, 1);
+  detail::dispatch_linear(count);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
   gl.check_gl("radiance");
 }
@@ -93,7 +92,7 @@ void sample_gl(detail::GlContext& gl, detail::Buffer& ubo, const GridSpec& spec,
   pts.bind_storage(LUCENT_BIND_POINTS);
   res.bind_storage(LUCENT_BIND_OUT);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
-  glDispatchCompute(groups(num_points), 1, 1);
+  detail::dispatch_linear(num_points);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
   res.download(out, num_points * channels * 4);
   gl.check_gl("sample");
@@ -192,12 +191,13 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   const std::size_t count = spec.count();
 
   // Host-side set-up: the voxelizer's mode, the media, the RSM views and the fixed-point scale.
+  // The edge count that decides the mode (count_edges, on the host) is part of the voxelize time.
   InsideTest mode;
   bool closed;
-  const bool gpu_vox = detail::gpu_voxelizable(mesh, spec, params.voxelize.inside, mode, closed);
   auto t = Clock::now();
+  const bool gpu_vox = detail::gpu_voxelizable(mesh, spec, params.voxelize.inside, mode, closed);
   if (!gpu_vox) r.grid = lucent::voxelize_on(mesh, spec, params.voxelize.inside, interrupter);  // odd edges
-  const double cpu_vox_ms = gpu_vox ? 0.0 : ms_since(t);
+  const double cpu_vox_ms = ms_since(t);
   bool several = false;
   if (triangle_media)
     for (std::int64_t f = 1; f < mesh.num_triangles && !several; ++f) several = triangle_media[f] != triangle_media[0];
@@ -235,7 +235,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   detail::GlWorker::instance().run(
       [&](detail::GlContext& gl, detail::JobState& state) {
         check_fits(gl, count * C * 4, "radiance volume");
-        check_fits(gl, count * Ci * 8, "irradiance accumulator");
+        check_fits(gl, count * Ci * 4, "irradiance accumulator");
         // 1. Voxelize.
         auto tg = Clock::now();
         detail::MeshBuffers m = detail::upload_mesh(mesh);
@@ -283,8 +283,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
         // 3. RSMs and injection (Eqs. 2-3), lights in order, into the fixed-point P.
         std::unique_ptr<detail::Buffer> te;
         if (several) te = std::make_unique<detail::Buffer>(std::size_t(mesh.num_triangles) * 4, triangle_eta.data());
-        detail::Buffer accum(count * Ci * 8);
-        accum.clear_uint(0);
+        detail::Accum accum(count * Ci);
         detail::InjectTimes it;
         for (std::size_t li = 0; li < views.size(); ++li) {
           detail::inject_views_gl(gl, state, m, bits, spec, views[li], params.rsm_factor, eta, te.get(), Ci, S, accum,
@@ -324,7 +323,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
             bits.surface.bind_storage(LUCENT_BIND_SURFACE);
             half_cost.bind_storage(LUCENT_BIND_HALFCOST);
             glMemoryBarrier(GL_ALL_BARRIER_BITS);
-            glDispatchCompute(groups(count), 1, 1);
+            detail::dispatch_linear(count);
             glMemoryBarrier(GL_ALL_BARRIER_BITS);
             gl.check_gl("medium");
           }

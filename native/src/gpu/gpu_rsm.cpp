@@ -202,7 +202,7 @@ double contribution_bound(const std::vector<RsmView>& views, const GridSpec& gri
 
 void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const VoxelBits& bits,
                      const GridSpec& spec, const std::vector<RsmView>& views, int factor, double eta,
-                     const Buffer* tri_eta, int channels, double S, const Buffer& accum, InjectTimes* times) {
+                     const Buffer* tri_eta, int channels, double S, const Accum& accum, InjectTimes* times) {
   using Clock = std::chrono::steady_clock;
   auto since = [](Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); };
   const double pitch = spec.voxel_size / factor;
@@ -268,7 +268,8 @@ void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, co
     winner.bind_storage(LUCENT_BIND_WINNER);
     bits.solid.bind_storage(LUCENT_BIND_SOLID);
     bits.surface.bind_storage(LUCENT_BIND_SURFACE);
-    accum.bind_storage(LUCENT_BIND_ACCUM);
+    accum.lo.bind_storage(LUCENT_BIND_ACCUM);
+    accum.hi.bind_storage(LUCENT_BIND_ACCUM_HI);
     (tri_eta ? *tri_eta : dummy).bind_storage(LUCENT_BIND_TRI_ETA);
     glMemoryBarrier(GL_ALL_BARRIER_BITS);
     glDispatchCompute((v.w + 15) / 16, (v.h + 15) / 16, 1);
@@ -281,7 +282,7 @@ void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, co
   }
 }
 
-void seeds_gl(GlContext& gl, const Buffer& accum, std::size_t count, int channels, int channel, double S,
+void seeds_gl(GlContext& gl, const Accum& accum, std::size_t count, int channels, int channel, double S,
               float cutoff, const Buffer& dist) {
   shared::SeedParams p{};
   p.count = static_cast<std::uint32_t>(count);
@@ -292,11 +293,12 @@ void seeds_gl(GlContext& gl, const Buffer& accum, std::size_t count, int channel
   Buffer ubo, doubles(sizeof inv_s, inv_s);
   glUseProgram(gl.program("seeds.comp"));
   set_params(ubo, p);
-  accum.bind_storage(LUCENT_BIND_ACCUM);
+  accum.lo.bind_storage(LUCENT_BIND_ACCUM);
+  accum.hi.bind_storage(LUCENT_BIND_ACCUM_HI);
   doubles.bind_storage(LUCENT_BIND_DOUBLES);
   dist.bind_storage(LUCENT_BIND_DIST);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
-  glDispatchCompute(static_cast<GLuint>((count + LUCENT_LINEAR_GROUP - 1) / LUCENT_LINEAR_GROUP), 1, 1);
+  dispatch_linear(count);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
   gl.check_gl("seeds");
 }
@@ -328,15 +330,15 @@ void inject_seeds(const MeshView& mesh, const std::vector<Light>& lights, const 
   const double S = detail::fixed_point_scale(views, spec, rsm_factor);
   detail::GlWorker::instance().run(
       [&](detail::GlContext& gl, detail::JobState& state) {
-        if (count * channels * 8 > static_cast<std::size_t>(gl.limits().max_ssbo_block_bytes))
+        if (count * channels * 4 > static_cast<std::size_t>(gl.limits().max_ssbo_block_bytes))
           throw BudgetExceeded("gpu: the irradiance accumulator exceeds GL_MAX_SHADER_STORAGE_BLOCK_SIZE");
         detail::MeshBuffers m = detail::upload_mesh(mesh);
         detail::VoxelBits bits;
         detail::upload_bits(mask, spec, bits);
         std::unique_ptr<detail::Buffer> te;
         if (triangle_eta) te = std::make_unique<detail::Buffer>(std::size_t(mesh.num_triangles) * 4, triangle_eta);
-        detail::Buffer accum(count * channels * 8), dist(count * 4);
-        accum.clear_uint(0);
+        detail::Accum accum(count * channels);
+        detail::Buffer dist(count * 4);
         for (auto& v : views)
           detail::inject_views_gl(gl, state, m, bits, spec, v, rsm_factor, eta, te.get(), channels, S, accum);
         std::vector<float> d(count);
