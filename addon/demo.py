@@ -15,12 +15,12 @@ from mathutils import Vector
 from . import writeback
 
 FRAMES = 24
-# Radius (m) times Subsurface: scattering distances of about 0.18, 0.10 and 0.05 m on a 2.7 m wide
+# Radius (m) times Subsurface: scattering distances of about 0.30, 0.17 and 0.09 m on a 2.7 m wide
 # head, so EEVEE's own screen-space subsurface blurs only a little while the calibrated model
 # (docs/model.md) lets red light through the thin parts: ears, jaw, silhouette. Marble veins come
 # from a Geometry Nodes field in the rest pose (addon/media.py), so they bend with her.
 SUBSURFACE = 0.6
-RADIUS = (0.3, 0.17, 0.09)
+RADIUS = (0.5, 0.28, 0.15)
 
 
 def _clear(scene):
@@ -70,7 +70,7 @@ def build_scene(context=None, frames=FRAMES, preview=True):
             k.interpolation = "SINE"
 
     sun_data = bpy.data.lights.new("Back Sun", "SUN")
-    sun_data.energy = 5.0
+    sun_data.energy = 12.0
     sun_data.angle = math.radians(2.0)
     sun = bpy.data.objects.new("Back Sun", sun_data)
     scene.collection.objects.link(sun)

@@ -8,7 +8,8 @@ Usage (from the repository root, with /usr/bin/python3):
 It prints one markdown table (and writes it with --markdown): for every mesh and resolution the
 minimum over --repeat runs of each stage's time as the bake reports it ('times'), for backend='cpu'
 and backend='gpu', plus the GL device string and the machine. The GPU backend is warmed up once per
-configuration first (shader compilation and buffer creation are not frame costs). --budget stops
+configuration first (shader compilation and buffer creation are not frame costs); that warm-up is
+an untimed parity check with the volumes (identical grids, reachability, path values). --budget stops
 starting new configurations after that many seconds, so one call fits a 10-minute device slot; the
 configurations left out are listed. Parity of the two backends is checked on the way (max relative
 difference of the sampled radiance) so a fast wrong answer cannot pass unnoticed.
@@ -78,6 +79,21 @@ def run(ln, v, t, res, backend, repeat):
     return best, np.asarray(out["radiance"]), out["grid"].shape
 
 
+def check_parity(ln, v, t, res):
+    """One untimed bake per backend with the volumes: are the grids identical, how many voxels are
+    reachable on one side only, and how far apart are the path values (docs/gpu.md tolerances)."""
+    lights, media = scene(v)
+    r = {b: ln.bake(v, t, lights, media=media, resolution=res, backend=b, return_volume=True) for b in ("gpu", "cpu")}
+    same = all(np.array_equal(np.asarray(getattr(r["cpu"]["grid"], k)), np.asarray(getattr(r["gpu"]["grid"], k)))
+               for k in ("solid", "surface"))
+    pc, pg = np.asarray(r["cpu"]["paths"]), np.asarray(r["gpu"]["paths"])
+    fc, fg = np.isfinite(pc), np.isfinite(pg)
+    both = fc & fg
+    rel = float((np.abs(pg[both] - pc[both]) / np.maximum(np.abs(pc[both]), 1.0)).max()) if both.any() else 0.0
+    return (f"grids identical {same}, reachable {int(fc.sum())}, on one side only {int((fc != fg).sum())}, "
+            f"path max rel {rel:.1e}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--build", default=os.path.join(ROOT, "build"))
@@ -95,13 +111,16 @@ def main():
              "|---|---|---|---|" + "---|" * len(STAGES) + "---|"]
     print("\n".join(lines), flush=True)
     skipped = []
+    notes = []
     for name in a.meshes:
         v, t = read_ply(os.path.join(a.mesh_dir, name + ".ply"))
         for res in a.res:
             if time.time() - start > a.budget:
                 skipped.append(f"{name} {res}")
                 continue
-            ln.bake(v, t, scene(v)[0], media=scene(v)[1], resolution=res, backend="gpu")  # warm-up
+            parity = check_parity(ln, v, t, res)  # also the GPU warm-up
+            print(f"parity {name} {res}: {parity}", flush=True)
+            notes.append(f"- {name} {res}: {parity}")
             cpu, rc, shape = run(ln, v, t, res, "cpu", a.repeat)
             gpu, rg, _ = run(ln, v, t, res, "gpu", a.repeat)
             diff = float((np.abs(rg - rc) / np.maximum(np.abs(rc), 1e-6)).max()) if rc.size else 0.0
@@ -111,6 +130,9 @@ def main():
                       f" | {diff:.1e} |"
                 lines.append(row)
                 print(row, flush=True)
+    if notes:
+        lines.append("\nparity (untimed bakes with return_volume, before the timed runs):")
+        lines.extend(notes)
     if skipped:
         lines.append(f"\nnot run (over the {a.budget:.0f} s budget): " + ", ".join(skipped))
         print(lines[-1])

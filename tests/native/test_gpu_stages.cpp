@@ -252,7 +252,9 @@ TEST(GpuBake, AllGpuStagesMatchTheCpuBake) {
     expect_same_grid(g.grid, c.grid, k.name);
     double worst = 0;
     double frac = off_fraction(g, c, worst);
-    EXPECT_LE(frac, 0.01) << "worst rel " << worst;
+    // Texel ties at silhouettes may move a texel's light to another voxel (docs/gpu.md): allow a
+    // few sampled values off; none are on llvmpipe.
+    EXPECT_LE(frac, 0.002) << "worst rel " << worst;
     // Path values where both are finite.
     double max_rel = 0;
     std::size_t reach_diff = 0, reach = 0;
@@ -262,9 +264,11 @@ TEST(GpuBake, AllGpuStagesMatchTheCpuBake) {
       if (a != b) ++reach_diff;
       else if (a) max_rel = std::max(max_rel, std::abs(double(g.paths[i]) - c.paths[i]) / std::max(1.0, std::abs(double(c.paths[i]))));
     }
+    std::printf("%s: sampled off %.4f (worst rel %.2g), reachable %zu, on one side only %zu, path max rel %.2g\n",
+                k.name, frac, worst, reach, reach_diff, max_rel);
     EXPECT_EQ(reach_diff, 0u);
     EXPECT_GT(reach, 0u);
-    EXPECT_LE(max_rel, 1e-3) << "path values";
+    EXPECT_LE(max_rel, 1e-5) << "path values, relative to max(1, |n|)";
   }
 }
 
