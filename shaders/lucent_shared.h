@@ -39,12 +39,14 @@ typedef float lu_float;
 #define LUCENT_BIND_SOLID 12    // uint[nx*ny*wz]: solid parity bits, bit k%32 of word (i*ny+j)*wz+k/32
 #define LUCENT_BIND_SURFACE 13  // uint[nx*ny*wz]: surface bits, same layout
 #define LUCENT_BIND_DOUBLES 14  // double[]: a stage's double parameters (grid, view), std430
-#define LUCENT_BIND_FLAGS 15    // uint[4]: status flags a stage reports back
+#define LUCENT_BIND_VOTE 15     // uint[2*nx*ny*wz]: Vote only: y-column then x-column parity bits, solid's layout
+#define LUCENT_BIND_ODD 4       // uint[nx*ny + nx*nz + ny*nz]: Vote only: crossing-count parity of each z, y, x column
 #define LUCENT_BIND_DEPTH 2     // uint[w*h]: RSM depth test, float bits of t (positive floats order as uints)
 #define LUCENT_BIND_WINNER 3    // uint[w*h]: RSM winner, lowest triangle index among the nearest
 #define LUCENT_BIND_ACCUM 5     // uint[count*Ci]: irradiance P in 64-bit fixed point, low words
 #define LUCENT_BIND_ACCUM_HI 6  // uint[count*Ci]: the high words (two buffers: each fits a 128 MiB block at 256^3)
 #define LUCENT_BIND_TRI_ETA 9   // float[T]: IOR per triangle (several media)
+#define LUCENT_BIND_NORM 7      // float[count*Ci]: calibrated normalization N per voxel (several media)
 
 #define LUCENT_LINEAR_GROUP 256  // local size of the one-dimensional stages
 #define LUCENT_TRIANGLE_GROUP 64 // local size of the per-triangle stages (voxelize_columns, rsm_raster)
@@ -86,7 +88,8 @@ LUCENT_BLOCK(SampleParams,
 #if defined(__cplusplus) || defined(LUCENT_STAGE_VOXELIZE)
 LUCENT_BLOCK(VoxelizeParams,
   lu_int nx; lu_int ny; lu_int nz; lu_int wz;
-  lu_uint num_triangles; lu_uint num_vertices; lu_uint first; lu_int pad0;)
+  lu_uint num_triangles; lu_uint num_vertices; lu_uint first; lu_int vote;
+  lu_int pass; lu_int pad0; lu_int pad1; lu_int pad2;)
 #endif
 
 // rsm_raster.comp and rsm_inject.comp: one view of rsm.cpp (ortho sun or a perspective cube face).
@@ -103,11 +106,13 @@ LUCENT_BLOCK(RsmViewParams,
 #endif
 
 // seeds.comp (Eq. 2 from the fixed-point P, into one planar channel of the path field) and
-// medium.comp (voxel_size sigma / 2 of one channel for a uniform medium).
+// medium.comp (voxel_size sigma / 2 of one channel for a uniform medium). seeds.comp's doubles:
+// [0] 1/S, [1] the calibrated normalization N of this channel (1 for the paper model), used unless
+// norm_per_voxel, where N comes per voxel from LUCENT_BIND_NORM.
 #if defined(__cplusplus) || defined(LUCENT_STAGE_SEEDS)
 LUCENT_BLOCK(SeedParams,
   lu_uint count; lu_int channels; lu_int channel; lu_int wz;
-  lu_int nz; lu_float cutoff; lu_float half_cost; lu_float pad0;)
+  lu_int nz; lu_float cutoff; lu_float half_cost; lu_int norm_per_voxel;)
 #endif
 
 #ifndef __cplusplus

@@ -1,9 +1,11 @@
 #version 430
 // Solid voxelization, stage 1 of voxelize.cpp on the GPU: one invocation per triangle. It toggles a
-// parity bit at the first voxel above each z-column crossing (Eisemann & Decoret 2008: XOR is
+// parity bit at the first voxel above each z-column crossing (and, for Vote, each y- and x-column
+// crossing, with every column's crossing-count parity) (Eisemann & Decoret 2008: XOR is
 // order-free, so atomicXor from any number of triangles gives the same word) and marks the voxels the
 // triangle passes through (surface flags, Schwarz & Seidel 2010 Sec. 3.1, the set-up-once test of
-// triangle_box.h). voxelize_prefix.comp then turns the toggles into inside flags.
+// triangle_box.h). voxelize_prefix.comp then turns the toggles into inside flags, and for Vote
+// voxelize_vote.comp takes the majority.
 //
 // Bit-exact with the CPU on purpose: the same double grid coordinates, the same 1/4096-voxel
 // snapping, the same top-left rule. The CPU's edge functions are int64; here they are doubles, which
@@ -43,13 +45,41 @@ void mark(int i, int j, int k) {
   atomicOr(surface_bits[w], 1u << uint(k & 31));
 }
 
-// rasterize_columns of voxelize.cpp for the z columns: u = x, v = y, depth = z.
-void z_columns(double au, double av, double bu, double bv, double cu, double cv, double da, double db, double dc) {
+// Vote only (voxelize.cpp, open meshes): the y- and x-column toggles and every column's
+// crossing-count parity.
+layout(std430, binding = LUCENT_BIND_VOTE) buffer Vote { uint vote_bits[]; };
+layout(std430, binding = LUCENT_BIND_ODD) buffer Odd { uint odd[]; };
+
+// One crossing of column (u, v) along `axis` at `depth` (voxel units): z columns are (x, y),
+// y columns (x, z), x columns (y, z), as voxelize.cpp's three rasterize_columns calls.
+void crossing(int axis, int u, int v, double depth) {
+  int n = axis == 2 ? P.nz : (axis == 1 ? P.ny : P.nx);
+  // first_above: the first centre strictly above the crossing; past the top toggles nothing.
+  double f = floor(depth) + 1.0;
+  int c = f <= 0.0 ? 0 : (f >= double(n) ? n : int(f));
+  if (axis == 2) {
+    if (P.vote != 0) atomicXor(odd[u * P.ny + v], 1u);
+    if (c < P.nz) toggle(u, v, c);
+    return;
+  }
+  uint words = uint(P.nx * P.ny * P.wz);
+  if (axis == 1) {
+    atomicXor(odd[uint(P.nx * P.ny) + uint(u * P.nz + v)], 1u);
+    if (c < P.ny) atomicXor(vote_bits[uint((u * P.ny + c) * P.wz + (v >> 5))], 1u << uint(v & 31));
+  } else {
+    atomicXor(odd[uint(P.nx * P.ny + P.nx * P.nz) + uint(u * P.nz + v)], 1u);
+    if (c < P.nx) atomicXor(vote_bits[words + uint((c * P.ny + u) * P.wz + (v >> 5))], 1u << uint(v & 31));
+  }
+}
+
+// rasterize_columns of voxelize.cpp: column centres (u, v) with u in [0, nu), v in [0, nv).
+void columns(int axis, int nu, int nv, double au, double av, double bu, double bv, double cu, double cv,
+             double da, double db, double dc) {
   double u0 = max(ceil(min(au, min(bu, cu)) / kSub), 0.0);
-  double u1 = min(floor(max(au, max(bu, cu)) / kSub), double(P.nx - 1));
+  double u1 = min(floor(max(au, max(bu, cu)) / kSub), double(nu - 1));
   if (u0 > u1) return;
   double v0 = max(ceil(min(av, min(bv, cv)) / kSub), 0.0);
-  double v1 = min(floor(max(av, max(bv, cv)) / kSub), double(P.ny - 1));
+  double v1 = min(floor(max(av, max(bv, cv)) / kSub), double(nv - 1));
   if (v0 > v1) return;
   precise double area = (bu - au) * (cv - av) - (bv - av) * (cu - au);
   if (area == 0.0) return;
@@ -76,10 +106,7 @@ void z_columns(double au, double av, double bu, double bv, double cu, double cv,
       precise double e2 = (bu - au) * (pv - av) - (bv - av) * (pu - au);
       if (e2 < 0.0 || (e2 == 0.0 && !o2)) continue;
       precise double depth = (e0 * da + e1 * db + e2 * dc) * inv;
-      // first_above: the first centre strictly above the crossing; past the top toggles nothing.
-      double f = floor(depth) + 1.0;
-      int k = f <= 0.0 ? 0 : (f >= double(P.nz) ? P.nz : int(f));
-      if (k < P.nz) toggle(int(u), int(v), k);
+      crossing(axis, int(u), int(v), depth);
     }
   }
 }
@@ -156,7 +183,13 @@ void main() {
   precise dvec3 ab = gb - ga, ac = gc - ga;
   precise dvec3 n = dvec3(ab.y * ac.z - ac.y * ab.z, ab.z * ac.x - ac.z * ab.x, ab.x * ac.y - ac.x * ab.y);
   if (n.x == 0.0 && n.y == 0.0 && n.z == 0.0) return;  // degenerate: skipped, as on the CPU
-  z_columns(snap(ga.x), snap(ga.y), snap(gb.x), snap(gb.y), snap(gc.x), snap(gc.y), ga.z, gb.z, gc.z);
+  dvec3 qa = dvec3(snap(ga.x), snap(ga.y), snap(ga.z)), qb = dvec3(snap(gb.x), snap(gb.y), snap(gb.z)),
+        qc = dvec3(snap(gc.x), snap(gc.y), snap(gc.z));
+  columns(2, P.nx, P.ny, qa.x, qa.y, qb.x, qb.y, qc.x, qc.y, ga.z, gb.z, gc.z);
+  if (P.vote != 0) {
+    columns(1, P.nx, P.nz, qa.x, qa.z, qb.x, qb.z, qc.x, qc.z, ga.y, gb.y, gc.y);
+    columns(0, P.ny, P.nz, qa.y, qa.z, qb.y, qb.z, qc.y, qc.z, ga.x, gb.x, gc.x);
+  }
   precise dvec3 a = ga + 0.5, b = gb + 0.5, c = gc + 0.5;
   surface(a, b, c);
 }

@@ -8,9 +8,10 @@
 // minimum over its candidates, so the result does not depend on the order or the thread count.
 // Buckets live on a ring that spans the largest edge weight, so memory is O(voxels). Where delta is
 // zero or the ring would be enormous (sigma spanning many decades) a binary heap takes over.
-// Distances are accumulated in double and stored as float32.
+// Distances are float32, the precision the caller gets; each candidate is one float sum.
 #include "lucent/shortest_paths.h"
 
+#include <immintrin.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -23,9 +24,13 @@
 #include <vector>
 
 #include "lucent/errors.h"
+#include "populated_allocator.h"
 
 namespace lucent {
 namespace {
+
+template <class T>
+using Scratch = std::vector<T, PopulatedAllocator<T>>;
 
 constexpr double kInfD = std::numeric_limits<double>::infinity();
 constexpr float kInfF = std::numeric_limits<float>::infinity();
@@ -38,11 +43,14 @@ const double kSqrt2 = std::sqrt(2.0), kSqrt3 = std::sqrt(3.0);
 // bounds checks from the inner loop, and a closed voxel's half cost is +inf, so a step into it costs
 // +inf and never improves anything: no mask test either.
 struct PaddedGrid {
-  glm::ivec3 dims;               // padded dimensions
-  std::vector<float> half_cost;  // voxel_size * sigma / 2 per unit step length; +inf when closed
-  // Neighbour offsets grouped by length: [0,6) faces (1), [6,18) edges (sqrt 2), [18,26) corners (sqrt 3).
-  std::int64_t offsets[26];
-  int groups = 3;  // 1, 2 or 3 groups for 6-, 18- and 26-connectivity
+  glm::ivec3 dims;           // padded dimensions
+  Scratch<float> half_cost;  // voxel_size * sigma / 2 per unit step length; +inf when closed
+  // The 26 neighbours as 9 rows of three along z: row r holds the voxels at (dx, dy, -1..1), so
+  // one 4-wide load covers a row (lane 3 is ignored). lengths[r] holds the step lengths of the
+  // row's lanes, +inf for a lane the connectivity excludes (and for u itself), so an excluded
+  // neighbour's candidate is +inf (or NaN when both half costs are 0): never an improvement.
+  std::int64_t row_offset[9];  // offset of the row's dz = -1 voxel from u
+  alignas(16) float lengths[9][4];
 
   std::size_t index(int i, int j, int k) const {
     return (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k;
@@ -50,20 +58,25 @@ struct PaddedGrid {
 };
 
 void make_stencil(PaddedGrid& g, int connectivity) {
-  int n = 0;
-  for (int order = 1; order <= 3; ++order)
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz)
-          if (std::abs(dx) + std::abs(dy) + std::abs(dz) == order)
-            g.offsets[n++] = (static_cast<std::int64_t>(dx) * g.dims.y + dy) * g.dims.z + dz;
-  g.groups = connectivity == 6 ? 1 : connectivity == 18 ? 2 : 3;
+  const float inf = std::numeric_limits<float>::infinity();
+  int r = 0;
+  for (int dx = -1; dx <= 1; ++dx)
+    for (int dy = -1; dy <= 1; ++dy, ++r) {
+      g.row_offset[r] = (static_cast<std::int64_t>(dx) * g.dims.y + dy) * g.dims.z - 1;
+      for (int dz = -1; dz <= 1; ++dz) {
+        int order = std::abs(dx) + std::abs(dy) + std::abs(dz);
+        bool used = order > 0 && !(connectivity == 6 && order > 1) && !(connectivity == 18 && order > 2);
+        g.lengths[r][dz + 1] = used ? static_cast<float>(std::sqrt(static_cast<double>(order))) : inf;
+      }
+      g.lengths[r][3] = inf;
+    }
 }
 
-// Distance storage: plain for one thread, lock-free atomic minimum for several.
+// Distance storage (float32: the path values the caller gets): plain for one thread, a lock-free
+// atomic minimum for several.
 struct SerialDist {
-  double* d;
-  bool lower(std::size_t v, double dv) const {
+  float* d;
+  bool lower(std::size_t v, float dv) const {
     if (dv < d[v]) {
       d[v] = dv;
       return true;
@@ -72,11 +85,11 @@ struct SerialDist {
   }
 };
 struct AtomicDist {
-  double* d;
-  bool lower(std::size_t v, double dv) const {
-    auto* p = reinterpret_cast<std::uint64_t*>(d + v);
-    std::uint64_t bits = __atomic_load_n(p, __ATOMIC_RELAXED), want;
-    double cur;
+  float* d;
+  bool lower(std::size_t v, float dv) const {
+    auto* p = reinterpret_cast<std::uint32_t*>(d + v);
+    std::uint32_t bits = __atomic_load_n(p, __ATOMIC_RELAXED), want;
+    float cur;
     std::memcpy(&cur, &bits, sizeof cur);
     std::memcpy(&want, &dv, sizeof want);
     while (dv < cur) {
@@ -85,42 +98,44 @@ struct AtomicDist {
     }
     return false;
   }
-  double load(std::size_t v) const {
-    std::uint64_t bits = __atomic_load_n(reinterpret_cast<std::uint64_t*>(d + v), __ATOMIC_RELAXED);
-    double x;
+  float load(std::size_t v) const {
+    std::uint32_t bits = __atomic_load_n(reinterpret_cast<std::uint32_t*>(d + v), __ATOMIC_RELAXED);
+    float x;
     std::memcpy(&x, &bits, sizeof x);
     return x;
   }
 };
 
 // Relaxes the neighbours of u (value du) and calls push(v, dv) for each improvement. dist starts at
-// the cutoff bound, so "improves" already means "within the cutoff".
+// the cutoff bound, so "improves" already means "within the cutoff". Each row of three neighbours
+// is one SSE load of half costs and one of distances; only lanes that improve leave the vector.
 template <class Dist, class Push>
-inline void relax(const PaddedGrid& g, const Dist& dist, std::size_t u, double du, Push&& push) {
+inline void relax(const PaddedGrid& g, const Dist& dist, std::size_t u, float du, Push&& push) {
   const float* hc = g.half_cost.data();
-  const float hu = hc[u];
-  auto group = [&](int begin, int end, double length) {
-    for (int s = begin; s < end; ++s) {
-      std::size_t v = static_cast<std::size_t>(static_cast<std::int64_t>(u) + g.offsets[s]);
-      double dv = du + length * static_cast<double>(hu + hc[v]);
-      if (dist.lower(v, dv)) push(v, dv);
-    }
-  };
-  group(0, 6, 1.0);
-  if (g.groups > 1) group(6, 18, kSqrt2);
-  if (g.groups > 2) group(18, 26, kSqrt3);
+  const __m128 hu = _mm_set1_ps(hc[u]), d0 = _mm_set1_ps(du);
+  for (int r = 0; r < 9; ++r) {
+    const std::size_t v0 = static_cast<std::size_t>(static_cast<std::int64_t>(u) + g.row_offset[r]);
+    __m128 cand = _mm_add_ps(d0, _mm_mul_ps(_mm_load_ps(g.lengths[r]), _mm_add_ps(hu, _mm_loadu_ps(hc + v0))));
+    int better = _mm_movemask_ps(_mm_cmplt_ps(cand, _mm_loadu_ps(dist.d + v0))) & 7;
+    if (!better) continue;
+    alignas(16) float c[4];
+    _mm_store_ps(c, cand);
+    for (int lane = 0; lane < 3; ++lane)
+      if ((better >> lane) & 1 && dist.lower(v0 + lane, c[lane])) push(v0 + lane, c[lane]);
+  }
 }
 
 // Polls from the calling thread only, and lets every thread see a stop.
 struct Poller {
   RegionGuard* guard;
   std::size_t total;
+  bool is_caller = true;  // only the calling thread may call the interrupter
   std::size_t settled = 0;
   std::size_t next = kPollEvery;
-  // Called by the calling thread between units of work; returns true to stop.
+  // Called between units of work; returns true to stop.
   bool stop(std::size_t done) {
     settled += done;
-    if (settled >= next) {
+    if (is_caller && settled >= next) {
       next = settled + kPollEvery;
       guard->poll(static_cast<double>(settled) / static_cast<double>(std::max<std::size_t>(total, 1)));
     }
@@ -135,7 +150,7 @@ struct Source {
   bool operator<(const Source& o) const { return value < o.value || (value == o.value && index < o.index); }
 };
 
-void solve_heap(const PaddedGrid& g, std::vector<double>& dist, const std::vector<Source>& sources, Poller& poll) {
+void solve_heap(const PaddedGrid& g, Scratch<float>& dist, const std::vector<Source>& sources, Poller& poll) {
   using Entry = std::pair<double, std::size_t>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
   std::vector<std::uint8_t> settled(dist.size(), 0);
@@ -148,7 +163,7 @@ void solve_heap(const PaddedGrid& g, std::vector<double>& dist, const std::vecto
     if (settled[u] || du > dist[u]) continue;
     settled[u] = 1;
     if (++since == 4096 && (since = 0, poll.stop(4096))) return;
-    relax(g, d, u, du, [&](std::size_t v, double dv) { heap.push({dv, v}); });
+    relax(g, d, u, static_cast<float>(du), [&](std::size_t v, float dv) { heap.push({dv, v}); });
   }
 }
 
@@ -160,7 +175,7 @@ class BucketQueue {
   static constexpr std::uint32_t kSettled = 0x80000000u, kUnqueued = 0xFFFFFFFFu;
 
   // tag: scratch storage reused across channels (assign keeps its pages: no new page faults).
-  BucketQueue(std::vector<std::uint32_t>& tag, std::size_t nodes, std::int64_t ring_needed, int threads)
+  BucketQueue(Scratch<std::uint32_t>& tag, std::size_t nodes, std::int64_t ring_needed, int threads)
       : tag_(tag) {
     tag_.assign(nodes, kUnqueued);
     ring_size_ = 1;
@@ -227,14 +242,14 @@ class BucketQueue {
   }
 
  private:
-  std::vector<std::uint32_t>& tag_;
+  Scratch<std::uint32_t>& tag_;
   std::int64_t ring_size_;
   std::vector<std::vector<std::vector<std::uint32_t>>> lists_;  // [thread][bucket]
   std::vector<std::size_t> pushed_;  // entries queued, per thread (stale ones included)
   std::size_t taken_ = 0;            // entries taken off the ring
 };
 
-void solve_buckets(const PaddedGrid& g, std::vector<double>& dist, std::vector<std::uint32_t>& tag,
+void solve_buckets(const PaddedGrid& g, Scratch<float>& dist, Scratch<std::uint32_t>& tag,
                    const std::vector<Source>& sources, double delta, std::int64_t ring_needed, int threads,
                    Poller& poll) {
   const double base = sources.front().value;
@@ -286,17 +301,32 @@ void solve_buckets(const PaddedGrid& g, std::vector<double>& dist, std::vector<s
   }
 }
 
-// The smallest double above x (x itself if infinite): dist starts there, so any candidate that
+// The smallest float above x (x itself if infinite): dist starts there, so any candidate that
 // improves on it lies within the cutoff.
-double cutoff_bound(double cutoff) { return std::isinf(cutoff) ? kInfD : std::nextafter(cutoff, kInfD); }
+float cutoff_bound(float cutoff) { return std::isinf(cutoff) ? kInfF : std::nextafter(cutoff, kInfF); }
 
-// Scratch arrays of one call, reused by every channel: fresh pages cost a fault each, which on
-// this project's VMs was a fifth of a 64^3 solve.
+// Scratch arrays, reused by every channel of a call and kept by the thread for its next call when
+// small: a fresh page costs a fault of about 5 us on this project's VMs, a fifth of a 64^3 solve.
+// Only a cache of memory, never of results (every array is reset before use).
 struct Workspace {
   PaddedGrid g;
-  std::vector<double> dist;
-  std::vector<std::uint32_t> tag;
+  Scratch<float> dist;
+  Scratch<std::uint32_t> tag;
+  std::size_t bytes() const {
+    return g.half_cost.capacity() * sizeof(float) + dist.capacity() * sizeof(float) +
+           tag.capacity() * sizeof(std::uint32_t);
+  }
 };
+constexpr std::size_t kKeepWorkspaceBytes = std::size_t(32) << 20;
+
+// The calling thread's kept workspace (each OpenMP worker keeps its own).
+Workspace& thread_workspace() {
+  thread_local Workspace kept;
+  return kept;
+}
+void release_if_large(Workspace& ws) {
+  if (ws.bytes() > kKeepWorkspaceBytes) ws = Workspace();
+}
 
 void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, const float* sigma, const float* seeds,
                    const std::uint8_t* mask, double voxel_size, const PathParams& params, int threads, float* out,
@@ -304,10 +334,11 @@ void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, c
   PaddedGrid& g = ws.g;
   g.dims = dims + 2;
   const std::size_t padded = static_cast<std::size_t>(g.dims.x) * g.dims.y * g.dims.z;
-  const double cutoff = static_cast<double>(params.cutoff);
-  g.half_cost.assign(padded, kInfF);
-  std::vector<double>& dist = ws.dist;
-  dist.assign(padded, cutoff_bound(cutoff));
+  const float cutoff = params.cutoff;
+  // Four spare elements past the end: relax() reads rows of three as four lanes.
+  g.half_cost.assign(padded + 4, kInfF);
+  Scratch<float>& dist = ws.dist;
+  dist.assign(padded + 4, cutoff_bound(cutoff));
   std::vector<Source> sources;
   double sigma_min = kInfD, sigma_max = 0.0;
 
@@ -321,7 +352,7 @@ void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, c
         g.half_cost[p] = static_cast<float>(0.5 * voxel_size * s);
         sigma_min = std::min(sigma_min, s);
         sigma_max = std::max(sigma_max, s);
-        double q = seeds[v * channels + c];
+        float q = seeds[v * channels + c];
         if (q < dist[p]) {
           dist[p] = q;
           sources.push_back({q, p});
@@ -334,7 +365,7 @@ void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, c
     // An exact bucket width is the smallest possible edge weight: one voxel step through the
     // smallest sigma. The ring must span the largest edge weight (a sqrt3 step through sigma_max).
     const double delta = voxel_size * sigma_min;
-    const double max_step = g.groups == 3 ? kSqrt3 : g.groups == 2 ? kSqrt2 : 1.0;
+    const double max_step = params.connectivity == 26 ? kSqrt3 : params.connectivity == 18 ? kSqrt2 : 1.0;
     const double ring = delta > 0 ? std::ceil(max_step * sigma_max / sigma_min) + 2.0 : kInfD;
     const double span = (sources.back().value - sources.front().value) / delta;
     if (delta > 0 && ring <= static_cast<double>(kMaxRingBuckets) && std::isfinite(span) && span < 4e15)
@@ -347,8 +378,8 @@ void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, c
     for (int j = 0; j < dims.y; ++j)
       for (int k = 0; k < dims.z; ++k) {
         std::size_t v = (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k;
-        double d = dist[g.index(i + 1, j + 1, k + 1)];
-        out[v * channels + c] = d <= cutoff ? static_cast<float>(d) : kInfF;
+        float d = dist[g.index(i + 1, j + 1, k + 1)];
+        out[v * channels + c] = d <= cutoff ? d : kInfF;
       }
 }
 
@@ -382,13 +413,25 @@ void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, co
   validate(dims, channels, sigma, seeds, voxel_size, params);
   RegionGuard guard(interrupter);
   const std::size_t count = static_cast<std::size_t>(dims.x) * dims.y * dims.z;
-  Poller poll{&guard, count * static_cast<std::size_t>(channels)};
-  const int threads = std::max(1, params.threads > 0 ? params.threads : omp_get_max_threads());
-  // Channels one after another, each bucket in parallel: the calling thread stays the one that
-  // polls, and every result is exact, so nothing depends on the thread count.
-  Workspace ws;
-  for (int c = 0; c < channels && !guard.stopped(); ++c)
-    guard.run([&] { solve_channel(ws, dims, channels, c, sigma, seeds, mask, voxel_size, params, threads, out, poll); });
+  // Parallelism, measured on the project's 2-core machine (bench/results.md): channels are
+  // independent problems and run side by side, one thread each, with no shared writes. Relaxing
+  // one bucket with several threads (atomic minimum per voxel, a barrier per bucket) was slower
+  // than one thread at 64^3 and 128^3, so it is used only when asked for with params.threads >= 2
+  // on a single channel. Every result is exact either way: nothing depends on the thread count.
+  const int available = std::max(1, params.threads > 0 ? params.threads : omp_get_max_threads());
+  const int across = std::min(available, channels);
+  const int within = channels == 1 && params.threads >= 2 ? params.threads : 1;
+#pragma omp parallel for num_threads(across) schedule(dynamic, 1)
+  for (int c = 0; c < channels; ++c) {
+    const int t = omp_get_thread_num();
+    guard.run([&] {
+      Poller poll{&guard, count * static_cast<std::size_t>(channels)};
+      poll.is_caller = t == 0;  // thread 0 of the team is the calling thread
+      Workspace& ws = thread_workspace();
+      solve_channel(ws, dims, channels, c, sigma, seeds, mask, voxel_size, params, within, out, poll);
+      release_if_large(ws);
+    });
+  }
   guard.rethrow();
 }
 

@@ -84,16 +84,37 @@ TEST(GpuVoxelize, EvenEdgeDragonUsesParityAndMatches) {
   expect_same_grid(gpu::voxelize(dragon.view(), p), c, "dragon_5k");
 }
 
-TEST(GpuVoxelize, OddEdgeMeshFallsBackToTheCpuVote) {
+TEST(GpuVoxelize, OddEdgeMeshesVoteLikeTheCpu) {
   REQUIRE_GPU();
+  // Open meshes: Auto picks the three-axis vote; ties go to the winding number on both sides.
   const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
   TestMesh open_box = testing::box_mesh(lo, hi, /*drop_top=*/true);
+  TestMesh holes = testing::uv_sphere(0.5, 40, 20);
+  holes.triangles.erase(holes.triangles.begin() + 3 * 300, holes.triangles.begin() + 3 * 330);  // a hole
+  holes.triangles.erase(holes.triangles.begin(), holes.triangles.begin() + 3 * 12);           // the pole cap
+  TestMesh teapot = load("teapot.ply");
+  std::size_t ambiguous = 0;
+  for (const TestMesh* m : {&open_box, &holes, &teapot}) {
+    for (int res : {12, 37}) {
+      VoxelizeParams p;
+      p.resolution = res;
+      SolidGrid c = voxelize(m->view(), p);
+      if (c.used != InsideTest::Vote) continue;  // (the teapot may be closed in this copy)
+      SolidGrid g = gpu::voxelize(m->view(), p);
+      expect_same_grid(g, c, ("vote res " + std::to_string(res)).c_str());
+      EXPECT_EQ(g.ambiguous, c.ambiguous);
+      std::size_t solid = 0;
+      for (auto f : c.solid) solid += f;
+      std::printf("vote res %d: %zu triangles, %zu solid, %zu tied\n", res, m->triangles.size() / 3, solid, c.ambiguous);
+      ambiguous += c.ambiguous;
+    }
+  }
+  EXPECT_GT(ambiguous, 0u) << "no tie was exercised";
+  // WindingNumber asked for: the CPU voxelizer runs.
   VoxelizeParams p;
   p.resolution = 12;
-  SolidGrid c = voxelize(open_box.view(), p);
-  SolidGrid g = gpu::voxelize(open_box.view(), p);
-  EXPECT_EQ(g.used, InsideTest::Vote);
-  expect_same_grid(g, c, "open box");
+  p.inside = InsideTest::WindingNumber;
+  expect_same_grid(gpu::voxelize(open_box.view(), p), voxelize(open_box.view(), p), "winding");
 }
 
 // Seeds of the GPU against render_rsm + collect + reduce + seeds_from_irradiance on one mask.

@@ -87,10 +87,25 @@ def test_bake_is_bitwise_deterministic(ln, mesh_dir):
         assert np.asarray(runs[0][key]).tobytes() == np.asarray(runs[1][key]).tobytes(), key
 
 
-def test_gpu_refuses_the_calibrated_model_clearly(ln, mesh_dir):
+@pytest.mark.parametrize("several", [False, True])
+def test_calibrated_model_matches_cpu(ln, mesh_dir, several):
+    """model='calibrated' (the add-on's presets): fitted edge extinction and the normalization N of
+    the seeds, per medium (per voxel with several media), as the CPU bake applies them."""
     v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
-    with pytest.raises(ValueError, match="paper model"):
-        ln.bake(v, t, [{"type": "SUN"}], resolution=16, model="calibrated", backend="gpu")
+    ext = float((v.max(0) - v.min(0)).max())
+    media = [{"sigma_t": [40 / ext, 60 / ext, 90 / ext], "albedo": [0.9, 0.8, 0.7], "ior": 1.4},
+             {"sigma_t": 70 / ext, "albedo": 0.95, "ior": 1.3}]
+    kw = dict(media=media if several else media[:1], resolution=32, model="calibrated", return_volume=True)
+    if several:
+        kw["triangle_media"] = (np.arange(len(t)) % 5 == 0).astype(np.int32)
+    lights = [{"type": "SUN", "direction": [0.3, -1.0, 0.2], "strength": 3.0}]
+    cpu = ln.bake(v, t, lights, backend="cpu", **kw)
+    gpu = ln.bake(v, t, lights, backend="gpu", **kw)
+    paper = ln.bake(v, t, lights, backend="gpu", **dict(kw, model="paper"))
+    assert np.asarray(cpu["radiance"]).max() > 0
+    assert rel_max(gpu["paths"], cpu["paths"], floor=1.0) <= 1e-5
+    assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 5e-5
+    assert rel_max(paper["radiance"], cpu["radiance"], floor=1e-6) > 1e-2  # the model did change something
 
 
 def test_fallback_message_when_the_backend_is_unavailable():
@@ -140,9 +155,9 @@ def test_spot_area_several_media_and_density_match_cpu(ln, mesh_dir, channels):
     assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 5e-5
 
 
-def test_odd_edge_mesh_uses_the_cpu_vote_then_gpu_stages(ln):
+def test_odd_edge_mesh_votes_on_the_gpu_like_the_cpu(ln):
     """A box with its top removed has boundary edges: Auto picks the three-axis vote, which the GPU
-    backend takes from the CPU voxelizer (docs/gpu.md) before running stages 2-6 on the GPU."""
+    backend runs in voxelize_vote.comp (ties by the winding number on the host, docs/gpu.md)."""
     v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 0.5)], np.float32)
     t = np.array([[0, 2, 1], [1, 2, 3], [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6],
                   [1, 3, 5], [3, 7, 5]], np.int32)  # no +z face

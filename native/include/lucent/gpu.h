@@ -27,9 +27,10 @@ void sample_points(const GridSpec& spec, int channels, const float* field, const
                    const float* points, std::size_t num_points, float* out);
 
 // Same contracts as lucent::voxelize and lucent::voxelize_on, run as shaders/voxelize_columns.comp
-// and shaders/voxelize_prefix.comp when the test is parity (Auto on closed or even-edge meshes, or
-// Parity asked for): voxel for voxel the CPU's result. Vote and WindingNumber (odd-edge meshes)
-// and vertices over 4096 voxels from the grid fall back to the CPU voxelizer (docs/gpu.md).
+// and shaders/voxelize_prefix.comp (parity: Auto on closed or even-edge meshes) plus
+// shaders/voxelize_vote.comp (the three-axis vote: Auto on odd-edge meshes; its ties take the
+// winding number on the host, as the CPU does): voxel for voxel the CPU's result. WindingNumber
+// everywhere, and vertices over 4096 voxels from the grid, run on the CPU voxelizer (docs/gpu.md).
 SolidGrid voxelize(const MeshView& mesh, const VoxelizeParams& params, Interrupter* interrupter = nullptr);
 SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside,
                       Interrupter* interrupter = nullptr);
@@ -43,10 +44,10 @@ void inject_seeds(const MeshView& mesh, const std::vector<Light>& lights, const 
                   const std::uint8_t* mask, int rsm_factor, double eta, const float* triangle_eta, int channels,
                   float* seeds, Interrupter* interrupter = nullptr);
 
-// Same contract as lucent::bake, every stage on the GPU in one job: voxelization, the RSMs and
+// Same contract as lucent::bake (both models), every stage on the GPU in one job: voxelization, the RSMs and
 // injection, the solve, radiance and sampling. The medium of a bake with several media or a
-// density field (assign_media, build_sigma) is computed on the CPU from the GPU's mask and uploaded;
-// an odd-edge mesh is voxelized on the CPU (docs/gpu.md).
+// density field (assign_media, build_sigma) is computed on the CPU from the GPU's mask and uploaded,
+// as are the vote's tie-breaks (docs/gpu.md).
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const DensityField* density, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);

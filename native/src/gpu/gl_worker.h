@@ -179,13 +179,17 @@ struct VoxelBits {
   int wz = 0;  // words per z column
 };
 
-// Whether gpu voxelization can reproduce the CPU's on this mesh and grid: parity (closed or
-// even-edge meshes, the mode Auto picks there) and every vertex within 4096 voxels of the grid
-// (doubles then hold the CPU's int64 edge functions exactly). mode receives the resolved test.
+// Whether gpu voxelization can reproduce the CPU's on this mesh and grid: Parity or Vote (Auto
+// resolved as the CPU does: parity for closed or even-edge meshes, else the vote; WindingNumber is
+// CPU only) and every vertex within 4096 voxels of the grid (doubles then hold the CPU's int64
+// edge functions exactly). mode receives the resolved test.
 bool gpu_voxelizable(const MeshView& mesh, const GridSpec& spec, InsideTest inside, InsideTest& mode, bool& closed);
 
-// Parity voxelization into bits (allocated here); the mesh must pass gpu_voxelizable.
-void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const GridSpec& spec, VoxelBits& bits);
+// Voxelization into bits (allocated here) with mode Parity or Vote; the mesh must pass
+// gpu_voxelizable. Vote ties are decided on the host with the winding number (as the CPU does) and
+// written back; ambiguous receives their count.
+void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const MeshView& view, const GridSpec& spec,
+                 InsideTest mode, VoxelBits& bits, std::size_t& ambiguous);
 // Reads the bits back into a SolidGrid's 0/1 flag arrays.
 void download_bits(const VoxelBits& bits, const GridSpec& spec, SolidGrid& out);
 // Packs host 0/1 flags (count) into bits (solid = flags, surface = 0).
@@ -226,8 +230,9 @@ void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, co
                      InjectTimes* times = nullptr);
 // The fixed-point scale S for these lights' views: 2^62 over the bound on any voxel's sum.
 double fixed_point_scale(const std::vector<std::vector<RsmView>>& views, const GridSpec& spec, int factor);
-// Eq. 2 for channel c of accum into dist (count floats), +inf past the cutoff.
+// Eq. 2 for channel c of accum into dist (count floats), +inf past the cutoff. P is scaled by the
+// calibrated normalization: norm_voxel (count*channels floats) if given, else norm.
 void seeds_gl(GlContext& gl, const Accum& accum, std::size_t count, int channels, int channel, double S,
-              float cutoff, const Buffer& dist);
+              float cutoff, const Buffer& dist, double norm = 1.0, const Buffer* norm_voxel = nullptr);
 
 }  // namespace lucent::gpu::detail

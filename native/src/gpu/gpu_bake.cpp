@@ -6,8 +6,10 @@
 // and surface flags (the result's SolidGrid, and the mask the sampler and the CPU medium need) and
 // the point values (and the volumes, if asked). What still runs on the CPU: the per-light view set-up
 // (a few numbers), the medium of a bake with several media or a density field (assign_media,
-// build_sigma on the GPU's mask), and the voxelization of odd-edge meshes (docs/gpu.md).
+// build_sigma on the GPU's mask), the vote's few winding-number tie-breaks, and voxelization when
+// WindingNumber is asked for (docs/gpu.md).
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -19,6 +21,7 @@
 #include "lucent/fresnel.h"
 #include "lucent/gpu.h"
 #include "lucent/medium.h"
+#include "lucent/model.h"
 #include "lucent/mesh_topology.h"
 #include "lucent/radiance.h"
 #include "lucent/rsm.h"
@@ -137,10 +140,16 @@ void sample_points(const GridSpec& spec, int channels, const float* field, const
       nullptr);
 }
 
-BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
+BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
                 const std::int32_t* triangle_media, const DensityField* density, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
   const auto t_total = Clock::now();
+  // Model::Calibrated as lucent::bake does it (bake.cpp, model.h): the media's sigma_t replaced by
+  // the fitted edge extinction, and the seed irradiance scaled by the normalization N.
+  for (std::size_t i = 0; i < media_in.size(); ++i) validate_medium(media_in[i], i);
+  const CalibratedParams calibrated = fitted_calibrated_params();
+  const std::vector<Medium> media =
+      params.model == Model::Calibrated ? calibrated_edge_media(media_in, calibrated) : media_in;
   // Validation as lucent::bake (bake.cpp).
   if (params.rsm_factor < 1 || params.rsm_factor > 16) throw InvalidArgument("rsm_factor must be in [1, 16]");
   if (params.connectivity != 6 && params.connectivity != 18 && params.connectivity != 26)
@@ -148,8 +157,6 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   if (std::isnan(params.cutoff) || params.cutoff < 0) throw InvalidArgument("cutoff must be >= 0 (inf disables it)");
   if (params.channels != 1 && params.channels != 3) throw InvalidArgument("channels must be 1 or 3");
   if (params.threads < 0) throw InvalidArgument("threads must be >= 0 (0: OpenMP default)");
-  if (params.model != Model::Paper)
-    throw InvalidArgument("the gpu backend implements the paper model only; use backend='cpu' for 'calibrated'");
   for (const Light& l : lights) validate_light(l);
   if (media.empty()) throw InvalidArgument("bake needs at least one medium");
   if (media.size() > 65536) throw InvalidArgument("bake takes at most 65536 media");
@@ -169,7 +176,10 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   // Grey scenes solve one channel, exactly as lucent::bake decides it (bake.cpp).
   bool grey = C == 3 && (!density || density->channels == 1);
   for (const Light& l : lights) grey = grey && l.color.x == l.color.y && l.color.x == l.color.z;
-  auto grey_medium = [](const Medium& m) { return m.sigma_t[0] == m.sigma_t[1] && m.sigma_t[0] == m.sigma_t[2]; };
+  auto grey_medium = [&](const Medium& m) {
+    return m.sigma_t[0] == m.sigma_t[1] && m.sigma_t[0] == m.sigma_t[2] &&
+           (params.model != Model::Calibrated || (m.albedo[0] == m.albedo[1] && m.albedo[0] == m.albedo[2]));
+  };
   if (triangle_media) {
     for (std::int64_t f = 0; f < mesh.num_triangles && grey; ++f) grey = grey_medium(media[triangle_media[f]]);
   } else {
@@ -196,7 +206,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   bool closed;
   auto t = Clock::now();
   const bool gpu_vox = detail::gpu_voxelizable(mesh, spec, params.voxelize.inside, mode, closed);
-  if (!gpu_vox) r.grid = lucent::voxelize_on(mesh, spec, params.voxelize.inside, interrupter);  // odd edges
+  // WindingNumber asked for, or a mesh far outside its grid: the CPU voxelizer.
+  if (!gpu_vox) r.grid = lucent::voxelize_on(mesh, spec, params.voxelize.inside, interrupter);
   const double cpu_vox_ms = ms_since(t);
   bool several = false;
   if (triangle_media)
@@ -209,6 +220,16 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     triangle_eta.resize(mesh.num_triangles);
     for (std::int64_t f = 0; f < mesh.num_triangles; ++f) triangle_eta[f] = media[triangle_media[f]].ior;
   }
+  // Calibrated normalization per medium and internal channel (bake.cpp's reduction of P).
+  const bool calib = params.model == Model::Calibrated;
+  std::vector<std::array<double, 3>> norm_m(media.size(), std::array<double, 3>{1.0, 1.0, 1.0});
+  if (calib)
+    for (std::size_t k = 0; k < media.size(); ++k) norm_m[k] = calibrated_normalization(media[k], calibrated);
+  auto norm_of = [&](int medium, int c) {
+    const auto& n = norm_m[medium];
+    if (Ci == 3) return n[c];
+    return C == 1 ? 0.2126 * n[0] + 0.7152 * n[1] + 0.0722 * n[2] : n[0];  // luminance, or grey
+  };
   float uniform_sigma[3] = {0, 0, 0};
   if (!host_medium) {  // build_sigma's own value for a one-voxel grid of this medium
     GridSpec one_spec;
@@ -241,10 +262,10 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
         detail::MeshBuffers m = detail::upload_mesh(mesh);
         detail::VoxelBits bits;
         if (gpu_vox) {
-          detail::voxelize_gl(gl, state, m, spec, bits);
+          detail::voxelize_gl(gl, state, m, mesh, spec, mode, bits, r.grid.ambiguous);
           r.grid.spec = spec;
           r.grid.closed = closed;
-          r.grid.used = InsideTest::Parity;
+          r.grid.used = mode;
           detail::download_bits(bits, spec, r.grid);
         }
         mask.resize(count);
@@ -262,9 +283,17 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
         tg = Clock::now();
         std::vector<float> sigma;
         std::vector<float> ft_voxel;
+        std::unique_ptr<detail::Buffer> norm_voxel;
         if (host_medium) {
           std::vector<std::int32_t> voxel_media;
           if (several) voxel_media = assign_media(mesh, triangle_media, int(media.size()), spec, mask.data(), nullptr);
+          if (several && calib) {
+            std::vector<float> nv(count * Ci);
+            for (std::size_t v = 0; v < count; ++v)
+              for (int c = 0; c < Ci; ++c)
+                nv[v * Ci + c] = static_cast<float>(norm_of(voxel_media[v] >= 0 ? voxel_media[v] : uniform_medium, c));
+            norm_voxel = std::make_unique<detail::Buffer>(count * Ci * 4, nv.data());
+          }
           sigma.resize(count * Ci);
           if (several) {
             build_sigma(media, voxel_media.data(), density, spec, mask.data(), Ci, sigma.data());
@@ -303,7 +332,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
         double solve_ms = 0, radiance_ms = 0, seed_ms = 0, medium_gpu_ms = 0;
         for (int c = 0; c < Ci; ++c) {
           tg = Clock::now();
-          detail::seeds_gl(gl, accum, count, Ci, c, S, params.cutoff, dist);
+          detail::seeds_gl(gl, accum, count, Ci, c, S, params.cutoff, dist, norm_of(uniform_medium, c), norm_voxel.get());
           glFinish();
           seed_ms += ms_since(tg);
           tg = Clock::now();

@@ -283,20 +283,22 @@ void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, co
 }
 
 void seeds_gl(GlContext& gl, const Accum& accum, std::size_t count, int channels, int channel, double S,
-              float cutoff, const Buffer& dist) {
+              float cutoff, const Buffer& dist, double norm, const Buffer* norm_voxel) {
   shared::SeedParams p{};
   p.count = static_cast<std::uint32_t>(count);
   p.channels = channels;
   p.channel = channel;
   p.cutoff = cutoff;
-  const double inv_s[1] = {1.0 / S};
-  Buffer ubo, doubles(sizeof inv_s, inv_s);
+  p.norm_per_voxel = norm_voxel ? 1 : 0;
+  const double dp[2] = {1.0 / S, norm};
+  Buffer ubo, doubles(sizeof dp, dp), dummy(4);
   glUseProgram(gl.program("seeds.comp"));
   set_params(ubo, p);
   accum.lo.bind_storage(LUCENT_BIND_ACCUM);
   accum.hi.bind_storage(LUCENT_BIND_ACCUM_HI);
   doubles.bind_storage(LUCENT_BIND_DOUBLES);
   dist.bind_storage(LUCENT_BIND_DIST);
+  (norm_voxel ? *norm_voxel : dummy).bind_storage(LUCENT_BIND_NORM);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
   dispatch_linear(count);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);

@@ -1,8 +1,8 @@
 // gpu::voxelize, gpu::voxelize_on: solid voxelization by column parity on the GPU
-// (shaders/voxelize_columns.comp, shaders/voxelize_prefix.comp), voxel for voxel the CPU's
-// lucent::voxelize wherever parity is the test (closed meshes and meshes whose every edge is used an
-// even number of times, which is what Auto picks). Vote and WindingNumber (meshes with odd edges,
-// or asked for) run on the CPU voxelizer: docs/gpu.md says why.
+// (shaders/voxelize_columns.comp, shaders/voxelize_prefix.comp), and for open meshes the CPU's
+// three-axis vote (shaders/voxelize_vote.comp, ties decided on the host by the winding number as
+// voxelize.cpp does): voxel for voxel lucent::voxelize. WindingNumber everywhere (asked for) runs
+// on the CPU voxelizer (docs/gpu.md).
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -10,6 +10,7 @@
 #include "gl_worker.h"
 #include "lucent/gpu.h"
 #include "lucent/mesh_topology.h"
+#include "lucent/winding_number.h"
 
 namespace lucent::gpu {
 namespace detail {
@@ -35,7 +36,7 @@ bool gpu_voxelizable(const MeshView& mesh, const GridSpec& spec, InsideTest insi
   const EdgeCounts edges = count_edges(mesh);
   closed = edges.closed();
   mode = inside == InsideTest::Auto ? (edges.even() ? InsideTest::Parity : InsideTest::Vote) : inside;
-  if (mode != InsideTest::Parity) return false;
+  if (mode != InsideTest::Parity && mode != InsideTest::Vote) return false;
   if (mesh.num_triangles >= (std::int64_t(1) << 31) / 3) return false;
   glm::dvec3 lo, hi;
   mesh_bounds(mesh, lo, hi);
@@ -48,21 +49,28 @@ bool gpu_voxelizable(const MeshView& mesh, const GridSpec& spec, InsideTest insi
   return true;
 }
 
-void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const GridSpec& spec, VoxelBits& bits) {
+void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const MeshView& view, const GridSpec& spec,
+                 InsideTest mode, VoxelBits& bits, std::size_t& ambiguous) {
+  const bool vote = mode == InsideTest::Vote;
   shared::VoxelizeParams p{};
   p.nx = spec.dims.x;
   p.ny = spec.dims.y;
   p.nz = spec.dims.z;
   p.wz = (spec.dims.z + 31) / 32;
   p.num_triangles = mesh.num_triangles;
+  p.vote = vote ? 1 : 0;
   const std::size_t words = std::size_t(p.nx) * p.ny * p.wz;
-  if (words * 4 > static_cast<std::size_t>(gl.limits().max_ssbo_block_bytes))
+  const std::size_t odd_n = std::size_t(p.nx) * p.ny + std::size_t(p.nx) * p.nz + std::size_t(p.ny) * p.nz;
+  if ((vote ? 2 * words : words) * 4 > static_cast<std::size_t>(gl.limits().max_ssbo_block_bytes))
     throw BudgetExceeded("gpu: the voxel bits exceed GL_MAX_SHADER_STORAGE_BLOCK_SIZE");
   bits.wz = p.wz;
   bits.solid = Buffer(words * 4);
   bits.surface = Buffer(words * 4);
   bits.solid.clear_uint(0);
   bits.surface.clear_uint(0);
+  Buffer vote_bits(vote ? 2 * words * 4 : 4), odd(vote ? odd_n * 4 : 4);
+  vote_bits.clear_uint(0);
+  odd.clear_uint(0);
   // Exactly the doubles voxelize.cpp uses: origin and 1 / voxel_size.
   const double dp[4] = {spec.origin.x, spec.origin.y, spec.origin.z, 1.0 / spec.voxel_size};
   Buffer doubles(sizeof dp, dp), ubo;
@@ -72,6 +80,8 @@ void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const 
   bits.solid.bind_storage(LUCENT_BIND_SOLID);
   bits.surface.bind_storage(LUCENT_BIND_SURFACE);
   doubles.bind_storage(LUCENT_BIND_DOUBLES);
+  vote_bits.bind_storage(LUCENT_BIND_VOTE);
+  odd.bind_storage(LUCENT_BIND_ODD);
   for (std::uint32_t first = 0; first < mesh.num_triangles; first += kBatch) {
     state.check();
     p.first = first;
@@ -86,10 +96,55 @@ void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const 
   p.first = 0;
   set_params(ubo, p);
   bits.solid.bind_storage(LUCENT_BIND_SOLID);
-  const std::size_t columns = std::size_t(p.nx) * p.ny;
-  glDispatchCompute(static_cast<GLuint>((columns + LUCENT_LINEAR_GROUP - 1) / LUCENT_LINEAR_GROUP), 1, 1);
+  dispatch_linear(std::size_t(p.nx) * p.ny);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
   gl.check_gl("voxelize_prefix");
+  ambiguous = 0;
+  if (!vote) return;
+
+  glUseProgram(gl.program("voxelize_vote.comp"));
+  bits.solid.bind_storage(LUCENT_BIND_SOLID);
+  vote_bits.bind_storage(LUCENT_BIND_VOTE);
+  odd.bind_storage(LUCENT_BIND_ODD);
+  const std::size_t items[3] = {std::size_t(p.nx) * p.wz, std::size_t(p.ny) * p.wz, words};
+  for (int pass = 0; pass < 3; ++pass) {
+    p.pass = pass;
+    set_params(ubo, p);
+    glMemoryBarrier(GL_ALL_BARRIER_BITS);
+    dispatch_linear(items[pass]);
+  }
+  glMemoryBarrier(GL_ALL_BARRIER_BITS);
+  gl.check_gl("voxelize_vote");
+  // Ties: the generalized winding number at the centre decides (voxelize.cpp stage 4), on the host
+  // (the BVH of winding_number.h), then the solid words go back up.
+  std::vector<std::uint32_t> tied(words);
+  vote_bits.download(tied.data(), words * 4);
+  std::vector<std::size_t> list;  // word index * 32 + bit
+  for (std::size_t w = 0; w < words; ++w)
+    for (std::uint32_t t = tied[w]; t; t &= t - 1) list.push_back(w * 32 + __builtin_ctz(t));
+  ambiguous = list.size();
+  if (list.empty()) return;
+  state.check();
+  std::vector<std::uint32_t> solid(words);
+  bits.solid.download(solid.data(), words * 4);
+  WindingNumberTree tree(view);
+  std::vector<std::uint8_t> in(list.size());
+  RegionGuard guard(nullptr);
+  const std::int64_t n = static_cast<std::int64_t>(list.size());
+#pragma omp parallel for schedule(dynamic, 256)
+  for (std::int64_t s = 0; s < n; ++s) {
+    guard.run([&] {
+      const std::size_t w = list[s] / 32, b = list[s] % 32;
+      const std::size_t col = w / p.wz;
+      const int k = static_cast<int>((w % p.wz) * 32 + b);
+      const int i = static_cast<int>(col / p.ny), j = static_cast<int>(col % p.ny);
+      in[s] = tree(spec.centre(i, j, k)) >= 0.5;
+    });
+  }
+  guard.rethrow();
+  for (std::size_t s = 0; s < list.size(); ++s)
+    if (in[s]) solid[list[s] / 32] |= 1u << (list[s] % 32);
+  bits.solid.upload(solid.data(), words * 4);
 }
 
 void download_bits(const VoxelBits& bits, const GridSpec& spec, SolidGrid& out) {
@@ -138,12 +193,12 @@ SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest ins
   SolidGrid out;
   out.spec = spec;
   out.closed = closed;
-  out.used = InsideTest::Parity;
+  out.used = mode;
   detail::GlWorker::instance().run(
       [&](detail::GlContext& gl, detail::JobState& state) {
         detail::MeshBuffers m = detail::upload_mesh(mesh);
         detail::VoxelBits bits;
-        detail::voxelize_gl(gl, state, m, spec, bits);
+        detail::voxelize_gl(gl, state, m, mesh, spec, mode, bits, out.ambiguous);
         detail::download_bits(bits, spec, out);
         gl.check_gl("voxelize readback");
       },
