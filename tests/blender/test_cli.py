@@ -87,7 +87,8 @@ def test_a_killed_job_leaves_no_frame_that_looks_complete(blends, tmp_path):
     # The job is stopped by its timeout partway; every frame with a manifest must be complete.
     out = str(tmp_path / "out")
     try:
-        C.run_cli(["--frames", "1-400", "--out", out, "--resolution", "48"], blend=blends["demo"], timeout=12)
+        # Far more frames than 12 s can bake, whatever the machine: the timeout always cuts it short.
+        C.run_cli(["--frames", "1-20000", "--out", out, "--resolution", "48"], blend=blends["demo"], timeout=12)
     except Exception:
         pass
     frames = cache.cached_frames(out)
@@ -95,7 +96,7 @@ def test_a_killed_job_leaves_no_frame_that_looks_complete(blends, tmp_path):
         doc = cache.read_manifest(out, f)
         r, status = cache.lookup(out, "Suzanne", f, key=doc["objects"]["Suzanne"]["hash"])
         assert status == "hit"
-    assert len(frames) < 400
+    assert frames and len(frames) < 20000  # some frames finished, the job did not
 
 
 def test_demo_bakes_renders_and_tiles_a_contact_sheet(tmp_path):
