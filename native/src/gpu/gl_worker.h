@@ -4,6 +4,8 @@
 // current on its main thread, before or after EEVEE starts (research: ecosystem_anchors.md 0.4).
 #pragma once
 
+#include "lucent/rsm_views.h"
+
 #define GL_GLEXT_PROTOTYPES 1
 #include <GL/gl.h>
 #include <GL/glext.h>
@@ -196,18 +198,8 @@ void download_bits(const VoxelBits& bits, const GridSpec& spec, SolidGrid& out);
 void upload_bits(const std::uint8_t* flags, const GridSpec& spec, VoxelBits& bits);
 
 // One RSM view of rsm.cpp with the light's weights (gpu_rsm.cpp).
-struct RsmView {
-  bool ortho = true;
-  glm::dvec3 o{0.0}, e1{1, 0, 0}, e2{0, 1, 0}, d{0, 0, 1};
-  double x0 = 0, y0 = 0, dx = 1, dy = 1;
-  int w = 0, h = 0;
-  glm::dvec3 flux{0.0};  // sun: E pitch^2 (W per texel); perspective: I per eye (W/sr)
-  int light_type = 0;    // LightType as int
-  glm::dvec3 axis{0, 0, -1};
-  double cos_half = -1, smooth = 0;
-};
-// The views render_rsm would rasterize for this light (same sizes, same budget rules).
-std::vector<RsmView> light_views(const Light& light, const GridSpec& grid, int factor, std::size_t max_texels);
+// The views come from lucent::rsm_views (rsm_views.h), the CPU rasterizer's own set-up.
+using lucent::RsmView;
 // An upper bound on the sum of Eq. 3 contributions (W/m^2) these views can put into one voxel.
 double contribution_bound(const std::vector<RsmView>& views, const GridSpec& grid, int factor);
 

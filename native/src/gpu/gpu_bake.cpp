@@ -240,7 +240,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   }
   t = Clock::now();
   std::vector<std::vector<detail::RsmView>> views;
-  for (const Light& l : lights) views.push_back(detail::light_views(l, spec, params.rsm_factor, RsmParams().max_texels));
+  for (const Light& l : lights) views.push_back(rsm_views(l, spec, params.rsm_factor, RsmParams().max_texels));
   const double S = detail::fixed_point_scale(views, spec, params.rsm_factor);
   const double views_ms = ms_since(t);
   check_interrupt(interrupter, 0.05);
