@@ -55,24 +55,20 @@ void edge_sigma_for_model(Model model, std::vector<float>& sigma) {
   throw InvalidArgument("unknown model");
 }
 
-void validate_params(const BakeParams& p) {
+
+}  // namespace
+
+std::vector<Medium> prepare_bake(const MeshView& mesh, const std::vector<Light>& lights,
+                                 const std::vector<Medium>& media_in, const std::int32_t* triangle_media,
+                                 const DensityField* density, const float* points, std::size_t num_points,
+                                 const BakeParams& params) {
+  const BakeParams& p = params;
   if (p.rsm_factor < 1 || p.rsm_factor > 16) throw InvalidArgument("rsm_factor must be in [1, 16]");
   if (p.connectivity != 6 && p.connectivity != 18 && p.connectivity != 26)
     throw InvalidArgument("connectivity must be 6, 18 or 26");
   if (std::isnan(p.cutoff) || p.cutoff < 0) throw InvalidArgument("cutoff must be >= 0 (inf disables it)");
   if (p.channels != 1 && p.channels != 3) throw InvalidArgument("channels must be 1 or 3");
   if (p.threads < 0) throw InvalidArgument("threads must be >= 0 (0: OpenMP default)");
-  if (p.backend != Backend::Cpu)
-    throw InvalidArgument("lucent::bake is the CPU backend; backend 'gpu' runs through gpu::bake");
-}
-
-}  // namespace
-
-BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
-                const std::int32_t* triangle_media, const DensityField* density, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
-  const auto t_total = Clock::now();
-  validate_params(params);
   // Model::Calibrated (model.h): the solver sees each medium with sigma_t replaced by the fitted
   // per-channel edge extinction (albedo, g, ior kept); everything below is model-agnostic.
   for (std::size_t i = 0; i < media_in.size(); ++i) validate_medium(media_in[i], i);
@@ -93,15 +89,13 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
       if (triangle_media[f] < 0 || triangle_media[f] >= static_cast<std::int32_t>(media.size()))
         throw InvalidArgument("triangle_media[" + std::to_string(f) + "] is outside the media list");
 
-  ThreadScope threads(params.threads);
-  const int C = params.channels;
-  BakeResult r;
-  r.channels = C;
+  return media;
+}
 
-  // Compute only what the scene needs: when every medium in use, the density and every light are
-  // grey, the three channels are one problem. The whole pipeline then runs on one channel (a third
-  // of the memory traffic and one solve) and the result is copied to three at the end.
-  bool grey = C == 3 && (!density || density->channels == 1);
+bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
+                              const std::int32_t* triangle_media, const DensityField* density,
+                              const BakeParams& params) {
+  bool grey = !density || density->channels == 1;
   for (const Light& l : lights) grey = grey && l.color.x == l.color.y && l.color.x == l.color.z;
   // (the calibrated normalization depends on the albedo, so there the albedo must be grey too)
   auto grey_medium = [&](const Medium& m) {
@@ -113,6 +107,26 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   } else {
     grey = grey && grey_medium(media[0]);
   }
+  return grey;
+}
+
+BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
+                const std::int32_t* triangle_media, const DensityField* density, const float* points,
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
+  const auto t_total = Clock::now();
+  if (params.backend != Backend::Cpu)
+    throw InvalidArgument("lucent::bake is the CPU backend; backend 'gpu' runs through gpu::bake");
+  const std::vector<Medium> media =
+      prepare_bake(mesh, lights, media_in, triangle_media, density, points, num_points, params);
+  ThreadScope threads(params.threads);
+  const int C = params.channels;
+  BakeResult r;
+  r.channels = C;
+
+  // Compute only what the scene needs: when every medium in use, the density and every light are
+  // grey, the three channels are one problem. The whole pipeline then runs on one channel (a third
+  // of the memory traffic and one solve) and the result is copied to three at the end.
+  const bool grey = C == 3 && channels_are_one_problem(mesh, lights, media, triangle_media, density, params);
   const int Ci = grey ? 1 : C;  // channels computed internally
 
   // Memory check before anything big: per voxel the two flags and the mask, a medium id, sigma,
@@ -184,6 +198,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     // The calibrated radiometric normalization N (model.h) of each voxel's medium scales its seed
     // irradiance: L = Ft exp(-(n0 + path)) = N Ft P exp(-path) for n0 = -ln(N P).
     std::vector<std::array<double, 3>> norm(media.size());
+    const CalibratedParams calibrated = fitted_calibrated_params();
     for (std::size_t m = 0; m < media.size(); ++m) norm[m] = calibrated_normalization(media[m], calibrated);
     for (IrradianceEntry& e : P) {
       const std::size_t v = e.index / Ci;

@@ -67,6 +67,20 @@ struct BakeResult {
 // points: num_points by 3 world-space sample positions (usually the mesh vertices).
 // media: one or more media; triangle_media (num_triangles ids into media) or nullptr for media[0].
 // Throws InvalidArgument, BudgetExceeded, BackendUnavailable or Cancelled; returns nothing partial.
+// Checks every input of a bake (both backends) and returns the media the solver sees: media as given
+// under Model::Paper, with sigma_t replaced by the calibrated edge extinction under Calibrated.
+// Throws InvalidArgument naming the first bad input.
+std::vector<Medium> prepare_bake(const MeshView& mesh, const std::vector<Light>& lights,
+                                 const std::vector<Medium>& media, const std::int32_t* triangle_media,
+                                 const DensityField* density, const float* points, std::size_t num_points,
+                                 const BakeParams& params);
+
+// True when grey lights, media (as prepare_bake returned them) and density make the three channels
+// one problem, so a bake solves one channel and copies it ("compute only what the scene needs").
+bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& lights,
+                              const std::vector<Medium>& media, const std::int32_t* triangle_media,
+                              const DensityField* density, const BakeParams& params);
+
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const DensityField* density, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);

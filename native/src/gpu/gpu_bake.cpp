@@ -144,47 +144,15 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
                 const std::int32_t* triangle_media, const DensityField* density, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
   const auto t_total = Clock::now();
-  // Model::Calibrated as lucent::bake does it (bake.cpp, model.h): the media's sigma_t replaced by
-  // the fitted edge extinction, and the seed irradiance scaled by the normalization N.
-  for (std::size_t i = 0; i < media_in.size(); ++i) validate_medium(media_in[i], i);
-  const CalibratedParams calibrated = fitted_calibrated_params();
+  // The same checks and media as lucent::bake (bake.h): sigma_t replaced by the calibrated edge
+  // extinction under Model::Calibrated; the seed irradiance is scaled by its normalization below.
   const std::vector<Medium> media =
-      params.model == Model::Calibrated ? calibrated_edge_media(media_in, calibrated) : media_in;
-  // Validation as lucent::bake (bake.cpp).
-  if (params.rsm_factor < 1 || params.rsm_factor > 16) throw InvalidArgument("rsm_factor must be in [1, 16]");
-  if (params.connectivity != 6 && params.connectivity != 18 && params.connectivity != 26)
-    throw InvalidArgument("connectivity must be 6, 18 or 26");
-  if (std::isnan(params.cutoff) || params.cutoff < 0) throw InvalidArgument("cutoff must be >= 0 (inf disables it)");
-  if (params.channels != 1 && params.channels != 3) throw InvalidArgument("channels must be 1 or 3");
-  if (params.threads < 0) throw InvalidArgument("threads must be >= 0 (0: OpenMP default)");
-  for (const Light& l : lights) validate_light(l);
-  if (media.empty()) throw InvalidArgument("bake needs at least one medium");
-  if (media.size() > 65536) throw InvalidArgument("bake takes at most 65536 media");
-  for (std::size_t i = 0; i < media.size(); ++i) validate_medium(media[i], i);
-  if (density) validate_density(*density);
-  if (num_points && !points) throw InvalidArgument("points is null");
-  for (std::size_t i = 0; i < 3 * num_points; ++i)
-    if (!std::isfinite(points[i])) throw InvalidArgument("point " + std::to_string(i / 3) + " is NaN or infinite");
-  validate_mesh(mesh);
-  if (triangle_media)
-    for (std::int64_t f = 0; f < mesh.num_triangles; ++f)
-      if (triangle_media[f] < 0 || triangle_media[f] >= static_cast<std::int32_t>(media.size()))
-        throw InvalidArgument("triangle_media[" + std::to_string(f) + "] is outside the media list");
+      prepare_bake(mesh, lights, media_in, triangle_media, density, points, num_points, params);
   gpu::device_info();  // fail fast (BackendUnavailable)
 
   const int C = params.channels;
-  // Grey scenes solve one channel, exactly as lucent::bake decides it (bake.cpp).
-  bool grey = C == 3 && (!density || density->channels == 1);
-  for (const Light& l : lights) grey = grey && l.color.x == l.color.y && l.color.x == l.color.z;
-  auto grey_medium = [&](const Medium& m) {
-    return m.sigma_t[0] == m.sigma_t[1] && m.sigma_t[0] == m.sigma_t[2] &&
-           (params.model != Model::Calibrated || (m.albedo[0] == m.albedo[1] && m.albedo[0] == m.albedo[2]));
-  };
-  if (triangle_media) {
-    for (std::int64_t f = 0; f < mesh.num_triangles && grey; ++f) grey = grey_medium(media[triangle_media[f]]);
-  } else {
-    grey = grey && grey_medium(media[0]);
-  }
+  // Grey scenes solve one channel, exactly as lucent::bake decides it.
+  const bool grey = C == 3 && channels_are_one_problem(mesh, lights, media, triangle_media, density, params);
   const int Ci = grey ? 1 : C;
 
   BakeResult r;
@@ -223,8 +191,10 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   // Calibrated normalization per medium and internal channel (bake.cpp's reduction of P).
   const bool calib = params.model == Model::Calibrated;
   std::vector<std::array<double, 3>> norm_m(media.size(), std::array<double, 3>{1.0, 1.0, 1.0});
-  if (calib)
+  if (calib) {
+    const CalibratedParams calibrated = fitted_calibrated_params();
     for (std::size_t k = 0; k < media.size(); ++k) norm_m[k] = calibrated_normalization(media[k], calibrated);
+  }
   auto norm_of = [&](int medium, int c) {
     const auto& n = norm_m[medium];
     if (Ci == 3) return n[c];
