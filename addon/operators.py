@@ -293,6 +293,12 @@ class LUCENT_OT_bake_frame(bpy.types.Operator):
         return _report_frame(self, self._fr)
 
 
+def _preview_targets(context, all_enabled):
+    """The mesh objects a preview operator acts on: every enabled one, or the active one."""
+    obs = gather.enabled_objects(context.scene) if all_enabled else [context.object]
+    return [o for o in obs if o is not None and o.type == 'MESH']
+
+
 class LUCENT_OT_preview_enable(bpy.types.Operator):
     """Show the baked radiance as emission in the selected objects' materials (non-destructive)"""
     bl_idname = "lucent.preview_enable"
@@ -307,8 +313,7 @@ class LUCENT_OT_preview_enable(bpy.types.Operator):
         return context.scene is not None
 
     def execute(self, context):
-        obs = gather.enabled_objects(context.scene) if self.all_enabled else [context.object]
-        obs = [o for o in obs if o is not None and o.type == 'MESH']
+        obs = _preview_targets(context, self.all_enabled)
         if not obs:
             self.report({'WARNING'}, "Lucent: no mesh object")
             return {'CANCELLED'}
@@ -331,10 +336,8 @@ class LUCENT_OT_preview_disable(bpy.types.Operator):
         return context.scene is not None
 
     def execute(self, context):
-        obs = gather.enabled_objects(context.scene) if self.all_enabled else [context.object]
-        for ob in obs:
-            if ob is not None and ob.type == 'MESH':
-                writeback.preview_disable(ob)
+        for ob in _preview_targets(context, self.all_enabled):
+            writeback.preview_disable(ob)
         writeback.remove_preview_group()
         return {'FINISHED'}
 
