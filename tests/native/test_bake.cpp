@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "voxel_test_meshes.h"
+
 #include <cmath>
 #include <vector>
 
@@ -12,29 +14,9 @@ namespace lucent {
 
 namespace {
 
-struct Box {
-  std::vector<float> v;
-  std::vector<std::int32_t> t;
-  Box(glm::dvec3 lo, glm::dvec3 hi) {
-    for (int i = 0; i < 8; ++i) {
-      v.push_back(float((i & 1) ? hi.x : lo.x));
-      v.push_back(float((i & 2) ? hi.y : lo.y));
-      v.push_back(float((i & 4) ? hi.z : lo.z));
-    }
-    const int q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
-    for (auto& f : q) {
-      t.insert(t.end(), {f[0], f[1], f[2]});
-      t.insert(t.end(), {f[0], f[2], f[3]});
-    }
-  }
-  MeshView view() const {
-    MeshView m;
-    m.vertices = v.data();
-    m.num_vertices = 8;
-    m.triangles = t.data();
-    m.num_triangles = 12;
-    return m;
-  }
+// Axis-aligned box [lo, hi], 12 outward-facing triangles (voxel_test_meshes.h).
+struct Box : testing::TestMesh {
+  Box(glm::dvec3 lo, glm::dvec3 hi) : TestMesh(testing::box_mesh(lo, hi)) {}
 };
 
 // Points on the exit face z = T of the slab [0,1]^2 x [0,T], away from its sides.

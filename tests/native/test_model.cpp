@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "voxel_test_meshes.h"
+
 #include <cmath>
 #include <vector>
 
@@ -21,29 +23,9 @@ Medium grey_medium(float sigma, float albedo, float g = 0.f) {
 }
 
 // A width x width x T slab centred in x, y, from z = 0 to z = T, as 12 triangles.
-struct Slab {
-  std::vector<float> v;
-  std::vector<std::int32_t> t;
-  Slab(double width, double T) {
-    for (int i = 0; i < 8; ++i) {
-      v.push_back(float((i & 1) ? width / 2 : -width / 2));
-      v.push_back(float((i & 2) ? width / 2 : -width / 2));
-      v.push_back(float((i & 4) ? T : 0.0));
-    }
-    const int q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
-    for (auto& f : q) {
-      t.insert(t.end(), {f[0], f[1], f[2]});
-      t.insert(t.end(), {f[0], f[2], f[3]});
-    }
-  }
-  MeshView view() const {
-    MeshView m;
-    m.vertices = v.data();
-    m.num_vertices = 8;
-    m.triangles = t.data();
-    m.num_triangles = 12;
-    return m;
-  }
+struct Slab : testing::TestMesh {
+  Slab(double width, double T)
+      : TestMesh(testing::box_mesh(glm::dvec3(-width / 2, -width / 2, 0), glm::dvec3(width / 2, width / 2, T))) {}
 };
 
 }  // namespace

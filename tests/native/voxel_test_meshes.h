@@ -1,4 +1,4 @@
-// Small meshes for the voxelizer's tests: built analytically or read from ../shared/meshes.
+// Small meshes for the C++ tests: built analytically or read from ../shared/meshes.
 #pragma once
 
 #include <cmath>
@@ -6,6 +6,8 @@
 #include <fstream>
 #include <string>
 #include <vector>
+
+#include <glm/glm.hpp>
 
 #include "lucent/mesh.h"
 
@@ -39,6 +41,11 @@ inline TestMesh box_mesh(const float lo[3], const float hi[3], bool drop_top = f
     for (int k = 0; k < 3; ++k) m.triangles.push_back(faces[f][k]);
   }
   return m;
+}
+
+inline TestMesh box_mesh(const glm::dvec3& lo, const glm::dvec3& hi) {
+  const float l[3] = {float(lo.x), float(lo.y), float(lo.z)}, h[3] = {float(hi.x), float(hi.y), float(hi.z)};
+  return box_mesh(l, h);
 }
 
 // UV sphere of radius r centred at the origin, poles on the z axis, outward-facing.
