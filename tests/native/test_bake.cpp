@@ -126,8 +126,8 @@ TEST(Bake, ColouredMediumAndVolumeAndDensity) {
 }
 
 TEST(Bake, TriangleMediaCarryInward) {
-  // The same slab, its triangles split into two media by side; the dense medium on the lit side
-  // (z = 0 face) darkens the exit against an all-light slab.
+  // The same slab with every triangle's medium the light one, then the dense one: the media ids
+  // reach the voxels through triangle_media, and the dense slab's exit is far darker.
   Box slab({0, 0, 0}, {1, 1, 0.2});
   Light sun;
   sun.direction = {0, 0, 1};
