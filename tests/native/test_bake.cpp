@@ -144,6 +144,31 @@ TEST(Bake, TriangleMediaCarryInward) {
   EXPECT_GT(mean(all_light.point_radiance, 3, 0), 10 * mean(all_dense.point_radiance, 3, 0));
 }
 
+TEST(Bake, TwoMediaSideBySideEachDarkenTheirOwnHalf) {
+  // Two boxes side by side as one mesh, x in [0, 0.5] light and [0.5, 1] dense: each voxel takes the
+  // medium of its nearest triangle, so the exit face is bright over the left half only.
+  testing::TestMesh left = testing::box_mesh(glm::dvec3(0, 0, 0), glm::dvec3(0.5, 1, 0.2));
+  testing::TestMesh both = left, right = testing::box_mesh(glm::dvec3(0.5, 0, 0), glm::dvec3(1, 1, 0.2));
+  const std::int32_t base = std::int32_t(left.vertices.size() / 3);
+  both.vertices.insert(both.vertices.end(), right.vertices.begin(), right.vertices.end());
+  for (std::int32_t v : right.triangles) both.triangles.push_back(base + v);
+  std::vector<std::int32_t> ids(both.triangles.size() / 3, 0);
+  std::fill(ids.begin() + std::ptrdiff_t(left.triangles.size() / 3), ids.end(), 1);
+  Light sun;
+  sun.direction = {0, 0, 1};
+  Medium light_m, dense_m;
+  light_m.sigma_t = {2.f, 2.f, 2.f};
+  dense_m.sigma_t = {40.f, 40.f, 40.f};
+  BakeParams p;
+  p.voxelize.resolution = 48;
+  const std::vector<float> pts = {0.2f, 0.5f, 0.2f, 0.8f, 0.5f, 0.2f};  // over the left, then the right half
+  BakeResult r = bake(both.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), 2, p);
+  const float lit = r.point_radiance[0], dark = r.point_radiance[3];
+  EXPECT_GT(lit, 0.f);
+  // exp(-2 * 0.2) against exp(-40 * 0.2): a ratio of about 2000, whatever the discretization.
+  EXPECT_GT(lit, 100.f * dark) << "light half " << lit << ", dense half " << dark;
+}
+
 TEST(Bake, RejectsBadInputAndCancels) {
   Box slab({0, 0, 0}, {1, 1, 0.2});
   Light sun;
