@@ -383,18 +383,18 @@ void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, c
       }
 }
 
-void validate(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds, double voxel_size,
-              const PathParams& params) {
+}  // namespace
+
+void validate_path_inputs(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
+                          double voxel_size, const PathParams& params) {
   if (dims.x < 1 || dims.y < 1 || dims.z < 1) throw InvalidArgument("grid dimensions must be >= 1");
   if (channels < 1) throw InvalidArgument("channels must be >= 1");
   if (params.connectivity != 6 && params.connectivity != 18 && params.connectivity != 26)
     throw InvalidArgument("connectivity must be 6, 18 or 26, got " + std::to_string(params.connectivity));
   if (!std::isfinite(voxel_size) || voxel_size <= 0) throw InvalidArgument("voxel_size must be finite and > 0");
   if (std::isnan(params.cutoff)) throw InvalidArgument("cutoff must not be NaN");
-  // Padded indices must fit the 32-bit queue entries.
-  double padded = double(dims.x + 2) * double(dims.y + 2) * double(dims.z + 2);
-  if (padded >= 2147483647.0) throw BudgetExceeded("grid too large for the solver: over 2^31 voxels");
-  std::size_t n = static_cast<std::size_t>(dims.x) * dims.y * dims.z * channels;
+  if (!sigma || !seeds) throw InvalidArgument("sigma and seeds must not be null");
+  const std::size_t n = static_cast<std::size_t>(dims.x) * dims.y * dims.z * channels;
   for (std::size_t i = 0; i < n; ++i) {
     if (!std::isfinite(sigma[i]) || sigma[i] < 0.f)
       throw InvalidArgument("sigma must be finite and >= 0; element " + std::to_string(i) + " is " +
@@ -405,12 +405,13 @@ void validate(const glm::ivec3& dims, int channels, const float* sigma, const fl
   }
 }
 
-}  // namespace
-
 void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                     const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
                     Interrupter* interrupter) {
-  validate(dims, channels, sigma, seeds, voxel_size, params);
+  // Padded indices must fit the 32-bit queue entries (checked first: no pass over a grid refused).
+  if (double(dims.x + 2) * double(dims.y + 2) * double(dims.z + 2) >= 2147483647.0)
+    throw BudgetExceeded("grid too large for the solver: over 2^31 voxels");
+  validate_path_inputs(dims, channels, sigma, seeds, voxel_size, params);
   RegionGuard guard(interrupter);
   const std::size_t count = static_cast<std::size_t>(dims.x) * dims.y * dims.z;
   // Parallelism, measured on the project's 2-core machine (bench/results.md): channels are

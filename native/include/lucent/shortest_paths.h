@@ -27,6 +27,12 @@ struct PathParams {
 //   mask   count flags or nullptr (all voxels); voxels outside it are never entered and get +inf
 //   out    count*C results; +inf where unreachable (or beyond the cutoff)
 // Throws InvalidArgument for bad settings or values, Cancelled if interrupted.
+// The contract checks of shortest_paths, shared by every backend (each adds its own size limit):
+// dims and channels >= 1, connectivity 6/18/26, finite voxel_size > 0, no NaN cutoff, sigma finite
+// and >= 0, seeds finite or +inf. Throws InvalidArgument naming the first bad element.
+void validate_path_inputs(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
+                          double voxel_size, const PathParams& params);
+
 void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                     const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
                     Interrupter* interrupter = nullptr);

@@ -83,37 +83,13 @@ int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectiv
 
 }  // namespace detail
 
-namespace {
-
-void validate(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds, double voxel_size,
-              const PathParams& params) {
-  if (dims.x < 1 || dims.y < 1 || dims.z < 1) throw InvalidArgument("grid dimensions must be >= 1");
-  if (channels < 1) throw InvalidArgument("channels must be >= 1");
-  if (params.connectivity != 6 && params.connectivity != 18 && params.connectivity != 26)
-    throw InvalidArgument("connectivity must be 6, 18 or 26, got " + std::to_string(params.connectivity));
-  if (!std::isfinite(voxel_size) || voxel_size <= 0) throw InvalidArgument("voxel_size must be finite and > 0");
-  if (std::isnan(params.cutoff)) throw InvalidArgument("cutoff must not be NaN");
-  // GLSL indexes with 32-bit ints.
-  if (double(dims.x) * dims.y * dims.z >= 2147483647.0)
-    throw BudgetExceeded("grid too large for the gpu backend: over 2^31 voxels");
-  const std::size_t n = static_cast<std::size_t>(dims.x) * dims.y * dims.z * channels;
-  if (!sigma || !seeds) throw InvalidArgument("sigma and seeds must not be null");
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!std::isfinite(sigma[i]) || sigma[i] < 0.f)
-      throw InvalidArgument("sigma must be finite and >= 0; element " + std::to_string(i) + " is " +
-                            std::to_string(sigma[i]));
-    if (std::isnan(seeds[i]) || seeds[i] == -std::numeric_limits<float>::infinity())
-      throw InvalidArgument("seeds must be finite or +inf; element " + std::to_string(i) + " is " +
-                            std::to_string(seeds[i]));
-  }
-}
-
-}  // namespace
-
 void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                     const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
                     Interrupter* interrupter) {
-  validate(dims, channels, sigma, seeds, voxel_size, params);
+  // GLSL indexes with 32-bit ints.
+  if (double(dims.x) * dims.y * dims.z >= 2147483647.0)
+    throw BudgetExceeded("grid too large for the gpu backend: over 2^31 voxels");
+  validate_path_inputs(dims, channels, sigma, seeds, voxel_size, params);
   const std::size_t count = static_cast<std::size_t>(dims.x) * dims.y * dims.z;
   detail::GlWorker::instance().run(
       [&](detail::GlContext& gl, detail::JobState& state) {
