@@ -29,6 +29,8 @@ from mathutils import Vector
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+import blender_driver  # noqa: E402  (the harness's render-and-read helper)
 
 
 def _args():
@@ -161,17 +163,8 @@ def _render(sc, samples, path):
     cy.max_bounces = 64
     cy.volume_bounces = 64
     cy.transparent_max_bounces = 16
-    sc.render.filepath = path
-    t0 = time.perf_counter()
-    bpy.ops.render.render(write_still=True)
-    dt = time.perf_counter() - t0
-    img = bpy.data.images.load(path)
-    w, h = img.size
-    px = np.empty(w * h * 4, np.float32)
-    img.pixels.foreach_get(px)
-    bpy.data.images.remove(img)
-    os.remove(path)
-    return px.reshape(h, w, 4), dt
+    px, dt = blender_driver.render_pixels(sc, path)
+    return px[::-1].copy(), dt  # back to Blender's row order (row 0 at the bottom), as used here
 
 
 def _mesh_arrays(ob):
