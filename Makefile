@@ -4,6 +4,9 @@ BLENDER     ?= blender
 BUILD       := build
 NATIVE      := $(BUILD)/native
 JOBS        ?= $(shell nproc)
+# ccache, where installed, shares object files between clones and worktrees of the project.
+CCACHE      := $(shell command -v ccache 2>/dev/null)
+export CCACHE_BASEDIR := $(abspath .)
 # Headless Blender: no display, surfaceless EGL for EEVEE, and a real exit code.
 BLENDER_ENV := env -u DISPLAY -u WAYLAND_DISPLAY EGL_PLATFORM=surfaceless
 BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-exit-code 1
@@ -26,7 +29,8 @@ deps:
 build: native addon
 
 native:
-	@cmake -S native -B $(NATIVE) -DCMAKE_BUILD_TYPE=Release -DPython3_EXECUTABLE=$(PYTHON) >/dev/null
+	@cmake -S native -B $(NATIVE) -DCMAKE_BUILD_TYPE=Release -DPython3_EXECUTABLE=$(PYTHON) \
+	  $(if $(CCACHE),-DCMAKE_CXX_COMPILER_LAUNCHER=$(CCACHE) -DCMAKE_C_COMPILER_LAUNCHER=$(CCACHE)) >/dev/null
 	@cmake --build $(NATIVE) -j $(JOBS)
 
 # build/addon/lucent: the add-on package with the native module inside; build/lucent.zip installs it.
