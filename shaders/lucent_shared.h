@@ -8,12 +8,15 @@ namespace lucent::gpu::shared {
 typedef std::int32_t lu_int;
 typedef std::uint32_t lu_uint;
 typedef float lu_float;
-#define LUCENT_BLOCK(name, members) struct name { members };
+#define LUCENT_BLOCK(name, members) \
+  struct name {                     \
+    members                         \
+  };
 #else
 #define lu_int int
 #define lu_uint uint
 #define lu_float float
-#define LUCENT_BLOCK(name, members) layout(std140, binding = LUCENT_BIND_PARAMS) uniform name { members } P;
+#define LUCENT_BLOCK(name, members) layout(std140, binding = LUCENT_BIND_PARAMS) uniform name{members} P;
 #endif
 
 // Uniform block binding (every stage has exactly one parameter block).
@@ -48,8 +51,8 @@ typedef float lu_float;
 #define LUCENT_BIND_TRI_ETA 9   // float[T]: IOR per triangle (several media)
 #define LUCENT_BIND_NORM 7      // float[count*Ci]: calibrated normalization N per voxel (several media)
 
-#define LUCENT_LINEAR_GROUP 256  // local size of the one-dimensional stages
-#define LUCENT_TRIANGLE_GROUP 64 // local size of the per-triangle stages (voxelize_columns, rsm_raster)
+#define LUCENT_LINEAR_GROUP 256   // local size of the one-dimensional stages
+#define LUCENT_TRIANGLE_GROUP 64  // local size of the per-triangle stages (voxelize_columns, rsm_raster)
 
 // Relaxation tiles (block fast-iterative method): TILE^3 voxels per work group, one invocation per
 // voxel, with a one-voxel halo in shared memory.
@@ -59,37 +62,30 @@ typedef float lu_float;
 
 // paths_mark.comp and paths_relax.comp (a GLSL stage defines LUCENT_STAGE_PATHS before the include).
 #if defined(__cplusplus) || defined(LUCENT_STAGE_PATHS)
-LUCENT_BLOCK(PathsParams,
-  lu_int nx; lu_int ny; lu_int nz; lu_int connectivity;
-  lu_int tiles_x; lu_int tiles_y; lu_int tiles_z; lu_int pad0;
-  lu_float cutoff; lu_float pad1; lu_float pad2; lu_float pad3;)
+LUCENT_BLOCK(PathsParams, lu_int nx; lu_int ny; lu_int nz; lu_int connectivity; lu_int tiles_x; lu_int tiles_y;
+             lu_int tiles_z; lu_int pad0; lu_float cutoff; lu_float pad1; lu_float pad2; lu_float pad3;)
 #endif
 
 // radiance.comp: Eq. 1 on one channel of the path field, written into a channels-last field.
 #if defined(__cplusplus) || defined(LUCENT_STAGE_RADIANCE)
-LUCENT_BLOCK(RadianceParams,
-  lu_uint count; lu_int channels; lu_int channel; lu_int ft_per_voxel;
-  lu_float ft; lu_float pad0; lu_float pad1; lu_float pad2;)
+LUCENT_BLOCK(RadianceParams, lu_uint count; lu_int channels; lu_int channel; lu_int ft_per_voxel; lu_float ft;
+             lu_float pad0; lu_float pad1; lu_float pad2;)
 #endif
 
 // sample.comp: renormalized trilinear sampling of a channels-last field at points (radiance.h).
 #if defined(__cplusplus) || defined(LUCENT_STAGE_SAMPLE)
 // Origin and voxel size travel as float pairs (hi + lo == the double value to ~1e-14) so the
 // shader rebuilds the CPU's double grid coordinate.
-LUCENT_BLOCK(SampleParams,
-  lu_int nx; lu_int ny; lu_int nz; lu_int channels;
-  lu_uint num_points; lu_float origin_x; lu_float origin_y; lu_float origin_z;
-  lu_float voxel_size; lu_float origin_lo_x; lu_float origin_lo_y; lu_float origin_lo_z;
-  lu_float voxel_size_lo; lu_float pad0; lu_float pad1; lu_float pad2;)
+LUCENT_BLOCK(SampleParams, lu_int nx; lu_int ny; lu_int nz; lu_int channels; lu_uint num_points; lu_float origin_x;
+             lu_float origin_y; lu_float origin_z; lu_float voxel_size; lu_float origin_lo_x; lu_float origin_lo_y;
+             lu_float origin_lo_z; lu_float voxel_size_lo; lu_float pad0; lu_float pad1; lu_float pad2;)
 #endif
 
 // voxelize_columns.comp and voxelize_prefix.comp. Doubles (origin, 1/h) in LUCENT_BIND_DOUBLES:
 // [0..2] origin, [3] 1 / voxel_size, as voxelize.cpp computes them.
 #if defined(__cplusplus) || defined(LUCENT_STAGE_VOXELIZE)
-LUCENT_BLOCK(VoxelizeParams,
-  lu_int nx; lu_int ny; lu_int nz; lu_int wz;
-  lu_uint num_triangles; lu_uint num_vertices; lu_uint first; lu_int vote;
-  lu_int pass; lu_int pad0; lu_int pad1; lu_int pad2;)
+LUCENT_BLOCK(VoxelizeParams, lu_int nx; lu_int ny; lu_int nz; lu_int wz; lu_uint num_triangles; lu_uint num_vertices;
+             lu_uint first; lu_int vote; lu_int pass; lu_int pad0; lu_int pad1; lu_int pad2;)
 #endif
 
 // rsm_raster.comp and rsm_inject.comp: one view of rsm.cpp (ortho sun or a perspective cube face).
@@ -98,11 +94,9 @@ LUCENT_BLOCK(VoxelizeParams,
 // axis, [22] cos of the spot's half angle, [23] spot smooth width (cosine), [24..26] grid origin,
 // [27] voxel size, [28] Eq. 3 scale 1/(pitch^2 N^2), [29] fixed-point scale S, [30] eta.
 #if defined(__cplusplus) || defined(LUCENT_STAGE_RSM)
-LUCENT_BLOCK(RsmViewParams,
-  lu_int w; lu_int h; lu_int ortho; lu_int pass;
-  lu_uint num_triangles; lu_int light_type; lu_int channels; lu_int per_triangle_eta;
-  lu_int nx; lu_int ny; lu_int nz; lu_int wz;
-  lu_uint first; lu_int pad0; lu_int pad1; lu_int pad2;)
+LUCENT_BLOCK(RsmViewParams, lu_int w; lu_int h; lu_int ortho; lu_int pass; lu_uint num_triangles; lu_int light_type;
+             lu_int channels; lu_int per_triangle_eta; lu_int nx; lu_int ny; lu_int nz; lu_int wz; lu_uint first;
+             lu_int pad0; lu_int pad1; lu_int pad2;)
 #endif
 
 // seeds.comp (Eq. 2 from the fixed-point P, into one planar channel of the path field) and
@@ -110,9 +104,8 @@ LUCENT_BLOCK(RsmViewParams,
 // [0] 1/S, [1] the calibrated normalization N of this channel (1 for the paper model), used unless
 // norm_per_voxel, where N comes per voxel from LUCENT_BIND_NORM.
 #if defined(__cplusplus) || defined(LUCENT_STAGE_SEEDS)
-LUCENT_BLOCK(SeedParams,
-  lu_uint count; lu_int channels; lu_int channel; lu_int wz;
-  lu_int nz; lu_float cutoff; lu_float half_cost; lu_int norm_per_voxel;)
+LUCENT_BLOCK(SeedParams, lu_uint count; lu_int channels; lu_int channel; lu_int wz; lu_int nz; lu_float cutoff;
+             lu_float half_cost; lu_int norm_per_voxel;)
 #endif
 
 #ifndef __cplusplus

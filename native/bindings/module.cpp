@@ -18,11 +18,11 @@
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
 #include "lucent/gpu.h"
-#include "lucent/io.h"
 #include "lucent/grid_sample.h"
+#include "lucent/io.h"
 #include "lucent/lights.h"
-#include "lucent/mesh.h"
 #include "lucent/material_coords.h"
+#include "lucent/mesh.h"
 #include "lucent/model.h"
 #include "lucent/radiance.h"
 #include "lucent/rsm.h"
@@ -105,8 +105,7 @@ FloatArray as_float(py::handle obj, const char* name) {
   if (obj.is_none()) throw InvalidArgument(std::string(name) + " must be an array, not None");
   py::array a = py::array::ensure(obj);
   require(static_cast<bool>(a), std::string(name) + " must be array-like");
-  require(a.dtype().kind() == 'f' || a.dtype().kind() == 'i' || a.dtype().kind() == 'u' ||
-              a.dtype().kind() == 'b',
+  require(a.dtype().kind() == 'f' || a.dtype().kind() == 'i' || a.dtype().kind() == 'u' || a.dtype().kind() == 'b',
           std::string(name) + " must hold numbers, got dtype " + std::string(py::str(a.dtype())));
   return FloatArray::ensure(a);
 }
@@ -148,7 +147,8 @@ MeshView mesh_view(const FloatArray& v, const IntArray& t) {
 void field_shape(const py::array& a, const char* name, glm::ivec3& dims, int& channels) {
   require(a.ndim() == 3 || a.ndim() == 4, std::string(name) + " must have shape (nx,ny,nz) or (nx,ny,nz,C)");
   for (int d = 0; d < 3; ++d) {
-    require(a.shape(d) >= 1 && a.shape(d) <= std::numeric_limits<int>::max(), std::string(name) + " has a bad dimension");
+    require(a.shape(d) >= 1 && a.shape(d) <= std::numeric_limits<int>::max(),
+            std::string(name) + " has a bad dimension");
     dims[d] = static_cast<int>(a.shape(d));
   }
   channels = a.ndim() == 4 ? static_cast<int>(a.shape(3)) : 1;
@@ -218,26 +218,43 @@ Light light_from(py::handle obj) {
   require(d.contains("type"), "a light needs a 'type' (SUN, POINT, SPOT or AREA)");
   Light l;
   std::string type = py::str(d["type"]);
-  if (type == "SUN") l.type = LightType::Sun;
-  else if (type == "POINT") l.type = LightType::Point;
-  else if (type == "SPOT") l.type = LightType::Spot;
-  else if (type == "AREA") l.type = LightType::Area;
-  else throw InvalidArgument("unknown light type '" + type + "'");
+  if (type == "SUN")
+    l.type = LightType::Sun;
+  else if (type == "POINT")
+    l.type = LightType::Point;
+  else if (type == "SPOT")
+    l.type = LightType::Spot;
+  else if (type == "AREA")
+    l.type = LightType::Area;
+  else
+    throw InvalidArgument("unknown light type '" + type + "'");
   for (auto item : d) {
     std::string key = py::str(item.first);
     py::handle v = item.second;
-    if (key == "type") continue;
-    else if (key == "position") l.position = vec3_from(v, "light position");
-    else if (key == "direction") l.direction = vec3_from(v, "light direction");
-    else if (key == "color") l.color = vec3_from(v, "light color");
-    else if (key == "strength") l.strength = v.cast<double>();
-    else if (key == "spot_angle") l.spot_angle = v.cast<double>();
-    else if (key == "spot_blend") l.spot_blend = v.cast<double>();
-    else if (key == "area_u") l.area_u = vec3_from(v, "light area_u");
-    else if (key == "area_v") l.area_v = vec3_from(v, "light area_v");
-    else if (key == "area_samples") l.area_samples = v.cast<int>();
-    else if (key == "name") continue;
-    else throw InvalidArgument("unknown light key '" + key + "'");
+    if (key == "type")
+      continue;
+    else if (key == "position")
+      l.position = vec3_from(v, "light position");
+    else if (key == "direction")
+      l.direction = vec3_from(v, "light direction");
+    else if (key == "color")
+      l.color = vec3_from(v, "light color");
+    else if (key == "strength")
+      l.strength = v.cast<double>();
+    else if (key == "spot_angle")
+      l.spot_angle = v.cast<double>();
+    else if (key == "spot_blend")
+      l.spot_blend = v.cast<double>();
+    else if (key == "area_u")
+      l.area_u = vec3_from(v, "light area_u");
+    else if (key == "area_v")
+      l.area_v = vec3_from(v, "light area_v");
+    else if (key == "area_samples")
+      l.area_samples = v.cast<int>();
+    else if (key == "name")
+      continue;
+    else
+      throw InvalidArgument("unknown light key '" + key + "'");
   }
   validate_light(l);
   return l;
@@ -258,12 +275,18 @@ Medium medium_from(py::handle obj) {
   for (auto item : d) {
     std::string key = py::str(item.first);
     py::handle v = item.second;
-    if (key == "sigma_t") m.sigma_t = rgb_from(v, "sigma_t");
-    else if (key == "albedo") m.albedo = rgb_from(v, "albedo");
-    else if (key == "anisotropy") m.anisotropy = v.cast<float>();
-    else if (key == "ior") m.ior = v.cast<float>();
-    else if (key == "name") continue;
-    else throw InvalidArgument("unknown medium key '" + key + "'");
+    if (key == "sigma_t")
+      m.sigma_t = rgb_from(v, "sigma_t");
+    else if (key == "albedo")
+      m.albedo = rgb_from(v, "albedo");
+    else if (key == "anisotropy")
+      m.anisotropy = v.cast<float>();
+    else if (key == "ior")
+      m.ior = v.cast<float>();
+    else if (key == "name")
+      continue;
+    else
+      throw InvalidArgument("unknown medium key '" + key + "'");
   }
   for (int c = 0; c < 3; ++c) {
     require(std::isfinite(m.sigma_t[c]) && m.sigma_t[c] >= 0.f, "sigma_t must be finite and >= 0");
@@ -311,36 +334,44 @@ void bind_errors(py::module_& m) {
 
 void bind_grid(py::module_& m) {
   py::class_<SolidGrid>(m, "Grid", "A solid voxel grid. Voxel (i,j,k) spans origin + [i,i+1)*voxel_size.")
-      .def_property_readonly("solid", [](const SolidGrid& g) { return make_flags(g.solid, g.spec.dims); },
-                             "bool (nx,ny,nz): voxel centre inside the mesh")
-      .def_property_readonly("surface", [](const SolidGrid& g) { return make_flags(g.surface, g.spec.dims); },
-                             "bool (nx,ny,nz): voxels that a triangle passes through (centre inside or not)")
-      .def_property_readonly("origin", [](const SolidGrid& g) {
+      .def_property_readonly(
+          "solid", [](const SolidGrid& g) { return make_flags(g.solid, g.spec.dims); },
+          "bool (nx,ny,nz): voxel centre inside the mesh")
+      .def_property_readonly(
+          "surface", [](const SolidGrid& g) { return make_flags(g.surface, g.spec.dims); },
+          "bool (nx,ny,nz): voxels that a triangle passes through (centre inside or not)")
+      .def_property_readonly(
+          "origin",
+          [](const SolidGrid& g) {
             py::array_t<double> o(3);
             for (int i = 0; i < 3; ++i) o.mutable_data()[i] = g.spec.origin[i];
             return o;
-          }, "(3,) world-space corner of voxel (0,0,0), metres")
-      .def_property_readonly("voxel_size", [](const SolidGrid& g) { return g.spec.voxel_size; }, "metres")
-      .def_property_readonly("shape", [](const SolidGrid& g) {
-            return py::make_tuple(g.spec.dims.x, g.spec.dims.y, g.spec.dims.z);
-          })
-      .def_property_readonly("closed", [](const SolidGrid& g) { return g.closed; },
-                             "the mesh was closed (every edge shared by two triangles)")
-      .def_property_readonly("inside_test", [](const SolidGrid& g) { return inside_name(g.used); },
-                             "'parity', 'vote' or 'winding': the test that was used")
-      .def_property_readonly("ambiguous", [](const SolidGrid& g) { return g.ambiguous; },
-                             "'vote' only: voxels the three-axis vote left tied, decided by winding number")
+          },
+          "(3,) world-space corner of voxel (0,0,0), metres")
+      .def_property_readonly(
+          "voxel_size", [](const SolidGrid& g) { return g.spec.voxel_size; }, "metres")
+      .def_property_readonly(
+          "shape", [](const SolidGrid& g) { return py::make_tuple(g.spec.dims.x, g.spec.dims.y, g.spec.dims.z); })
+      .def_property_readonly(
+          "closed", [](const SolidGrid& g) { return g.closed; },
+          "the mesh was closed (every edge shared by two triangles)")
+      .def_property_readonly(
+          "inside_test", [](const SolidGrid& g) { return inside_name(g.used); },
+          "'parity', 'vote' or 'winding': the test that was used")
+      .def_property_readonly(
+          "ambiguous", [](const SolidGrid& g) { return g.ambiguous; },
+          "'vote' only: voxels the three-axis vote left tied, decided by winding number")
       .def("__repr__", [](const SolidGrid& g) {
-        return "<lucent_native.Grid " + std::to_string(g.spec.dims.x) + "x" + std::to_string(g.spec.dims.y) +
-               "x" + std::to_string(g.spec.dims.z) + " voxel_size=" + std::to_string(g.spec.voxel_size) + ">";
+        return "<lucent_native.Grid " + std::to_string(g.spec.dims.x) + "x" + std::to_string(g.spec.dims.y) + "x" +
+               std::to_string(g.spec.dims.z) + " voxel_size=" + std::to_string(g.spec.voxel_size) + ">";
       });
 }
 
 void bind_voxelize(py::module_& m) {
   m.def(
       "voxelize",
-      [](py::handle vertices, py::handle triangles, int resolution, std::optional<double> voxel_size,
-         double margin, const std::string& inside, std::optional<double> memory_budget, py::object progress) {
+      [](py::handle vertices, py::handle triangles, int resolution, std::optional<double> voxel_size, double margin,
+         const std::string& inside, std::optional<double> memory_budget, py::object progress) {
         auto v = as_float(vertices, "vertices");
         auto t = as_index(triangles, "triangles");
         MeshView mesh = mesh_view(v, t);
@@ -387,7 +418,8 @@ void bind_paths(py::module_& m) {
         int channels;
         field_shape(sigma, "sigma", dims, channels);
         require(seeds.ndim() == sigma.ndim(), "seeds must have the same shape as sigma");
-        for (int d = 0; d < sigma.ndim(); ++d) require(seeds.shape(d) == sigma.shape(d), "seeds must have the same shape as sigma");
+        for (int d = 0; d < sigma.ndim(); ++d)
+          require(seeds.shape(d) == sigma.shape(d), "seeds must have the same shape as sigma");
         require(std::isfinite(voxel_size) && voxel_size > 0, "voxel_size must be finite and > 0");
         require(!std::isnan(cutoff), "cutoff must not be NaN");
         std::vector<std::uint8_t> mask;
@@ -505,7 +537,8 @@ void bind_rsm(py::module_& m) {
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("light"), py::arg("origin"), py::arg("voxel_size"),
       py::arg("dims"), py::arg("factor") = 2,
-      "Reflective shadow map of the mesh from one light: dict of position (T,3) metres, normal (T,3) facing the light,\n"
+      "Reflective shadow map of the mesh from one light: dict of position (T,3) metres, normal (T,3) facing the "
+      "light,\n"
       "flux (T,3) W, cos_theta (T,) and triangle (T,) per lit texel, in a fixed order.");
 }
 
@@ -523,9 +556,12 @@ void bind_bake(py::module_& m) {
         std::vector<Light> lights;
         for (auto l : lights_obj) lights.push_back(light_from(l));
         std::vector<Medium> media;
-        if (media_obj.is_none()) media.push_back(Medium{});
-        else if (py::isinstance<py::dict>(media_obj)) media.push_back(medium_from(media_obj));
-        else for (auto md : media_obj) media.push_back(medium_from(md));
+        if (media_obj.is_none())
+          media.push_back(Medium{});
+        else if (py::isinstance<py::dict>(media_obj))
+          media.push_back(medium_from(media_obj));
+        else
+          for (auto md : media_obj) media.push_back(medium_from(md));
         require(!media.empty(), "media must hold at least one medium");
 
         IntArray tri_media;
@@ -549,7 +585,8 @@ void bind_bake(py::module_& m) {
           dens = as_float(density_obj, "density");
           field_shape(dens, "density", field.spec.dims, field.channels);
           require(field.channels == 1 || field.channels == 3, "density must have 1 or 3 channels");
-          require(std::isfinite(density_voxel_size) && density_voxel_size > 0, "density_voxel_size must be finite and > 0");
+          require(std::isfinite(density_voxel_size) && density_voxel_size > 0,
+                  "density_voxel_size must be finite and > 0");
           field.spec.origin = vec3_from(density_origin, "density_origin");
           field.spec.voxel_size = density_voxel_size;
           field.data = dens.data();
@@ -571,9 +608,12 @@ void bind_bake(py::module_& m) {
         require(!std::isnan(cutoff), "cutoff must not be NaN");
         p.cutoff = cutoff;
         p.channels = channels;
-        if (model == "paper") p.model = Model::Paper;
-        else if (model == "calibrated") p.model = Model::Calibrated;
-        else throw InvalidArgument("model must be 'paper' or 'calibrated', got '" + model + "'");
+        if (model == "paper")
+          p.model = Model::Paper;
+        else if (model == "calibrated")
+          p.model = Model::Calibrated;
+        else
+          throw InvalidArgument("model must be 'paper' or 'calibrated', got '" + model + "'");
         p.backend = parse_backend(backend);
         p.return_volume = return_volume;
         p.threads = threads;
@@ -821,13 +861,15 @@ ValueError for a missing grid, wrong type, frustum transform or empty grid, Memo
         py::gil_scoped_release release;
         SolidGrid g = voxelize_on(mesh, spec, it);
         if (require_closed && !g.closed)
-          throw InvalidArgument("the inclusion mesh is not closed (some edge is not shared by exactly two triangles); "
-                                "an inclusion must be a closed mesh, so that its inside is defined");
+          throw InvalidArgument(
+              "the inclusion mesh is not closed (some edge is not shared by exactly two triangles); "
+              "an inclusion must be a closed mesh, so that its inside is defined");
         return g;
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("origin"), py::arg("voxel_size"), py::arg("shape"),
       py::arg("inside") = "auto", py::arg("require_closed") = false,
-      "Voxelize a mesh on a given grid (e.g. an inclusion on the bake's grid). require_closed: ValueError unless closed.");
+      "Voxelize a mesh on a given grid (e.g. an inclusion on the bake's grid). require_closed: ValueError unless "
+      "closed.");
 }
 
 void bind_io(py::module_& m) {
@@ -869,24 +911,31 @@ void bind_io(py::module_& m) {
         py::gil_scoped_release release;
         io::write_exr(path, w, h, d);
       },
-      py::arg("path"), py::arg("image"), "Write a (height, width, 4) float RGBA image as OpenEXR (row 0 at the bottom).");
+      py::arg("path"), py::arg("image"),
+      "Write a (height, width, 4) float RGBA image as OpenEXR (row 0 at the bottom).");
 }
 
 // The calibrated model and the scene-driven settings (model.h; issue 4).
 void bind_model(py::module_& m) {
-  m.def("calibrated_edge_sigma", [](py::handle medium) {
+  m.def(
+      "calibrated_edge_sigma",
+      [](py::handle medium) {
         Medium md = medium_from(medium);
         CalibratedParams p = fitted_calibrated_params();
         std::array<double, 3> s;
         for (int c = 0; c < 3; ++c) s[c] = calibrated_edge_sigma(md.sigma_t[c], md.albedo[c], md.anisotropy, p);
         return s;
-      }, py::arg("medium"),
+      },
+      py::arg("medium"),
       "Per-channel edge extinction (1/m) that model='calibrated' charges per metre for a medium dict.");
-  m.def("calibrated_normalization", [](py::handle medium) {
-        return calibrated_normalization(medium_from(medium), fitted_calibrated_params());
-      }, py::arg("medium"),
+  m.def(
+      "calibrated_normalization",
+      [](py::handle medium) { return calibrated_normalization(medium_from(medium), fitted_calibrated_params()); },
+      py::arg("medium"),
       "Per-channel radiometric normalization N that model='calibrated' applies to the seed irradiance.");
-  m.def("calibrated_params", [] {
+  m.def(
+      "calibrated_params",
+      [] {
         CalibratedParams p = fitted_calibrated_params();
         py::dict d;
         d["scale"] = p.scale;
@@ -894,22 +943,29 @@ void bind_model(py::module_& m) {
         d["norm_scale"] = p.norm_scale;
         d["norm_power"] = p.norm_power;
         return d;
-      }, "The fitted constants of the calibrated model (docs/model.md).");
-  m.def("auto_resolution", [](double extent, py::list media_obj, double mean_chord, double voxels_per_length,
-                              double voxels_per_chord, int min_res, int max_res) {
+      },
+      "The fitted constants of the calibrated model (docs/model.md).");
+  m.def(
+      "auto_resolution",
+      [](double extent, py::list media_obj, double mean_chord, double voxels_per_length, double voxels_per_chord,
+         int min_res, int max_res) {
         std::vector<Medium> media;
         for (auto md : media_obj) media.push_back(medium_from(md));
         return auto_resolution(extent, media, mean_chord, voxels_per_length, voxels_per_chord, min_res, max_res);
-      }, py::arg("extent"), py::arg("media"), py::arg("mean_chord") = 0.0, py::arg("voxels_per_length") = 2.0,
+      },
+      py::arg("extent"), py::arg("media"), py::arg("mean_chord") = 0.0, py::arg("voxels_per_length") = 2.0,
       py::arg("voxels_per_chord") = 6.0, py::arg("min_res") = 16, py::arg("max_res") = 256,
       "Voxels on the longest axis: max(extent * voxels_per_length * min sigma_edge, extent * voxels_per_chord /\n"
       "mean_chord), clamped to [min_res, max_res]. extent, mean_chord: metres (mean_chord 0: ignored).");
-  m.def("mean_chord_length", [](py::handle vertices, py::handle triangles) {
+  m.def(
+      "mean_chord_length",
+      [](py::handle vertices, py::handle triangles) {
         auto v = as_float(vertices, "vertices");
         auto t = as_index(triangles, "triangles");
         MeshView mesh = mesh_view(v, t);
         return mean_chord_length(mesh);
-      }, py::arg("vertices"), py::arg("triangles"), "Mean chord length 4V/A of a closed mesh, metres.");
+      },
+      py::arg("vertices"), py::arg("triangles"), "Mean chord length 4V/A of a closed mesh, metres.");
   m.def("display_cutoff", &display_cutoff, py::arg("max_irradiance"), py::arg("eta"), py::arg("bits") = 8,
         py::arg("normalization") = 1.0,
         "Optical-path cutoff past which a voxel emits under half a step of a bits-deep display scaled to\n"
@@ -917,7 +973,9 @@ void bind_model(py::module_& m) {
 }
 
 void bind_gpu(py::module_& m) {
-  m.def("gpu_info", [] {
+  m.def(
+      "gpu_info",
+      [] {
         py::gil_scoped_release release;
         return gpu::device_info();
       },

@@ -55,7 +55,6 @@ void edge_sigma_for_model(Model model, std::vector<float>& sigma) {
   throw InvalidArgument("unknown model");
 }
 
-
 }  // namespace
 
 std::vector<Medium> prepare_bake(const MeshView& mesh, const std::vector<Light>& lights,
@@ -187,8 +186,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     std::vector<RsmTexel> texels = render_rsm(mesh, lights[li], spec, rp, interrupter);
     r.times.rsm_ms += ms_since(t);
     t = Clock::now();
-    collect_irradiance(texels, spec, mask.data(), params.rsm_factor, eta,
-                       several ? triangle_eta.data() : nullptr, triangle_eta.size(), Ci, P);
+    collect_irradiance(texels, spec, mask.data(), params.rsm_factor, eta, several ? triangle_eta.data() : nullptr,
+                       triangle_eta.size(), Ci, P);
     r.times.inject_ms += ms_since(t);
     check_interrupt(interrupter, 0.3 + 0.2 * double(li + 1) / lights.size());
   }

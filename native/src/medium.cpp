@@ -27,7 +27,8 @@ inline void atomic_min(std::uint64_t* slot, std::uint64_t key) {
 void validate_medium(const Medium& m, std::size_t index) {
   const std::string who = "medium " + std::to_string(index) + ": ";
   for (int c = 0; c < 3; ++c) {
-    if (!std::isfinite(m.sigma_t[c]) || m.sigma_t[c] < 0.f) throw InvalidArgument(who + "sigma_t must be finite and >= 0");
+    if (!std::isfinite(m.sigma_t[c]) || m.sigma_t[c] < 0.f)
+      throw InvalidArgument(who + "sigma_t must be finite and >= 0");
     if (!std::isfinite(m.albedo[c]) || m.albedo[c] < 0.f || m.albedo[c] > 1.f)
       throw InvalidArgument(who + "albedo must be in [0, 1]");
   }
@@ -61,8 +62,8 @@ double sample_density(const DensityField& d, const glm::dvec3& p, int c) {
   for (int corner = 0; corner < 8; ++corner) {
     glm::ivec3 q = b + glm::ivec3(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
     q = glm::min(q, d.spec.dims - 1);
-    double w = ((corner & 1) ? t.x : 1 - t.x) * (((corner >> 1) & 1) ? t.y : 1 - t.y) *
-               (((corner >> 2) & 1) ? t.z : 1 - t.z);
+    double w =
+        ((corner & 1) ? t.x : 1 - t.x) * (((corner >> 1) & 1) ? t.y : 1 - t.y) * (((corner >> 2) & 1) ? t.z : 1 - t.z);
     if (w == 0) continue;
     acc += w * d.data[d.spec.index(q.x, q.y, q.z) * d.channels + c];
   }
@@ -80,7 +81,8 @@ std::vector<std::int32_t> assign_media(const MeshView& mesh, const std::int32_t*
   }
   for (std::int64_t f = 0; f < mesh.num_triangles; ++f)
     if (triangle_media[f] < 0 || triangle_media[f] >= num_media)
-      throw InvalidArgument("triangle_media[" + std::to_string(f) + "] is outside [0, " + std::to_string(num_media) + ")");
+      throw InvalidArgument("triangle_media[" + std::to_string(f) + "] is outside [0, " + std::to_string(num_media) +
+                            ")");
   // 1. Surface voxels: the nearest triangle through each, as an atomic minimum of
   //    (float bits of the plane distance) << 32 | triangle, a total order (deterministic).
   std::vector<std::uint64_t> best(count, kNone);
@@ -168,8 +170,8 @@ void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_med
     }
     for (double& x : rgb) x = std::min(x, double(FLT_MAX));  // finite for the solver
     if (channels == 1)
-      s[0] = static_cast<float>(rgb[0] == rgb[1] && rgb[0] == rgb[2] ? rgb[0]
-                                                                     : kLum[0] * rgb[0] + kLum[1] * rgb[1] + kLum[2] * rgb[2]);
+      s[0] = static_cast<float>(
+          rgb[0] == rgb[1] && rgb[0] == rgb[2] ? rgb[0] : kLum[0] * rgb[0] + kLum[1] * rgb[1] + kLum[2] * rgb[2]);
     else
       for (int c = 0; c < 3; ++c) s[c] = static_cast<float>(rgb[c]);
   }

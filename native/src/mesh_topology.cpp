@@ -50,8 +50,10 @@ EdgeCounts count_edges(const MeshView& mesh) {
         while (run_end != last && *run_end == *it) ++run_end;
         auto count = run_end - it;
         ++edges;
-        if (count == 1) ++boundary;
-        else if (count > 2) ++non_manifold;
+        if (count == 1)
+          ++boundary;
+        else if (count > 2)
+          ++non_manifold;
         if (count % 2 == 1) ++odd;
         it = run_end;
       }

@@ -43,7 +43,8 @@ std::array<double, 3> calibrated_normalization(const Medium& m, const Calibrated
   std::array<double, 3> n{};
   for (int c = 0; c < 3; ++c) {
     const double a = std::clamp(double(m.albedo[c]), 0.0, 1.0);
-    const double x = std::sqrt(3.0 * std::max(1.0 - a + p.absorption_floor, 1e-12) * std::max(1.0 - m.anisotropy * a, 1e-12));
+    const double x =
+        std::sqrt(3.0 * std::max(1.0 - a + p.absorption_floor, 1e-12) * std::max(1.0 - m.anisotropy * a, 1e-12));
     n[c] = p.norm_scale * std::pow(x, p.norm_power);
   }
   return n;
@@ -54,8 +55,9 @@ int auto_resolution(double extent, const std::vector<Medium>& media, double mean
   if (!(extent > 0) || !std::isfinite(extent)) throw InvalidArgument("auto_resolution: extent must be finite and > 0");
   if (media.empty()) throw InvalidArgument("auto_resolution: no media");
   if (!(voxels_per_length > 0) || !(voxels_per_chord >= 0) || !(mean_chord >= 0) || min_res < 4 || max_res < min_res)
-    throw InvalidArgument("auto_resolution: need voxels_per_length > 0, voxels_per_chord >= 0, mean_chord >= 0 "
-                          "and 4 <= min_res <= max_res");
+    throw InvalidArgument(
+        "auto_resolution: need voxels_per_length > 0, voxels_per_chord >= 0, mean_chord >= 0 "
+        "and 4 <= min_res <= max_res");
   // The most transmissive channel of any medium sets the scale of the visible gradients.
   double s = std::numeric_limits<double>::infinity();
   for (const Medium& m : media)
@@ -78,7 +80,8 @@ double mean_chord_length(const MeshView& mesh) {
 }
 
 double display_cutoff(double max_irradiance, double eta, int bits, double normalization) {
-  if (!(max_irradiance > 0) || !std::isfinite(max_irradiance)) throw InvalidArgument("display_cutoff: irradiance must be > 0");
+  if (!(max_irradiance > 0) || !std::isfinite(max_irradiance))
+    throw InvalidArgument("display_cutoff: irradiance must be > 0");
   if (bits < 1 || bits > 32) throw InvalidArgument("display_cutoff: bits must be in [1, 32]");
   if (!(normalization > 0)) throw InvalidArgument("display_cutoff: normalization must be > 0");
   const double n_min = -std::log(normalization * fresnel_transmittance(eta, 1.0) * max_irradiance);

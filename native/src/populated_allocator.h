@@ -29,13 +29,19 @@ struct PopulatedAllocator {
   }
   void deallocate(T* p, std::size_t n) {
     const std::size_t bytes = n * sizeof(T);
-    if (bytes < kMapAbove) ::operator delete(p);
-    else munmap(p, bytes);
+    if (bytes < kMapAbove)
+      ::operator delete(p);
+    else
+      munmap(p, bytes);
   }
   template <class U>
-  bool operator==(const PopulatedAllocator<U>&) const { return true; }
+  bool operator==(const PopulatedAllocator<U>&) const {
+    return true;
+  }
   template <class U>
-  bool operator!=(const PopulatedAllocator<U>&) const { return false; }
+  bool operator!=(const PopulatedAllocator<U>&) const {
+    return false;
+  }
 };
 
 }  // namespace lucent

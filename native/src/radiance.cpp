@@ -39,8 +39,8 @@ void check_spec(const GridSpec& spec, const char* who) {
 }  // namespace
 
 void collect_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
-                        int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles,
-                        int channels, std::vector<IrradianceEntry>& out) {
+                        int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles, int channels,
+                        std::vector<IrradianceEntry>& out) {
   check_spec(spec, "inject_seeds");
   if (rsm_factor < 1) throw InvalidArgument("inject_seeds: rsm_factor must be >= 1");
   if (channels != 1 && channels != 3) throw InvalidArgument("inject_seeds: channels must be 1 or 3");
@@ -84,11 +84,14 @@ void collect_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spe
 }
 
 void reduce_irradiance(std::vector<IrradianceEntry>& e) {
-  std::stable_sort(e.begin(), e.end(), [](const IrradianceEntry& a, const IrradianceEntry& b) { return a.index < b.index; });
+  std::stable_sort(e.begin(), e.end(),
+                   [](const IrradianceEntry& a, const IrradianceEntry& b) { return a.index < b.index; });
   std::size_t w = 0;
   for (std::size_t r = 0; r < e.size(); ++r) {
-    if (w > 0 && e[w - 1].index == e[r].index) e[w - 1].value += e[r].value;
-    else e[w++] = e[r];
+    if (w > 0 && e[w - 1].index == e[r].index)
+      e[w - 1].value += e[r].value;
+    else
+      e[w++] = e[r];
   }
   e.resize(w);
 }
@@ -117,8 +120,8 @@ void seeds_from_irradiance(const double* P, std::size_t n, float* seeds) {
     seeds[v] = P[v] > 0.0 ? static_cast<float>(-std::log(P[v])) : std::numeric_limits<float>::infinity();
 }
 
-void inject_seeds(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
-                  int rsm_factor, double eta, int channels, float* seeds) {
+void inject_seeds(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid, int rsm_factor,
+                  double eta, int channels, float* seeds) {
   std::vector<IrradianceEntry> e;
   collect_irradiance(texels, spec, solid, rsm_factor, eta, nullptr, 0, channels, e);
   reduce_irradiance(e);
@@ -136,9 +139,12 @@ void emit_radiance(const float* paths, std::size_t n, double ft, float* radiance
     // FLT_MAX instead of overflowing to inf.
     double p = paths[v];
     double L;
-    if (std::isnan(p) || p > 745.0) L = 0.0;
-    else if (p < -700.0) L = ft > 0 ? DBL_MAX : 0.0;
-    else L = ft * std::exp(-p);
+    if (std::isnan(p) || p > 745.0)
+      L = 0.0;
+    else if (p < -700.0)
+      L = ft > 0 ? DBL_MAX : 0.0;
+    else
+      L = ft * std::exp(-p);
     if (L < static_cast<double>(FLT_MIN)) L = 0.0;
     radiance[v] = static_cast<float>(std::min(L, static_cast<double>(FLT_MAX)));
   }

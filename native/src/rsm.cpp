@@ -83,7 +83,8 @@ void rasterize(const MeshView& mesh, const RsmView& view, int threads, std::vect
         int a1 = int(fa1), b1 = int(fb1);
         double area = (p1.x - p0.x) * (p2.y - p0.y) - (p1.y - p0.y) * (p2.x - p0.x);
         if (!(area != 0.0)) return;  // edge-on: it carries no flux
-        const glm::dvec2 q[3] = {{p0.x, p0.y}, area > 0 ? glm::dvec2(p1.x, p1.y) : glm::dvec2(p2.x, p2.y),
+        const glm::dvec2 q[3] = {{p0.x, p0.y},
+                                 area > 0 ? glm::dvec2(p1.x, p1.y) : glm::dvec2(p2.x, p2.y),
                                  area > 0 ? glm::dvec2(p2.x, p2.y) : glm::dvec2(p1.x, p1.y)};
         double tol[3];
         for (int e = 0; e < 3; ++e) tol[e] = -1e-7 * glm::length(q[(e + 1) % 3] - q[e]);
@@ -115,7 +116,8 @@ void rasterize(const MeshView& mesh, const RsmView& view, int threads, std::vect
       auto add = [&](const glm::dvec3& p) {
         glm::dvec3 r = p - view.o;
         double z = glm::dot(r, view.d);
-        poly[m++] = {(glm::dot(r, view.e1) / z - view.x0) / view.dx - 0.5, (glm::dot(r, view.e2) / z - view.y0) / view.dy - 0.5};
+        poly[m++] = {(glm::dot(r, view.e1) / z - view.x0) / view.dx - 0.5,
+                     (glm::dot(r, view.e2) / z - view.y0) / view.dy - 0.5};
       };
       double z[3] = {p0.z, p1.z, p2.z};
       if (z[0] < near_z && z[1] < near_z && z[2] < near_z) return;
@@ -128,8 +130,10 @@ void rasterize(const MeshView& mesh, const RsmView& view, int threads, std::vect
       double area = 0;
       for (int i = 0; i < m; ++i) {
         const glm::dvec2 &u = poly[i], &w = poly[(i + 1) % m];
-        lo_x = std::min(lo_x, u.x); hi_x = std::max(hi_x, u.x);
-        lo_y = std::min(lo_y, u.y); hi_y = std::max(hi_y, u.y);
+        lo_x = std::min(lo_x, u.x);
+        hi_x = std::max(hi_x, u.x);
+        lo_y = std::min(lo_y, u.y);
+        hi_y = std::max(hi_y, u.y);
         area += u.x * w.y - u.y * w.x;
       }
       if (!std::isfinite(area) || area == 0.0) return;
@@ -181,8 +185,11 @@ void gather(const MeshView& mesh, const RsmView& view, const std::vector<std::ui
           glm::dvec3 n = glm::normalize(glm::cross(v1 - v0, v2 - v0));
           glm::dvec3 ro = view.ray_origin(a, b), rd = view.ray_dir(a, b);
           double dn = glm::dot(n, rd);
-          if (dn > 0) { n = -n; dn = -dn; }  // the normal faces the light
-          if (!(dn < 0)) continue;            // a ray in the triangle's plane carries no flux
+          if (dn > 0) {
+            n = -n;
+            dn = -dn;
+          }                         // the normal faces the light
+          if (!(dn < 0)) continue;  // a ray in the triangle's plane carries no flux
           glm::dvec3 flux = weight(rd, a, b);
           if (!(flux.x > 0 || flux.y > 0 || flux.z > 0)) continue;
           double t = glm::dot(n, v0 - ro) / dn;  // exact plane hit, not the float key
@@ -208,7 +215,8 @@ void gather(const MeshView& mesh, const RsmView& view, const std::vector<std::ui
 std::vector<RsmTexel> render_rsm(const MeshView& mesh, const Light& light, const GridSpec& grid,
                                  const RsmParams& params, Interrupter* interrupter) {
   if (params.factor < 1 || params.factor > 16) throw InvalidArgument("rsm factor N must be in [1, 16]");
-  if (!(grid.voxel_size > 0) || !std::isfinite(grid.voxel_size) || grid.dims.x < 1 || grid.dims.y < 1 || grid.dims.z < 1)
+  if (!(grid.voxel_size > 0) || !std::isfinite(grid.voxel_size) || grid.dims.x < 1 || grid.dims.y < 1 ||
+      grid.dims.z < 1)
     throw InvalidArgument("render_rsm: the grid needs voxel_size > 0 and dims >= 1");
   if (params.threads < 0) throw InvalidArgument("threads must be >= 0");
   if (mesh.num_triangles > std::int64_t(std::numeric_limits<std::int32_t>::max()))
@@ -222,15 +230,16 @@ std::vector<RsmTexel> render_rsm(const MeshView& mesh, const Light& light, const
     const RsmView& v = views[i];
     check_interrupt(interrupter, double(i) / double(views.size()));
     rasterize(mesh, v, threads, keys);
-    gather(mesh, v, keys, threads,
-           [&](const glm::dvec3& dir, int a, int b) {
-             if (v.ortho) return v.flux;  // E * texel cross-section, W
-             double w = v.solid_angle(a, b);  // I * dOmega, W (flux holds I per eye)
-             if (light.type == LightType::Spot) w *= spot_factor(light, v.axis, dir);
-             if (light.type == LightType::Area) w *= std::max(0.0, glm::dot(dir, v.axis));  // Lambert emitter
-             return v.flux * w;
-           },
-           out);
+    gather(
+        mesh, v, keys, threads,
+        [&](const glm::dvec3& dir, int a, int b) {
+          if (v.ortho) return v.flux;      // E * texel cross-section, W
+          double w = v.solid_angle(a, b);  // I * dOmega, W (flux holds I per eye)
+          if (light.type == LightType::Spot) w *= spot_factor(light, v.axis, dir);
+          if (light.type == LightType::Area) w *= std::max(0.0, glm::dot(dir, v.axis));  // Lambert emitter
+          return v.flux * w;
+        },
+        out);
   }
   return out;
 }

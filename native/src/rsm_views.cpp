@@ -31,12 +31,12 @@ std::array<glm::dvec3, 8> grid_corners(const GridSpec& g) {
 // cut to the part the grid projects onto (full face when the grid reaches behind the eye), with
 // texel size dt (tan units). keep(axis) may reject a whole face.
 template <class Keep>
-std::vector<RsmView> cube_views(const glm::dvec3& eye, const glm::dvec3& n, const GridSpec& grid, double dt, Keep&& keep) {
+std::vector<RsmView> cube_views(const glm::dvec3& eye, const glm::dvec3& n, const GridSpec& grid, double dt,
+                                Keep&& keep) {
   glm::dvec3 t1, t2;
   basis(n, t1, t2);
   // (e1, e2, d) right-handed for each face.
-  const glm::dvec3 faces[6][3] = {{t1, t2, n},  {t2, t1, -n}, {t2, n, t1},
-                                  {n, t2, -t1}, {n, t1, t2},  {t1, n, -t2}};
+  const glm::dvec3 faces[6][3] = {{t1, t2, n}, {t2, t1, -n}, {t2, n, t1}, {n, t2, -t1}, {n, t1, t2}, {t1, n, -t2}};
   auto corners = grid_corners(grid);
   std::vector<RsmView> views;
   for (auto& f : faces) {
@@ -61,8 +61,10 @@ std::vector<RsmView> cube_views(const glm::dvec3& eye, const glm::dvec3& n, cons
     auto add = [&](const glm::dvec3& p, double z) {
       glm::dvec3 r = p - eye;
       double x = glm::dot(r, v.e1) / z, y = glm::dot(r, v.e2) / z;
-      bx0 = std::min(bx0, x); bx1 = std::max(bx1, x);
-      by0 = std::min(by0, y); by1 = std::max(by1, y);
+      bx0 = std::min(bx0, x);
+      bx1 = std::max(bx1, x);
+      by0 = std::min(by0, y);
+      by1 = std::max(by1, y);
     };
     for (int i = 0; i < 8; ++i) {
       if (zs[i] >= near_z) add(corners[i], zs[i]);
@@ -82,7 +84,8 @@ std::vector<RsmView> cube_views(const glm::dvec3& eye, const glm::dvec3& n, cons
     double kx0 = std::floor((lo_x + 1) / dt), kx1 = std::ceil((hi_x + 1) / dt);
     double ky0 = std::floor((lo_y + 1) / dt), ky1 = std::ceil((hi_y + 1) / dt);
     double kmax = std::ceil(2.0 / dt);
-    kx1 = std::min(kx1, kmax); ky1 = std::min(ky1, kmax);
+    kx1 = std::min(kx1, kmax);
+    ky1 = std::min(ky1, kmax);
     v.x0 = -1 + kx0 * dt;
     v.y0 = -1 + ky0 * dt;
     v.dx = v.dy = dt;
@@ -140,8 +143,10 @@ std::vector<RsmView> rsm_views(const Light& light, const GridSpec& grid, int fac
     basis(v.d, v.e1, v.e2);
     double u0 = INFINITY, u1 = -INFINITY, w0 = INFINITY, w1 = -INFINITY, s0 = INFINITY;
     for (auto& c : grid_corners(grid)) {
-      u0 = std::min(u0, glm::dot(c, v.e1)); u1 = std::max(u1, glm::dot(c, v.e1));
-      w0 = std::min(w0, glm::dot(c, v.e2)); w1 = std::max(w1, glm::dot(c, v.e2));
+      u0 = std::min(u0, glm::dot(c, v.e1));
+      u1 = std::max(u1, glm::dot(c, v.e1));
+      w0 = std::min(w0, glm::dot(c, v.e2));
+      w1 = std::max(w1, glm::dot(c, v.e2));
       s0 = std::min(s0, glm::dot(c, v.d));
     }
     v.o = (s0 - pitch) * v.d;
@@ -161,9 +166,8 @@ std::vector<RsmView> rsm_views(const Light& light, const GridSpec& grid, int fac
     return out;
   }
   std::vector<glm::dvec3> eyes;
-  glm::dvec3 axis = glm::normalize(light.type == LightType::Point && !(glm::length(light.direction) > 0)
-                                       ? glm::dvec3(0, 0, -1)
-                                       : light.direction);
+  glm::dvec3 axis = glm::normalize(
+      light.type == LightType::Point && !(glm::length(light.direction) > 0) ? glm::dvec3(0, 0, -1) : light.direction);
   double per_eye = 1.0;
   if (light.type == LightType::Area) {
     int s = light.area_samples;

@@ -52,9 +52,7 @@ struct PaddedGrid {
   std::int64_t row_offset[9];  // offset of the row's dz = -1 voxel from u
   alignas(16) float lengths[9][4];
 
-  std::size_t index(int i, int j, int k) const {
-    return (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k;
-  }
+  std::size_t index(int i, int j, int k) const { return (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k; }
 };
 
 void make_stencil(PaddedGrid& g, int connectivity) {
@@ -175,8 +173,7 @@ class BucketQueue {
   static constexpr std::uint32_t kSettled = 0x80000000u, kUnqueued = 0xFFFFFFFFu;
 
   // tag: scratch storage reused across channels (assign keeps its pages: no new page faults).
-  BucketQueue(Scratch<std::uint32_t>& tag, std::size_t nodes, std::int64_t ring_needed, int threads)
-      : tag_(tag) {
+  BucketQueue(Scratch<std::uint32_t>& tag, std::size_t nodes, std::int64_t ring_needed, int threads) : tag_(tag) {
     tag_.assign(nodes, kUnqueued);
     ring_size_ = 1;
     while (ring_size_ < ring_needed) ring_size_ <<= 1;
@@ -245,8 +242,8 @@ class BucketQueue {
   Scratch<std::uint32_t>& tag_;
   std::int64_t ring_size_;
   std::vector<std::vector<std::vector<std::uint32_t>>> lists_;  // [thread][bucket]
-  std::vector<std::size_t> pushed_;  // entries queued, per thread (stale ones included)
-  std::size_t taken_ = 0;            // entries taken off the ring
+  std::vector<std::size_t> pushed_;                             // entries queued, per thread (stale ones included)
+  std::size_t taken_ = 0;                                       // entries taken off the ring
 };
 
 void solve_buckets(const PaddedGrid& g, Scratch<float>& dist, Scratch<std::uint32_t>& tag,

@@ -28,11 +28,11 @@
 // Stage timings on stderr when built with -DLUCENT_VOX_PROFILE (bench only; never in the library).
 #ifdef LUCENT_VOX_PROFILE
 #include <chrono>
-#define VOX_MARK(name)                                                                                  \
-  do {                                                                                                  \
-    auto now_ = std::chrono::steady_clock::now();                                                       \
+#define VOX_MARK(name)                                                                                                 \
+  do {                                                                                                                 \
+    auto now_ = std::chrono::steady_clock::now();                                                                      \
     std::fprintf(stderr, "  %-12s %7.3f ms\n", name, std::chrono::duration<double, std::milli>(now_ - mark_).count()); \
-    mark_ = now_;                                                                                       \
+    mark_ = now_;                                                                                                      \
   } while (0)
 #define VOX_START auto mark_ = std::chrono::steady_clock::now()
 #else
@@ -352,7 +352,8 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
       // Surface: voxel (i,j,k) is [i, i+1) in grid coordinates + 0.5.
       const glm::dvec3 a = ga + 0.5, b = gb + 0.5, d = gc + 0.5;
       const glm::dvec3 lo = glm::floor(glm::min(glm::min(a, b), d)), hi = glm::floor(glm::max(glm::max(a, b), d));
-      const int bx0 = static_cast<int>(std::max(lo.x, double(i0))), bx1 = static_cast<int>(std::min(hi.x, double(i1 - 1)));
+      const int bx0 = static_cast<int>(std::max(lo.x, double(i0))),
+                bx1 = static_cast<int>(std::min(hi.x, double(i1 - 1)));
       const int by0 = static_cast<int>(std::max(lo.y, 0.0)), by1 = static_cast<int>(std::min(hi.y, double(ny - 1)));
       const int bz0 = static_cast<int>(std::max(lo.z, 0.0)), bz1 = static_cast<int>(std::min(hi.z, double(nz - 1)));
       if (bx0 > bx1 || by0 > by1 || bz0 > bz1) continue;
@@ -410,7 +411,8 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   std::vector<std::uint8_t> odd_x(vote ? plane : 0, 0);
   if (vote) {
     const std::uint8_t* last = bits.data() + static_cast<std::size_t>(nx - 1) * plane;
-    for (std::size_t s = 0; s < plane; ++s) odd_x[s] = static_cast<std::uint8_t>(((last[s] & kBitX) != 0) ^ beyond_x[s]);
+    for (std::size_t s = 0; s < plane; ++s)
+      odd_x[s] = static_cast<std::uint8_t>(((last[s] & kBitX) != 0) ^ beyond_x[s]);
   }
   VOX_MARK("prefix");
   check_interrupt(interrupter, 0.65);

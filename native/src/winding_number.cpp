@@ -88,8 +88,7 @@ int WindingNumberTree::build(int first, int count, std::vector<glm::dvec3>& cent
   node.centre = area_sum > 0.0 ? weighted / area_sum : 0.5 * (lo + hi);
   for (int i = first; i < first + count; ++i) {
     int t = order[i];
-    for (const glm::dvec3& p : {a_[t], b_[t], c_[t]})
-      node.radius = std::max(node.radius, glm::length(p - node.centre));
+    for (const glm::dvec3& p : {a_[t], b_[t], c_[t]}) node.radius = std::max(node.radius, glm::length(p - node.centre));
   }
   if (count > params_.leaf_size) {
     glm::dvec3 clo(INFINITY), chi(-INFINITY);

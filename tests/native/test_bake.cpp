@@ -122,7 +122,8 @@ TEST(Bake, ColouredMediumAndVolumeAndDensity) {
   Medium m2 = m;
   for (auto& s : m2.sigma_t) s *= 2;
   BakeResult r2 = bake(slab.view(), {sun}, {m2}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
-  for (std::size_t i = 0; i < rd.point_radiance.size(); ++i) EXPECT_FLOAT_EQ(rd.point_radiance[i], r2.point_radiance[i]);
+  for (std::size_t i = 0; i < rd.point_radiance.size(); ++i)
+    EXPECT_FLOAT_EQ(rd.point_radiance[i], r2.point_radiance[i]);
 }
 
 TEST(Bake, TriangleMediaCarryInward) {
@@ -138,9 +139,11 @@ TEST(Bake, TriangleMediaCarryInward) {
   BakeParams p;
   p.voxelize.resolution = 32;
   auto pts = exit_points(0.2);
-  BakeResult all_light = bake(slab.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), pts.size() / 3, p);
+  BakeResult all_light =
+      bake(slab.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), pts.size() / 3, p);
   for (int f = 0; f < 12; ++f) ids[f] = 1;
-  BakeResult all_dense = bake(slab.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), pts.size() / 3, p);
+  BakeResult all_dense =
+      bake(slab.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), pts.size() / 3, p);
   EXPECT_GT(mean(all_light.point_radiance, 3, 0), 10 * mean(all_dense.point_radiance, 3, 0));
 }
 

@@ -8,11 +8,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
-#include <string>
 #include <functional>
 #include <limits>
 #include <queue>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "lucent/errors.h"
@@ -28,10 +28,10 @@ bool gpu_disabled() {
   return e && (std::string(e) == "off" || std::string(e) == "0");
 }
 
-#define REQUIRE_GPU()                                          \
-  do {                                                         \
-    if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off";      \
-    ASSERT_NO_THROW(gpu::device_info());                       \
+#define REQUIRE_GPU()                                     \
+  do {                                                    \
+    if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off"; \
+    ASSERT_NO_THROW(gpu::device_info());                  \
   } while (0)
 
 // Textbook Dijkstra in double on the graph of shortest_paths.h, one channel: the oracle that does
@@ -269,8 +269,8 @@ TEST(GpuPaths, CancelStopsAndThrows) {
   // The worker is still usable afterwards.
   Case s = random_case({10, 10, 10}, 1, 9, false);
   std::vector<float> o(s.seeds.size());
-  EXPECT_NO_THROW(gpu::shortest_paths(s.dims, 1, s.sigma.data(), s.seeds.data(), s.mask.data(), 0.1, PathParams{},
-                                      o.data()));
+  EXPECT_NO_THROW(
+      gpu::shortest_paths(s.dims, 1, s.sigma.data(), s.seeds.data(), s.mask.data(), 0.1, PathParams{}, o.data()));
 }
 
 }  // namespace

@@ -29,8 +29,8 @@ bool gpu_disabled() {
 TEST(GpuRadiance, EmitMatchesCpuIncludingTheGuards) {
   REQUIRE_GPU();
   const float inf = std::numeric_limits<float>::infinity();
-  std::vector<float> n = {0.f, 1e-6f, 0.5f, 3.f, 20.f, 60.f, 86.f, 87.f, 87.5f, 90.f, 104.f, 200.f, 800.f, inf,
-                          -1.f, -50.f, -79.f, -81.f, -88.f, -89.f, -500.f, -1e30f, std::nanf("")};
+  std::vector<float> n = {0.f,   1e-6f, 0.5f, 3.f,   20.f,  60.f,  86.f,  87.f,  87.5f,  90.f,   104.f,        200.f,
+                          800.f, inf,   -1.f, -50.f, -79.f, -81.f, -88.f, -89.f, -500.f, -1e30f, std::nanf("")};
   std::mt19937 rng(4);
   std::uniform_real_distribution<float> u(-5.f, 95.f);
   for (int i = 0; i < 1000; ++i) n.push_back(u(rng));
@@ -46,7 +46,8 @@ TEST(GpuRadiance, EmitMatchesCpuIncludingTheGuards) {
       if (c[i] == 0.f || g[i] == 0.f) {
         ASSERT_LE(std::max(g[i], c[i]), 1.2e-38f * 1.001f) << "n " << n[i] << " ft " << ft;
       } else {
-        ASSERT_LE(std::abs(double(g[i]) - c[i]) / c[i], 1e-5) << "n " << n[i] << " ft " << ft << ": " << g[i] << " vs " << c[i];
+        ASSERT_LE(std::abs(double(g[i]) - c[i]) / c[i], 1e-5)
+            << "n " << n[i] << " ft " << ft << ": " << g[i] << " vs " << c[i];
       }
     }
   }

@@ -91,7 +91,7 @@ TEST(GpuVoxelize, OddEdgeMeshesVoteLikeTheCpu) {
   TestMesh open_box = testing::box_mesh(lo, hi, /*drop_top=*/true);
   TestMesh holes = testing::uv_sphere(0.5, 40, 20);
   holes.triangles.erase(holes.triangles.begin() + 3 * 300, holes.triangles.begin() + 3 * 330);  // a hole
-  holes.triangles.erase(holes.triangles.begin(), holes.triangles.begin() + 3 * 12);           // the pole cap
+  holes.triangles.erase(holes.triangles.begin(), holes.triangles.begin() + 3 * 12);             // the pole cap
   TestMesh teapot = load("teapot.ply");
   std::size_t ambiguous = 0;
   for (const TestMesh* m : {&open_box, &holes, &teapot}) {
@@ -105,7 +105,8 @@ TEST(GpuVoxelize, OddEdgeMeshesVoteLikeTheCpu) {
       EXPECT_EQ(g.ambiguous, c.ambiguous);
       std::size_t solid = 0;
       for (auto f : c.solid) solid += f;
-      std::printf("vote res %d: %zu triangles, %zu solid, %zu tied\n", res, m->triangles.size() / 3, solid, c.ambiguous);
+      std::printf("vote res %d: %zu triangles, %zu solid, %zu tied\n", res, m->triangles.size() / 3, solid,
+                  c.ambiguous);
       ambiguous += c.ambiguous;
     }
   }
@@ -212,8 +213,8 @@ TEST(GpuInject, EveryLightTypeOnTheBunnyMatchesCpu) {
   for (const Light& l : {sun, point, spot, area}) {
     SeedDiff d = compare_seeds(bunny, {l}, g.spec, mask_of(g), 2, 3);
     SCOPED_TRACE("light type " + std::to_string(int(l.type)));
-    std::printf("light type %d: lit %zu, lit on one side only %zu, |dn0| > 1e-5: %zu, worst %.3g\n", int(l.type),
-                d.lit, d.only_one, d.off, d.max_rel);
+    std::printf("light type %d: lit %zu, lit on one side only %zu, |dn0| > 1e-5: %zu, worst %.3g\n", int(l.type), d.lit,
+                d.only_one, d.off, d.max_rel);
     EXPECT_GT(d.lit, 100u);
     // Texel-level ties at silhouettes may differ (docs/gpu.md); bound them.
     EXPECT_LE(double(d.only_one), 0.002 * d.lit) << d.only_one << " of " << d.lit;
@@ -264,7 +265,8 @@ TEST(GpuBake, AllGpuStagesMatchTheCpuBake) {
     int res;
     const char* name;
   };
-  std::vector<Case> cases = {{testing::box_mesh(lo, hi), 32, "slab"}, {load("bunny.ply"), 40, "bunny"},
+  std::vector<Case> cases = {{testing::box_mesh(lo, hi), 32, "slab"},
+                             {load("bunny.ply"), 40, "bunny"},
                              {load("dragon_5k.ply"), 40, "dragon_5k"}};
   for (const Case& k : cases) {
     SCOPED_TRACE(k.name);
@@ -282,8 +284,11 @@ TEST(GpuBake, AllGpuStagesMatchTheCpuBake) {
     for (std::size_t i = 0; i < c.paths.size(); ++i) {
       bool a = std::isfinite(c.paths[i]), b = std::isfinite(g.paths[i]);
       reach += a;
-      if (a != b) ++reach_diff;
-      else if (a) max_rel = std::max(max_rel, std::abs(double(g.paths[i]) - c.paths[i]) / std::max(1.0, std::abs(double(c.paths[i]))));
+      if (a != b)
+        ++reach_diff;
+      else if (a)
+        max_rel =
+            std::max(max_rel, std::abs(double(g.paths[i]) - c.paths[i]) / std::max(1.0, std::abs(double(c.paths[i]))));
     }
     std::printf("%s: sampled off %.4f (worst rel %.2g), reachable %zu, on one side only %zu, path max rel %.2g\n",
                 k.name, frac, worst, reach, reach_diff, max_rel);

@@ -34,8 +34,7 @@ TEST(GridSample, LinearFieldThroughAnAffineTransform) {
   }
   std::vector<float> out(idx.size());
   sample_affine_grid(g, pts.data(), idx.size(), -7.f, out.data());
-  for (std::size_t p = 0; p < idx.size(); ++p)
-    EXPECT_NEAR(out[p], 2 * idx[p].x + 3 * idx[p].y - idx[p].z, 1e-4) << p;
+  for (std::size_t p = 0; p < idx.size(); ++p) EXPECT_NEAR(out[p], 2 * idx[p].x + 3 * idx[p].y - idx[p].z, 1e-4) << p;
 }
 
 TEST(GridSample, OutsideIsBackgroundAndTheHalfVoxelBorderIsClamped) {

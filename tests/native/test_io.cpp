@@ -2,9 +2,9 @@
 
 #include <gtest/gtest.h>
 
-#include <ImfInputFile.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
+#include <ImfInputFile.h>
 #include <openvdb/openvdb.h>
 
 #include <cstdio>

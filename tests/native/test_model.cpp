@@ -82,7 +82,8 @@ TEST(Model, EdgeMediaKeepEverythingButSigma) {
   EXPECT_EQ(out[0].anisotropy, 0.3f);
   for (int c = 0; c < 3; ++c) {
     EXPECT_EQ(out[0].albedo[c], 0.9f);
-    EXPECT_FLOAT_EQ(out[0].sigma_t[c], float(calibrated_edge_sigma(in[0].sigma_t[c], 0.9, 0.3, fitted_calibrated_params())));
+    EXPECT_FLOAT_EQ(out[0].sigma_t[c],
+                    float(calibrated_edge_sigma(in[0].sigma_t[c], 0.9, 0.3, fitted_calibrated_params())));
   }
 }
 
@@ -122,7 +123,8 @@ TEST(Model, CalibratedSlabMatchesTheFittedContinuumLaw) {
     float pt[3] = {0.f, 0.f, float(T)};
     BakeResult r = bake(s.view(), {sun}, {m}, nullptr, nullptr, pt, 1, bp);
     const double want = N * diffuse_transmittance(eta) * fresnel_transmittance(eta, 1.0) * E * std::exp(-se * T);
-    EXPECT_NEAR(r.point_radiance[0] / want, 1.0, 0.15) << "T=" << T << " got " << r.point_radiance[0] << " want " << want;
+    EXPECT_NEAR(r.point_radiance[0] / want, 1.0, 0.15)
+        << "T=" << T << " got " << r.point_radiance[0] << " want " << want;
   }
 }
 
@@ -150,12 +152,12 @@ TEST(Model, AutoResolution) {
   const double se = calibrated_edge_sigma(1847.5, 0.9992274, 0.0, p);
   // Scattering length only (no chord).
   EXPECT_EQ(auto_resolution(0.05, media, 0.0, 2.0, 6.0, 16, 256), int(std::ceil(0.05 * 2.0 * se)));
-  EXPECT_EQ(auto_resolution(1e-4, media), 16);   // clamped below
-  EXPECT_EQ(auto_resolution(100.0, media), 256); // clamped above
+  EXPECT_EQ(auto_resolution(1e-4, media), 16);    // clamped below
+  EXPECT_EQ(auto_resolution(100.0, media), 256);  // clamped above
   EXPECT_LE(auto_resolution(0.02, media), auto_resolution(0.04, media));
   // A thin object: the chord term wins (a 2 mm slab, mean chord ~4 mm, 6 voxels per chord).
   EXPECT_EQ(auto_resolution(0.08, media, 0.004, 2.0, 6.0, 16, 1024), int(std::ceil(0.08 * 6.0 / 0.004)));
-  media.push_back(grey_medium(50.f, 0.5f));      // the most transmissive medium decides
+  media.push_back(grey_medium(50.f, 0.5f));  // the most transmissive medium decides
   EXPECT_EQ(auto_resolution(0.05, media, 0.0, 2.0, 6.0, 4, 256),
             std::max(4, int(std::ceil(0.05 * 2.0 * calibrated_edge_sigma(50.0, 0.5, 0.0, p)))));
   EXPECT_THROW(auto_resolution(0.0, media), InvalidArgument);

@@ -43,7 +43,8 @@ TestMesh box(glm::dvec3 lo, glm::dvec3 hi) {
 // Square [-s, s]^2 at height z.
 TestMesh square(double s, double z) {
   TestMesh m;
-  m.v = {float(-s), float(-s), float(z), float(s), float(-s), float(z), float(s), float(s), float(z), float(-s), float(s), float(z)};
+  m.v = {float(-s), float(-s), float(z), float(s),  float(-s), float(z),
+         float(s),  float(s),  float(z), float(-s), float(s),  float(z)};
   m.t = {0, 1, 2, 0, 2, 3};
   return m;
 }
@@ -106,7 +107,8 @@ TEST(Rsm, SunLightsOnlyTheFacingSideOfACube) {
   // Oblique: two faces lit, never the far ones.
   sun.direction = glm::normalize(glm::dvec3(-1, -1, 0));
   tx = render_rsm(m.view(), sun, g, RsmParams{});
-  for (auto& t : tx) EXPECT_TRUE(t.position.x > 0.4999f || t.position.y > 0.4999f) << t.position.x << " " << t.position.y;
+  for (auto& t : tx)
+    EXPECT_TRUE(t.position.x > 0.4999f || t.position.y > 0.4999f) << t.position.x << " " << t.position.y;
   EXPECT_NEAR(total_flux(tx).x, std::sqrt(2.0), 0.15);  // projected area of the cube along (1,1,0)
 }
 

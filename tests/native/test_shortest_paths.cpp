@@ -3,8 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <cstring>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <queue>
@@ -148,8 +148,8 @@ TEST(ShortestPaths, HollowSphereIsCrossedThroughTheShellNotTheCavity) {
   auto d = q.solve(h);
   double far = d[q.at(15, 15, 26)];
   double around = M_PI * 11.0;
-  EXPECT_GT(far, 22.0 * 1.2);                   // much longer than the straight line (22)
-  EXPECT_NEAR(far, around, 0.13 * around);      // the geodesic, within the 26-metric's bias
+  EXPECT_GT(far, 22.0 * 1.2);                    // much longer than the straight line (22)
+  EXPECT_NEAR(far, around, 0.13 * around);       // the geodesic, within the 26-metric's bias
   EXPECT_TRUE(std::isinf(d[q.at(15, 15, 15)]));  // the cavity is not part of the medium
   expect_matches_reference(q, h, 26);
 }
@@ -211,10 +211,14 @@ TEST(ShortestPaths, CutoffStopsPropagationAndChannelsAreIndependent) {
   auto n = q.solve(1.0, p);
   for (int i = 0; i < 30; ++i) {
     float c0 = n[2 * q.at(i, 0, 0)], c1 = n[2 * q.at(i, 0, 0) + 1];
-    if (i <= 10) EXPECT_FLOAT_EQ(c0, float(i));
-    else EXPECT_TRUE(std::isinf(c0)) << i;
-    if (3 * i <= 10) EXPECT_FLOAT_EQ(c1, float(3 * i));
-    else EXPECT_TRUE(std::isinf(c1)) << i;
+    if (i <= 10)
+      EXPECT_FLOAT_EQ(c0, float(i));
+    else
+      EXPECT_TRUE(std::isinf(c0)) << i;
+    if (3 * i <= 10)
+      EXPECT_FLOAT_EQ(c1, float(3 * i));
+    else
+      EXPECT_TRUE(std::isinf(c1)) << i;
   }
 }
 
@@ -265,9 +269,9 @@ TEST(ShortestPaths, BadInputThrowsAndCancelStops) {
   for (int j = 0; j < 96; ++j)
     for (int k = 0; k < 96; ++k) big.seeds[big.at(0, j, k)] = 0.f;
   std::vector<float> out(big.count());
-  EXPECT_THROW(shortest_paths(big.dims, 1, big.sigma.data(), big.seeds.data(), nullptr, 1.0, PathParams{}, out.data(),
-                              &stop),
-               Cancelled);
+  EXPECT_THROW(
+      shortest_paths(big.dims, 1, big.sigma.data(), big.seeds.data(), nullptr, 1.0, PathParams{}, out.data(), &stop),
+      Cancelled);
   EXPECT_GE(stop.polls, 1);
 }
 

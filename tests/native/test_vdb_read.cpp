@@ -54,7 +54,11 @@ TEST(VdbRead, RoundTripWithTransform) {
 TEST(VdbRead, BadInputsGiveClearErrors) {
   EXPECT_THROW(io::read_vdb_grid(temp_path("does_not_exist.vdb")), IoError);
   const std::string junk = temp_path("junk.vdb");
-  { FILE* f = std::fopen(junk.c_str(), "wb"); std::fputs("not a vdb file at all", f); std::fclose(f); }
+  {
+    FILE* f = std::fopen(junk.c_str(), "wb");
+    std::fputs("not a vdb file at all", f);
+    std::fclose(f);
+  }
   EXPECT_THROW(io::read_vdb_grid(junk), IoError);
   std::filesystem::remove(junk);
 

@@ -180,7 +180,8 @@ void expect_surface_exact(const TestMesh& m, const SolidGrid& g) {
     // The voxelizer's own arithmetic, so exact contacts round the same way.
     for (int c = 0; c < 3; ++c) p[c] = ((v.vertex(v.triangles[3 * t + c]) - g.spec.origin) * (1.0 / h) - 0.5) + 0.5;
     if (glm::length(glm::cross(p[1] - p[0], p[2] - p[0])) == 0) continue;
-    glm::ivec3 lo(glm::floor(glm::min(glm::min(p[0], p[1]), p[2]))), hi(glm::floor(glm::max(glm::max(p[0], p[1]), p[2])));
+    glm::ivec3 lo(glm::floor(glm::min(glm::min(p[0], p[1]), p[2]))),
+        hi(glm::floor(glm::max(glm::max(p[0], p[1]), p[2])));
     // Half-open ownership along the axes (voxel i is [i, i+1)): a triangle whose lowest x is exactly
     // m touches voxel m-1's closed box but belongs to voxel m. So: the closed-box test, within the
     // bounding box's floor range.

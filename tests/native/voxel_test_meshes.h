@@ -14,7 +14,7 @@
 namespace lucent::testing {
 
 struct TestMesh {
-  std::vector<float> vertices;        // V by 3
+  std::vector<float> vertices;          // V by 3
   std::vector<std::int32_t> triangles;  // T by 3
   MeshView view() const {
     MeshView m;
@@ -90,8 +90,10 @@ inline double enclosed_volume(const TestMesh& m) {
     const float* a = &m.vertices[3 * m.triangles[t]];
     const float* b = &m.vertices[3 * m.triangles[t + 1]];
     const float* c = &m.vertices[3 * m.triangles[t + 2]];
-    v += (double(a[0]) * (double(b[1]) * c[2] - double(b[2]) * c[1]) - double(a[1]) * (double(b[0]) * c[2] - double(b[2]) * c[0]) +
-          double(a[2]) * (double(b[0]) * c[1] - double(b[1]) * c[0])) / 6.0;
+    v += (double(a[0]) * (double(b[1]) * c[2] - double(b[2]) * c[1]) -
+          double(a[1]) * (double(b[0]) * c[2] - double(b[2]) * c[0]) +
+          double(a[2]) * (double(b[0]) * c[1] - double(b[1]) * c[0])) /
+         6.0;
   }
   return std::abs(v);
 }

@@ -26,8 +26,8 @@ enum class Backend { Cpu, Gpu };
 struct Medium {
   std::array<float, 3> sigma_t{100.f, 100.f, 100.f};  // extinction, 1/m
   std::array<float, 3> albedo{0.f, 0.f, 0.f};         // single-scattering albedo in [0,1)
-  float anisotropy = 0.f;                              // Henyey-Greenstein g
-  float ior = 1.4f;                                    // relative index of refraction (eta)
+  float anisotropy = 0.f;                             // Henyey-Greenstein g
+  float ior = 1.4f;                                   // relative index of refraction (eta)
 };
 
 // An optional per-voxel density multiplier on a grid of its own, sampled trilinearly at the bake
@@ -40,10 +40,10 @@ struct DensityField {
 
 struct BakeParams {
   VoxelizeParams voxelize;
-  int rsm_factor = 2;     // N, RSM texels per voxel along each axis (>= 1)
-  int connectivity = 26;  // 6, 18 or 26
+  int rsm_factor = 2;                                     // N, RSM texels per voxel along each axis (>= 1)
+  int connectivity = 26;                                  // 6, 18 or 26
   float cutoff = std::numeric_limits<float>::infinity();  // optical-path cutoff tau_max
-  int channels = 3;       // 1 (luminance) or 3 (RGB)
+  int channels = 3;                                       // 1 (luminance) or 3 (RGB)
   Model model = Model::Paper;
   Backend backend = Backend::Cpu;
   bool return_volume = false;  // keep the radiance volume and the path field in the result
@@ -51,8 +51,8 @@ struct BakeParams {
 };
 
 struct StageTimes {
-  double voxelize_ms = 0, medium_ms = 0, rsm_ms = 0, inject_ms = 0, solve_ms = 0, radiance_ms = 0,
-         sample_ms = 0, total_ms = 0;
+  double voxelize_ms = 0, medium_ms = 0, rsm_ms = 0, inject_ms = 0, solve_ms = 0, radiance_ms = 0, sample_ms = 0,
+         total_ms = 0;
 };
 
 struct BakeResult {
@@ -77,9 +77,9 @@ std::vector<Medium> prepare_bake(const MeshView& mesh, const std::vector<Light>&
 
 // True when grey lights, media (as prepare_bake returned them) and density make the three channels
 // one problem, so a bake solves one channel and copies it ("compute only what the scene needs").
-bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& lights,
-                              const std::vector<Medium>& media, const std::int32_t* triangle_media,
-                              const DensityField* density, const BakeParams& params);
+bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
+                              const std::int32_t* triangle_media, const DensityField* density,
+                              const BakeParams& params);
 
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const DensityField* density, const float* points,

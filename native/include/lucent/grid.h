@@ -14,20 +14,15 @@
 namespace lucent {
 
 struct GridSpec {
-  glm::dvec3 origin{0.0};  // world-space corner of voxel (0,0,0), metres
-  double voxel_size = 1.0; // edge length of a cubic voxel, metres
-  glm::ivec3 dims{0};      // nx, ny, nz
+  glm::dvec3 origin{0.0};   // world-space corner of voxel (0,0,0), metres
+  double voxel_size = 1.0;  // edge length of a cubic voxel, metres
+  glm::ivec3 dims{0};       // nx, ny, nz
 
   std::size_t count() const {
-    return static_cast<std::size_t>(dims.x) * static_cast<std::size_t>(dims.y) *
-           static_cast<std::size_t>(dims.z);
+    return static_cast<std::size_t>(dims.x) * static_cast<std::size_t>(dims.y) * static_cast<std::size_t>(dims.z);
   }
-  std::size_t index(int i, int j, int k) const {
-    return (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k;
-  }
-  glm::dvec3 centre(int i, int j, int k) const {
-    return origin + (glm::dvec3(i, j, k) + 0.5) * voxel_size;
-  }
+  std::size_t index(int i, int j, int k) const { return (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k; }
+  glm::dvec3 centre(int i, int j, int k) const { return origin + (glm::dvec3(i, j, k) + 0.5) * voxel_size; }
   bool contains(int i, int j, int k) const {
     return i >= 0 && j >= 0 && k >= 0 && i < dims.x && j < dims.y && k < dims.z;
   }

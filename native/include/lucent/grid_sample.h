@@ -26,7 +26,6 @@ void validate_affine_grid(const AffineGrid& g);
 // (num_points*channels). Trilinear between samples; outside the grid's sample lattice by more than
 // half a voxel the value is `background` (a VDB's inactive value), within that band it is clamped
 // to the border (a fog volume's last voxel covers half a voxel beyond its centre). Parallel, deterministic.
-void sample_affine_grid(const AffineGrid& g, const float* points, std::size_t num_points, float background,
-                        float* out);
+void sample_affine_grid(const AffineGrid& g, const float* points, std::size_t num_points, float background, float* out);
 
 }  // namespace lucent

@@ -33,8 +33,8 @@ struct VdbDense {
   std::string name;
   int channels = 1;
   glm::ivec3 dims{0};
-  std::vector<float> data;          // dims.x*dims.y*dims.z*channels; inactive voxels hold the background
-  glm::dmat4 index_to_local{1.0};   // dense index (i,j,k) = voxel centre -> the grid's space (column-major)
+  std::vector<float> data;         // dims.x*dims.y*dims.z*channels; inactive voxels hold the background
+  glm::dmat4 index_to_local{1.0};  // dense index (i,j,k) = voxel centre -> the grid's space (column-major)
   float background = 0.f;
 };
 // Reads grid `name` (the first float/vector grid when empty). Throws IoError (unreadable file),

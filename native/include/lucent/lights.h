@@ -12,9 +12,9 @@ enum class LightType { Sun, Point, Spot, Area };
 
 struct Light {
   LightType type = LightType::Sun;
-  glm::dvec3 position{0.0};            // point, spot, area centre; world space, metres
-  glm::dvec3 direction{0.0, 0.0, -1.0};// unit; the direction light travels (sun, spot axis, area normal)
-  glm::dvec3 color{1.0};               // linear RGB multiplier of strength
+  glm::dvec3 position{0.0};              // point, spot, area centre; world space, metres
+  glm::dvec3 direction{0.0, 0.0, -1.0};  // unit; the direction light travels (sun, spot axis, area normal)
+  glm::dvec3 color{1.0};                 // linear RGB multiplier of strength
   // Sun: irradiance on a plane normal to direction, W/m^2.
   // Point, spot: radiant intensity, W/sr (a point light of power P has P / (4 pi)); a spot's is
   // that on its axis, falling off as cos(angle to the axis) times the blend (as in Cycles 3.x).

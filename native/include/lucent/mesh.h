@@ -9,14 +9,12 @@
 namespace lucent {
 
 struct MeshView {
-  const float* vertices = nullptr;     // num_vertices by 3 world-space positions, metres
+  const float* vertices = nullptr;  // num_vertices by 3 world-space positions, metres
   std::int64_t num_vertices = 0;
   const std::int32_t* triangles = nullptr;  // num_triangles by 3 vertex indices
   std::int64_t num_triangles = 0;
 
-  glm::dvec3 vertex(std::int64_t v) const {
-    return {vertices[3 * v], vertices[3 * v + 1], vertices[3 * v + 2]};
-  }
+  glm::dvec3 vertex(std::int64_t v) const { return {vertices[3 * v], vertices[3 * v + 1], vertices[3 * v + 2]}; }
 };
 
 // Throws InvalidArgument for empty input, NaN/Inf coordinates and out-of-range indices, naming

@@ -56,8 +56,8 @@ std::array<double, 3> calibrated_normalization(const Medium& m, const Calibrated
 // object, metres; mean_chord: its mean chord length 4V/A (mean_chord_length), 0 to ignore it.
 // The edge sigma is the calibrated one (what the light actually does), whatever model is baked.
 int auto_resolution(double extent, const std::vector<Medium>& media, double mean_chord = 0.0,
-                    double voxels_per_length = 2.0, double voxels_per_chord = 6.0, int min_res = 16,
-                    int max_res = 256, const CalibratedParams& p = fitted_calibrated_params());
+                    double voxels_per_length = 2.0, double voxels_per_chord = 6.0, int min_res = 16, int max_res = 256,
+                    const CalibratedParams& p = fitted_calibrated_params());
 
 // Mean chord length of a closed mesh, 4 V / A (Cauchy's formula for convex bodies; for a slab of
 // thickness T it is about 2T, for a sphere of radius R 4R/3). Metres; 0 for an empty or flat mesh.

@@ -16,8 +16,8 @@ namespace lucent {
 // moved to the nearest solid voxel along -normal (at most two voxels). channels is 1 (luminance) or 3.
 // solid is the medium mask (solid | surface), spec.count() flags. Throws InvalidArgument for a bad
 // factor, channel count or eta.
-void inject_seeds(const std::vector<RsmTexel>& texels, const GridSpec& spec,
-                  const std::uint8_t* solid, int rsm_factor, double eta, int channels, float* seeds);
+void inject_seeds(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid, int rsm_factor,
+                  double eta, int channels, float* seeds);
 
 // The two halves of inject_seeds, for several lights: accumulate_irradiance adds one light's
 // texels to P (spec.count()*channels doubles, W/m^2), serially in texel order so the sum is
@@ -38,8 +38,8 @@ struct IrradianceEntry {
   double value;         // W/m^2
 };
 void collect_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spec, const std::uint8_t* solid,
-                        int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles,
-                        int channels, std::vector<IrradianceEntry>& out);
+                        int rsm_factor, double eta, const float* triangle_eta, std::size_t num_triangles, int channels,
+                        std::vector<IrradianceEntry>& out);
 void reduce_irradiance(std::vector<IrradianceEntry>& entries);
 void seeds_from_irradiance(const std::vector<IrradianceEntry>& reduced, std::size_t n, float* seeds);
 

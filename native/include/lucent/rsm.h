@@ -18,10 +18,10 @@ namespace lucent {
 
 // One visible surface sample: a small light source on the surface.
 struct RsmTexel {
-  glm::vec3 position;  // world-space surface point, metres
-  glm::vec3 normal;    // unit geometric normal facing the light
-  glm::vec3 flux;      // RGB radiant flux arriving through this texel, W
-  float cos_theta;     // cosine between the incoming direction and the normal
+  glm::vec3 position;     // world-space surface point, metres
+  glm::vec3 normal;       // unit geometric normal facing the light
+  glm::vec3 flux;         // RGB radiant flux arriving through this texel, W
+  float cos_theta;        // cosine between the incoming direction and the normal
   std::int32_t triangle;  // the mesh triangle the texel sees (its medium, its IOR)
 };
 

@@ -17,11 +17,11 @@ namespace lucent {
 // One view: texel (a, b) has its ray from origin(a, b) along dir(a, b).
 struct RsmView {
   bool ortho = true;
-  glm::dvec3 o{0.0};             // ortho: corner of the projection plane; perspective: the eye
+  glm::dvec3 o{0.0};                                // ortho: corner of the projection plane; perspective: the eye
   glm::dvec3 e1{1, 0, 0}, e2{0, 1, 0}, d{0, 0, 1};  // orthonormal basis, d looks along the rays
-  double x0 = 0, y0 = 0;         // lower corner of the texel grid (ortho: metres; perspective: tan)
-  double dx = 1, dy = 1;         // texel size (ortho: metres; perspective: tan units at depth 1)
-  int w = 0, h = 0;              // texels
+  double x0 = 0, y0 = 0;                            // lower corner of the texel grid (ortho: metres; perspective: tan)
+  double dx = 1, dy = 1;                            // texel size (ortho: metres; perspective: tan units at depth 1)
+  int w = 0, h = 0;                                 // texels
   // What a texel carries. Sun: flux is E * pitch^2, the W through each texel. Perspective: flux is
   // the intensity per eye, W/sr; a texel carries flux * solid_angle, times the spot's cone or the
   // area emitter's cosine about axis.

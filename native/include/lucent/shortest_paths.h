@@ -18,7 +18,7 @@ struct PathParams {
   // Propagation stops past this path value: voxels beyond it stay +inf. exp(-cutoff) is the
   // smallest transmittance anyone can see; +inf disables it.
   float cutoff = std::numeric_limits<float>::infinity();
-  int threads = 0;        // 0: OpenMP default. Results never depend on it.
+  int threads = 0;  // 0: OpenMP default. Results never depend on it.
 };
 
 // dims: nx,ny,nz. channels: C >= 1. Arrays are C order [x][y][z][c] (see grid.h):

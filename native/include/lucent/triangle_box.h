@@ -17,8 +17,8 @@
 namespace lucent {
 
 // Reference: does the triangle (a, b, c) overlap the closed box centre +- half (all axes)?
-bool triangle_box_overlap(const glm::dvec3& centre, const glm::dvec3& half, const glm::dvec3& a,
-                          const glm::dvec3& b, const glm::dvec3& c);
+bool triangle_box_overlap(const glm::dvec3& centre, const glm::dvec3& half, const glm::dvec3& a, const glm::dvec3& b,
+                          const glm::dvec3& c);
 
 // Overlap of one triangle with unit boxes [p, p + 1] (voxels in voxel units), set up once.
 class TriangleUnitBoxTest {

@@ -28,13 +28,14 @@ enum class InsideTest {
 };
 
 struct VoxelizeParams {
-  int resolution = 64;        // voxels along the longest axis of the fitted grid (>= 4); ignored if voxel_size > 0
-  double voxel_size = 0.0;    // metres; > 0 overrides resolution
-  double margin = 1.0;        // empty voxels added on every side, in voxels (>= 0)
+  int resolution = 64;      // voxels along the longest axis of the fitted grid (>= 4); ignored if voxel_size > 0
+  double voxel_size = 0.0;  // metres; > 0 overrides resolution
+  double margin = 1.0;      // empty voxels added on every side, in voxels (>= 0)
   InsideTest inside = InsideTest::Auto;
   std::size_t memory_budget = std::size_t(4) << 30;  // bytes; a larger grid is refused (BudgetExceeded)
-  int max_resolution = 2048;  // per axis, matches EEVEE's 3D texture limit
-  bool deterministic = true;  // results never depend on thread count (always true today; kept for parity with other params)
+  int max_resolution = 2048;                         // per axis, matches EEVEE's 3D texture limit
+  bool deterministic =
+      true;  // results never depend on thread count (always true today; kept for parity with other params)
 };
 
 // Bytes the voxelizer needs per voxel: the solid and surface outputs (the parity bits live in the
@@ -44,7 +45,7 @@ constexpr std::size_t kVoxelizeBytesPerVoxel = 2;
 
 struct SolidGrid {
   GridSpec spec;
-  std::vector<std::uint8_t> solid;    // spec.count() 0/1 flags: the voxel CENTRE is inside the mesh
+  std::vector<std::uint8_t> solid;  // spec.count() 0/1 flags: the voxel CENTRE is inside the mesh
   // spec.count() 0/1 flags: some non-degenerate triangle passes through the voxel, whether or not
   // the centre is inside: the triangle overlaps the voxel's closed box (exact separating-axis test,
   // Akenine-Moller 2001 / Schwarz & Seidel 2010) and the voxel lies in the triangle's bounding box
@@ -53,9 +54,9 @@ struct SolidGrid {
   // thinner than a voxel has no solid centres but does have surface voxels, so the bake's medium
   // mask is solid | surface.
   std::vector<std::uint8_t> surface;
-  bool closed = false;                // the mesh is closed: every edge (as indexed) has exactly two triangles
+  bool closed = false;                   // the mesh is closed: every edge (as indexed) has exactly two triangles
   InsideTest used = InsideTest::Parity;  // Parity, Vote or WindingNumber: the test that ran
-  std::size_t ambiguous = 0;          // Vote only: voxels the vote left tied and the winding number decided
+  std::size_t ambiguous = 0;             // Vote only: voxels the vote left tied and the winding number decided
 };
 
 // Fits a grid to the mesh bounds (plus margin) and returns the spec only; throws InvalidArgument

@@ -9,9 +9,9 @@
 #include <EGL/egl.h>
 #include <EGL/eglext.h>
 
+#include <fenv.h>
 #include <algorithm>
 #include <chrono>
-#include <fenv.h>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
@@ -46,8 +46,10 @@ struct Candidate {
 // Tries one display; on success leaves the context current on this thread and returns "".
 std::string try_display(const Candidate& c, PFNEGLGETPLATFORMDISPLAYEXTPROC get_platform_display) {
   EGLDisplay dpy = EGL_NO_DISPLAY;
-  if (c.platform == 0) dpy = eglGetDisplay(EGL_DEFAULT_DISPLAY);
-  else if (get_platform_display) dpy = get_platform_display(c.platform, c.native, nullptr);
+  if (c.platform == 0)
+    dpy = eglGetDisplay(EGL_DEFAULT_DISPLAY);
+  else if (get_platform_display)
+    dpy = get_platform_display(c.platform, c.native, nullptr);
   if (dpy == EGL_NO_DISPLAY) return c.what + ": no display";
   EGLint major = 0, minor = 0;
   if (!eglInitialize(dpy, &major, &minor)) return c.what + ": eglInitialize failed";
@@ -64,8 +66,9 @@ std::string try_display(const Candidate& c, PFNEGLGETPLATFORMDISPLAYEXTPROC get_
     EGLint n = 0;
     if (!eglChooseConfig(dpy, want, &config, 1, &n) || n < 1) return fail("no OpenGL config");
   }
-  const EGLint attribs[] = {EGL_CONTEXT_MAJOR_VERSION, 4, EGL_CONTEXT_MINOR_VERSION, 3,
-                            EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT, EGL_NONE};
+  const EGLint attribs[] = {
+      EGL_CONTEXT_MAJOR_VERSION,           4,       EGL_CONTEXT_MINOR_VERSION, 3, EGL_CONTEXT_OPENGL_PROFILE_MASK,
+      EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT, EGL_NONE};
   EGLContext ctx = eglCreateContext(dpy, config, EGL_NO_CONTEXT, attribs);
   if (ctx == EGL_NO_CONTEXT) return fail("no OpenGL 4.3 core context (GL 4.3 compute shaders are required)");
   if (!eglMakeCurrent(dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, ctx)) {
@@ -149,7 +152,9 @@ GlWorker& GlWorker::instance() {
   return *worker;
 }
 
-GlWorker::GlWorker() { thread_ = std::thread([this] { thread_main(); }); }
+GlWorker::GlWorker() {
+  thread_ = std::thread([this] { thread_main(); });
+}
 
 void GlWorker::thread_main() {
   // A thread inherits its creator's floating-point environment. Tests that trap FP errors on the
@@ -192,7 +197,8 @@ void GlWorker::thread_main() {
         ok = true;
         const char* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
         const char* version = reinterpret_cast<const char*>(glGetString(GL_VERSION));
-        context_.info_ = std::string(renderer ? renderer : "?") + ", " + (version ? version : "?") + " (" + c.what + ")";
+        context_.info_ =
+            std::string(renderer ? renderer : "?") + ", " + (version ? version : "?") + " (" + c.what + ")";
         glGetIntegerv(GL_MAX_SHADER_STORAGE_BLOCK_SIZE, &context_.limits_.max_ssbo_block_bytes);
         for (GLuint d = 0; d < 3; ++d)
           glGetIntegeri_v(GL_MAX_COMPUTE_WORK_GROUP_COUNT, d, &context_.limits_.max_work_group_count[d]);
@@ -231,7 +237,7 @@ std::string GlWorker::info() {
 
 void GlWorker::run(const std::function<void(GlContext&, JobState&)>& job, Interrupter* interrupter) {
   std::lock_guard<std::mutex> serial(run_mutex_);
-  info();  // waits for the context; throws BackendUnavailable
+  info();                             // waits for the context; throws BackendUnavailable
   check_interrupt(interrupter, 0.0);  // a request cancelled before it starts never reaches the GPU
   JobState state;
   std::exception_ptr error;

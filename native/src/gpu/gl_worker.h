@@ -12,15 +12,15 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cstdint>
-#include <utility>
 #include <condition_variable>
+#include <cstdint>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include <vector>
 
@@ -153,18 +153,18 @@ class GlWorker {
   std::thread thread_;
   std::mutex mutex_;
   std::condition_variable cv_;
-  bool ready_ = false;       // the context attempt has finished (ok or failed)
-  std::string failure_;      // non-empty: why there is no context
+  bool ready_ = false;             // the context attempt has finished (ok or failed)
+  std::string failure_;            // non-empty: why there is no context
   std::function<void()> pending_;  // at most one job at a time (run() serializes callers)
-  std::mutex run_mutex_;     // serializes callers of run()
+  std::mutex run_mutex_;           // serializes callers of run()
   GlContext context_;
 };
 
 // Relaxes one channel to convergence on the GL thread (gpu_paths.cpp). dist holds the initial
 // values (seeds within the mask and the cutoff, +inf elsewhere) and receives n(v); half_cost holds
 // voxel_size * sigma / 2, negative outside the mask. Returns the number of passes.
-int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectivity, float cutoff,
-                const Buffer& dist, const Buffer& half_cost, double progress_lo, double progress_hi);
+int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectivity, float cutoff, const Buffer& dist,
+                const Buffer& half_cost, double progress_lo, double progress_hi);
 
 // ---- Stages 1-3 on the GL thread (gpu_voxelize.cpp, gpu_rsm.cpp) ----
 
@@ -215,16 +215,16 @@ struct Accum {
     hi.clear_uint(0);
   }
 };
-// Rasterizes the views and adds their texels' irradiance to accum (64-bit fixed point, scale S) for the medium mask in bits. tri_eta: per-triangle IORs or nullptr.
+// Rasterizes the views and adds their texels' irradiance to accum (64-bit fixed point, scale S) for the medium mask in
+// bits. tri_eta: per-triangle IORs or nullptr.
 void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const VoxelBits& bits,
                      const GridSpec& spec, const std::vector<RsmView>& views, int factor, double eta,
-                     const Buffer* tri_eta, int channels, double S, const Accum& accum,
-                     InjectTimes* times = nullptr);
+                     const Buffer* tri_eta, int channels, double S, const Accum& accum, InjectTimes* times = nullptr);
 // The fixed-point scale S for these lights' views: 2^62 over the bound on any voxel's sum.
 double fixed_point_scale(const std::vector<std::vector<RsmView>>& views, const GridSpec& spec, int factor);
 // Eq. 2 for channel c of accum into dist (count floats), +inf past the cutoff. P is scaled by the
 // calibrated normalization: norm_voxel (count*channels floats) if given, else norm.
-void seeds_gl(GlContext& gl, const Accum& accum, std::size_t count, int channels, int channel, double S,
-              float cutoff, const Buffer& dist, double norm = 1.0, const Buffer* norm_voxel = nullptr);
+void seeds_gl(GlContext& gl, const Accum& accum, std::size_t count, int channels, int channel, double S, float cutoff,
+              const Buffer& dist, double norm = 1.0, const Buffer* norm_voxel = nullptr);
 
 }  // namespace lucent::gpu::detail

@@ -21,8 +21,8 @@
 #include "lucent/fresnel.h"
 #include "lucent/gpu.h"
 #include "lucent/medium.h"
-#include "lucent/model.h"
 #include "lucent/mesh_topology.h"
+#include "lucent/model.h"
 #include "lucent/radiance.h"
 #include "lucent/rsm.h"
 
@@ -38,7 +38,6 @@ void check_fits(detail::GlContext& gl, std::size_t bytes, const char* what) {
                          " MiB) exceeds GL_MAX_SHADER_STORAGE_BLOCK_SIZE (" +
                          std::to_string(gl.limits().max_ssbo_block_bytes >> 20) + " MiB)");
 }
-
 
 // Eq. 1 for one channel: dist -> channel `channel` of field (GL thread).
 void emit_gl(detail::GlContext& gl, detail::Buffer& ubo, const detail::Buffer& dist, const detail::Buffer* ft_voxel,
@@ -71,8 +70,7 @@ void sample_gl(detail::GlContext& gl, detail::Buffer& ubo, const GridSpec& spec,
   std::vector<std::uint8_t> packed((count + 3) / 4 * 4, 0);
   std::memcpy(packed.data(), valid, count);
   for (std::size_t v = 0; v < count; ++v) packed[v] = packed[v] ? 1 : 0;
-  detail::Buffer valid_buf(packed.size(), packed.data()), pts(num_points * 12, points),
-      res(num_points * channels * 4);
+  detail::Buffer valid_buf(packed.size(), packed.data()), pts(num_points * 12, points), res(num_points * channels * 4);
   shared::SampleParams p{};
   p.nx = spec.dims.x;
   p.ny = spec.dims.y;
@@ -270,7 +268,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
             std::vector<double> ft(media.size());
             for (std::size_t k = 0; k < media.size(); ++k) ft[k] = diffuse_transmittance(media[k].ior);
             ft_voxel.resize(count);
-            for (std::size_t v = 0; v < count; ++v) ft_voxel[v] = static_cast<float>(ft[voxel_media[v] >= 0 ? voxel_media[v] : 0]);
+            for (std::size_t v = 0; v < count; ++v)
+              ft_voxel[v] = static_cast<float>(ft[voxel_media[v] >= 0 ? voxel_media[v] : 0]);
           } else {
             std::vector<Medium> one{media[uniform_medium]};
             build_sigma(one, nullptr, density, spec, mask.data(), Ci, sigma.data());
@@ -302,7 +301,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
         double solve_ms = 0, radiance_ms = 0, seed_ms = 0, medium_gpu_ms = 0;
         for (int c = 0; c < Ci; ++c) {
           tg = Clock::now();
-          detail::seeds_gl(gl, accum, count, Ci, c, S, params.cutoff, dist, norm_of(uniform_medium, c), norm_voxel.get());
+          detail::seeds_gl(gl, accum, count, Ci, c, S, params.cutoff, dist, norm_of(uniform_medium, c),
+                           norm_voxel.get());
           glFinish();
           seed_ms += ms_since(tg);
           tg = Clock::now();
@@ -329,8 +329,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
           glFinish();
           medium_gpu_ms += ms_since(tg);
           tg = Clock::now();
-          detail::relax_paths(gl, state, dm, params.connectivity, params.cutoff, dist, half_cost,
-                              0.5 + 0.4 * c / Ci, 0.5 + 0.4 * (c + 1) / Ci);
+          detail::relax_paths(gl, state, dm, params.connectivity, params.cutoff, dist, half_cost, 0.5 + 0.4 * c / Ci,
+                              0.5 + 0.4 * (c + 1) / Ci);
           glFinish();
           solve_ms += ms_since(tg);
           tg = Clock::now();

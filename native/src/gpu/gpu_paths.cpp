@@ -12,8 +12,8 @@
 namespace lucent::gpu {
 namespace detail {
 
-int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectivity, float cutoff,
-                const Buffer& dist, const Buffer& half_cost, double progress_lo, double progress_hi) {
+int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectivity, float cutoff, const Buffer& dist,
+                const Buffer& half_cost, double progress_lo, double progress_hi) {
   using shared::PathsParams;
   const int T = LUCENT_TILE;
   PathsParams p{};
@@ -113,8 +113,8 @@ void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, co
           }
           dist.upload(d.data(), count * 4);
           half_cost.upload(h.data(), count * 4);
-          detail::relax_paths(gl, state, dm, params.connectivity, cutoff, dist, half_cost,
-                              double(c) / channels, double(c + 1) / channels);
+          detail::relax_paths(gl, state, dm, params.connectivity, cutoff, dist, half_cost, double(c) / channels,
+                              double(c + 1) / channels);
           dist.download(d.data(), count * 4);
           gl.check_gl("shortest_paths readback");
           for (std::size_t v = 0; v < count; ++v) out[v * channels + c] = d[v];

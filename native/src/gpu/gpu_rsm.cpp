@@ -52,10 +52,37 @@ void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, co
     if (texels * 4 > static_cast<std::size_t>(gl.limits().max_ssbo_block_bytes))
       throw BudgetExceeded("gpu: an RSM view of " + std::to_string(texels) +
                            " texels exceeds GL_MAX_SHADER_STORAGE_BLOCK_SIZE");
-    const double dp[31] = {v.o.x, v.o.y, v.o.z, v.e1.x, v.e1.y, v.e1.z, v.e2.x, v.e2.y, v.e2.z, v.d.x, v.d.y,
-                           v.d.z, v.x0, v.y0, v.dx, v.dy, v.flux.x, v.flux.y, v.flux.z, v.axis.x, v.axis.y,
-                           v.axis.z, v.cos_half, v.smooth, spec.origin.x, spec.origin.y, spec.origin.z,
-                           spec.voxel_size, 1.0 / (pitch * pitch) / (double(factor) * factor), S, eta};
+    const double dp[31] = {v.o.x,
+                           v.o.y,
+                           v.o.z,
+                           v.e1.x,
+                           v.e1.y,
+                           v.e1.z,
+                           v.e2.x,
+                           v.e2.y,
+                           v.e2.z,
+                           v.d.x,
+                           v.d.y,
+                           v.d.z,
+                           v.x0,
+                           v.y0,
+                           v.dx,
+                           v.dy,
+                           v.flux.x,
+                           v.flux.y,
+                           v.flux.z,
+                           v.axis.x,
+                           v.axis.y,
+                           v.axis.z,
+                           v.cos_half,
+                           v.smooth,
+                           spec.origin.x,
+                           spec.origin.y,
+                           spec.origin.z,
+                           spec.voxel_size,
+                           1.0 / (pitch * pitch) / (double(factor) * factor),
+                           S,
+                           eta};
     Buffer doubles(sizeof dp, dp), depth(texels * 4), winner(texels * 4);
     depth.clear_uint(0xffffffffu);
     winner.clear_uint(0xffffffffu);
@@ -119,8 +146,8 @@ void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, co
   }
 }
 
-void seeds_gl(GlContext& gl, const Accum& accum, std::size_t count, int channels, int channel, double S,
-              float cutoff, const Buffer& dist, double norm, const Buffer* norm_voxel) {
+void seeds_gl(GlContext& gl, const Accum& accum, std::size_t count, int channels, int channel, double S, float cutoff,
+              const Buffer& dist, double norm, const Buffer* norm_voxel) {
   shared::SeedParams p{};
   p.count = static_cast<std::uint32_t>(count);
   p.channels = channels;

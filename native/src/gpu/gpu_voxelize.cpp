@@ -183,7 +183,8 @@ SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest ins
   validate_mesh(mesh);
   InsideTest mode;
   bool closed;
-  if (!detail::gpu_voxelizable(mesh, spec, inside, mode, closed)) return lucent::voxelize_on(mesh, spec, inside, interrupter);
+  if (!detail::gpu_voxelizable(mesh, spec, inside, mode, closed))
+    return lucent::voxelize_on(mesh, spec, inside, interrupter);
   // The CPU's own grid checks (dims, origin, voxel size) and its messages.
   if (spec.dims.x < 1 || spec.dims.y < 1 || spec.dims.z < 1 || spec.dims.x > 65536 || spec.dims.y > 65536 ||
       spec.dims.z > 65536 || !(spec.voxel_size > 0) || !std::isfinite(spec.voxel_size))
