@@ -13,9 +13,12 @@ BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-
 
 DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev \
   libopenexr-dev libopenvdb-dev libboost-iostreams-dev libgtest-dev libegl-dev libgl-dev libgles-dev libomp-dev \
-  python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib
+  python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib \
+  clang-format nodejs npm xz-utils
 
-.PHONY: deps build native addon test test-native test-python test-blender demo bench clean
+RUFF_WASM   := @astral-sh/ruff-wasm-nodejs@0.17.4
+
+.PHONY: deps build native addon lint test test-native test-python test-blender demo bench clean
 
 deps:
 	@missing=$$(dpkg-query -W -f='$${Package} $${Status}\n' $(DEB_PACKAGES) 2>/dev/null | \
@@ -41,6 +44,14 @@ addon: native
 	@rm -f $(BUILD)/addon/lucent/README.md
 	@cp $(NATIVE)/lucent_native*.so $(BUILD)/addon/lucent/
 	@cd $(BUILD)/addon && rm -f ../lucent.zip && zip -qr ../lucent.zip lucent
+
+# ruff (ruff.toml) and clang-format (.clang-format); tools/lint.py says which ruff it runs.
+lint: $(BUILD)/tools/node_modules/@astral-sh/ruff-wasm-nodejs/package.json
+	@$(PYTHON) tools/lint.py
+
+$(BUILD)/tools/node_modules/@astral-sh/ruff-wasm-nodejs/package.json:
+	@command -v ruff >/dev/null || npm install --silent --no-audit --no-fund --prefix $(BUILD)/tools $(RUFF_WASM)
+	@mkdir -p $(dir $@) && touch $@
 
 test: deps build test-native test-python test-blender
 

@@ -69,7 +69,23 @@ if(LUCENT_TESTS)
   add_executable(lucent_tests ${LUCENT_TEST_SOURCES})
   target_link_libraries(lucent_tests PRIVATE lucent_core lucent_io lucent_gpu GTest::gtest GTest::gtest_main
                         OpenEXR::OpenEXR OpenVDB::openvdb)
-  target_compile_definitions(lucent_tests PRIVATE LUCENT_MESH_DIR="${LUCENT_ROOT}/../shared/meshes"
+  # The real meshes the tests read ship with the repository, xz-compressed (tests/data/meshes); they
+  # are unpacked into the build tree, so a fresh clone needs nothing beside it.
+  find_program(XZ_EXECUTABLE xz REQUIRED)
+  file(GLOB LUCENT_TEST_MESHES_XZ CONFIGURE_DEPENDS ${LUCENT_ROOT}/tests/data/meshes/*.ply.xz)
+  set(LUCENT_TEST_MESH_DIR ${CMAKE_CURRENT_BINARY_DIR}/test_meshes)
+  set(LUCENT_TEST_MESHES)
+  foreach(packed ${LUCENT_TEST_MESHES_XZ})
+    get_filename_component(name ${packed} NAME_WLE)
+    add_custom_command(OUTPUT ${LUCENT_TEST_MESH_DIR}/${name}
+                       COMMAND ${CMAKE_COMMAND} -E make_directory ${LUCENT_TEST_MESH_DIR}
+                       COMMAND ${XZ_EXECUTABLE} -dc ${packed} > ${LUCENT_TEST_MESH_DIR}/${name}
+                       DEPENDS ${packed} COMMENT "Unpacking test mesh ${name}")
+    list(APPEND LUCENT_TEST_MESHES ${LUCENT_TEST_MESH_DIR}/${name})
+  endforeach()
+  add_custom_target(lucent_test_meshes ALL DEPENDS ${LUCENT_TEST_MESHES})
+  add_dependencies(lucent_tests lucent_test_meshes)
+  target_compile_definitions(lucent_tests PRIVATE LUCENT_MESH_DIR="${LUCENT_TEST_MESH_DIR}"
                              $<$<BOOL:${LUCENT_FPE_TESTS}>:LUCENT_FPE_TESTS>)
   include(GoogleTest)
   gtest_discover_tests(lucent_tests DISCOVERY_TIMEOUT 60)

@@ -1,4 +1,5 @@
-// Small meshes for the C++ tests: built analytically or read from ../shared/meshes.
+// Small meshes for the C++ tests: built analytically, or the real meshes of tests/data/meshes
+// (unpacked into the build tree by CMake: LUCENT_MESH_DIR).
 #pragma once
 
 #include <cmath>
@@ -98,7 +99,7 @@ inline double enclosed_volume(const TestMesh& m) {
   return std::abs(v);
 }
 
-// Binary little-endian PLY as in ../shared/meshes (float xyz; uchar count + int indices).
+// Binary little-endian PLY as in tests/data/meshes (float xyz; uchar count + int indices).
 inline bool read_ply(const std::string& path, TestMesh& m) {
   std::ifstream f(path, std::ios::binary);
   if (!f) return false;

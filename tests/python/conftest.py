@@ -2,11 +2,13 @@
 
 ln: the lucent_native module, imported from $LUCENT_BUILD/native (what `make build` makes) or from
 $LUCENT_BUILD itself (a private CMake build directory such as build/<name>). LUCENT_BUILD defaults to
-build. mesh_dir: ../shared/meshes next to the repository. read_ply (also the fixture `ply`): path ->
+build. mesh_dir: a folder with the real meshes of tests/data/meshes (xz-compressed in the repository,
+unpacked once per session), so a fresh clone needs nothing beside it. read_ply (also the fixture `ply`): path ->
 (V float32 (N,3), F int32 (T,3)). ROOT and _native_dir() are imported by some test modules.
 """
 import glob
 import importlib
+import lzma
 import os
 import sys
 
@@ -35,12 +37,19 @@ def ln():
     return importlib.import_module('lucent_native')
 
 
+MESH_DATA = os.path.join(ROOT, 'tests', 'data', 'meshes')
+
+
 @pytest.fixture(scope='session')
-def mesh_dir():
-    d = os.path.normpath(os.path.join(ROOT, '..', 'shared', 'meshes'))
-    if not os.path.isdir(d):
-        pytest.skip(f'test meshes not found at {d}')
-    return d
+def mesh_dir(tmp_path_factory):
+    packed = sorted(glob.glob(os.path.join(MESH_DATA, '*.ply.xz')))
+    if not packed:
+        raise RuntimeError(f'no test meshes in {MESH_DATA}')
+    d = tmp_path_factory.mktemp('meshes')
+    for p in packed:
+        with lzma.open(p) as src:
+            (d / os.path.basename(p)[:-3]).write_bytes(src.read())
+    return str(d)
 
 
 def read_ply(path):
