@@ -1,7 +1,12 @@
 """Lucent: real-time heterogeneous translucency (Ozawa et al. 2016) on a native engine.
 
 Registration only: each module keeps a `classes` tuple; they register in order and unregister in
-reverse, then the handlers and the Scene/Object pointer properties go, leaving nothing behind."""
+reverse, then the handlers and the Scene/Object pointer properties go, leaving nothing behind.
+The cache playback handler registers before the live preview's, which skips frames it served.
+
+Only this file, registering, needs the Blender-side modules; the format layer (contract,
+materials, units, bridge, cache, export) imports no bpy. Outside Blender (tests/python) the add-on
+folder is imported as a bare package without running this file (tests/python/addon_package.py)."""
 
 bl_info = {
     "name": "Lucent Translucency",
@@ -15,45 +20,36 @@ bl_info = {
     "category": "Render",
 }
 
-if "bpy" in locals():  # F8 / script reload: re-import the submodules
+if "bpy" in locals():  # F8 / script reload: re-import the submodules, dependencies first
     import importlib
-    for _name in ("materials", "units", "bridge", "gather", "writeback", "properties", "preferences",
-                  "operators", "handlers", "panels", "cache", "export", "sequence"):
+    for _name in ("contract", "materials", "units", "bridge", "cache", "export", "fields", "media", "gather",
+                  "writeback", "preferences", "pipeline", "playback", "handlers", "properties", "operators",
+                  "sequence", "panels"):
         if _name in locals():
             importlib.reload(locals()[_name])
 
-import bpy  # noqa: E402
+import bpy
 
-from . import preferences, properties, operators, handlers, panels  # noqa: E402
+from . import handlers, operators, panels, playback, preferences, properties, sequence
 
-try:
-    from . import sequence  # noqa: E402  (the sequence bake, its caches and exports)
-except ImportError as _e:  # pragma: no cover - only while sequence.py is being written
-    sequence = None
-    print(f"lucent: sequence bake unavailable: {_e}")
-
-
-def _modules():
-    mods = [properties, preferences, operators]
-    if sequence is not None:
-        mods.append(sequence)
-    mods.append(panels)
-    return mods
+_MODULES = (properties, preferences, operators, sequence, panels)
 
 
 def _classes():
-    return [c for m in _modules() for c in getattr(m, "classes", ())]
+    return [c for m in _MODULES for c in m.classes]
 
 
 def register():
     for cls in _classes():
         bpy.utils.register_class(cls)
     properties.register_pointers()
+    playback.register()
     handlers.register()
 
 
 def unregister():
     handlers.unregister()
+    playback.unregister()
     properties.unregister_pointers()
     for cls in reversed(_classes()):
         bpy.utils.unregister_class(cls)

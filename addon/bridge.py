@@ -1,15 +1,19 @@
-"""The only module that imports the native engine (lucent_native, next to __init__.py).
+"""The only module that imports the native engine (lucent_native, next to __init__.py). No bpy.
 
-It turns a gathered job (plain numpy arrays and dicts, see gather.py) into one engine call and maps
-the engine's errors onto the add-on's: BridgeError (a message for the user) and Cancelled.
-Worker threads may call bake(); nothing here touches bpy."""
+bake() turns one contract.BakeJob and its contract.BakeSettings into exactly one engine call, and
+maps the engine's errors onto the add-on's: BridgeError (a message for the user) and Cancelled.
+Worker threads may call bake()."""
 
 import importlib
 import os
+import re
 import sys
 
 _MODULE = None
-_IMPORT_ERROR = None
+
+# Light and medium dict keys that are the add-on's own (for messages), not the engine's.
+_LIGHT_EXTRA = ('name',)
+_MEDIUM_EXTRA = ('name',)
 
 
 class BridgeError(RuntimeError):
@@ -21,7 +25,7 @@ class Cancelled(Exception):
 
 
 def _load():
-    global _MODULE, _IMPORT_ERROR
+    global _MODULE
     if _MODULE is not None:
         return _MODULE
     here = os.path.dirname(os.path.abspath(__file__))
@@ -31,7 +35,6 @@ def _load():
         else:  # imported as a plain module (tests outside Blender)
             _MODULE = importlib.import_module('lucent_native')
     except ImportError as e:
-        _IMPORT_ERROR = e
         raise BridgeError(
             f"the Lucent engine (lucent_native.cpython-{sys.version_info.major}{sys.version_info.minor}-*.so) "
             f"is missing or does not load from {here}: {e}. Build it with 'make build' and install "
@@ -49,35 +52,64 @@ def available():
 
 
 def native():
-    """The engine module itself (for callers that need more than bake, e.g. write_vdb)."""
+    """The engine module itself (for callers that need more than bake, e.g. write_vdb, read_vdb)."""
     return _load()
 
 
-def bake(job, settings, progress=None, return_volume=False):
-    """One engine bake of one gathered object.
+def params(settings):
+    """ln.BakeParams of a contract.BakeSettings (field for field)."""
+    m = _load()
+    return m.BakeParams(**settings.as_dict())
 
-    job: dict from gather.gather_object with 'vertices' (V,3) float32 metres, 'triangles' (T,3)
-      int32, 'points' (P,3) float32, 'media' list of dicts, 'triangle_media' (T,) int32 or None,
-      'lights' list of dicts.
-    settings: dict with resolution, rsm_factor, connectivity, backend, model, threads, memory_budget
-      (bytes or None).
+
+def _lights(m, lights):
+    return [m.Light(**{k: v for k, v in d.items() if k not in _LIGHT_EXTRA}) for d in lights]
+
+
+def _media(m, media):
+    return [m.Medium(**{k: v for k, v in d.items() if k not in _MEDIUM_EXTRA}) for d in media]
+
+
+def medium_source(spec):
+    """ln.MediumSource of a contract.MediumSpec (None stays None)."""
+    if spec is None:
+        return None
+    m = _load()
+    kw = {'kind': spec.kind, 'strength': float(spec.strength), 'inclusions': list(spec.inclusions)}
+    if spec.kind in ('WORLD_GRID', 'REST_FIELD'):
+        kw.update(data=spec.data, index_to_world=spec.index_to_world, background=float(spec.background))
+    if spec.kind == 'REST_FIELD':
+        kw['rest_vertices'] = spec.rest_vertices
+    if spec.kind == 'VERTEX_FIELD':
+        kw['values'] = spec.values
+    return m.MediumSource(**kw)
+
+
+def _name_inclusions(message, names):
+    """The engine names an inclusion by its index; the user knows it by its object's name."""
+    def sub(match):
+        i = int(match.group(1))
+        return f"inclusion '{names[i]}'" if 0 <= i < len(names) else match.group(0)
+    return re.sub(r"inclusion (\d+)", sub, message)
+
+
+def bake(job, settings, progress=None):
+    """One engine bake of one gathered object: ln.bake(...) once.
+
+    job: contract.BakeJob with vertices, triangles, points, media, triangle_media, lights and
+    medium (a MediumSpec or None). settings: contract.BakeSettings (validated where it was made).
     progress: callable(fraction) -> bool, True cancels.
-    Returns the engine's result dict ('radiance' (P,3) float32, 'times', 'grid', ...).
+    Returns the engine's result dict ('radiance' (P,C) float32, 'times', 'grid', and with
+    settings.return_volume 'volume' and 'paths').
     Raises Cancelled, or BridgeError with the engine's message."""
     m = _load()
-    kwargs = dict(
-        media=job['media'], points=job['points'], triangle_media=job.get('triangle_media'),
-        resolution=int(settings.get('resolution', 64)), rsm_factor=int(settings.get('rsm_factor', 2)),
-        connectivity=int(settings.get('connectivity', 26)), channels=3,
-        model=settings.get('model', 'paper'), backend=settings.get('backend', 'cpu'),
-        return_volume=bool(return_volume), threads=int(settings.get('threads', 0)), progress=progress)
-    if settings.get('memory_budget'):
-        kwargs['memory_budget'] = float(settings['memory_budget'])
-    for key in ('density', 'density_origin', 'density_voxel_size', 'cutoff'):
-        if job.get(key) is not None:
-            kwargs[key] = job[key]
+    names = job.medium.inclusion_names if job.medium is not None else []
     try:
-        return m.bake(job['vertices'], job['triangles'], job['lights'], **kwargs)
+        if not hasattr(m, 'MediumSource'):  # INTERIM until the engine's [api] commit lands
+            return _bake_interim(m, job, settings, progress)
+        return m.bake(job.vertices, job.triangles, _lights(m, job.lights), _media(m, job.media), params(settings),
+                      points=job.points, triangle_media=job.triangle_media, medium=medium_source(job.medium),
+                      progress=progress)
     except m.Cancelled as e:
         raise Cancelled(str(e)) from e
     except KeyboardInterrupt as e:
@@ -85,5 +117,49 @@ def bake(job, settings, progress=None, return_volume=False):
     except MemoryError as e:
         raise BridgeError(f"not enough memory for this bake ({e}); lower the resolution or raise the memory "
                           f"budget in the add-on preferences") from e
-    except (ValueError, OSError, RuntimeError) as e:
-        raise BridgeError(str(e)) from e
+    except (ValueError, TypeError, OSError, RuntimeError) as e:
+        raise BridgeError(_name_inclusions(str(e), names)) from e
+
+
+# INTERIM (removed when the engine's ln.MediumSource lands): the engine of today takes a density on
+# its own grid, so evaluate the MediumSpec here as media.py used to.
+def _bake_interim(m, job, settings, progress):
+    s = settings
+    kw = dict(media=job.media, points=job.points, triangle_media=job.triangle_media, resolution=s.resolution,
+              margin=s.margin, rsm_factor=s.rsm_factor, connectivity=s.connectivity, cutoff=s.cutoff,
+              channels=s.channels, model=s.model.lower(), backend=s.backend.lower(), return_volume=s.return_volume,
+              threads=s.threads, memory_budget=float(s.memory_budget), progress=progress)
+    if s.voxel_size:
+        kw['voxel_size'] = s.voxel_size
+    spec = job.medium
+    if spec is not None:
+        import numpy as np
+        V, T = job.vertices, job.triangles
+        g = m.voxelize(V, T, resolution=s.resolution, memory_budget=float(s.memory_budget))
+        mask = g.solid | g.surface
+        dens = None
+        if spec.kind == 'REST_FIELD':
+            coords = m.material_coords(V, T, spec.rest_vertices, g.origin, g.voxel_size, mask)['coords']
+            vals = m.sample_grid(spec.data, spec.index_to_world, coords[mask], background=spec.background)
+        elif spec.kind == 'WORLD_GRID':
+            vals = m.sample_grid(spec.data, spec.index_to_world, g.origin + (np.argwhere(mask) + 0.5) * g.voxel_size,
+                                 background=spec.background)
+        if spec.kind in ('REST_FIELD', 'WORLD_GRID'):
+            dens = np.ones(g.shape + vals.shape[1:], np.float32)
+            dens[mask] = vals
+        elif spec.kind == 'VERTEX_FIELD':
+            dens = m.carry_vertex_field(V, T, spec.values, g.origin, g.voxel_size, mask, outside=1.0)
+        else:
+            dens = np.ones(g.shape, np.float32)
+        dens = np.maximum(dens, 0.0) * np.float32(spec.strength)
+        for i, (Vi, Ti, ratio) in enumerate(spec.inclusions):
+            try:
+                gi = m.voxelize_on(Vi, Ti, g.origin, g.voxel_size, g.shape, require_closed=True)
+            except ValueError as e:
+                raise ValueError(f"inclusion {i}: {e}") from e
+            if dens.ndim == 3:
+                dens = np.repeat(dens[..., None], 3, axis=3)
+            dens[gi.solid & mask] = ratio
+        kw.update(density=np.ascontiguousarray(dens, np.float32), density_origin=np.asarray(g.origin, np.float64),
+                  density_voxel_size=float(g.voxel_size))
+    return m.bake(job.vertices, job.triangles, job.lights, **kw)

@@ -12,13 +12,13 @@ import math
 import bpy
 from mathutils import Vector
 
-from . import writeback
+from . import fields, writeback
 
 FRAMES = 24
 # Radius (m) times Subsurface: scattering distances of about 0.30, 0.17 and 0.09 m on a 2.7 m wide
 # head, so EEVEE's own screen-space subsurface blurs only a little while the calibrated model
 # (docs/model.md) lets red light through the thin parts: ears, jaw, silhouette. Marble veins come
-# from a Geometry Nodes field in the rest pose (addon/media.py), so they bend with her.
+# from a Geometry Nodes field in the rest pose (addon/fields.py, media.py), so they bend with her.
 SUBSURFACE = 0.6
 RADIUS = (0.5, 0.28, 0.15)
 
@@ -115,8 +115,7 @@ def build_scene(context=None, frames=FRAMES, preview=True):
     scene.view_settings.view_transform = "Filmic"
     scene.view_settings.look = "Medium High Contrast"
 
-    from . import media
-    media.setup_marble_demo(suz)  # enables Lucent on her with a marble-vein density field
+    fields.setup_marble_demo(suz)  # enables Lucent on her with a marble-vein density field
     suz.lucent.enabled = True
     if preview:
         # The add-on's preview node group: the material's shader plus the baked attribute as emission.

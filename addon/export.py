@@ -3,7 +3,8 @@
 File names end in the frame number (<name>_0001.vdb), which is how Blender's Volume and Image
 sequences find the frame. Every file is written to a temporary name and renamed into place.
 
-The UV rasterizer (rasterize_uv) is plain numpy; only write_exr_frame and the loaders need bpy.
+The file side of the exports: no bpy. The UV rasterizer (rasterize_uv) is plain numpy; the VDB and
+EXR writers are the engine's (through bridge.py).
 """
 
 import os
@@ -11,17 +12,7 @@ import tempfile
 
 import numpy as np
 
-from . import cache
-
-
-class ExportError(Exception):
-    pass
-
-
-def _native():
-    from . import sequence
-
-    return sequence.native()
+from . import bridge, cache
 
 
 def vdb_path(folder, obj_name, frame):
@@ -34,17 +25,12 @@ def exr_path(folder, obj_name, frame):
     return os.path.join(folder, "exr", s, f"{s}_{int(frame):04d}.exr")
 
 
-def check_available(vdb=False, exr=False):
-    """Writes a one-voxel VDB to a temporary folder so a missing writer fails before any bake."""
-    from .sequence import JobError, EXIT_USAGE
-
-    if vdb:
-        with tempfile.TemporaryDirectory() as d:
-            try:
-                _native().write_vdb(os.path.join(d, "probe.vdb"), {"radiance": np.zeros((1, 1, 1, 3), np.float32)},
-                                    (0.0, 0.0, 0.0), 1.0)
-            except Exception as e:
-                raise JobError(EXIT_USAGE, f"OpenVDB export is not available: {type(e).__name__}: {e}") from None
+def check_vdb_writer():
+    """Writes a one-voxel VDB to a temporary folder so a missing writer fails before any bake;
+    raises whatever the writer raises."""
+    with tempfile.TemporaryDirectory() as d:
+        bridge.native().write_vdb(os.path.join(d, "probe.vdb"), {"radiance": np.zeros((1, 1, 1, 3), np.float32)},
+                                  (0.0, 0.0, 0.0), 1.0)
 
 
 def write_vdb_frame(folder, obj_name, frame, volume, origin, voxel_size, solid=None):
@@ -62,7 +48,7 @@ def write_vdb_frame(folder, obj_name, frame, volume, origin, voxel_size, solid=N
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".vdb", dir=os.path.dirname(path))
     os.close(fd)
     try:
-        _native().write_vdb(tmp, grids, [float(x) for x in origin], float(voxel_size))
+        bridge.native().write_vdb(tmp, grids, [float(x) for x in origin], float(voxel_size))
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -138,25 +124,18 @@ def rasterize_uv(uv, triangles, values, size, pad=2):
 
 
 def write_exr_frame(folder, obj_name, frame, uv, triangles, radiance, size=256):
-    """Rasterizes the radiance into UV space and writes it as a float OpenEXR; returns the path."""
-    import bpy
-
+    """Rasterizes the radiance into UV space (rasterize_uv) and writes it as a float RGBA OpenEXR
+    with the engine's writer (row 0 at the bottom, as Blender loads it); returns the path."""
     path = exr_path(folder, obj_name, frame)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     rgba = rasterize_uv(uv, triangles, radiance, size)
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".exr", dir=os.path.dirname(path))
     os.close(fd)
-    img = bpy.data.images.new("lucent_exr_export", size, size, alpha=True, float_buffer=True, is_data=True)
     try:
-        img.pixels.foreach_set(rgba.ravel())
-        img.filepath_raw = tmp
-        img.file_format = "OPEN_EXR"
-        img.save()
+        bridge.native().write_exr(tmp, rgba)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    finally:
-        bpy.data.images.remove(img)
     return path

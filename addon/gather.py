@@ -14,18 +14,20 @@ Per enabled mesh object, each frame:
     through the topology-changing modifiers (docs/materials.md, "Modifiers").
   * media: one per material slot, converted by materials.py; triangle_media from the loop
     triangles' material_index.
+  * the medium source (media.py) and its inclusions, as a contract.MediumSpec of plain arrays.
   * lights: every visible light, converted by units.py.
+The result is a contract.BakeJob; the engine is not called here (bridge.py does that).
 """
 
 import hashlib
 import json
 import math
+import time
 
 import bpy
 import numpy as np
 
-from . import materials, units
-from . import media as media_sources
+from . import contract, materials, media, units
 
 # Modifiers that move vertices but keep their number and order: the attribute written on the
 # original mesh maps one to one onto their result.
@@ -41,6 +43,10 @@ PREVIEW_GROUP = 'Lucent Preview'
 
 class GatherError(ValueError):
     """The scene cannot be baked as it is (no lights, an empty mesh...): a message for the user."""
+
+
+class NoLightsError(GatherError):
+    """Nothing lights the objects to bake (the command line exits with its own code for it)."""
 
 
 def unit_scale(scene):
@@ -237,54 +243,86 @@ def scene_lights(scene, depsgraph, for_render=False):
 # ---------------------------------------------------------------------------------------------
 # Objects
 
-def enabled_objects(scene, view_layer=None):
+def enabled_objects(scene):
     """Mesh objects with Lucent enabled, in name order."""
     return sorted((ob for ob in scene.objects if ob.type == 'MESH' and ob.lucent.enabled), key=lambda o: o.name)
 
 
-def bake_settings(scene, ob=None, prefs=None):
-    """Engine settings for an object from the scene's quality and the object's override."""
+def bake_settings(scene, ob=None, prefs=None, overrides=None):
+    """The contract.BakeSettings of ob: the scene's quality, the object's resolution override, the
+    add-on preferences (threads, memory budget) and then overrides (None values ignored).
+    Validated: raises contract.ContractError naming a bad field."""
     s = scene.lucent
-    settings = {'resolution': s.resolution, 'rsm_factor': s.rsm_factor, 'connectivity': int(s.connectivity),
-                'backend': s.backend, 'model': s.model, 'threads': 0, 'memory_budget': None}
+    resolution = s.resolution
     if ob is not None and not ob.lucent.use_scene_quality:
-        settings['resolution'] = ob.lucent.resolution
+        resolution = ob.lucent.resolution
+    changes = {'resolution': resolution, 'rsm_factor': s.rsm_factor, 'connectivity': s.connectivity,
+               'backend': s.backend, 'model': s.model}
     if prefs:
-        settings['threads'] = int(prefs.get('threads', 0))
+        changes['threads'] = int(prefs.get('threads', 0))
         if prefs.get('memory_budget_mb'):
-            settings['memory_budget'] = float(prefs['memory_budget_mb']) * 1024.0 * 1024.0
-    return settings
+            changes['memory_budget'] = int(prefs['memory_budget_mb']) << 20
+    changes.update(overrides or {})
+    return contract.DEFAULTS.replace(**changes).validate()
 
 
 def input_hash(job, settings):
     """A digest of everything the bake depends on (for skip-when-unchanged and cache keys): the
-    evaluated geometry, materials, lights, settings, and how results map to the original vertices.
-    The sample points are not hashed: they are the evaluated vertices, or the deform-only
-    evaluation of the same object, both functions of what is hashed. That lets the live preview
-    decide "unchanged" before paying for the deform-only evaluation."""
+    evaluated geometry, materials, lights, the medium source's inputs (media.source_key), the
+    settings, and how results map to the original vertices. The sample points are not hashed: they
+    are the evaluated vertices, or the deform-only evaluation of the same object, both functions of
+    what is hashed. That lets the live preview decide "unchanged" before paying for the deform-only
+    evaluation or the medium."""
     h = hashlib.blake2b(digest_size=16)
-    h.update(f"{job.get('mapping')}:{job.get('num_points')}".encode())
+    h.update(f"{job.mapping}:{job.num_points}".encode())
     for key in ('vertices', 'triangles', 'triangle_media'):
-        a = job.get(key)
+        a = getattr(job, key)
         if a is not None:
             h.update(key.encode())
             h.update(str(a.shape).encode())
             h.update(np.ascontiguousarray(a).tobytes())
-    h.update(json.dumps([job['lights'], job['media'], settings], sort_keys=True, default=str).encode())
-    if job.get('medium_key') is not None:  # heterogeneous sources (media.source_key); absent: hash as before
-        h.update(json.dumps(job['medium_key'], sort_keys=True, default=str).encode())
+    h.update(json.dumps([job.lights, job.media, settings.as_dict()], sort_keys=True, default=str).encode())
+    if job.medium_key is not None:
+        h.update(json.dumps(job.medium_key, sort_keys=True, default=str).encode())
     return h.hexdigest()
 
 
+def _host_sigma(media_list):
+    return np.maximum(np.asarray(media_list[0]['sigma_t'], np.float64).reshape(-1)[:3] * np.ones(3), 1e-9)
+
+
+def _medium(job, ob, depsgraph, settings, version):
+    """job.medium: ob's medium source and inclusions as a MediumSpec (None when homogeneous)."""
+    t0 = time.perf_counter()
+    inclusions = media.inclusion_objects(ob)
+    spec, notes, cached = media.describe(ob, depsgraph, job.vertices, job.unit_scale, settings.resolution)
+    host = _host_sigma(job.media)
+    for o in inclusions:
+        Vi, Ti, _ = mesh_arrays(o.evaluated_get(depsgraph), job.unit_scale)
+        if len(Ti) == 0:
+            raise GatherError(f"inclusion '{o.name}' has no faces")
+        medium, _ = material_medium(o.active_material, version, job.unit_scale, o.lucent.density_scale)
+        ratio = np.asarray(medium['sigma_t'], np.float64).reshape(-1) * np.ones(3) / host
+        spec.inclusions.append((Vi, Ti, ratio.astype(np.float32)))
+        spec.inclusion_names.append(o.name)
+    job.notes.extend(notes)
+    job.medium = None if spec.kind == 'NONE' and not spec.inclusions else spec
+    job.medium_cached = cached
+    job.medium_source_ms = 1000.0 * (time.perf_counter() - t0)
+
+
 def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None, for_render=False,
-                  known_hash=None):
-    """Everything one bake of ob needs, as plain data. lights: the scene's light dicts (gathered once
-    per frame by the caller, or here). known_hash: the input hash of the result ob already holds;
-    if the inputs still hash to it, the job comes back with 'unchanged': True and no points
-    (the costly part is skipped). Raises GatherError when there is nothing to bake."""
+                  known_hash=None, hash_only=False):
+    """Everything one bake of ob needs, as a contract.BakeJob. settings: ob's BakeSettings
+    (default: bake_settings(scene, ob)). lights: the scene's light dicts (gathered once per frame by the caller, or
+    here). known_hash: the input hash of the result ob already holds; if the inputs still hash to
+    it, the job comes back unchanged=True with no points and no medium (the costly parts are
+    skipped); hash_only does the same whatever the hash (cache playback needs only the key).
+    Raises GatherError when there is nothing to bake or a medium source cannot be used."""
     if ob.type != 'MESH':
         raise GatherError(f"'{ob.name}' is not a mesh")
     version = tuple(bpy.app.version) if version is None else version
+    settings = bake_settings(scene, ob) if settings is None else settings
     scale = unit_scale(scene)
     notes = []
     if lights is None:
@@ -295,35 +333,32 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     if len(tris) == 0:
         raise GatherError(f"'{ob.name}' has no faces after its modifiers")
     n_orig = len(ob.data.vertices)
-    mapping = 'evaluated' if len(verts) == n_orig else 'deform-only'
-    media, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
+    media_list, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
     notes.extend(mn)
     tri_media = None
-    if len(media) > 1:
-        tri_media = np.clip(mat_index, 0, len(media) - 1).astype(np.int32)
-    job = {'object': ob.name, 'mesh': ob.data.name, 'vertices': verts, 'triangles': tris, 'points': None,
-           'triangle_media': tri_media, 'media': media, 'lights': lights, 'notes': notes, 'mapping': mapping,
-           'num_points': n_orig, 'unit_scale': scale}
-    job['medium_key'] = media_sources.source_key(ob, depsgraph)
-    if settings is not None:
-        job['hash'] = input_hash(job, settings)
-        if known_hash is not None and job['hash'] == known_hash:
-            job['unchanged'] = True
-            return job
-    # Heterogeneous medium sources (media.py): job['density'] on the bake grid, job['medium_source_ms'].
+    if len(media_list) > 1:
+        tri_media = np.clip(mat_index, 0, len(media_list) - 1).astype(np.int32)
+    job = contract.BakeJob(
+        object=ob.name, mesh=ob.data.name, vertices=verts, triangles=tris, triangle_media=tri_media,
+        media=media_list, lights=lights, notes=notes, mapping='evaluated' if len(verts) == n_orig else 'deform-only',
+        num_points=n_orig, unit_scale=scale, settings=settings, medium_key=media.source_key(ob, depsgraph))
+    job.hash = input_hash(job, settings)
+    if hash_only or (known_hash is not None and job.hash == known_hash):
+        job.unchanged = True
+        return job
     try:
-        media_sources.apply(job, ob, depsgraph, settings if settings is not None else bake_settings(scene, ob))
-    except media_sources.MediaError as e:
+        _medium(job, ob, depsgraph, settings, version)
+    except media.MediaError as e:
         raise GatherError(str(e)) from e
-    if mapping == 'evaluated':
-        job['points'] = verts
+    if job.mapping == 'evaluated':
+        job.points = verts
     else:
         points = deform_only_points(ob, depsgraph, scale)
         if points is None:
             raise GatherError(
                 f"'{ob.name}': its modifiers change the vertex count ({n_orig} -> {len(verts)}) and even the "
                 f"deform-only evaluation does not keep it; apply the modifiers or bake a mesh without them")
-        job['points'] = points
+        job.points = points
         notes.append(f"'{ob.name}': modifiers change the topology ({n_orig} -> {len(verts)} vertices); baked at the "
                      f"original vertices, the modifiers interpolate the result")
     return job

@@ -15,7 +15,7 @@ import time
 import bpy
 from bpy.app.handlers import persistent
 
-from . import bridge, cache, gather, operators, preferences, properties, writeback
+from . import bridge, contract, gather, pipeline, playback, preferences, writeback
 
 
 class _State:
@@ -68,26 +68,19 @@ def step(scene, depsgraph, reason='update', now=None, force=False):
         prefs = preferences.get()
         draft = reason == 'frame' and scene.lucent.playback_draft and _playing()
         try:
-            jobs, fr = operators.gather_jobs(scene, depsgraph, objects, prefs=prefs,
-                                             overrides=properties.PRESETS['DRAFT'] if draft else None,
-                                             known_hashes=None if force else state.hashes)
+            fr = pipeline.bake_frame(scene, depsgraph, objects, prefs=prefs,
+                                     overrides=contract.PRESETS['DRAFT'] if draft else None,
+                                     known_hashes=None if force else state.hashes)
         except gather.GatherError as e:
             scene.lucent.last_message = str(e)
             return _log(reason, 'failed')
-        changed = [j for j in jobs if not j.get('unchanged')]
-        if not changed:
-            return _log(reason, 'skipped')
-        try:
-            operators.bake_jobs(changed, fr)
         except bridge.Cancelled:
             return _log(reason, 'failed')
-        t1 = time.perf_counter()
-        operators.write_results(scene, fr)
-        for j in changed:
-            if fr.status.get(j['object']) == 'baked':
-                state.hashes[j['object']] = j['hash']
-        fr.addon_ms = 1000.0 * (time.perf_counter() - t1)
-        operators.record(scene, fr)
+        if not fr.changed:
+            return _log(reason, 'skipped')  # every job came back unchanged
+        for name, job in fr.jobs.items():
+            if fr.status.get(name) == 'baked':
+                state.hashes[name] = job.hash
         state.last_bake = now if now_given else time.perf_counter()
         return _log(reason, 'baked' if fr.baked else 'failed')
     finally:
@@ -132,9 +125,9 @@ def _guarded(scene, depsgraph, reason):
 
 @persistent
 def on_frame_change_post(scene, depsgraph=None):
-    # Cache playback's handler is registered first (with the sequence operator), so a frame it
-    # served entirely from the cache is not baked again here.
-    if scene.lucent.live_preview and not cache.served_from_cache(scene):
+    # Cache playback's handler is registered first (__init__.register), so a frame it served
+    # entirely from the cache is not baked again here.
+    if scene.lucent.live_preview and not playback.served_from_cache(scene):
         _guarded(scene, depsgraph, 'frame')
 
 

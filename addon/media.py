@@ -1,69 +1,55 @@
-"""Heterogeneous media sources (issue 5): Blender data -> a per-voxel density multiplier on the
-bake's own grid, passed to the engine as job['density'] (docs/media.md).
+"""Heterogeneous media sources (issue 5; docs/media.md): Blender data -> a contract.MediumSpec,
+plain arrays that the engine evaluates on the bake's own grid (bridge.py passes it as
+ln.MediumSource). Nothing here voxelizes or samples: the engine does that once per frame.
 
 Sources (Object > Lucent > Medium, `ob.lucent.medium_source`):
   * VOLUME: a float (or vector) grid of a Volume object, read natively with OpenVDB (Blender 3.4 has
     no Python voxel access): the file itself, or for an evaluated Volume (Mesh to Volume, other
-    modifiers, packed data) `grids.save()` to a temporary file first. Sampled at each voxel's rest-pose
-    material point, through inv(mesh.matrix_world) @ volume.matrix_world @ the grid's transform, so
-    a Volume object parented to the mesh follows its object motion and the rest pose follows its
-    deformation.
+    modifiers, packed data) `grids.save()` to a temporary file first. A REST_FIELD: the engine
+    samples it at each voxel's rest-pose material point, through inv(mesh.matrix_world) @
+    volume.matrix_world @ the grid's transform, so a Volume object parented to the mesh follows
+    its object motion and the rest pose follows its deformation.
   * FIELD: a Geometry Nodes group whose first non-geometry output is the density (float, or a
     vector/colour for RGB). It is evaluated once on a lattice over the rest mesh (Position = the
     mesh's rest-pose Object coordinates, in Blender units: the same as Texture Coordinate > Object
-    in a Cycles volume shader on the undeformed mesh), cached, and trilinearly sampled at each
-    voxel's material point every frame.
-  * ATTRIBUTE: a point-domain float or colour attribute of the mesh ("painted"), carried inward:
-    surface voxels take the barycentric value of their nearest triangle, interior voxels that of
-    their nearest surface voxel. It rides on the deformed mesh, so it follows deformation by itself.
-  * ARRAY: a numpy array registered from Python with set_array() (world metres grid).
+    in a Cycles volume shader on the undeformed mesh) and cached; a REST_FIELD like VOLUME.
+  * ATTRIBUTE: a point-domain float or colour attribute of the mesh ("painted"), a VERTEX_FIELD
+    that the engine carries inward: surface voxels take the barycentric value of their nearest
+    triangle, interior voxels that of their nearest surface voxel. It rides on the deformed mesh.
+  * ARRAY: a numpy array registered from Python with set_array() (a WORLD_GRID in world metres).
 Inclusions (`ob.lucent.medium_inclusions`, a collection of closed meshes, evaluated so they deform
-with their own modifiers): voxelized on the bake grid; inside them the density is the ratio of the
-inclusion material's extinction to the host's (per channel), i.e. another material.
+with their own modifiers) are read by gather.py into the spec: inside them the density is the
+ratio of the inclusion material's extinction to the host's (per channel), i.e. another material.
 
 Rest pose: the original mesh's undeformed vertices (the shape keys' reference key if any), in
-object space, placed with the object's current matrix_world. Every medium voxel maps through its
-nearest deformed surface triangle's affine frame (edges + unit normal) to a rest point
-(lucent_native.material_coords), then back to rest object space, so veins move with the surface.
+object space, placed with the object's current matrix_world and scaled to metres. The engine maps
+every medium voxel through its nearest deformed surface triangle's affine frame (edges + unit
+normal) to a rest point, so veins move with the surface.
 
-Cost: the sampled density is cached by a digest of every input (geometry, rest pose, grid and the
-source's settings and data); FIELD also caches its rest-space lattice, which does not change while
-the deformation plays. job['medium_source_ms'] is this module's time per object and frame, and
-job['medium_cached'] says whether the cache answered.
+Cost: the slow reads (a field lattice evaluated by Geometry Nodes, a VDB grid read) are cached by a
+digest of their inputs, so an unchanged source costs a digest per frame. BakeJob.medium_source_ms
+is this module's time per object and frame, BakeJob.medium_cached whether the cache answered.
 """
 
 import hashlib
 import json
 import os
 import tempfile
-import time
 from collections import OrderedDict
 
 import bpy
 import numpy as np
 
-SOURCES = (
-    ('NONE', "Homogeneous", "One medium per material slot, no density field"),
-    ('VOLUME', "Volume Object", "A grid of a Volume object (imported VDB or Mesh to Volume), in its object space"),
-    ('FIELD', "Geometry Nodes Field", "A node group's field at the rest-pose Object coordinates"),
-    ('ATTRIBUTE', "Painted Attribute", "A point attribute of the mesh, carried inward from the surface"),
-    ('ARRAY', "Python Array", "A numpy array given with lucent.media.set_array()"),
-)
+from . import bridge, contract, fields
+from .fields import MediaError
 
-FIELD_ATTRIBUTE = 'lucent_field'
 _CACHE_SIZE = 8
-_cache = OrderedDict()        # digest -> density array (on the bake grid)
-_field_cache = OrderedDict()  # digest -> (lattice data, index_to_object (4,4))
-_arrays = {}                  # object name -> (array, origin, voxel_size)
-
-
-class MediaError(ValueError):
-    """A medium source cannot be used as set up: a message for the user."""
+_cache = OrderedDict()  # digest -> a source's data (field lattice, VDB grid), in its own space
+_arrays = {}            # object name -> (array, origin, voxel_size)
 
 
 def clear_cache():
     _cache.clear()
-    _field_cache.clear()
 
 
 def set_array(object_name, array, origin, voxel_size):
@@ -139,7 +125,8 @@ def rest_vertices(ob):
     return co.reshape(-1, 3)
 
 
-def _inclusion_objects(ob):
+def inclusion_objects(ob):
+    """The closed meshes of ob's inclusion collection, in name order (ob itself left out)."""
     coll = ob.lucent.medium_inclusions
     if coll is None:
         return []
@@ -164,11 +151,11 @@ def source_key(ob, depsgraph):
         key['attribute'] = s.medium_attribute
         a = ob.data.attributes.get(s.medium_attribute)
         if a is not None and a.domain == 'POINT':
-            key['attribute_data'] = _digest(_read_attribute(a, len(ob.data.vertices))[0])
+            key['attribute_data'] = _digest(fields.read_attribute(a, len(ob.data.vertices))[0])
     elif s.medium_source == 'ARRAY':
         arr = _arrays.get(ob.name)
         key['array'] = None if arr is None else _digest(arr[0], arr[1], arr[2])
-    inc = _inclusion_objects(ob)
+    inc = inclusion_objects(ob)
     if inc:
         key['inclusions'] = [(o.name, _matrix(o.evaluated_get(depsgraph).matrix_world).tolist(),
                               [m.name for m in o.modifiers],
@@ -178,29 +165,9 @@ def source_key(ob, depsgraph):
     return key
 
 
+
 # ---------------------------------------------------------------------------------------------
 # Sources
-
-def _read_attribute(attr, n):
-    """(values (n,) or (n,3) float32, channels) of a point attribute."""
-    if attr.data_type == 'FLOAT':
-        v = np.empty(n, np.float32)
-        attr.data.foreach_get('value', v)
-        return v, 1
-    if attr.data_type in ('FLOAT_COLOR', 'BYTE_COLOR'):
-        v = np.empty(n * 4, np.float32)
-        attr.data.foreach_get('color', v)
-        return np.ascontiguousarray(v.reshape(-1, 4)[:, :3]), 3
-    if attr.data_type == 'FLOAT_VECTOR':
-        v = np.empty(n * 3, np.float32)
-        attr.data.foreach_get('vector', v)
-        return v.reshape(-1, 3), 3
-    if attr.data_type in ('INT', 'BOOLEAN', 'INT8'):
-        v = np.empty(n, np.int32 if attr.data_type != 'BOOLEAN' else bool)
-        attr.data.foreach_get('value', v)
-        return v.astype(np.float32), 1
-    raise MediaError(f"attribute '{attr.name}' has type {attr.data_type}; use a float, colour or vector attribute")
-
 
 def attribute_values(ob, depsgraph, name, num_vertices):
     """Per-vertex values of point attribute `name` on ob's evaluated mesh (num_vertices rows)."""
@@ -219,16 +186,15 @@ def attribute_values(ob, depsgraph, name, num_vertices):
         if len(me.vertices) != num_vertices:
             raise MediaError(f"'{ob.name}': the evaluated mesh has {len(me.vertices)} vertices, the baked one "
                              f"{num_vertices}")
-        return _read_attribute(attr, num_vertices)
+        return fields.read_attribute(attr, num_vertices)
     finally:
         oe.to_mesh_clear()
 
 
 def volume_grid(vol, depsgraph, grid_name):
-    """read_vdb() of a Volume object's grid: (dict from lucent_native.read_vdb, notes). The file
+    """read_vdb() of a Volume object's grid: the dict from lucent_native.read_vdb. The file
     is read directly when the object has no modifiers and its data is an unpacked single file;
     otherwise the evaluated grids are saved to a temporary file first."""
-    from . import bridge
     ln = bridge.native()
     data = vol.data
     path = bpy.path.abspath(data.filepath) if data.filepath else ''
@@ -257,285 +223,123 @@ def volume_grid(vol, depsgraph, grid_name):
             os.remove(tmp)
 
 
-def _field_tree(user_group, channels):
-    """A wrapper Geometry Nodes tree: Geometry -> Store Named Attribute(lucent_field, POINT,
-    value = the user group's first non-geometry output) -> Geometry."""
-    tree = bpy.data.node_groups.new('.lucent_field_eval', 'GeometryNodeTree')
-    tree.inputs.new('NodeSocketGeometry', 'Geometry')
-    tree.outputs.new('NodeSocketGeometry', 'Geometry')
-    gin = tree.nodes.new('NodeGroupInput')
-    gout = tree.nodes.new('NodeGroupOutput')
-    grp = tree.nodes.new('GeometryNodeGroup')
-    grp.node_tree = user_group
-    store = tree.nodes.new('GeometryNodeStoreNamedAttribute')
-    store.data_type = 'FLOAT' if channels == 1 else 'FLOAT_VECTOR'
-    store.domain = 'POINT'
-    store.inputs['Name'].default_value = FIELD_ATTRIBUTE
-    want = 'VALUE' if channels == 1 else 'VECTOR'
-    value_in = next(s for s in store.inputs if s.name == 'Value' and s.type == want and s.enabled)
-    out = next(s for s in grp.outputs if s.type != 'GEOMETRY')
-    tree.links.new(gin.outputs[0], store.inputs['Geometry'])
-    tree.links.new(out, value_in)
-    tree.links.new(store.outputs['Geometry'], gout.inputs[0])
-    return tree
-
-
-def evaluate_field(user_group, points):
-    """Evaluates a Geometry Nodes field group at points (N,3) (Position = these points): returns
-    (values (N,) or (N,3) float32, channels). Builds a temporary point mesh and object with a
-    Geometry Nodes modifier, evaluates it in a private view layer depsgraph, then removes them."""
-    if user_group is None or user_group.bl_idname != 'GeometryNodeTree':
-        raise MediaError("the Geometry Nodes Field source needs a Geometry Nodes group")
-    outs = [s for s in user_group.outputs if s.bl_socket_idname != 'NodeSocketGeometry']
-    if not outs:
-        raise MediaError(f"node group '{user_group.name}' has no field output (add a Float output named Density)")
-    channels = 1 if outs[0].bl_socket_idname in ('NodeSocketFloat', 'NodeSocketFloatFactor', 'NodeSocketInt') else 3
-    pts = np.ascontiguousarray(points, np.float32).reshape(-1, 3)
-    me = bpy.data.meshes.new('.lucent_field_points')
-    me.vertices.add(len(pts))
-    me.vertices.foreach_set('co', pts.ravel())
-    me.update()
-    ob = bpy.data.objects.new('.lucent_field_points', me)
-    scene = bpy.context.scene
-    scene.collection.objects.link(ob)
-    tree = _field_tree(user_group, channels)
-    try:
-        mod = ob.modifiers.new('Lucent Field', 'NODES')
-        mod.node_group = tree
-        dg = bpy.context.evaluated_depsgraph_get()
-        dg.update()
-        oe = ob.evaluated_get(dg)
-        em = oe.to_mesh()
-        try:
-            attr = em.attributes.get(FIELD_ATTRIBUTE)
-            if attr is None or len(em.vertices) != len(pts):
-                raise MediaError(f"node group '{user_group.name}' did not produce a value per point "
-                                 f"(it must not change the geometry)")
-            vals, _ = _read_attribute(attr, len(pts))
-        finally:
-            oe.to_mesh_clear()
-    finally:
-        bpy.data.objects.remove(ob)
-        bpy.data.meshes.remove(me)
-        bpy.data.node_groups.remove(tree)
-    if not np.isfinite(vals).all():
-        raise MediaError(f"node group '{user_group.name}' produced NaN or infinite values")
-    return vals, channels
-
-
-def field_lattice(user_group, rest, resolution):
-    """(data (nx,ny,nz[,3]), index_to_object (4,4)): the field on a lattice of points over the
-    rest mesh's bounds (two samples of margin), cached by the group's signature and the rest pose."""
-    key = _digest('field', _tree_signature(user_group), rest, int(resolution))
-    hit = _field_cache.get(key)
-    if hit is not None:
-        _field_cache.move_to_end(key)
-        return hit, True
-    lo, hi = rest.min(0).astype(np.float64), rest.max(0).astype(np.float64)
-    h = float((hi - lo).max()) / max(int(resolution), 4)
-    if not h > 0:
-        raise MediaError("the rest mesh has no extent")
-    # Two samples of margin on every side: margin voxels of the bake grid (outside the mesh) map
-    # to rest points up to about a voxel and a half outside the rest bounds.
-    lo -= 2 * h
-    dims = np.maximum(np.floor((hi + 2 * h - lo) / h + 1e-6).astype(int) + 1, 2)
-    axes = [lo[a] + np.arange(dims[a]) * h for a in range(3)]  # lattice points = sample positions
-    P = np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, 3)
-    vals, ch = evaluate_field(user_group, P)
-    data = vals.reshape(tuple(dims) + ((3,) if ch == 3 else ()))
-    M = np.diag([h, h, h, 1.0])
-    M[:3, 3] = lo
-    out = (np.ascontiguousarray(data, np.float32), M)
-    _put(_field_cache, key, out)
-    return out, False
-
-
-# ---------------------------------------------------------------------------------------------
-# The density of one job
-
-def _host_sigma(job):
-    return np.maximum(np.asarray(job['media'][0]['sigma_t'], np.float64).reshape(-1)[:3] * np.ones(3), 1e-9)
-
-
-def density_for(job, ob, depsgraph, settings):
-    """Density (nx,ny,nz[,3]) float32 on the bake's grid, and the grid, for a gathered job
-    (gather.gather_object's dict). Returns (None, None, notes) for a homogeneous object."""
-    from . import bridge, gather
-    s = ob.lucent
-    notes = []
-    inc = _inclusion_objects(ob)
-    if s.medium_source == 'NONE' and not inc:
-        return None, None, notes
-    ln = bridge.native()
-    V, T = job['vertices'], job['triangles']
-    kw = {}
-    if settings.get('memory_budget'):
-        kw['memory_budget'] = float(settings['memory_budget'])
-    resolution = int(settings.get('resolution', 64))
-    rest = None
-    if s.medium_source in ('VOLUME', 'FIELD'):
-        rest = rest_vertices(ob)
-        if len(rest) != len(V):
-            # Topology-changing modifiers: no one-to-one rest pose; use the evaluated mesh in object
-            # space (the field then swims with deformation).
-            inv = np.linalg.inv(_matrix(ob.matrix_world))
-            scale = float(job.get('unit_scale', 1.0))
-            rest = ((V.astype(np.float64) / scale) @ inv[:3, :3].T + inv[:3, 3]).astype(np.float32)
-            notes.append(f"'{ob.name}': its modifiers change the vertex count, so the medium follows the evaluated "
-                         f"shape, not the rest pose")
-    # The grid is a function of (V, T, resolution), so the key needs no voxelization: a hit costs
-    # only the digest.
-    key = _digest('density', V, T, rest if rest is not None else 0, resolution,
-                  source_key(ob, depsgraph), _matrix(ob.matrix_world).tolist(), list(_host_sigma(job)))
+def _cached(key, make):
+    """(make() or the cached value for key, whether the cache answered)."""
     hit = _cache.get(key)
     if hit is not None:
         _cache.move_to_end(key)
-        return hit[0], hit[1], notes + ['cached']
-    g = ln.voxelize(V, T, resolution=resolution, **kw)
-    mask = g.solid | g.surface
-    shape = g.shape
-    dens = None
+        return hit, True
+    value = make()
+    _put(_cache, key, value)
+    return value, False
+
+
+def field_lattice(user_group, rest, resolution):
+    """((data (nx,ny,nz[,3]) float32, index_to_object (4,4)), cached): the field on a lattice of
+    points over the rest mesh's bounds (two samples of margin), cached by the group's signature,
+    the rest pose and the resolution (the lattice spacing is the rest extent / resolution)."""
+    def make():
+        lo, hi = rest.min(0).astype(np.float64), rest.max(0).astype(np.float64)
+        h = float((hi - lo).max()) / max(int(resolution), 4)
+        if not h > 0:
+            raise MediaError("the rest mesh has no extent")
+        # Two samples of margin on every side: margin voxels of the bake grid (outside the mesh)
+        # map to rest points up to about a voxel and a half outside the rest bounds.
+        lo -= 2 * h
+        dims = np.maximum(np.floor((hi + 2 * h - lo) / h + 1e-6).astype(int) + 1, 2)
+        axes = [lo[a] + np.arange(dims[a]) * h for a in range(3)]  # lattice points = sample positions
+        P = np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, 3)
+        vals, ch = fields.evaluate_field(user_group, P)
+        data = vals.reshape(tuple(dims) + ((3,) if ch == 3 else ()))
+        M = np.diag([h, h, h, 1.0])
+        M[:3, 3] = lo
+        return np.ascontiguousarray(data, np.float32), M
+    return _cached(_digest('field', _tree_signature(user_group), rest, int(resolution)), make)
+
+
+def _volume_key(vol, depsgraph, grid_name):
+    data = vol.data
+    path = bpy.path.abspath(data.filepath) if data.filepath else ''
+    stamp = os.path.getmtime(path) if path and os.path.isfile(path) else None
+    animated = data.is_sequence or bool(vol.modifiers)
+    return _digest('volume', vol.name, path, stamp, grid_name, [m.name for m in vol.modifiers],
+                   bpy.context.scene.frame_current if animated else 0, data.packed_file is not None)
+
+
+def _scale_matrix(scale):
+    return np.diag([scale, scale, scale, 1.0])
+
+
+def describe(ob, depsgraph, vertices, unit_scale, resolution):
+    """(MediumSpec, notes, cached) of ob's medium source for a bake of the evaluated mesh
+    vertices (V,3) float32 world metres; kind 'NONE' for a homogeneous object (gather.py adds
+    the inclusions). resolution: the bake's, which sets a FIELD lattice's spacing. Raises
+    MediaError for a source that cannot be used."""
+    try:
+        return _describe(ob, depsgraph, vertices, unit_scale, resolution)
+    except MediaError:
+        raise
+    except (bridge.BridgeError, OSError, ValueError) as e:
+        raise MediaError(f"'{ob.name}': {e}") from e
+
+
+def _describe(ob, depsgraph, V, scale, resolution):
+    s = ob.lucent
+    notes = []
+    spec = contract.MediumSpec(strength=float(s.medium_strength))
+    if s.medium_source == 'NONE':
+        return spec, notes, False
+    M = _matrix(ob.matrix_world)
     if s.medium_source in ('VOLUME', 'FIELD'):
-        # The rest pose placed with the object's current transform (world metres, as V): the frames
-        # then differ by the deformation only, and the result goes back to rest object space.
-        M = _matrix(ob.matrix_world)
-        scale = float(job.get('unit_scale', 1.0))
-        rest_world = ((rest.astype(np.float64) @ M[:3, :3].T + M[:3, 3]) * scale).astype(np.float32)
-        coords = ln.material_coords(V, T, rest_world, g.origin, g.voxel_size, mask)['coords']
-        Minv = np.linalg.inv(M)
-        pts = (coords[mask].astype(np.float64) / scale) @ Minv[:3, :3].T + Minv[:3, 3]
-        if s.medium_source == 'VOLUME':
-            if s.medium_volume is None or s.medium_volume.type != 'VOLUME':
-                raise MediaError(f"'{ob.name}': choose a Volume object for the Volume source")
-            vol = s.medium_volume
-            grid = volume_grid(vol, depsgraph, s.medium_grid)
-            to_obj = (np.linalg.inv(_matrix(ob.matrix_world)) @ _matrix(vol.evaluated_get(depsgraph).matrix_world)
-                      @ grid['index_to_local'])
-            vals = ln.sample_grid(grid['data'], to_obj, pts, background=float(grid['background']))
+        rest = rest_vertices(ob)
+        if len(rest) == len(V):
+            # The rest pose placed with the object's current transform (world metres, as V): the
+            # frames then differ by the deformation only.
+            rest_world = ((rest.astype(np.float64) @ M[:3, :3].T + M[:3, 3]) * scale).astype(np.float32)
         else:
-            (data, M), _ = field_lattice(s.medium_field, rest, int(settings.get('resolution', 64)))
-            vals = ln.sample_grid(data, M, pts, background=0.0)
-        C = 1 if vals.ndim == 1 else 3
-        dens = np.ones(shape + ((3,) if C == 3 else ()), np.float32)
-        dens[mask] = vals
-    elif s.medium_source == 'ATTRIBUTE':
-        vals, C = attribute_values(ob, depsgraph, s.medium_attribute, len(V))
-        dens = ln.carry_vertex_field(V, T, vals, g.origin, g.voxel_size, mask, outside=1.0)
-    elif s.medium_source == 'ARRAY':
+            # Topology-changing modifiers: no one-to-one rest pose; use the evaluated mesh (the
+            # field then swims with deformation), in object space for the lattice.
+            inv = np.linalg.inv(M)
+            rest = ((V.astype(np.float64) / scale) @ inv[:3, :3].T + inv[:3, 3]).astype(np.float32)
+            rest_world = np.ascontiguousarray(V, np.float32)
+            notes.append(f"'{ob.name}': its modifiers change the vertex count, so the medium follows the evaluated "
+                         f"shape, not the rest pose")
+        spec.kind = 'REST_FIELD'
+        spec.rest_vertices = rest_world
+        if s.medium_source == 'VOLUME':
+            vol = s.medium_volume
+            if vol is None or vol.type != 'VOLUME':
+                raise MediaError(f"'{ob.name}': choose a Volume object for the Volume source")
+            grid, cached = _cached(_volume_key(vol, depsgraph, s.medium_grid),
+                                   lambda: volume_grid(vol, depsgraph, s.medium_grid))
+            spec.data = grid['data']
+            # Grid index -> the Volume's object space -> world -> metres. The rest world space is
+            # the mesh's current placement, so a Volume parented to the mesh moves with it.
+            spec.index_to_world = (_scale_matrix(scale) @ _matrix(vol.evaluated_get(depsgraph).matrix_world)
+                                   @ np.asarray(grid['index_to_local'], np.float64))
+            spec.background = float(grid['background'])
+        else:
+            (data, lattice), cached = field_lattice(s.medium_field, rest, resolution)
+            spec.data = data
+            spec.index_to_world = _scale_matrix(scale) @ M @ lattice
+            spec.background = 0.0
+        return spec, notes, cached
+    if s.medium_source == 'ATTRIBUTE':
+        vals, _ = attribute_values(ob, depsgraph, s.medium_attribute, len(V))
+        spec.kind = 'VERTEX_FIELD'
+        spec.values = np.ascontiguousarray(vals, np.float32)
+        return spec, notes, False
+    if s.medium_source == 'ARRAY':
         arr = _arrays.get(ob.name)
         if arr is None:
             raise MediaError(f"'{ob.name}': no array was given (lucent.media.set_array('{ob.name}', ...))")
         a, origin, h = arr
-        # A world grid: sample it at the bake grid's voxel centres (the engine would do the same).
-        M = np.diag([h, h, h, 1.0])
-        M[:3, 3] = origin + 0.5 * h
-        idx = np.argwhere(mask)
-        vals = ln.sample_grid(a[..., 0] if a.ndim == 4 and a.shape[3] == 1 else a, M,
-                              g.origin + (idx + 0.5) * g.voxel_size, background=1.0)
-        dens = np.ones(shape + (vals.shape[1:] if vals.ndim == 2 else ()), np.float32)
-        dens[mask] = vals
-    if dens is None:
-        dens = np.ones(shape, np.float32)
-    dens = np.maximum(dens, 0.0) * np.float32(s.medium_strength)
-    if inc:
-        host = _host_sigma(job)
-        scale = float(job.get('unit_scale', 1.0))
-        for o in inc:
-            oe = o.evaluated_get(depsgraph)
-            Vi, Ti, _ = gather.mesh_arrays(oe, scale)
-            if len(Ti) == 0:
-                raise MediaError(f"inclusion '{o.name}' has no faces")
-            try:
-                gi = ln.voxelize_on(Vi, Ti, g.origin, g.voxel_size, shape, require_closed=True)
-            except ValueError as e:
-                raise MediaError(f"inclusion '{o.name}': {e}") from e
-            medium, _ = gather.material_medium(o.active_material, tuple(bpy.app.version), scale,
-                                               o.lucent.density_scale)
-            ratio = (np.asarray(medium['sigma_t'], np.float64).reshape(-1) * np.ones(3) / host).astype(np.float32)
-            if dens.ndim == 3:
-                dens = np.repeat(dens[..., None], 3, axis=3)
-            dens[gi.solid & mask] = ratio
-    dens = np.ascontiguousarray(dens, np.float32)
-    _put(_cache, key, (dens, g))
-    return dens, g, notes
-
-
-def apply(job, ob, depsgraph, settings):
-    """Adds the density of ob's medium sources to a gathered job (in place): 'density',
-    'density_origin', 'density_voxel_size', plus 'medium_source_ms' and 'medium_cached'. Raises
-    MediaError for a source that cannot be used. gather.gather_object calls it (and turns
-    MediaError into GatherError), so every bake path (operator, live preview, sequence, CLI) has it."""
-    t0 = time.perf_counter()
-    from . import bridge
-    try:
-        dens, g, notes = density_for(job, ob, depsgraph, settings)
-    except (bridge.BridgeError, OSError) as e:
-        raise MediaError(f"'{ob.name}': {e}") from e
-    except ValueError as e:
-        if isinstance(e, MediaError):
-            raise
-        raise MediaError(f"'{ob.name}': {e}") from e
-    job['medium_cached'] = 'cached' in notes
-    job['notes'].extend(n for n in notes if n != 'cached')
-    if dens is not None:
-        job['density'] = dens
-        job['density_origin'] = np.asarray(g.origin, np.float64)
-        job['density_voxel_size'] = float(g.voxel_size)
-    job['medium_source_ms'] = 1000.0 * (time.perf_counter() - t0)
-    return job
-
-
-# ---------------------------------------------------------------------------------------------
-# Demo and reference helpers: a marble-vein field shared by the demo and the Cycles reference.
-
-def marble_field_group(name="Lucent Marble Veins", scale=2.0, distortion=6.0, low=0.3, high=3.0):
-    """A Geometry Nodes field group: Position -> Wave Texture (bands along X, distorted) -> Map
-    Range [0,1] -> [low, high] -> Density. marble_shader_nodes() builds the same chain in a shader."""
-    tree = bpy.data.node_groups.get(name)
-    if tree is not None:
-        return tree
-    tree = bpy.data.node_groups.new(name, 'GeometryNodeTree')
-    tree.outputs.new('NodeSocketFloat', 'Density')
-    pos = tree.nodes.new('GeometryNodeInputPosition')
-    wave = tree.nodes.new('ShaderNodeTexWave')
-    _set_wave(wave, scale, distortion)
-    rng = tree.nodes.new('ShaderNodeMapRange')
-    rng.inputs['To Min'].default_value = low
-    rng.inputs['To Max'].default_value = high
-    out = tree.nodes.new('NodeGroupOutput')
-    tree.links.new(pos.outputs['Position'], wave.inputs['Vector'])
-    tree.links.new(wave.outputs['Fac'], rng.inputs['Value'])
-    tree.links.new(rng.outputs['Result'], out.inputs['Density'])
-    return tree
-
-
-def _set_wave(wave, scale, distortion):
-    wave.wave_type = 'BANDS'
-    wave.bands_direction = 'X'
-    wave.wave_profile = 'SIN'
-    wave.inputs['Scale'].default_value = scale
-    wave.inputs['Distortion'].default_value = distortion
-    wave.inputs['Detail'].default_value = 2.0
-
-
-def marble_shader_nodes(tree, coord_socket, scale=2.0, distortion=6.0, low=0.3, high=3.0):
-    """The same chain in a shader tree from coord_socket (Texture Coordinate > Object): returns the
-    Map Range 'Result' socket (the density multiplier)."""
-    wave = tree.nodes.new('ShaderNodeTexWave')
-    _set_wave(wave, scale, distortion)
-    rng = tree.nodes.new('ShaderNodeMapRange')
-    rng.inputs['To Min'].default_value = low
-    rng.inputs['To Max'].default_value = high
-    tree.links.new(coord_socket, wave.inputs['Vector'])
-    tree.links.new(wave.outputs['Fac'], rng.inputs['Value'])
-    return rng.outputs['Result']
-
-
-def setup_marble_demo(ob):
-    """For `make demo`: gives ob (e.g. the demo Suzanne, deformed by an armature or a Simple Deform
-    bend) a marble-vein Geometry Nodes field as its medium source. Returns the field group."""
-    group = marble_field_group()
-    ob.lucent.enabled = True
-    ob.lucent.medium_source = 'FIELD'
-    ob.lucent.medium_field = group
-    return group
+        # Sample (i,j,k) sits at the centre of voxel (i,j,k) of the array's grid.
+        T = np.diag([h, h, h, 1.0])
+        T[:3, 3] = origin + 0.5 * h
+        spec.kind = 'WORLD_GRID'
+        spec.data = a[..., 0] if a.ndim == 4 and a.shape[3] == 1 else a
+        spec.index_to_world = T
+        spec.background = 1.0
+        return spec, notes, False
+    raise MediaError(f"'{ob.name}': unknown medium source {s.medium_source!r}")

@@ -3,7 +3,7 @@ backend, quality preset, bake buttons, the last frame's time per stage)."""
 
 import bpy
 
-from . import bridge, properties
+from . import bridge, contract
 
 
 class LUCENT_PT_object(bpy.types.Panel):
@@ -78,9 +78,7 @@ class LUCENT_PT_scene(bpy.types.Panel):
         layout.prop(s, "debounce")
         row = layout.row(align=True)
         row.operator("lucent.bake_frame", icon='RENDER_STILL')
-        # The sequence bake is registered by sequence.py when present.
-        if hasattr(bpy.types, "LUCENT_OT_bake_sequence"):
-            row.operator("lucent.bake_sequence", icon='RENDER_ANIMATION')
+        row.operator("lucent.bake_sequence", icon='RENDER_ANIMATION')
         if s.last_message:
             layout.label(text=s.last_message, icon='INFO')
 
@@ -98,9 +96,9 @@ class LUCENT_PT_scene_timings(bpy.types.Panel):
         s = context.scene.lucent
         col = self.layout.column(align=True)
         col.label(text=f"Frame {s.last_frame}")
-        for k in properties.STAGES + ('addon',):
+        for k in contract.STAGES + ('addon',):
             col.label(text=f"{k.capitalize():<10} {getattr(s, 'time_' + k):9.1f} ms")
-        # Heterogeneous media: the engine's medium stage plus the add-on's source evaluation.
+        # Heterogeneous media: the engine's medium stage plus the add-on's description of the source.
         col.label(text=f"Medium src {s.time_medium_source:9.1f} ms  (frame medium {s.time_medium + s.time_medium_source:.1f} ms)")
 
 

@@ -3,9 +3,12 @@
 import bpy
 from bpy.props import IntProperty, StringProperty
 
+from . import contract
+
 ADDON_ID = __package__ or 'lucent'
 
-DEFAULTS = {'threads': 0, 'cache_dir': '', 'memory_budget_mb': 2048}
+# Threads and memory budget default to the bake contract's (contract.DEFAULTS).
+DEFAULTS = {'threads': contract.DEFAULTS.threads, 'cache_dir': '', 'memory_budget_mb': contract.DEFAULTS.memory_budget >> 20}
 
 
 class LucentPreferences(bpy.types.AddonPreferences):
@@ -13,7 +16,7 @@ class LucentPreferences(bpy.types.AddonPreferences):
 
     threads: IntProperty(
         name="Threads", description="Engine threads (0: all cores); results never depend on it",
-        default=0, min=0, max=1024)
+        default=DEFAULTS['threads'], min=0, max=1024)
     cache_dir: StringProperty(
         name="Cache Folder", description="Where Bake Sequence caches its frames (empty: //lucent_cache/ next to the "
                                          ".blend, or a temporary folder while the file is unsaved)",
@@ -21,7 +24,7 @@ class LucentPreferences(bpy.types.AddonPreferences):
     memory_budget_mb: IntProperty(
         name="Memory Budget", description="Largest voxel grid the engine may allocate, in MiB; a larger one fails "
                                           "with an error instead of exhausting memory",
-        default=2048, min=64, max=1 << 20)
+        default=DEFAULTS['memory_budget_mb'], min=64, max=1 << 20)
 
     def draw(self, context):
         layout = self.layout

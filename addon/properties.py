@@ -1,29 +1,45 @@
 """Lucent's data on Blender IDs: Scene.lucent (frame settings, live preview, last timings) and
-Object.lucent (enable, quality). Registered by __init__.py; nothing here computes."""
+Object.lucent (enable, quality). Registered by __init__.py; nothing here computes.
+
+The bake settings' defaults, ranges and presets are contract.py's, spelled as Blender enums spell
+them (lower-case identifiers, connectivity as a string); gather.bake_settings turns them back."""
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
-# Presets trade speed for accuracy: grid resolution (voxels on the longest axis), RSM texels per voxel
-# and graph connectivity, with the calibrated model. The values come from the fidelity sweep
-# (docs/fidelity.md): RSM factor 3 and 26-connectivity bought no measurable accuracy over 2 and 18 on
-# its scenes, so Final spends its time on resolution instead.
-PRESETS = {
-    'DRAFT': {'resolution': 32, 'rsm_factor': 1, 'connectivity': '6', 'model': 'calibrated'},
-    'PREVIEW': {'resolution': 64, 'rsm_factor': 2, 'connectivity': '18', 'model': 'calibrated'},
-    'FINAL': {'resolution': 128, 'rsm_factor': 2, 'connectivity': '18', 'model': 'calibrated'},
-}
+from . import contract, handlers
 
-STAGES = ('voxelize', 'medium', 'rsm', 'inject', 'solve', 'radiance', 'sample', 'total')
+D = contract.DEFAULTS
+RESOLUTION_MIN, RESOLUTION_MAX = contract.LIMITS['resolution']
+RSM_MIN, RSM_MAX = contract.LIMITS['rsm_factor']
+
+
+def _ui_values(values):
+    """Contract values -> this module's property values."""
+    out = dict(values)
+    if 'connectivity' in out:
+        out['connectivity'] = str(out['connectivity'])
+    for k in ('model', 'backend'):
+        if k in out:
+            out[k] = out[k].lower()
+    return out
+
+
+# The quality presets: contract.PRESETS in the UI's spelling.
+PRESETS = {name: _ui_values(values) for name, values in contract.PRESETS.items()}
 
 
 def _apply_preset(self, context):
-    values = PRESETS.get(self.preset)
+    name = self.preset
+    values = PRESETS.get(name)
     if values is None:
         return
     for key, value in values.items():
         if getattr(self, key) != value:
             setattr(self, key, value)
+    # Each value set above ran _mark_custom while the others still held the old preset's values,
+    # which marked the settings custom: the preset holds now, so name it again (raw, no update).
+    self['preset'] = self.bl_rna.properties['preset'].enum_items[name].value
 
 
 def _mark_custom(self, context):
@@ -35,7 +51,6 @@ def _mark_custom(self, context):
 
 
 def _live_preview_update(self, context):
-    from . import handlers
     handlers.live_preview_changed(context.scene if context else None, self.live_preview)
 
 
@@ -50,7 +65,7 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
         description="Where the engine runs the bake: every stage (voxelize, RSM, seeds, solve, radiance, sampling)",
         items=[('cpu', "CPU", "Multi-threaded C++ solver"),
                ('gpu', "GPU", "GLSL compute in the engine's own GL context (falls back with an error if unavailable)")],
-        default='cpu')
+        default=D.backend.lower())
     preset: EnumProperty(
         name="Quality",
         description="Trade speed for accuracy: grid resolution, RSM density and graph connectivity",
@@ -61,21 +76,21 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
         default='PREVIEW', update=_apply_preset)
     resolution: IntProperty(
         name="Resolution", description="Voxels along the longest side of each object's grid",
-        default=64, min=8, max=1024, soft_max=256, update=_mark_custom)
+        default=D.resolution, min=RESOLUTION_MIN, max=RESOLUTION_MAX, soft_max=256, update=_mark_custom)
     rsm_factor: IntProperty(
         name="RSM Factor", description="Reflective shadow map texels per voxel along each axis",
-        default=2, min=1, max=16, soft_max=4, update=_mark_custom)
+        default=D.rsm_factor, min=RSM_MIN, max=RSM_MAX, soft_max=4, update=_mark_custom)
     connectivity: EnumProperty(
         name="Connectivity", description="Neighbours of each voxel in the shortest-path graph",
         items=[('6', "6", "Faces only: fastest, paths follow the axes"),
                ('18', "18", "Faces and edges"),
                ('26', "26", "Faces, edges and corners: the paper's graph")],
-        default='18', update=_mark_custom)
+        default=str(D.connectivity), update=_mark_custom)
     model: EnumProperty(
         name="Model", description="Radiance model of the engine",
         items=[('paper', "Paper", "Ozawa et al. 2016 Eqs. 1-3 as published"),
                ('calibrated', "Calibrated", "Edge cost and normalization fitted to Cycles (docs/model.md)")],
-        default='calibrated', update=_mark_custom)
+        default=D.model.lower(), update=_mark_custom)
     playback_draft: BoolProperty(
         name="Draft During Playback", description="While the animation plays, the live preview bakes with the "
                                                   "Draft quality so playback stays interactive; the next edit or "
@@ -104,7 +119,8 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     time_sample: FloatProperty(name="Sample", description="Sampling the volume at the vertices (ms)", default=0.0)
     time_total: FloatProperty(name="Total", description="The whole engine call (ms)", default=0.0)
     time_medium_source: FloatProperty(
-        name="Medium Sources", description="Evaluating the heterogeneous medium sources in the add-on (ms)", default=0.0)
+        name="Medium Sources", description="Describing the medium sources in the add-on: field lattices, VDB reads (ms)",
+        default=0.0)
     time_addon: FloatProperty(name="Add-on", description="Gathering and writing back in Blender (ms)", default=0.0)
 
 
@@ -116,7 +132,7 @@ class LucentObjectSettings(bpy.types.PropertyGroup):
         default=True)
     resolution: IntProperty(
         name="Resolution", description="Voxels along this object's longest side (when not using the scene quality)",
-        default=64, min=8, max=1024, soft_max=256)
+        default=D.resolution, min=RESOLUTION_MIN, max=RESOLUTION_MAX, soft_max=256)
     density_scale: FloatProperty(
         name="Density", description="Multiplier of the material's extinction for this object",
         default=1.0, min=0.0, soft_max=10.0)

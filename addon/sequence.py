@@ -2,24 +2,22 @@
 
 The work lives in SequenceJob, a step function with no UI: prepare() checks everything that can
 fail before any frame is baked (objects, lights, settings, writable folders), step() bakes one
-frame, cancel() and finish() put the scene back. LUCENT_OT_bake_sequence is a thin modal shell
-around it (progress bar, status text, Esc cancels between frames or inside the engine via its
-progress callback); execute(), which is what runs in `blender -b` and from the CLI, drives the
-same steps synchronously. Tests call the step function directly.
-
-The add-on core owns gather, bridge and writeback; this module reaches them only through the small
-functions of the "hooks" section below (plus attach_uvs, the UVs the EXR export needs).
+frame through the frame pipeline (pipeline.bake_frame: gather -> engine, with the cache files and
+exports written as each object's result comes back), cancel() and finish() put the scene back.
+LUCENT_OT_bake_sequence is a thin modal shell around it (progress bar, status text, Esc cancels
+between frames or inside the engine via its progress callback); execute(), which is what runs in
+`blender -b` and from the CLI, drives the same steps synchronously. Tests call the step function
+directly.
 """
 
 import os
 import time
 
-import numpy as np
-
 import bpy
+import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
-from . import cache, export
+from . import bridge, cache, contract, export, gather, pipeline, playback, preferences
 
 
 class JobError(Exception):
@@ -40,41 +38,12 @@ EXIT_CANCELLED = 7      # cancelled (Esc, Ctrl-C)
 EXIT_INTERNAL = 10      # anything else
 
 
-# ---------------------------------------------------------------------------------------------
-# Hooks into the add-on core: gather (inputs), bridge (engine), writeback (attribute).
-
-from . import bridge, gather, writeback  # noqa: E402
-
-
-def native():
-    """The lucent_native module (through bridge, the only module that imports it)."""
-    return bridge.native()
-
-
-def enabled_objects(scene):
-    return gather.enabled_objects(scene)
-
-
-def gather_lights(scene, depsgraph):
-    """The scene's lights for the render (hide_render counts), as engine dicts; and notes."""
-    return gather.scene_lights(scene, depsgraph, for_render=True)
-
-
-def gather_object(scene, depsgraph, ob, lights, settings):
-    """gather.gather_object plus the UVs the EXR export needs.
-
-    Adds 'uv': float32 (T,3,2) per corner of 'uv_triangles' (T,3), vertex ids into 'points', or
-    None when the mesh has no UV map. Raises gather.GatherError.
-    """
-    job = gather.gather_object(ob, scene, depsgraph, lights=lights, settings=settings, for_render=True)
-    job["uv"], job["uv_triangles"] = None, None
-    return job
-
-
-def attach_uvs(job, ob, depsgraph):
-    """Fills job['uv'] and job['uv_triangles'] from the mesh whose vertices are job's points:
-    the evaluated mesh, or the original one where gather baked at the deform-only points."""
-    if job.get("mapping") == "evaluated":
+def attach_uvs(mapping, ob, depsgraph):
+    """(uv (T,3,2) float32 per corner of uv_triangles, uv_triangles (T,3) vertex ids into a job's
+    points), or (None, None) when the mesh has no UV map: from the mesh whose vertices are the
+    points, the evaluated mesh (mapping 'evaluated'), or the original one where gather baked at the
+    deform-only points."""
+    if mapping == "evaluated":
         owner = ob.evaluated_get(depsgraph)
         me = owner.to_mesh()
     else:
@@ -84,129 +53,46 @@ def attach_uvs(job, ob, depsgraph):
         nt = len(me.loop_triangles)
         layer = me.uv_layers.active
         if layer is None or nt == 0:
-            return job
+            return None, None
         uv = np.empty(len(layer.data) * 2, np.float32)
         layer.data.foreach_get("uv", uv)
         loops = np.empty(nt * 3, np.int32)
         me.loop_triangles.foreach_get("loops", loops)
         verts = np.empty(nt * 3, np.int32)
         me.loop_triangles.foreach_get("vertices", verts)
-        job["uv"] = uv.reshape(-1, 2)[loops.reshape(-1, 3)]
-        job["uv_triangles"] = verts.reshape(-1, 3)
+        return uv.reshape(-1, 2)[loops.reshape(-1, 3)], verts.reshape(-1, 3)
     finally:
         if owner is not None:
             owner.to_mesh_clear()
-    return job
 
 
 def bake_settings(context, ob, overrides=None):
     """gather.bake_settings with the add-on preferences, then overrides. Raises JobError(EXIT_USAGE)."""
-    s = gather.bake_settings(context.scene, ob, cache.preferences(context))
-    for k, v in (overrides or {}).items():
-        if v is not None:
-            s[k] = v
-    validate_settings(s)
-    return s
-
-
-def validate_settings(s):
-    """Raises JobError(EXIT_USAGE) for settings the engine would refuse, before any bake runs."""
-    def bad(msg):
-        raise JobError(EXIT_USAGE, f"bad settings: {msg}")
-    r = s.get("resolution")
-    if not isinstance(r, (int, np.integer)) or not 4 <= int(r) <= 2048:
-        bad(f"resolution must be an integer in [4, 2048], got {r!r}")
-    if s.get("backend") not in ("cpu", "gpu"):
-        bad(f"backend must be 'cpu' or 'gpu', got {s.get('backend')!r}")
-    if s.get("connectivity") not in (6, 18, 26):
-        bad(f"connectivity must be 6, 18 or 26, got {s.get('connectivity')!r}")
-    if not isinstance(s.get("rsm_factor"), (int, np.integer)) or not 1 <= s["rsm_factor"] <= 16:
-        bad(f"rsm_factor must be an integer in [1, 16], got {s.get('rsm_factor')!r}")
-    if s.get("model") not in ("paper", "calibrated"):
-        bad(f"model must be 'paper' or 'calibrated', got {s.get('model')!r}")
-
-
-def bake_native(job, settings, return_volume=False, progress=None):
-    """Runs the engine on one gathered object (bridge.bake). Returns the engine's dict."""
     try:
-        return bridge.bake(job, settings, progress=progress, return_volume=return_volume)
-    except bridge.Cancelled as e:
-        raise JobError(EXIT_CANCELLED, f"cancelled: {e}") from None
-
-
-def write_radiance(ob, radiance):
-    """writeback.write_radiance onto ob's mesh; False (nothing written) when the counts differ."""
-    try:
-        writeback.write_radiance(ob.data, radiance)
-    except writeback.WritebackError:
-        return False
-    return True
+        return gather.bake_settings(context.scene, ob, preferences.get(context), overrides)
+    except contract.ContractError as e:
+        raise JobError(EXIT_USAGE, f"bad settings: {e}") from None
 
 
 class _LivePreviewOff:
-    """Turns the core's live preview off while the job moves the frame (it would rebake each frame)."""
-
-    NAMES = ("live_preview", "use_live_preview", "live")
+    """Turns the live preview off while the job moves the frame (it would rebake each frame)."""
 
     def __init__(self, scene):
-        self.settings = getattr(scene, "lucent", None)
-        self.saved = {}
+        self.settings = scene.lucent
+        self.saved = None
 
     def __enter__(self):
-        # Raw ID-property writes: the property's update callback (which registers the live
-        # handlers) must not run for a change that is undone when the job ends.
-        for n in self.NAMES:
-            if self.settings is not None and isinstance(getattr(self.settings, n, None), bool):
-                self.saved[n] = getattr(self.settings, n)
-                self.settings[n] = False
-        cache._state["busy"] = True
+        # A raw ID-property write: the property's update callback (which switches the preview
+        # shader) must not run for a change that is undone when the job ends.
+        self.saved = self.settings.live_preview
+        self.settings["live_preview"] = False
+        playback._state["busy"] = True
         return self
 
     def __exit__(self, *exc):
-        for n, v in self.saved.items():
-            self.settings[n] = v
-        cache._state["busy"] = False
+        self.settings["live_preview"] = self.saved
+        playback._state["busy"] = False
         return False
-
-
-def input_key(job, settings):
-    """The cache key of one object's bake: gather.input_hash (geometry, lights, media, settings)
-    salted with the engine's version and the cache format."""
-    try:
-        version = native().__version__
-    except Exception:
-        version = "?"
-    base = job.get("hash") or gather.input_hash(job, settings)
-    return cache.input_hash(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int32),
-                            {"gather": base, "engine": version})
-
-
-# ---------------------------------------------------------------------------------------------
-# Playback (called by cache.on_frame_change_post).
-
-def apply_cache(context, scene, depsgraph, root, frame, objects=None):
-    """Writes the cached radiance of frame onto each object; returns {object name: status}.
-
-    status is cache.lookup's ('hit', 'stale', 'topology', 'missing', 'corrupt'), 'mismatch' when
-    the attribute could not be written, or 'error: ...' when the object cannot be gathered.
-    """
-    report = {}
-    obs = objects if objects is not None else enabled_objects(scene)
-    if not obs:
-        return report
-    lights, _ = gather_lights(scene, depsgraph)
-    for ob in obs:
-        try:
-            settings = bake_settings(context, ob, cache.scene_overrides(scene))
-            job = gather_object(scene, depsgraph, ob, lights, settings)
-        except (gather.GatherError, JobError) as e:
-            report[ob.name] = f"error: {e}"
-            continue
-        rad, status = cache.lookup(root, ob.name, frame, key=input_key(job, settings), num_points=job["num_points"])
-        if status == "hit" and not write_radiance(ob, rad):
-            status = "mismatch"
-        report[ob.name] = status
-    return report
 
 
 # ---------------------------------------------------------------------------------------------
@@ -249,10 +135,10 @@ class SequenceJob:
     """Bakes frames into the cache folder, one frame per step().
 
     frames: list of frame numbers. objects: names (None: every enabled mesh). cache_root: the
-    cache folder (None: cache.cache_dir). export_dir: where VDB/EXR sequences go (None: cache_root).
+    cache folder (None: playback.cache_dir). export_dir: where VDB/EXR sequences go (None: cache_root).
     overrides: bake settings that win over the objects' (e.g. resolution, backend).
     reuse: skip objects whose cache entry already holds the same input hash.
-    baker: callable(job, settings, return_volume, progress) -> bake dict (default: bridge.bake).
+    baker: callable(job, settings, progress) -> bake dict (default: bridge.bake).
     """
 
     def __init__(self, context, frames, objects=None, cache_root=None, export_dir=None, vdb=False, exr=False,
@@ -266,7 +152,7 @@ class SequenceJob:
         self.vdb, self.exr, self.exr_size = vdb, exr, int(exr_size)
         self.overrides = dict(overrides or {})
         self.reuse = reuse
-        self.baker = baker or bake_native
+        self.baker = baker
         self.write_current = write_current
         self.index = 0
         self.cancel_requested = False
@@ -292,7 +178,7 @@ class SequenceJob:
             if not_mesh:
                 raise JobError(EXIT_NO_OBJECTS, f"not mesh objects: {', '.join(not_mesh)}")
         else:
-            obs = enabled_objects(scene)
+            obs = gather.enabled_objects(scene)
             if not obs:
                 raise JobError(EXIT_NO_OBJECTS, "no object has Lucent enabled (Object > Lucent > Enabled)")
         self.objects = obs
@@ -304,13 +190,15 @@ class SequenceJob:
                 # Each object gets its own cache entry; the shared mesh can show only one of them.
                 self.warnings.append(f"objects {', '.join(names)} share the mesh '{mesh}': each is cached, but "
                                      f"playback shows '{names[-1]}' on all (make them single user)")
-        lights, notes = gather_lights(scene, self.context.evaluated_depsgraph_get())
+        lights, notes = gather.scene_lights(scene, self.context.evaluated_depsgraph_get(), for_render=True)
         if not lights:
             raise JobError(EXIT_NO_LIGHTS, f"scene '{scene.name}' has no usable light for the render"
                                            f"{': ' + '; '.join(notes) if notes else ''}")
-        self.settings = {o.name: bake_settings(self.context, o, self.overrides) for o in obs}
+        # return_volume: the VDB export needs the radiance volume (it does not change the cache key).
+        self.settings = {o.name: bake_settings(self.context, o, dict(self.overrides, return_volume=self.vdb))
+                         for o in obs}
         if self.cache_root is None:
-            self.cache_root = cache.cache_dir(self.context)
+            self.cache_root = playback.cache_dir(self.context)
         if self.export_dir is None:
             self.export_dir = self.cache_root
         for folder in {self.cache_root, self.export_dir}:
@@ -318,11 +206,14 @@ class SequenceJob:
                 cache.check_writable(folder)
             except cache.CacheError as e:
                 raise JobError(EXIT_UNWRITABLE, str(e)) from None
-        if self.vdb or self.exr:
-            export.check_available(vdb=self.vdb, exr=self.exr)
-        if any(s.get("backend") == "gpu" for s in self.settings.values()):
+        if self.vdb:
             try:
-                native().gpu_info()
+                export.check_vdb_writer()
+            except Exception as e:  # noqa: BLE001 - whatever the writer raises, the job cannot start
+                raise JobError(EXIT_USAGE, f"OpenVDB export is not available: {type(e).__name__}: {e}") from None
+        if any(s.backend == "GPU" for s in self.settings.values()):
+            try:
+                bridge.native().gpu_info()
             except Exception as e:  # RuntimeError from the engine: no GL 4.3 compute here
                 raise JobError(EXIT_USAGE, f"the GPU backend is not available here: {e}") from None
         self._frame_saved = (scene.frame_current, scene.frame_subframe)
@@ -337,15 +228,23 @@ class SequenceJob:
     def fraction(self):
         return self.index / max(len(self.frames), 1)
 
-    def _progress(self, obj_index):
-        """The engine's progress callback: True cancels inside the engine."""
-        n_obj = max(len(self.objects), 1)
+    def _progress(self, f):
+        """The engine's progress callback (fraction of the frame): True cancels inside the engine."""
+        self.frame_fraction = f
+        return self.cancel_requested
 
-        def cb(f):
-            self.frame_fraction = (obj_index + f) / n_obj
-            return self.cancel_requested
-
-        return cb
+    def _bake(self, frame):
+        """The engine call for one job: the baker, its failures as JobError (which stops the frame)."""
+        def bake(job, settings, progress=None):
+            try:
+                return (self.baker or bridge.bake)(job, settings, progress=progress)
+            except JobError:
+                raise
+            except Exception as e:  # noqa: BLE001 - any failure of the engine call fails the frame
+                if self.cancel_requested or isinstance(e, (bridge.Cancelled, KeyboardInterrupt)):
+                    raise JobError(EXIT_CANCELLED, f"cancelled at frame {frame}") from None
+                raise JobError(EXIT_BAKE, f"frame {frame}, object '{job.object}': {e}") from None
+        return bake
 
     # -- one frame ----------------------------------------------------------------------------
     def step(self):
@@ -367,71 +266,62 @@ class SequenceJob:
             stages[name] = stages.get(name, 0.0) + ms
 
         add("frame_set_ms", (time.perf_counter() - t0) * 1e3)
-        t = time.perf_counter()
-        lights, notes = gather_lights(self.scene, depsgraph)
-        add("gather_ms", (time.perf_counter() - t) * 1e3)
-        if not lights:
-            raise JobError(EXIT_NO_LIGHTS, f"frame {frame}: no usable light ({'; '.join(notes) or 'none in the scene'})")
         entries = {}
         written = []
+
+        def reuse(job):
+            if not self.reuse or self.vdb or self.exr:
+                return False
+            _, status = cache.lookup(self.cache_root, job.object, frame, key=playback.cache_key(job),
+                                     num_points=job.num_points)
+            if status != "hit":
+                return False
+            entries[job.object] = cache.read_manifest(self.cache_root, frame)["objects"][job.object]
+            rec["objects"][job.object] = {"status": "reused", "points": job.num_points}
+            return True
+
+        def on_result(job, res):
+            for k, v in res.get("times", {}).items():
+                add(k, float(v))
+            rad = np.asarray(res["radiance"], np.float32)
+            t = time.perf_counter()
+            entry = cache.write_object(self.cache_root, job.object, frame, rad, playback.cache_key(job))
+            written.append(entry["file"])
+            add("cache_write_ms", (time.perf_counter() - t) * 1e3)
+            t = time.perf_counter()
+            ob = self.scene.objects[job.object]
+            if self.vdb:
+                g = res["grid"]
+                entry["grid"] = {"origin": [float(x) for x in g.origin], "voxel_size": float(g.voxel_size),
+                                 "shape": list(g.shape)}
+                entry["vdb"] = os.path.relpath(
+                    export.write_vdb_frame(self.export_dir, job.object, frame, res["volume"], g.origin, g.voxel_size,
+                                           solid=g.solid), self.cache_root)
+            if self.exr:
+                uv, uv_triangles = attach_uvs(job.mapping, ob, depsgraph)
+                if uv is None:
+                    self.warnings.append(f"'{job.object}' has no UV map; no EXR written")
+                else:
+                    entry["exr"] = os.path.relpath(
+                        export.write_exr_frame(self.export_dir, job.object, frame, uv, uv_triangles, rad,
+                                               size=self.exr_size), self.cache_root)
+            if self.vdb or self.exr:
+                add("export_ms", (time.perf_counter() - t) * 1e3)
+            entries[job.object] = entry
+            rec["objects"][job.object] = {"status": "baked", "points": job.num_points,
+                                          "max": float(rad.max()) if rad.size else 0.0}
+
         try:
-            for i, ob in enumerate(self.objects):
-                t = time.perf_counter()
-                settings = self.settings[ob.name]
-                try:
-                    job = gather_object(self.scene, depsgraph, ob, lights, settings)
-                except gather.GatherError as e:
-                    raise JobError(EXIT_BAKE, f"frame {frame}: {e}") from None
-                add("medium_source_ms", job.get("medium_source_ms", 0.0))
-                for note in job.get("notes", ()):
-                    if note not in self.warnings:
-                        self.warnings.append(note)
-                key = input_key(job, settings)
-                n = int(job["num_points"])
-                add("gather_ms", (time.perf_counter() - t) * 1e3)
-                if self.reuse and not (self.vdb or self.exr):
-                    rad, status = cache.lookup(self.cache_root, ob.name, frame, key=key, num_points=n)
-                    if status == "hit":
-                        doc = cache.read_manifest(self.cache_root, frame)
-                        entries[ob.name] = doc["objects"][ob.name]
-                        rec["objects"][ob.name] = {"status": "reused", "points": n}
-                        continue
-                try:
-                    res = self.baker(job, settings, return_volume=self.vdb, progress=self._progress(i))
-                except JobError:
-                    raise
-                except Exception as e:
-                    if self.cancel_requested or type(e).__name__ in ("Cancelled", "KeyboardInterrupt"):
-                        raise JobError(EXIT_CANCELLED, f"cancelled at frame {frame}") from None
-                    raise JobError(EXIT_BAKE, f"frame {frame}, object '{ob.name}': {e}") from None
-                for k, v in res.get("times", {}).items():
-                    add(k, float(v))
-                rad = np.asarray(res["radiance"], np.float32)
-                t = time.perf_counter()
-                entry = cache.write_object(self.cache_root, ob.name, frame, rad, key)
-                written.append(entry["file"])
-                add("cache_write_ms", (time.perf_counter() - t) * 1e3)
-                t = time.perf_counter()
-                if self.vdb:
-                    g = res["grid"]
-                    entry["grid"] = {"origin": [float(x) for x in g.origin], "voxel_size": float(g.voxel_size),
-                                     "shape": list(g.shape)}
-                    entry["vdb"] = os.path.relpath(
-                        export.write_vdb_frame(self.export_dir, ob.name, frame, res["volume"], g.origin, g.voxel_size,
-                                               solid=g.solid), self.cache_root)
-                if self.exr:
-                    attach_uvs(job, ob, depsgraph)
-                    if job.get("uv") is None:
-                        self.warnings.append(f"'{ob.name}' has no UV map; no EXR written")
-                    else:
-                        entry["exr"] = os.path.relpath(
-                            export.write_exr_frame(self.export_dir, ob.name, frame, job["uv"], job["uv_triangles"], rad,
-                                                   size=self.exr_size), self.cache_root)
-                if self.vdb or self.exr:
-                    add("export_ms", (time.perf_counter() - t) * 1e3)
-                entries[ob.name] = entry
-                rec["objects"][ob.name] = {"status": "baked", "points": n,
-                                           "max": float(rad.max()) if rad.size else 0.0}
+            try:
+                fr = pipeline.bake_frame(self.scene, depsgraph, self.objects, progress=self._progress, for_render=True,
+                                         settings=self.settings, reuse=reuse, on_result=on_result,
+                                         baker=self._bake(frame), write=False)
+            except gather.NoLightsError as e:
+                raise JobError(EXIT_NO_LIGHTS, f"frame {frame}: {e}") from None
+            except bridge.Cancelled:
+                raise JobError(EXIT_CANCELLED, f"cancelled at frame {frame}") from None
+            if fr.errors:
+                raise JobError(EXIT_BAKE, f"frame {frame}: {next(iter(fr.errors.values()))}")
         except BaseException:
             # No manifest for this frame: its object files are not a cache. Remove them.
             for rel in written:
@@ -440,6 +330,11 @@ class SequenceJob:
                 except OSError:
                     pass
             raise
+        add("gather_ms", fr.gather_ms)
+        add("medium_source_ms", fr.medium_source_ms)
+        for note in fr.messages:
+            if note not in self.warnings:
+                self.warnings.append(note)
         t = time.perf_counter()
         cache.write_manifest(self.cache_root, frame, entries,
                              info={"scene": self.scene.name, "stages_ms": stages})
@@ -468,7 +363,7 @@ class SequenceJob:
     # -- leaving ------------------------------------------------------------------------------
     def _restore(self):
         if self.records and self.cache_root:
-            cache.remember(self.scene, self.cache_root, self.overrides)
+            playback.remember(self.scene, self.cache_root, self.overrides)
         if self._live is not None:
             self._live.__exit__(None, None, None)
             self._live = None
@@ -488,7 +383,7 @@ class SequenceJob:
         if self.write_current:
             try:
                 dg = self.context.evaluated_depsgraph_get()
-                self.playback = apply_cache(self.context, self.scene, dg, self.cache_root, self.scene.frame_current,
+                self.playback = playback.apply_cache(self.context, self.scene, dg, self.cache_root, self.scene.frame_current,
                                             objects=self.objects)
                 bad = {k: v for k, v in self.playback.items() if v not in ("hit", "missing")}
                 for k, v in bad.items():
@@ -534,15 +429,6 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
     def poll(cls, context):
         return context.scene is not None and context.mode == "OBJECT"
 
-    @classmethod
-    def register(cls):
-        # Registered through the core's classes tuple; the playback handler comes with it.
-        cache.register_handlers()
-
-    @classmethod
-    def unregister(cls):
-        cache.unregister_handlers()
-
     def _make_job(self, context):
         if self.use_scene_range:
             a, b = context.scene.frame_start, context.scene.frame_end
@@ -551,7 +437,7 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
         if b < a:
             raise JobError(EXIT_USAGE, f"frame_end ({b}) is before frame_start ({a})")
         root = bpy.path.abspath(self.cache_folder) if self.cache_folder else None
-        return SequenceJob(context, range(a, b + 1), cache_root=root and cache.cache_dir(context, root),
+        return SequenceJob(context, range(a, b + 1), cache_root=root and playback.cache_dir(context, root),
                            vdb=self.export_vdb, exr=self.export_exr).prepare()
 
     def execute(self, context):

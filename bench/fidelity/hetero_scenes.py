@@ -9,7 +9,7 @@ LUCENT_BUILD: the build holding lucent_native (default build, i.e. build/native)
 Scenes (each also baked homogeneous, density 1, for the "next to the homogeneous" column):
   * gradient slab: 0.2 x 0.2 x 0.03 m, sigma_t(x) = s0 * (0.25 + 1.75 (x + 0.1) / 0.2), lit from
     above, seen from below (transmission across the gradient).
-  * marble block: 0.12 m cube, density = the Wave-texture marble field of addon/media.py
+  * marble block: 0.12 m cube, density = the Wave-texture marble field of addon/fields.py
     (marble_field_group / marble_shader_nodes: the same nodes in Geometry Nodes and in the shader),
     lit from the side, seen at an angle.
 The Cycles material has no surface shader (index-matched boundary, ior 1), so Lucent bakes with
@@ -57,8 +57,8 @@ def _native():
 
 
 def _media_module():
-    """addon/media.py on its own (its bpy-only helpers: marble field, field evaluation)."""
-    spec = importlib.util.spec_from_file_location('lucent_media', os.path.join(ROOT, 'addon', 'media.py'))
+    """addon/fields.py on its own (bpy only, no sibling imports: marble field, field evaluation)."""
+    spec = importlib.util.spec_from_file_location('lucent_fields', os.path.join(ROOT, 'addon', 'fields.py'))
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod

@@ -4,7 +4,6 @@
 `scene`: an empty scene for each test (objects, meshes, lights, materials removed; Lucent settings
 reset), so tests can share one Blender process."""
 
-import functools
 import os
 import sys
 
@@ -79,24 +78,3 @@ def add_sphere(radius=0.05, location=(0.0, 0.0, 0.0), material=None, segments=16
     if material is not None:
         ob.data.materials.append(material)
     return ob
-
-
-@functools.lru_cache(maxsize=None)
-def engine_ready():
-    """False only while the engine's bake is still the placeholder that throws 'not implemented';
-    any other failure returns True so that the tests run and show it."""
-    from lucent import bridge
-    import numpy as np
-    try:
-        m = bridge.native()
-        v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float32) * 0.1
-        t = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]], np.int32)
-        m.bake(v, t, [{'type': 'SUN', 'direction': (0, 0, -1), 'strength': 1.0}], resolution=8)
-    except Exception as e:  # noqa: BLE001
-        return "not implemented" not in str(e)
-    return True
-
-
-def need_engine():
-    if not engine_ready():
-        pytest.skip("the engine's bake is still a placeholder ('not implemented yet')")

@@ -8,12 +8,11 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import add_sphere, add_sun, need_engine, translucent_material
+from conftest import add_sphere, add_sun, translucent_material
 
 
 @pytest.fixture
 def lit_sphere(scene):
-    need_engine()
     ob = add_sphere(radius=0.05, material=translucent_material(), segments=24, rings=12)
     ob.lucent.enabled = True
     add_sun(energy=10.0, rotation=(math.radians(90), 0, 0))  # from behind (+y), as the contract check
@@ -38,22 +37,22 @@ def test_bake_frame_writes_attribute(lit_sphere):
 
 
 def test_attribute_equals_engine_called_directly(lit_sphere):
-    from lucent import bridge, gather, operators, writeback
+    from lucent import bridge, gather, pipeline, writeback
     sc = bpy.context.scene
     dg = bpy.context.evaluated_depsgraph_get()
-    fr = operators.bake_frame(sc, dg)
+    fr = pipeline.bake_frame(sc, dg)
     assert fr.baked == [lit_sphere.name]
     job = gather.gather_object(lit_sphere, sc, dg)
     s = gather.bake_settings(sc, lit_sphere)
-    direct = bridge.native().bake(job['vertices'], job['triangles'], job['lights'], media=job['media'],
-                                  points=job['points'], resolution=s['resolution'], rsm_factor=s['rsm_factor'],
-                                  connectivity=s['connectivity'], backend='cpu', model=s['model'])
+    direct = bridge.native().bake(job.vertices, job.triangles, job.lights, media=job.media,
+                                  points=job.points, resolution=s.resolution, rsm_factor=s.rsm_factor,
+                                  connectivity=s.connectivity, backend='cpu', model=s.model.lower())
     got = writeback.read_radiance(lit_sphere.data)
     assert np.allclose(got, np.maximum(direct['radiance'], 0), rtol=1e-6, atol=0), np.abs(got - direct['radiance']).max()
 
 
 def test_cancel_leaves_data_untouched(lit_sphere):
-    from lucent import bridge, operators, writeback
+    from lucent import bridge, pipeline, writeback
     sc = bpy.context.scene
     before = np.full((len(lit_sphere.data.vertices), 3), 0.125, np.float32)
     writeback.write_radiance(lit_sphere.data, before)
@@ -63,7 +62,7 @@ def test_cancel_leaves_data_untouched(lit_sphere):
         calls.append(f)
         return True
     with pytest.raises(bridge.Cancelled):
-        operators.bake_frame(sc, bpy.context.evaluated_depsgraph_get(), progress=cancel)
+        pipeline.bake_frame(sc, bpy.context.evaluated_depsgraph_get(), progress=cancel)
     assert calls, "the engine never called progress"
     assert np.array_equal(writeback.read_radiance(lit_sphere.data), before)
 
@@ -154,11 +153,11 @@ def test_cancel_from_another_thread_as_esc_does(lit_sphere):
     """The UI path: the engine runs on a worker thread (no bpy there) and the main thread raises the
     cancel flag, which the progress callback returns; nothing is written."""
     import threading
-    from lucent import bridge, operators, writeback
+    from lucent import bridge, pipeline, writeback
     sc = bpy.context.scene
     before = np.full((len(lit_sphere.data.vertices), 3), 0.5, np.float32)
     writeback.write_radiance(lit_sphere.data, before)
-    jobs, fr = operators.gather_jobs(sc, bpy.context.evaluated_depsgraph_get())
+    jobs, fr = pipeline.gather_frame(sc, bpy.context.evaluated_depsgraph_get())
     flag = threading.Event()
     seen, errors = [], []
 
@@ -169,7 +168,7 @@ def test_cancel_from_another_thread_as_esc_does(lit_sphere):
 
     def work():
         try:
-            operators.bake_jobs(jobs, fr, progress)
+            pipeline.run_engine(jobs, fr, progress)
         except BaseException as e:  # noqa: BLE001
             errors.append(e)
     t = threading.Thread(target=work)

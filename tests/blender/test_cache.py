@@ -11,7 +11,7 @@ C.enable()
 
 import bmesh  # noqa: E402
 import bpy  # noqa: E402
-from lucent import bridge, cache, sequence  # noqa: E402
+from lucent import bridge, cache, playback, sequence  # noqa: E402
 
 
 def attribute(ob):
@@ -48,13 +48,13 @@ def test_round_trip_through_a_reloaded_blend_without_recomputing(lucent, tmp_pat
 
     calls = refuse_engine(monkeypatch)
     scene = bpy.context.scene
-    assert cache.scene_cache_dir(scene, bpy.context) == root
+    assert playback.scene_cache_dir(scene, bpy.context) == root
     ob = bpy.data.objects["Suzanne"]
     for f in (3, 1, 4):
         scene.frame_set(f)
         want, status = cache.lookup(root, "Suzanne", f)
         assert status == "hit"
-        assert cache._state["last_report"] == {"Suzanne": "hit"}
+        assert playback._state["last_report"] == {"Suzanne": "hit"}
         np.testing.assert_array_equal(attribute(ob), want)
     assert calls == []
     bpy.ops.wm.read_homefile(use_empty=True)  # leave an unsaved file for the tests after this one
@@ -71,7 +71,7 @@ def test_stale_cache_is_not_used(scene, tmp_path, monkeypatch):
     before = attribute(ob).copy()
     bpy.data.objects["Back Sun"].data.energy *= 3.0
     scene.frame_set(2)
-    assert cache._state["last_report"] == {"Suzanne": "stale"}
+    assert playback._state["last_report"] == {"Suzanne": "stale"}
     np.testing.assert_array_equal(attribute(ob), before)  # not overwritten by a stale entry
     assert calls == []
 
@@ -85,8 +85,8 @@ def test_live_preview_does_not_rebake_a_frame_the_cache_served(scene, tmp_path, 
         calls = refuse_engine(monkeypatch)
         scene.frame_set(2)
         scene.frame_set(1)
-        assert cache._state["last_report"] == {"Suzanne": "hit"}
-        assert cache.served_from_cache(scene)
+        assert playback._state["last_report"] == {"Suzanne": "hit"}
+        assert playback.served_from_cache(scene)
         assert calls == []  # neither playback nor the live preview called the engine
     finally:
         scene.lucent.live_preview = False
@@ -106,9 +106,9 @@ def test_topology_change_is_detected_and_rebaked(scene, tmp_path):
     ob.data.update()
     assert len(ob.data.vertices) > n0
     scene.frame_set(2)
-    assert cache._state["last_report"]["Suzanne"] in ("topology", "stale")
+    assert playback._state["last_report"]["Suzanne"] in ("topology", "stale")
     dg = bpy.context.evaluated_depsgraph_get()
-    report = sequence.apply_cache(bpy.context, scene, dg, root, 2)
+    report = playback.apply_cache(bpy.context, scene, dg, root, 2)
     assert report == {"Suzanne": "topology"}
     job = sequence.SequenceJob(bpy.context, [1, 2], cache_root=root).prepare()
     job.run()

@@ -28,8 +28,7 @@ def test_exr_of_a_linear_field_loads_back_exactly(scene, tmp_path):
         bpy.data.objects.remove(o)
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=6, y_subdivisions=6, size=2.0, calc_uvs=True)
     ob = bpy.context.active_object
-    job = sequence.attach_uvs({"mapping": "evaluated"}, ob, bpy.context.evaluated_depsgraph_get())
-    uv, tris = job["uv"], job["uv_triangles"]
+    uv, tris = sequence.attach_uvs("evaluated", ob, bpy.context.evaluated_depsgraph_get())
     vuv = np.zeros((len(ob.data.vertices), 2))
     vuv[tris.ravel()] = uv.reshape(-1, 2)
     field = np.c_[2.0 * vuv[:, 0], 0.5 + vuv[:, 1], vuv[:, 0] * 0.25 + vuv[:, 1] * 3.0].astype(np.float32)
@@ -59,11 +58,11 @@ def test_sequence_bake_exports_exr_that_loads_with_the_cached_values(scene, tmp_
     # EXR: the file holds the cached radiance rasterized over Suzanne's UVs.
     scene.frame_set(2)
     dg = bpy.context.evaluated_depsgraph_get()
-    uvjob = sequence.attach_uvs({"mapping": "evaluated"}, ob, dg)
+    uv, uv_triangles = sequence.attach_uvs("evaluated", ob, dg)
     rad, status = cache.lookup(out, "Suzanne", 2)
     assert status == "hit"
     px = load_pixels(export.exr_path(out, "Suzanne", 2))
-    want = export.rasterize_uv(uvjob["uv"], uvjob["uv_triangles"], rad, 64)
+    want = export.rasterize_uv(uv, uv_triangles, rad, 64)
     np.testing.assert_allclose(px, want, atol=1e-6)
     assert px[..., 3].mean() > 0.2 and px[..., :3].max() > 0
 

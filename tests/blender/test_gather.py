@@ -29,17 +29,17 @@ def test_world_space_dtypes_and_units(scene):
     ob.rotation_euler = (0.3, 0.2, 0.1)
     add_sun()
     job = _gather(ob)
-    v, t = job['vertices'], job['triangles']
+    v, t = job.vertices, job.triangles
     assert v.dtype == np.float32 and t.dtype == np.int32 and v.flags.c_contiguous and t.flags.c_contiguous
     assert v.shape == (8, 3) and t.shape == (12, 3)
     assert np.allclose(v.mean(0), (1, 2, 3), atol=1e-5)
     assert math.isclose(_signed_volume(v, t), 8.0, rel_tol=1e-5)  # outward winding
-    assert job['points'] is v and job['mapping'] == 'evaluated'
+    assert job.points is v and job.mapping == 'evaluated'
     # Scene in centimetres: the engine gets metres.
     scene.unit_settings.scale_length = 0.01
     job2 = _gather(ob)
-    assert np.allclose(job2['vertices'], v * 0.01, atol=1e-7)
-    assert job2['hash'] != job['hash']
+    assert np.allclose(job2.vertices, v * 0.01, atol=1e-7)
+    assert job2.hash != job.hash
     assert math.isclose(gather.unit_scale(scene), 0.01, rel_tol=1e-6)
 
 
@@ -50,7 +50,7 @@ def test_negative_scale_keeps_outward_winding(scene):
     ob.scale = (1.0, -2.0, 1.0)
     job = _gather(ob)
     # the evaluated matrix is used (the original's is stale until evaluation) and the winding fixed
-    assert math.isclose(_signed_volume(job['vertices'], job['triangles']), 16.0, rel_tol=1e-5)
+    assert math.isclose(_signed_volume(job.vertices, job.triangles), 16.0, rel_tol=1e-5)
 
 
 def test_shape_key_animation_follows_frame(scene):
@@ -66,12 +66,12 @@ def test_shape_key_animation_follows_frame(scene):
     k.value = 1.0
     k.keyframe_insert('value', frame=11)
     scene.frame_set(1)
-    r1 = np.linalg.norm(_gather(ob)['vertices'], axis=1).max()
+    r1 = np.linalg.norm(_gather(ob).vertices, axis=1).max()
     scene.frame_set(11)
     j11 = _gather(ob)
-    r11 = np.linalg.norm(j11['vertices'], axis=1).max()
+    r11 = np.linalg.norm(j11.vertices, axis=1).max()
     scene.frame_set(6)
-    r6 = np.linalg.norm(_gather(ob)['vertices'], axis=1).max()
+    r6 = np.linalg.norm(_gather(ob).vertices, axis=1).max()
     assert math.isclose(r1, 1.0, rel_tol=1e-4) and math.isclose(r11, 2.0, rel_tol=1e-4)
     assert 1.2 < r6 < 1.8  # interpolated (Bezier), strictly between
 
@@ -92,13 +92,13 @@ def test_armature_deformation(scene):
     mod.object = rig
     vg = ob.vertex_groups.new(name='b')
     vg.add(list(range(len(ob.data.vertices))), 1.0, 'REPLACE')
-    base = _gather(ob)['vertices'].copy()
+    base = _gather(ob).vertices.copy()
     pb = rig.pose.bones['b']
     pb.location = (0.0, 0.5, 0.0)  # bone-local Y is world +Z for this bone
     job = _gather(ob)
-    d = job['vertices'] - base
+    d = job.vertices - base
     assert np.allclose(d, (0.0, 0.0, 0.5), atol=1e-5), d[:3]
-    assert job['mapping'] == 'evaluated'
+    assert job.mapping == 'evaluated'
 
 
 def test_topology_changing_modifier_bakes_original_vertices(scene):
@@ -110,15 +110,15 @@ def test_topology_changing_modifier_bakes_original_vertices(scene):
     sub = ob.modifiers.new('sub', 'SUBSURF')
     sub.levels = 2
     job = _gather(ob)
-    assert len(job['vertices']) > 8 and len(job['points']) == 8
-    assert job['mapping'] == 'deform-only' and any('topology' in n for n in job['notes'])
+    assert len(job.vertices) > 8 and len(job.points) == 8
+    assert job.mapping == 'deform-only' and any('topology' in n for n in job.notes)
     # points: the displaced cube corners, moved (1 - midlevel) * strength = 0.25 along the corner
     # normal (1,1,1)/sqrt(3); Subsurf would have pulled them inwards instead
-    assert np.allclose(np.abs(job['points']), 1.0 + 0.25 / math.sqrt(3.0), atol=1e-4)
+    assert np.allclose(np.abs(job.points), 1.0 + 0.25 / math.sqrt(3.0), atol=1e-4)
     # the modifiers are back on, and the evaluated mesh is subdivided again
     assert sub.show_viewport and wave.show_viewport
     dg = bpy.context.evaluated_depsgraph_get()
-    assert len(ob.evaluated_get(dg).data.vertices) == len(job['vertices'])
+    assert len(ob.evaluated_get(dg).data.vertices) == len(job.vertices)
 
 
 def test_mirror_modifier_geometry_and_points(scene):
@@ -128,8 +128,8 @@ def test_mirror_modifier_geometry_and_points(scene):
     add_sun()
     ob.modifiers.new('mir', 'MIRROR')
     job = _gather(ob)
-    assert len(job['points']) == 8 and len(job['vertices']) == 16
-    assert job['vertices'][:, 0].min() < -1.0  # the mirrored half is in the voxelized geometry
+    assert len(job.points) == 8 and len(job.vertices) == 16
+    assert job.vertices[:, 0].min() < -1.0  # the mirrored half is in the voxelized geometry
 
 
 def test_materials_per_face(scene):
@@ -143,21 +143,21 @@ def test_materials_per_face(scene):
     mi[:2] = 1
     ob.data.polygons.foreach_set('material_index', mi)
     job = _gather(ob)
-    assert len(job['media']) == 2
-    assert job['triangle_media'].dtype == np.int32 and job['triangle_media'].shape == (12,)
-    assert (job['triangle_media'] == 1).sum() == 4
-    sa, sb = job['media'][0]['sigma_t'][0], job['media'][1]['sigma_t'][0]
+    assert len(job.media) == 2
+    assert job.triangle_media.dtype == np.int32 and job.triangle_media.shape == (12,)
+    assert (job.triangle_media == 1).sum() == 4
+    sa, sb = job.media[0]['sigma_t'][0], job.media[1]['sigma_t'][0]
     assert math.isclose(sb / sa, 10.0, rel_tol=1e-3)
     # the same conversion as calling materials.py on the node's values (3.4, Random Walk default)
     expect, _ = materials.medium_from_node('PRINCIPLED', {'Subsurface': 1.0, 'Subsurface Radius': (0.1,) * 3,
                                                           'Subsurface Color': (0.8, 0.8, 0.8, 1.0),
                                                           'Base Color': (0.8, 0.8, 0.8, 1.0), 'Subsurface IOR': 1.4},
                                            'RANDOM_WALK', (3, 4))
-    assert np.allclose(job['media'][0]['sigma_t'], expect['sigma_t'], rtol=1e-5)
+    assert np.allclose(job.media[0]['sigma_t'], expect['sigma_t'], rtol=1e-5)
     # a single material: no triangle_media
     ob.data.materials.pop(index=1)
     ob.data.polygons.foreach_set('material_index', np.zeros(len(ob.data.polygons), np.int32))
-    assert _gather(ob)['triangle_media'] is None
+    assert _gather(ob).triangle_media is None
 
 
 def test_material_through_mix_shader_and_no_material(scene):
@@ -165,7 +165,7 @@ def test_material_through_mix_shader_and_no_material(scene):
     ob = bpy.context.active_object
     add_sun()
     job = _gather(ob)
-    assert len(job['media']) == 1 and any('no material' in n for n in job['notes'])
+    assert len(job.media) == 1 and any('no material' in n for n in job.notes)
     m = translucent_material('mix', radius=(0.1, 0.1, 0.1))
     nt = m.node_tree
     out = nt.nodes['Material Output']
@@ -177,7 +177,7 @@ def test_material_through_mix_shader_and_no_material(scene):
     nt.links.new(mix.outputs[0], out.inputs['Surface'])
     ob.data.materials.append(m)
     job = _gather(ob)
-    assert job['media'][0]['sigma_t'][0] < 1e3  # found the Principled behind the Mix Shader
+    assert job.media[0]['sigma_t'][0] < 1e3  # found the Principled behind the Mix Shader
 
 
 def test_lights_gathered_and_hidden_ones_skipped(scene):
@@ -202,21 +202,21 @@ def test_lights_gathered_and_hidden_ones_skipped(scene):
 
 
 def test_linked_duplicates_are_reported(scene):
-    from lucent import operators
+    from lucent import pipeline
     a = add_sphere(material=translucent_material())
     b = bpy.data.objects.new('dup', a.data)
     scene.collection.objects.link(b)
     a.lucent.enabled = b.lucent.enabled = True
     add_sun()
-    jobs, fr = operators.gather_jobs(scene, bpy.context.evaluated_depsgraph_get())
-    assert [j['object'] for j in jobs] == [sorted([a.name, b.name])[0]]
+    jobs, fr = pipeline.gather_frame(scene, bpy.context.evaluated_depsgraph_get())
+    assert [j.object for j in jobs] == [sorted([a.name, b.name])[0]]
     assert fr.status[sorted([a.name, b.name])[1]] == 'shared'
     assert any('shares its mesh' in m for m in fr.messages)
 
 
 def test_no_lights_is_an_error(scene):
-    from lucent import gather, operators
+    from lucent import gather, pipeline
     a = add_sphere(material=translucent_material())
     a.lucent.enabled = True
     with pytest.raises(gather.GatherError, match='no visible lights'):
-        operators.gather_jobs(scene, bpy.context.evaluated_depsgraph_get())
+        pipeline.gather_frame(scene, bpy.context.evaluated_depsgraph_get())

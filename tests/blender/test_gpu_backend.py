@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import add_sphere, add_sun, need_engine, translucent_material
+from conftest import add_sphere, add_sun, translucent_material
 
 
 def _gpu_or_skip():
@@ -24,7 +24,6 @@ def _gpu_or_skip():
 
 @pytest.fixture
 def lit(scene):
-    need_engine()
     ob = add_sphere(radius=0.05, material=translucent_material(), segments=24, rings=12)
     ob.lucent.enabled = True
     add_sun(energy=5.0, rotation=(0.4, 0.2, 0.0))
@@ -68,9 +67,9 @@ def test_backend_setting_reaches_engine_before_and_after_eevee(lit, monkeypatch)
     seen = []
     real = bridge.bake
 
-    def spy(job, settings, progress=None, return_volume=False):
-        seen.append(settings.get('backend'))
-        return real(job, settings, progress=progress, return_volume=return_volume)
+    def spy(job, settings, progress=None):
+        seen.append(settings.backend.lower())
+        return real(job, settings, progress=progress)
     monkeypatch.setattr(bridge, 'bake', spy)
 
     cpu = _bake('cpu')
@@ -93,9 +92,9 @@ def test_live_preview_step_uses_the_gpu_backend(lit, monkeypatch):
     seen = []
     real = bridge.bake
 
-    def spy(job, settings, progress=None, return_volume=False):
-        seen.append(settings.get('backend'))
-        return real(job, settings, progress=progress, return_volume=return_volume)
+    def spy(job, settings, progress=None):
+        seen.append(settings.backend.lower())
+        return real(job, settings, progress=progress)
     monkeypatch.setattr(bridge, 'bake', spy)
     sc = bpy.context.scene
     sc.lucent.backend = 'gpu'

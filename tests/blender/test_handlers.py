@@ -18,11 +18,11 @@ def fake_engine(monkeypatch):
     from lucent import bridge
     calls = []
 
-    def bake(job, settings, progress=None, return_volume=False):
-        calls.append(job['object'])
+    def bake(job, settings, progress=None):
+        calls.append(job.object)
         if progress is not None and progress(0.5):
             raise bridge.Cancelled("cancelled")
-        p = job['points']
+        p = job.points
         rad = np.repeat(p[:, 2:3] - p[:, 2].min(), 3, axis=1).astype(np.float32)
         return {'radiance': rad, 'times': {'total_ms': 1.0}}
     monkeypatch.setattr(bridge, 'bake', bake)
@@ -88,9 +88,9 @@ def test_never_reenters(live, fake_engine, monkeypatch):
     inner = []
     real = bridge.bake
 
-    def reentrant(job, settings, progress=None, return_volume=False):
+    def reentrant(job, settings, progress=None):
         inner.append(handlers.step(sc, bpy.context.evaluated_depsgraph_get(), force=True))
-        return real(job, settings, progress, return_volume)
+        return real(job, settings, progress)
     monkeypatch.setattr(bridge, 'bake', reentrant)
     assert handlers.step(sc, bpy.context.evaluated_depsgraph_get(), force=True) == 'baked'
     assert inner == ['busy']
@@ -162,9 +162,9 @@ def test_playback_uses_draft_quality(live, fake_engine, monkeypatch):
     seen = []
     real = bridge.bake
 
-    def spy(job, settings, progress=None, return_volume=False):
-        seen.append(settings['resolution'])
-        return real(job, settings, progress, return_volume)
+    def spy(job, settings, progress=None):
+        seen.append(settings.resolution)
+        return real(job, settings, progress)
     monkeypatch.setattr(bridge, 'bake', spy)
     monkeypatch.setattr(handlers, '_playing', lambda: True)
     assert handlers.step(sc, bpy.context.evaluated_depsgraph_get(), reason='frame', force=True) == 'baked'

@@ -146,22 +146,9 @@ def test_unit_scale_changes_nothing_in_cycles_and_nothing_predicted(scene):
 # ---------------------------------------------------------------------------------------------
 # The engine's RSM against the same prediction.
 
-def _rsm_ready():
-    from lucent import bridge
-    m = bridge.native()
-    try:
-        m.render_rsm(np.zeros((3, 3), np.float32) + np.eye(3, dtype=np.float32), np.array([[0, 1, 2]], np.int32),
-                     {'type': 'SUN', 'direction': (0, 0, -1)}, (0, 0, 0), 0.1, (10, 10, 10), 1)
-    except Exception as e:  # noqa: BLE001
-        return 'not implemented' not in str(e)
-    return True
-
-
 @pytest.mark.parametrize('kind', ['SUN', 'POINT', 'SPOT', 'AREA'])
 def test_engine_rsm_flux_matches_prediction(scene, kind):
     from lucent import bridge, units
-    if not _rsm_ready():
-        pytest.skip("the engine's render_rsm is still a placeholder")
     m = bridge.native()
     # A closed 1 x 1 x 0.1 box; the light 2 above its top face.
     bpy.ops.mesh.primitive_cube_add(size=1.0)
@@ -173,11 +160,11 @@ def test_engine_rsm_flux_matches_prediction(scene, kind):
     ob = _add_light(scene, kind, setup)
     from lucent import gather
     job = gather.gather_object(box, scene, bpy.context.evaluated_depsgraph_get())
-    light = [l for l in job['lights'] if l['name'] == ob.name][0]
+    light = [l for l in job.lights if l['name'] == ob.name][0]
     voxel = 1.0 / 32
     origin = (-0.5 - 2 * voxel, -0.5 - 2 * voxel, -0.05 - 2 * voxel)
     dims = (36, 36, int(round(0.1 / voxel)) + 4)
-    r = m.render_rsm(job['vertices'], job['triangles'], light, origin, voxel, dims, 4)
+    r = m.render_rsm(job.vertices, job.triangles, light, origin, voxel, dims, 4)
     top = (r['normal'][:, 2] > 0.99) & (r['position'][:, 2] > 0.04)
     flux = float(r['flux'][top, 0].sum())
     # integral of the predicted irradiance over the top face (64 x 64 midpoint rule)

@@ -1,7 +1,7 @@
-"""Heterogeneous medium sources in headless Blender (issue 5; addon/media.py): each source gives
-the expected field against an analytic one, the rest pose follows a shape-key deformation, the
-density cache answers an unchanged medium, and bad sources (missing attribute, open inclusion, a
-bad grid) fail with a clear message."""
+"""Heterogeneous medium sources in headless Blender (issue 5; addon/media.py): each source's
+description (a MediumSpec the engine evaluates) stands for the expected field against an analytic
+one, the rest pose follows a shape-key deformation, the field cache answers an unchanged medium,
+and bad sources (missing attribute, open inclusion, a bad grid) fail with a clear message."""
 
 import math
 import os
@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import add_sun, need_engine, translucent_material
+from conftest import add_sun, translucent_material
 
 
 def _cube(size=0.2, location=(0.0, 0.0, 0.0), name="block", cuts=0):
@@ -42,23 +42,56 @@ def _linear_x_group(a=1.0, b=5.0):
     return tree
 
 
+def _reference_density(job, resolution):
+    """The density a MediumSpec stands for, on the bake's grid, evaluated with the engine's
+    standalone functions as the bake's medium stage does (docs/media.md): (density, grid)."""
+    from lucent import bridge
+    ln = bridge.native()
+    spec, V, T = job.medium, job.vertices, job.triangles
+    g = ln.voxelize(V, T, resolution=resolution)
+    mask = g.solid | g.surface
+    dens = np.ones(g.shape, np.float32)
+    if spec.kind == 'REST_FIELD':
+        coords = ln.material_coords(V, T, spec.rest_vertices, g.origin, g.voxel_size, mask)['coords']
+        vals = ln.sample_grid(spec.data, spec.index_to_world, coords[mask], background=spec.background)
+        dens = np.ones(g.shape + vals.shape[1:], np.float32)
+        dens[mask] = vals
+    elif spec.kind == 'VERTEX_FIELD':
+        dens = ln.carry_vertex_field(V, T, spec.values, g.origin, g.voxel_size, mask, outside=1.0)
+    dens = np.maximum(dens, 0.0) * np.float32(spec.strength)
+    for Vi, Ti, ratio in spec.inclusions:
+        gi = ln.voxelize_on(Vi, Ti, g.origin, g.voxel_size, g.shape, require_closed=True)
+        if dens.ndim == 3:
+            dens = np.repeat(dens[..., None], 3, axis=3)
+        dens[gi.solid & mask] = ratio
+    return dens, g
+
+
 def _density(ob, resolution=24):
-    from lucent import gather, media
+    """Gathers ob (media.py describes its medium source), bakes it once through the bridge (the
+    engine evaluates the source and refuses a bad one), and returns the density the source stands
+    for at the bake grid's medium voxels: (density, grid, mask, voxel centres, notes)."""
+    from lucent import bridge, gather
     sc = bpy.context.scene
     dg = bpy.context.evaluated_depsgraph_get()
-    settings = gather.bake_settings(sc, ob)
-    settings['resolution'] = resolution
-    job = gather.gather_object(ob, sc, dg, settings=settings)   # runs media.apply (a cache miss)
-    dens, g, notes = media.density_for(job, ob, dg, settings)   # the same inputs: a cache hit
+    settings = gather.bake_settings(sc, ob).replace(resolution=resolution)
+    job = gather.gather_object(ob, sc, dg, settings=settings)
+    job.points = job.points[:1]  # the medium is what is tested here, not the sampling
+    if not job.lights:
+        job.lights = [{'type': 'SUN', 'direction': (0.0, 0.0, -1.0), 'strength': 1.0}]
+    res = bridge.bake(job, settings)
+    dens, g = _reference_density(job, resolution)
+    assert tuple(res['grid'].shape) == tuple(g.shape)  # the bake's own grid
     mask = g.solid | g.surface
     centres = g.origin + (np.argwhere(mask) + 0.5) * g.voxel_size
-    return dens, g, mask, centres, notes
+    return dens, g, mask, centres, job.notes
 
 
 def _errors():
-    """What a bad source raises: MediaError from media.py, as GatherError through gather_object."""
-    from lucent import gather, media
-    return (gather.GatherError, media.MediaError)
+    """What a bad source raises: MediaError from media.py (GatherError through gather_object), or
+    the engine's refusal through the bridge."""
+    from lucent import bridge, gather, media
+    return (gather.GatherError, media.MediaError, bridge.BridgeError)
 
 
 def test_field_source_matches_analytic_field(scene):
@@ -77,7 +110,7 @@ def test_field_source_matches_analytic_field(scene):
 def test_noise_field_lattice_matches_direct_evaluation(scene):
     """A Noise Texture field sampled through the cached rest lattice agrees with the same group
     evaluated directly at the voxel centres (what a Cycles volume shader sees on a static mesh)."""
-    from lucent import media
+    from lucent import fields, media
     media.clear_cache()
     ob = _cube()
     tree = bpy.data.node_groups.new("noise", 'GeometryNodeTree')
@@ -92,7 +125,7 @@ def test_noise_field_lattice_matches_direct_evaluation(scene):
     ob.lucent.medium_source = 'FIELD'
     ob.lucent.medium_field = tree
     dens, g, mask, c, _ = _density(ob, resolution=32)
-    direct, ch = media.evaluate_field(tree, c)
+    direct, ch = fields.evaluate_field(tree, c)
     assert ch == 1
     err = np.abs(dens[mask] - direct)
     print(f"RESULT noise lattice vs direct: mean {err.mean():.4f} max {err.max():.4f} (field std {direct.std():.4f})")
@@ -256,8 +289,7 @@ def test_inclusion_and_open_inclusion(scene):
 def test_cache_timing_and_bake_frame(scene):
     """bake_frame with a field: the medium changes the result, the second identical evaluation is
     a cache hit and faster, changing the field recomputes, and the times reach the Scene panel."""
-    need_engine()
-    from lucent import gather, media, operators, writeback
+    from lucent import gather, media, pipeline, writeback
     media.clear_cache()
     ob = _cube(cuts=2)
     ob.data.materials.append(translucent_material())
@@ -266,46 +298,46 @@ def test_cache_timing_and_bake_frame(scene):
     sc = bpy.context.scene
     sc.lucent.backend = 'cpu'   # this test is about the medium, not the backend an earlier test chose
     dg = bpy.context.evaluated_depsgraph_get()
-    fr = operators.bake_frame(sc, dg)
+    fr = pipeline.bake_frame(sc, dg)
     assert fr.baked == [ob.name], fr.messages
     homogeneous = writeback.read_radiance(ob.data).copy()
     tree = _linear_x_group(a=0.2, b=40.0)
     ob.lucent.medium_source = 'FIELD'
     ob.lucent.medium_field = tree
-    fr = operators.bake_frame(sc, dg)
+    fr = pipeline.bake_frame(sc, dg)
     assert fr.baked == [ob.name], fr.messages
     job = fr.jobs[ob.name]
-    assert job['density'] is not None and not job['medium_cached']
-    first_ms = job['medium_source_ms']
+    assert job.medium is not None and not job.medium_cached
+    first_ms = job.medium_source_ms
     het = writeback.read_radiance(ob.data)
     assert np.abs(het - homogeneous).max() > 1e-3
     assert sc.lucent.time_medium_source == pytest.approx(first_ms, rel=1e-3)
-    # unchanged: the density cache answers (gather_object runs media.apply)
+    # unchanged: the field lattice cache answers (gather_object runs media.describe)
     s = gather.bake_settings(sc, ob)
     job2 = gather.gather_object(ob, sc, dg, settings=s)
-    print(f"RESULT medium source ms first {first_ms:.1f} cached {job2['medium_source_ms']:.1f}")
-    assert job2['medium_cached'] and job2['medium_source_ms'] < first_ms
+    print(f"RESULT medium source ms first {first_ms:.1f} cached {job2.medium_source_ms:.1f}")
+    assert job2.medium_cached and job2.medium_source_ms < first_ms
     # a changed field recomputes (and changes the bake's input hash)
     h1 = gather.input_hash(job2, s)
     tree.nodes['Math'].inputs[1].default_value = 10.0
     job3 = gather.gather_object(ob, sc, dg, settings=s)
-    assert not job3['medium_cached'] and gather.input_hash(job3, s) != h1
-    assert not np.allclose(job3['density'], job2['density'])
+    assert not job3.medium_cached and gather.input_hash(job3, s) != h1
+    assert not np.allclose(job3.medium.data, job2.medium.data)
     # a missing attribute fails the object with a clear message in bake_frame
     ob.lucent.medium_source = 'ATTRIBUTE'
     ob.lucent.medium_attribute = 'nothing'
-    fr = operators.bake_frame(sc, dg)
+    fr = pipeline.bake_frame(sc, dg)
     assert fr.status[ob.name] == 'failed' and any("no attribute 'nothing'" in m for m in fr.messages)
     with pytest.raises(gather.GatherError, match="no attribute 'nothing'"):
         gather.gather_object(ob, sc, dg)
 
 
 def test_marble_demo_setup(scene):
-    from lucent import media
+    from lucent import fields, media
     media.clear_cache()
     bpy.ops.mesh.primitive_monkey_add(size=0.2)
     ob = bpy.context.active_object
-    group = media.setup_marble_demo(ob)
+    group = fields.setup_marble_demo(ob)
     assert ob.lucent.medium_source == 'FIELD' and ob.lucent.medium_field == group
     dens, g, mask, c, _ = _density(ob, resolution=24)
     d = dens[mask]

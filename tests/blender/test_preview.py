@@ -169,8 +169,7 @@ def test_baked_sphere_preview_lit_side_is_bright(scene):
     """A real bake shown through the preview group: in a Cycles render (emission only) the half of
     the sphere facing the sun is brighter than the far half."""
     import math
-    from conftest import add_sphere, add_sun, need_engine
-    need_engine()
+    from conftest import add_sphere, add_sun
     m = translucent_material('wax')
     p = m.node_tree.nodes['Principled BSDF']
     p.inputs['Base Color'].default_value = (0, 0, 0, 1)

@@ -9,7 +9,7 @@ import _seq_common as C
 C.enable()
 
 import bpy  # noqa: E402
-from lucent import cache, sequence  # noqa: E402
+from lucent import bridge, cache, sequence  # noqa: E402
 
 
 @pytest.fixture
@@ -88,11 +88,11 @@ def test_cancel_inside_the_engine_leaves_earlier_frames_and_no_partial_frame(dem
 def test_a_failing_frame_is_not_cached_and_frames_before_it_are(demo, tmp_path):
     calls = []
 
-    def baker(job, settings, return_volume=False, progress=None):
-        calls.append(job["object"])
+    def baker(job, settings, progress=None):
+        calls.append(job.object)
         if len(calls) == 2:
             raise RuntimeError("disk on fire")
-        return sequence.bake_native(job, settings, return_volume, progress)
+        return bridge.bake(job, settings, progress)
 
     job = sequence.SequenceJob(bpy.context, [1, 2, 3], cache_root=str(tmp_path), baker=baker).prepare()
     with pytest.raises(sequence.JobError) as e:

@@ -1,0 +1,190 @@
+"""The frame pipeline: gather -> engine -> write-back, once per frame, for every entry point.
+
+bake_frame() is what the Bake Frame operator (operators.py), the live preview (handlers.py), the
+sequence bake (sequence.py, and through it the command line, cli.py) call. Its three stages are
+separate functions because two callers split them: the interactive operator runs run_engine() on
+a worker thread between gathering and writing, and cache playback (playback.py) writes cached
+radiance through write_back() without running the engine.
+
+  gather_frame  bpy: the scene's lights once, then one contract.BakeJob per object (gather.py)
+  run_engine    no bpy: one bridge.bake per job (one ln.bake call each), errors kept per object
+  write_back    bpy: the radiance onto each object's mesh (writeback.py), only once all baked
+"""
+
+import time
+
+from . import bridge, contract, gather, writeback
+
+
+class FrameResult:
+    """What one frame did: per object 'baked' / 'reused' / 'shared' / 'failed' (+ message)."""
+
+    def __init__(self):
+        self.status = {}      # object name -> 'baked' | 'reused' | 'shared' | 'failed'
+        self.messages = []    # user-facing notes and warnings
+        self.times = {k: 0.0 for k in contract.STAGES}  # engine ms per stage, summed over objects
+        self.gather_ms = 0.0
+        self.addon_ms = 0.0           # gathering and writing back in Blender
+        self.medium_source_ms = 0.0   # media.py's share of gathering
+        self.results = {}     # object name -> engine result dict
+        self.jobs = {}        # object name -> the contract.BakeJob it baked
+        self.errors = {}      # object name -> why it failed
+        self.changed = 0      # jobs that were not unchanged (sent to the engine or reused)
+
+    @property
+    def baked(self):
+        return [k for k, v in self.status.items() if v == 'baked']
+
+    def fail(self, name, message):
+        self.status[name] = 'failed'
+        self.errors[name] = message
+        self.messages.append(message)
+
+
+def shared_mesh_owners(objects):
+    """{object name: name of the object whose result the shared mesh holds} for linked duplicates:
+    the attribute lives on the mesh, so only one user per mesh (the first by name) is baked."""
+    first, shared = {}, {}
+    for ob in objects:
+        owner = first.setdefault(ob.data.name, ob.name)
+        if owner != ob.name:
+            shared[ob.name] = owner
+    return shared
+
+
+def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, overrides=None, settings=None,
+                 known_hashes=None, hash_only=False, writing=True):
+    """(jobs, FrameResult): one contract.BakeJob per object that can be baked; the others are in
+    the FrameResult as 'shared' or 'failed' with a message. Reads Blender data only.
+
+    objects: default every enabled mesh. prefs: the add-on preferences dict (threads, memory).
+    overrides: settings that replace the scene's (e.g. the Draft preset during playback), or
+    settings: {object name: BakeSettings} made already (the sequence bake checks them up front).
+    known_hashes: {object name: input hash of its current result}; such jobs come back unchanged.
+    hash_only: every job comes back unchanged (only the input hash; cache playback).
+    writing: the results go onto the meshes, so linked duplicates, library meshes and meshes in
+    Edit Mode are left out (the sequence bake writes caches instead, one per object).
+    Raises gather.NoLightsError when there is something to bake and no light."""
+    t0 = time.perf_counter()
+    fr = FrameResult()
+    objects = gather.enabled_objects(scene) if objects is None else list(objects)
+    shared = shared_mesh_owners(objects) if writing else {}
+    lights, notes = gather.scene_lights(scene, depsgraph, for_render)
+    fr.messages.extend(notes)
+    jobs = []
+    for ob in objects:
+        if ob.name in shared:
+            fr.status[ob.name] = 'shared'
+            fr.messages.append(f"'{ob.name}' shares its mesh with '{shared[ob.name]}', which holds the result; "
+                               f"make it single user (Object > Relation > Make Single User) to bake it apart")
+            continue
+        if writing and ob.data.library is not None:
+            fr.fail(ob.name, f"'{ob.name}': its mesh is linked from a library and cannot hold the result; make it local")
+            continue
+        if writing and ob.mode == 'EDIT':
+            fr.fail(ob.name, f"'{ob.name}' is in Edit Mode: skipped")
+            continue
+        try:
+            s = settings[ob.name] if settings is not None else gather.bake_settings(scene, ob, prefs, overrides)
+            job = gather.gather_object(ob, scene, depsgraph, lights=lights, settings=s, for_render=for_render,
+                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only)
+        except (gather.GatherError, contract.ContractError) as e:
+            fr.fail(ob.name, str(e))
+            continue
+        if not job.unchanged:
+            fr.medium_source_ms += job.medium_source_ms
+            fr.messages.extend(job.notes)
+        jobs.append(job)
+    if jobs and not lights:
+        raise gather.NoLightsError("no visible lights in the scene: nothing lights the enabled objects"
+                                   + (f" ({'; '.join(notes)})" if notes else ""))
+    fr.gather_ms = 1000.0 * (time.perf_counter() - t0)
+    return jobs, fr
+
+
+def run_engine(jobs, fr, progress=None, reuse=None, on_result=None, baker=None):
+    """Runs the engine on each job that is not unchanged: one bridge.bake each. No bpy access of
+    its own, so the operator runs it on a worker thread.
+
+    progress: callable(fraction of the frame) -> bool, True cancels. reuse: callable(job) -> bool,
+    True when the job's result is already kept elsewhere (the sequence bake's cache): it is marked
+    'reused' and not baked. on_result: callable(job, result), after each bake (the sequence bake's
+    cache files and exports). baker: callable(job, settings, progress) in place of bridge.bake (the
+    sequence bake's, which stops the frame at the first failure). Raises bridge.Cancelled; engine
+    errors are kept per object."""
+    todo = [j for j in jobs if not j.unchanged]
+    fr.changed = len(todo)
+    n = max(len(todo), 1)
+    for i, job in enumerate(todo):
+        if reuse is not None and reuse(job):
+            fr.status[job.object] = 'reused'
+            continue
+
+        def sub(f, i=i):
+            return bool(progress((i + f) / n)) if progress else False
+        try:
+            res = (baker or bridge.bake)(job, job.settings, progress=sub)
+        except bridge.BridgeError as e:
+            fr.fail(job.object, f"'{job.object}': {e}")
+            continue
+        fr.results[job.object] = res
+        fr.jobs[job.object] = job
+        for k in contract.STAGES:
+            fr.times[k] += float(res['times'].get(k + '_ms', 0.0))
+        if on_result is not None:
+            on_result(job, res)
+    return fr
+
+
+def write_back(scene, fr):
+    """Writes every result's radiance onto its object's mesh; an object whose vertex count changed
+    since gathering is reported, not written. Engine results also set the object's status line
+    (cache playback passes results without 'times' and leaves it)."""
+    t0 = time.perf_counter()
+    for name, res in fr.results.items():
+        ob = scene.objects.get(name)
+        if ob is None:
+            continue
+        try:
+            writeback.write_radiance(ob.data, res['radiance'])
+        except writeback.WritebackError as e:
+            fr.fail(name, str(e))
+            continue
+        fr.status[name] = 'baked'
+        if 'times' in res:
+            ob.lucent.last_message = (f"baked {res['radiance'].shape[0]} points in "
+                                      f"{res['times'].get('total_ms', 0):.0f} ms")
+    fr.addon_ms = fr.gather_ms + 1000.0 * (time.perf_counter() - t0)
+    return fr
+
+
+def record(scene, fr):
+    """The frame's timings and status into Scene.lucent (the Scene panel), failures onto objects."""
+    s = scene.lucent
+    for k in contract.STAGES:
+        setattr(s, 'time_' + k, fr.times[k])
+    s.time_addon = fr.addon_ms
+    s.time_medium_source = fr.medium_source_ms
+    s.last_frame = scene.frame_current
+    for name, err in fr.errors.items():
+        ob = scene.objects.get(name)
+        if ob is not None:
+            ob.lucent.last_message = f"failed: {err}"[:1000]
+    failed = [k for k, v in fr.status.items() if v == 'failed']
+    s.last_message = (f"{len(fr.baked)} baked" + (f", {len(failed)} failed" if failed else "")
+                      + (f" in {fr.times['total']:.0f} ms" if fr.baked else ""))
+
+
+def bake_frame(scene, depsgraph, objects=None, progress=None, for_render=False, prefs=None, overrides=None,
+               settings=None, known_hashes=None, reuse=None, on_result=None, baker=None, write=True):
+    """Bakes the current frame: gather_frame, run_engine, then (write=True) write_back and record,
+    only if nothing was cancelled. The arguments are those of the three stages. A frame where
+    every job came back unchanged (known_hashes) writes and records nothing: fr.changed is 0.
+    Returns the FrameResult; raises bridge.Cancelled (nothing written) or gather.NoLightsError."""
+    jobs, fr = gather_frame(scene, depsgraph, objects, for_render, prefs, overrides, settings, known_hashes,
+                            writing=write)
+    run_engine(jobs, fr, progress, reuse, on_result, baker)
+    if write and (fr.changed or known_hashes is None):
+        write_back(scene, fr)
+        record(scene, fr)
+    return fr
