@@ -193,14 +193,16 @@ def write_markdown(results, path):
                  + ' | '.join(f'{s[k]:.2f}' for k in ('voxelize_ms', 'medium_ms', 'rsm_ms', 'inject_ms', 'solve_ms',
                                                       'radiance_ms', 'sample_ms', 'total_ms')) + ' |')
     L += ['', '## Solver against peers (bunny voxel graph, 26-connectivity, identical inputs)', '',
-          '| res | voxels | sources | lucent ms | lucent 1 thread ms | MCP_Geometric ms | scipy dijkstra ms | vs MCP | vs scipy | max rel diff (scipy / MCP) |',
+          '| res | voxels | sources | lucent ms | lucent 1 thread ms | MCP_Geometric ms | scipy dijkstra ms | vs MCP | '
+          'vs scipy | max rel diff (scipy / MCP) |',
           '|---|---|---|---|---|---|---|---|---|---|']
     for r in results['solver']:
         L.append(f'| {r["resolution"]} | {r["voxels"]} | {r["sources"]} | {r["lucent_ms"]:.1f} | '
                  f'{r["lucent_1thread_ms"]:.1f} | {r["mcp_ms"]:.0f} | {r.get("scipy_ms", float("nan")):.0f} | '
                  f'{r["vs_mcp"]:.1f}x | {r.get("vs_scipy", float("nan")):.1f}x | '
                  f'{r.get("scipy_max_rel_diff", float("nan")):.1e} / {r["mcp_max_rel_diff"]:.1e} |')
-    L += ['', 'scipy time excludes building its graph. MCP_Geometric uses the same edge cost, (c_a+c_b)/2 times the step length.', '',
+    L += ['', 'scipy time excludes building its graph. MCP_Geometric uses the same edge cost, (c_a+c_b)/2 times the '
+          'step length.', '',
           '## Voxelizer against Blender Mesh to Volume (same voxel size, filled interior)', '',
           '| mesh | res | voxel size | lucent ms | Mesh to Volume ms | ratio |', '|---|---|---|---|---|---|']
     for r in results['voxelizer']:

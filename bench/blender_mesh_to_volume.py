@@ -8,7 +8,6 @@ import sys
 import time
 
 import bpy
-import numpy as np
 
 sys.path.insert(0, __file__.rsplit('/', 1)[0])
 from meshes import read_ply  # noqa: E402

@@ -41,7 +41,8 @@ def _import_native():
 
 def _read_ply(path):
     import importlib.util
-    spec = importlib.util.spec_from_file_location('_lucent_conftest', os.path.join(ROOT, 'tests', 'python', 'conftest.py'))
+    conftest = os.path.join(ROOT, 'tests', 'python', 'conftest.py')
+    spec = importlib.util.spec_from_file_location('_lucent_conftest', conftest)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod.read_ply(path)

@@ -1,7 +1,6 @@
 """Render (or load from the cache) the Cycles fit slabs: five thicknesses x FIT_ALBEDOS, 16x16 px
 of the central 2 cm at SAMPLES spp. Prints the mean exit radiance per slab and channel."""
 import os
-import sys
 
 import numpy as np
 

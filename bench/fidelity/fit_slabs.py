@@ -60,8 +60,11 @@ def data():
 
 def fit(max_rel=0.3):
     rows = [r for r in data() if r[6] <= max_rel]
-    st = np.array([r[3] for r in rows]); al = np.array([r[4] for r in rows]); T = np.array([r[1] for r in rows])
-    L = np.array([r[5] for r in rows]); w = 1.0 / np.maximum(np.array([r[6] for r in rows]), 0.02)
+    st = np.array([r[3] for r in rows])
+    al = np.array([r[4] for r in rows])
+    T = np.array([r[1] for r in rows])
+    L = np.array([r[5] for r in rows])
+    w = 1.0 / np.maximum(np.array([r[6] for r in rows]), 0.02)
 
     def res(th):
         return (np.log(predict(th, st, al, 0.0, T)) - np.log(L)) * w
@@ -78,9 +81,10 @@ if __name__ == '__main__':
         pr = predict(theta, st, al, 0.0, T)
         tr = math.sqrt(3 * (1 - al)) * st  # textbook sigma_tr, for the table
         used = rel <= 0.3
-        out.append({'albedo': A, 'thickness_mm': T * 1000, 'channel': 'RGB'[ch], 'cycles': float(L), 'rel_se': float(rel),
-                    'calibrated': float(pr), 'ratio': float(pr / L) if L > 0 else None, 'used': bool(used),
-                    'sigma_t': st, 'sigma_tr': tr, 'sigma_edge': float(theta[0] * st * math.sqrt(3 * (1 - al + theta[1])))})
+        out.append({'albedo': A, 'thickness_mm': T * 1000, 'channel': 'RGB'[ch], 'cycles': float(L),
+                    'rel_se': float(rel), 'calibrated': float(pr), 'ratio': float(pr / L) if L > 0 else None,
+                    'used': bool(used), 'sigma_t': st, 'sigma_tr': tr,
+                    'sigma_edge': float(theta[0] * st * math.sqrt(3 * (1 - al + theta[1])))})
         print(f"A={A:.1f} T={T * 1000:4.1f}mm {'RGB'[ch]} cycles={L:.4g} (se {rel:.2%}) model={pr:.4g} "
               f"ratio={pr / L if L > 0 else float('nan'):.3f} {'' if used else '(not used)'}")
     with open(os.path.join(HERE, 'cache', 'fit_slabs.json'), 'w') as f:

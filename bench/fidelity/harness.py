@@ -35,7 +35,7 @@ def job(scene, renderer, samples, bake=None):
 
 
 def cached(j):
-    return os.path.exists(os.path.join(CACHE, j['key'] + '.npy')) and os.path.exists(os.path.join(CACHE, j['key'] + '.json'))
+    return all(os.path.exists(os.path.join(CACHE, j['key'] + ext)) for ext in ('.npy', '.json'))
 
 
 def run(jobs, log=None):

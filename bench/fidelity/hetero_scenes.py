@@ -250,7 +250,8 @@ def run_scene(name, build, args, ln, tmp):
             ob.data.materials.append(bpy.data.materials['hetero'])
             # Lucent's emission is in radiance units; compare after the best global scale as well.
             m = (luc[..., 3] > 0.5) & (ref[..., 3] > 0.5)
-            s = float((ref[m, :3] * luc[m, :3]).sum() / max((luc[m, :3] ** 2).sum(), 1e-20)) if m.any() else float('nan')
+            dot = float((ref[m, :3] * luc[m, :3]).sum())
+            s = dot / max(float((luc[m, :3] ** 2).sum()), 1e-20) if m.any() else float('nan')
             scaled = luc.copy()
             scaled[..., :3] *= s
             # Pixel correlation of luminance: does the pattern (gradient, veins) match, whatever the level?
@@ -258,7 +259,8 @@ def run_scene(name, build, args, ln, tmp):
             # Column profile (image x) of each, normalised to its own mean: the shape of the gradient.
             cols = [c for c in range(ref.shape[1]) if m[:, c].sum() > 2]
             pick = [cols[int(round(f * (len(cols) - 1)))] for f in (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)] if cols else []
-            prof = lambda img: np.array([img[m[:, c], c, :3].mean() for c in pick])  # noqa: E731
+            def prof(img, m=m, pick=pick):
+                return np.array([img[m[:, c], c, :3].mean() for c in pick])
             pr, pl = prof(ref), prof(luc)
             profile = ' '.join(f'{a / pr.mean():.2f}/{b / pl.mean():.2f}' for a, b in zip(pr, pl)) if pick else ''
             rows.append(dict(scene=name, medium='heterogeneous' if hetero else 'homogeneous', model=model, corr=corr,
@@ -306,17 +308,21 @@ def main():
         '# Fidelity: heterogeneous rows (issue 5)', '',
         'Written by `bench/fidelity/hetero_scenes.py` (see its docstring for the scenes). Cycles: a Principled',
         'Volume inside the mesh (no surface shader, so ior 1) with density = sigma0 * field(Object coordinates),',
-        f'sigma0 = {SIGMA0} 1/m, albedo {ALBEDO}, {args.samples} samples, {args.film[0]}x{args.film[1]} px, CPU, 2 threads.',
-        f'Lucent: models {", ".join(args.models)}, {args.resolution} voxels on the longest side, luminance channel, the field sampled',
+        f'sigma0 = {SIGMA0} 1/m, albedo {ALBEDO}, {args.samples} samples, {args.film[0]}x{args.film[1]} px, CPU, '
+        '2 threads.',
+        f'Lucent: models {", ".join(args.models)}, {args.resolution} voxels on the longest side, luminance channel, '
+        'the field sampled',
         'at the bake grid\'s voxel centres, rendered as emission through the same camera. Relative L1 over pixels',
         'covered in both images; "scaled" after the single best global scale of Lucent\'s image (shape of the',
         'light distribution, not its level); "pixel corr." is the correlation of pixel luminance between the two',
         'images (1: the same pattern). Times on this shared 2-core machine.', '',
-        '| scene | medium | Lucent model | rel. L1 | rel. L1 scaled | scale | pixel corr. | Cycles (s) | Lucent bake (ms) | medium stage (ms) | field eval (ms) | pixels |',
+        '| scene | medium | Lucent model | rel. L1 | rel. L1 scaled | scale | pixel corr. | Cycles (s) | '
+        'Lucent bake (ms) | medium stage (ms) | field eval (ms) | pixels |',
         '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['medium']} | {r['model']} | {r['l1']:.3f} | {r['l1_scaled']:.3f} | {r['scale']:.3g} | {r['corr']:.3f} | "
-                     f"{r['cycles_s']:.1f} | {r['bake_ms']:.1f} | {r['medium_ms']:.2f} | {r['field_ms']:.1f} | {r['pixels']} |")
+        lines.append(f"| {r['scene']} | {r['medium']} | {r['model']} | {r['l1']:.3f} | {r['l1_scaled']:.3f} | "
+                     f"{r['scale']:.3g} | {r['corr']:.3f} | {r['cycles_s']:.1f} | {r['bake_ms']:.1f} | "
+                     f"{r['medium_ms']:.2f} | {r['field_ms']:.1f} | {r['pixels']} |")
     lines += ['', 'Column profiles across the image (6 columns, left to right), each image normalised to its own',
               'mean, as Cycles/Lucent:', '', '| scene | medium | model | profile |', '|---|---|---|---|']
     lines += [f"| {r['scene']} | {r['medium']} | {r['model']} | {r['profile']} |" for r in rows]

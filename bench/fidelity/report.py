@@ -68,7 +68,7 @@ def cycles_time_to(err, v, t0, k, n_ref):
 def main():
     timing = load_timing()
     sjobs = sweep.jobs()
-    rows, per_scene = [], {}
+    per_scene = {}
     for s in refs.comparison_scenes():
         ref_j = harness.job(s, 'cycles', refs.REF_SAMPLES)
         if not harness.cached(ref_j):
@@ -128,21 +128,25 @@ def fmt(x, p=2):
 
 def tables(per_scene):
     print("\n### Error on lit pixels (relative L1; scale-invariant in brackets)\n")
-    print("| scene | EEVEE | paper PREVIEW | calibrated DRAFT | calibrated PREVIEW | calibrated FINAL | calibrated auto | Cycles 16 spp | Cycles 128 spp | ref. noise |")
+    print("| scene | EEVEE | paper PREVIEW | calibrated DRAFT | calibrated PREVIEW | calibrated FINAL | "
+          "calibrated auto | Cycles 16 spp | Cycles 128 spp | ref. noise |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for n, d in per_scene.items():
         L = d['lucent']
 
-        def c(label):
+        def c(label, L=L):
             e = L.get(label)
             return f"{fmt(e['rel_l1'])} ({fmt(e['si_rel_l1'])})" if e else '–'
         cc = {x[0]: x[2] for x in d['cycles_curve']}
         ee = d.get('eevee')
-        print(f"| {n} | {fmt(ee['rel_l1']) + ' (' + fmt(ee['si_rel_l1']) + ')' if ee else '–'} | {c('preview/paper')} | "
-              f"{c('draft/calibrated')} | {c('preview/calibrated')} | {c('final/calibrated')} | {c('auto/calibrated')} | "
+        eevee = f"{fmt(ee['rel_l1'])} ({fmt(ee['si_rel_l1'])})" if ee else '–'
+        print(f"| {n} | {eevee} | {c('preview/paper')} | "
+              f"{c('draft/calibrated')} | {c('preview/calibrated')} | {c('final/calibrated')} | "
+              f"{c('auto/calibrated')} | "
               f"{fmt(cc.get(16))} | {fmt(cc.get(128))} | {fmt(d.get('noise', {}).get('ref_rel_l1'))} |")
     print("\n### Time per frame and Cycles' time to reach Lucent's error (default preset: calibrated PREVIEW)\n")
-    print("| scene | Cycles ref. (1024 spp) s | EEVEE s | Lucent ms | Lucent rel. L1 | relMSE | Cycles spp to match | Cycles s to match | ratio | ratio at 1920×1080 (extrapolated) |")
+    print("| scene | Cycles ref. (1024 spp) s | EEVEE s | Lucent ms | Lucent rel. L1 | relMSE | Cycles spp to match | "
+          "Cycles s to match | ratio | ratio at 1920×1080 (extrapolated) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for n, d in per_scene.items():
         e = d['lucent'].get(DEFAULT)
@@ -150,7 +154,8 @@ def tables(per_scene):
             continue
         ratio = e.get('cycles_s', float('nan')) / (e['ms'] / 1000.0)
         print(f"| {n} | {fmt(d['ref_s'], 1)} | {fmt(d.get('eevee_s'), 1)} | {fmt(e['ms'], 0)} | {fmt(e['rel_l1'])} | "
-              f"{fmt(e['rel_mse'], 3)} | {fmt(e.get('cycles_spp'), 1)} | {fmt(e.get('cycles_s'), 2)} | {fmt(ratio, 0)}× | "
+              f"{fmt(e['rel_mse'], 3)} | {fmt(e.get('cycles_spp'), 1)} | {fmt(e.get('cycles_s'), 2)} | "
+              f"{fmt(ratio, 0)}× | "
               f"{fmt(ratio * 1920 * 1080 / d['film_px'], 0)}× |")
     print("\n### Sweep (calibrated unless marked; one setting at a time around PREVIEW)\n")
     for n, d in per_scene.items():
@@ -170,16 +175,20 @@ def savings_table(per_scene):
     print("\n### Model only what the scene needs (calibrated PREVIEW, one thread)\n")
     g = sv['grey']
     print("| saving | without | with | saved | effect on the image |\n|---|---|---|---|---|")
-    print(f"| one solve for equal channels (bunny, grey medium) | {g['three_solves_ms']:.0f} ms (solve {g['three_solves_solve_ms']:.0f}) | "
-          f"{g['one_solve_ms']:.0f} ms (solve {g['one_solve_solve_ms']:.0f}) | {1 - g['one_solve_ms'] / g['three_solves_ms']:.0%} | "
-          f"max abs. difference {g['max_abs_diff']:.2g} |")
+    print(f"| one solve for equal channels (bunny, grey medium) | {g['three_solves_ms']:.0f} ms "
+          f"(solve {g['three_solves_solve_ms']:.0f}) | {g['one_solve_ms']:.0f} ms "
+          f"(solve {g['one_solve_solve_ms']:.0f}) | "
+          f"{1 - g['one_solve_ms'] / g['three_solves_ms']:.0%} | max abs. difference {g['max_abs_diff']:.2g} |")
     for k, c in sv['cutoff'].items():
-        print(f"| display cutoff {k.split('/')[1]}-bit ({k.split('/')[0]}, tau_max = {c['cutoff']:.1f}) | {c['full_ms']:.0f} ms "
+        scene, bits = k.split('/')
+        print(f"| display cutoff {bits}-bit ({scene}, tau_max = {c['cutoff']:.1f}) | {c['full_ms']:.0f} ms "
               f"(solve {c['full_solve_ms']:.0f}) | {c['cut_ms']:.0f} ms (solve {c['cut_solve_ms']:.0f}) | "
-              f"{1 - c['cut_ms'] / c['full_ms']:.0%} | max change {c['max_abs_diff_over_max']:.2g} of the brightest vertex |")
+              f"{1 - c['cut_ms'] / c['full_ms']:.0%} | "
+              f"max change {c['max_abs_diff_over_max']:.2g} of the brightest vertex |")
     for n, a in sv['auto'].items():
         d = per_scene.get(n, {}).get('lucent', {})
-        ea, ef = d.get('auto/calibrated', {}).get('rel_l1'), d.get('res128', d.get('final/calibrated', {})).get('rel_l1')
+        ea = d.get('auto/calibrated', {}).get('rel_l1')
+        ef = d.get('res128', d.get('final/calibrated', {})).get('rel_l1')
         print(f"| auto resolution {a['auto_res']} vs 128 ({n}) | {a['res128_ms']:.0f} ms | {a['auto_ms']:.0f} ms | "
               f"{1 - a['auto_ms'] / a['res128_ms']:.0%} | rel. L1 {fmt(ea)} (auto) vs {fmt(ef)} (FINAL, 128) |")
     k = sv['skip']
@@ -237,7 +246,7 @@ def pareto(per_scene):
             ax.annotate(k.replace('/calibrated', ''), (ms, e), fontsize=5)
         # Pareto front
         front, best = [], float('inf')
-        for ms, e, k in sorted(pts):
+        for ms, e, _ in sorted(pts):
             if e < best:
                 front.append((ms, e))
                 best = e

@@ -50,7 +50,8 @@ def gather_module():
     pkg = types.ModuleType('lucent_addon')
     pkg.__path__ = [os.path.join(harness.ROOT, 'addon')]
     sys.modules['lucent_addon'] = pkg
-    spec = importlib.util.spec_from_file_location('lucent_addon.gather', os.path.join(harness.ROOT, 'addon', 'gather.py'))
+    path = os.path.join(harness.ROOT, 'addon', 'gather.py')
+    spec = importlib.util.spec_from_file_location('lucent_addon.gather', path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules['lucent_addon.gather'] = mod
     spec.loader.exec_module(mod)
