@@ -1,0 +1,119 @@
+"""The scene's world as an equirectangular radiance map (issue 14), for environment.world_lights.
+
+Whatever the world's node tree is (a plain colour, an Environment Texture behind a Mapping node,
+a Sky Texture, mixes of them), Cycles itself evaluates it: a temporary scene that holds only the
+world and a panoramic equirectangular camera at the origin renders it, one sample per pixel being
+exact for a background (no noise: every camera ray hits the world). With the camera turned by
+(90, 0, -90) degrees the panorama's pixel (u, v) sees exactly the direction of the world's own
+equirectangular mapping (environment.py), which tests/blender/test_world.py checks pixel for pixel.
+
+A capture takes a few hundred milliseconds, so it is cached by the world's signature (its node tree,
+its colour and the map size): the live preview captures again only after the world is edited, for
+example when the HDRI's Mapping rotation changes. A world without nodes is a constant colour and
+needs no render.
+"""
+
+import math
+import os
+import tempfile
+
+import bpy
+import numpy as np
+
+from . import signatures
+
+_CACHE_SIZE = 4
+_cache = {}  # signature -> (H, W, 3) float32 radiance
+stats = {'renders': 0}
+
+CAMERA_ROTATION = (math.radians(90.0), 0.0, math.radians(-90.0))
+
+
+def clear_cache():
+    _cache.clear()
+
+
+def world_signature(world, width, height):
+    if world is None:
+        return None
+    tree = world.node_tree if world.use_nodes else None
+    return signatures.digest('world', world.name, list(world.color), width, height,
+                             signatures.tree_signature(tree))
+
+
+def _constant(world, width, height):
+    """The map of a world without nodes (its colour), or None when the world has nodes."""
+    if world is None:
+        return np.zeros((height, width, 3), np.float32)
+    if not world.use_nodes or world.node_tree is None:
+        return np.broadcast_to(np.asarray(world.color, np.float32)[:3], (height, width, 3)).copy()
+    return None
+
+
+def _render(world, width, height):
+    """Renders the world alone through a panoramic equirectangular camera; (H, W, 3) float32."""
+    scene = bpy.data.scenes.new('lucent_world_capture')
+    cam_data = bpy.data.cameras.new('lucent_world_capture')
+    cam = bpy.data.objects.new('lucent_world_capture', cam_data)
+    folder = tempfile.mkdtemp(prefix='lucent_world_')
+    path = os.path.join(folder, 'world.exr')
+    image = None
+    try:
+        scene.world = world
+        scene.collection.objects.link(cam)
+        scene.camera = cam
+        cam.rotation_euler = CAMERA_ROTATION
+        cam_data.type = 'PANO'
+        if hasattr(cam_data, 'panorama_type'):  # Blender 4.x moved it from Cycles' settings
+            cam_data.panorama_type = 'EQUIRECTANGULAR'
+        else:
+            cam_data.cycles.panorama_type = 'EQUIRECTANGULAR'
+        r = scene.render
+        r.engine = 'CYCLES'
+        r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
+        r.film_transparent = False
+        r.image_settings.file_format = 'OPEN_EXR'
+        r.image_settings.color_depth = '32'
+        r.filepath = path
+        scene.view_settings.view_transform = 'Standard'
+        scene.view_settings.look = 'None'
+        scene.view_settings.exposure = 0.0
+        scene.view_settings.gamma = 1.0
+        c = scene.cycles
+        c.device = 'CPU'
+        c.samples = 1               # every camera ray sees the background: exact with one sample
+        c.use_denoising = False
+        c.pixel_filter_type = 'BOX'
+        c.filter_width = 0.01       # the pixel centre's direction, as environment.pixel_directions
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        stats['renders'] += 1
+        image = bpy.data.images.load(path, check_existing=False)
+        px = np.empty(width * height * 4, np.float32)
+        image.pixels.foreach_get(px)
+        return px.reshape(height, width, 4)[..., :3].copy()
+    finally:
+        if image is not None:
+            bpy.data.images.remove(image)
+        bpy.data.objects.remove(cam)
+        bpy.data.cameras.remove(cam_data)
+        bpy.data.scenes.remove(scene)
+        try:
+            os.remove(path)
+            os.rmdir(folder)
+        except OSError:
+            pass
+
+
+def capture(world, width=128, height=64):
+    """(H, W, 3) float32 linear radiance of the world, rows from the bottom (environment.py's order)."""
+    key = world_signature(world, width, height)
+    hit = _cache.get(key)
+    if hit is not None:
+        return hit
+    img = _constant(world, width, height)
+    if img is None:
+        img = _render(world, width, height)
+    if len(_cache) >= _CACHE_SIZE:
+        _cache.pop(next(iter(_cache)))
+    _cache[key] = img
+    return img
