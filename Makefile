@@ -14,11 +14,11 @@ BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-
 DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev \
   libopenexr-dev libopenvdb-dev libboost-iostreams-dev libgtest-dev libegl-dev libgl-dev libgles-dev libomp-dev \
   python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib \
-  clang-format nodejs npm xz-utils
+  clang-format nodejs npm xz-utils patchelf
 
 RUFF_WASM   := @astral-sh/ruff-wasm-nodejs@0.17.4
 
-.PHONY: deps build native addon lint test test-native test-python test-blender demo bench clean
+.PHONY: deps build native addon package lint test test-native test-python test-blender demo bench clean
 
 deps:
 	@missing=$$(dpkg-query -W -f='$${Package} $${Status}\n' $(DEB_PACKAGES) 2>/dev/null | \
@@ -53,7 +53,12 @@ $(BUILD)/tools/node_modules/@astral-sh/ruff-wasm-nodejs/package.json:
 	@command -v ruff >/dev/null || npm install --silent --no-audit --no-fund --prefix $(BUILD)/tools $(RUFF_WASM)
 	@mkdir -p $(dir $@) && touch $@
 
-test: deps build test-native test-python test-blender
+# A self-contained add-on for Blender's own downloads: the module and the libraries it needs, with an
+# $ORIGIN rpath (tools/package.py says what stays with the system).
+package: addon
+	@$(PYTHON) tools/package.py
+
+test: deps build package test-native test-python test-blender
 
 test-native:
 	@cd $(NATIVE) && ctest --output-on-failure -j $(JOBS)
