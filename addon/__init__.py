@@ -5,7 +5,7 @@ reverse, then the handlers and the Scene/Object pointer properties go, leaving n
 The cache playback handler registers before the live preview's, which skips frames it served.
 
 Only this file, registering, needs the Blender-side modules; the format layer (contract,
-materials, units, bridge, cache, export) imports no bpy. Outside Blender (tests/python) the add-on
+materials, units, signatures, emitters, environment, bridge, cache, export) imports no bpy. Outside Blender (tests/python) the add-on
 folder is imported as a bare package without running this file (tests/python/addon_package.py)."""
 
 bl_info = {
@@ -22,9 +22,9 @@ bl_info = {
 
 if "bpy" in locals():  # F8 / script reload: re-import the submodules, dependencies first
     import importlib
-    for _name in ("contract", "materials", "units", "bridge", "cache", "export", "fields", "media", "gather",
-                  "writeback", "preferences", "pipeline", "playback", "handlers", "properties", "operators",
-                  "sequence", "panels"):
+    for _name in ("contract", "materials", "units", "signatures", "emitters", "environment", "bridge", "cache",
+                  "export", "fields", "media", "world", "gather", "writeback", "preferences", "pipeline", "playback",
+                  "handlers", "properties", "operators", "sequence", "panels"):
         if _name in locals():
             importlib.reload(locals()[_name])
 

@@ -31,8 +31,6 @@ digest of their inputs, so an unchanged source costs a digest per frame. BakeJob
 is this module's time per object and frame, BakeJob.medium_cached whether the cache answered.
 """
 
-import hashlib
-import json
 import os
 import tempfile
 from collections import OrderedDict
@@ -40,7 +38,7 @@ from collections import OrderedDict
 import bpy
 import numpy as np
 
-from . import bridge, contract, fields
+from . import bridge, contract, fields, signatures
 from .fields import MediaError
 
 _CACHE_SIZE = 8
@@ -71,47 +69,12 @@ def _put(cache, key, value):
         cache.popitem(last=False)
 
 
-def _digest(*parts):
-    h = hashlib.blake2b(digest_size=16)
-    for p in parts:
-        if isinstance(p, np.ndarray):
-            h.update(str(p.shape).encode())
-            h.update(np.ascontiguousarray(p).tobytes())
-        else:
-            h.update(json.dumps(p, sort_keys=True, default=str).encode())
-    return h.hexdigest()
-
-
 def _matrix(m):
     return np.array([list(r) for r in m], np.float64)
 
 
 # ---------------------------------------------------------------------------------------------
 # Signatures: cheap descriptions of each source's inputs (for gather.input_hash and the cache).
-
-def _tree_signature(tree, seen=None):
-    seen = set() if seen is None else seen
-    if tree is None or tree.name in seen:
-        return None
-    seen.add(tree.name)
-    nodes = []
-    for n in sorted(tree.nodes, key=lambda n: n.name):
-        vals = []
-        for s in n.inputs:
-            v = getattr(s, 'default_value', None)
-            try:
-                v = list(v)
-            except TypeError:
-                pass
-            vals.append((s.identifier, v))
-        props = {p.identifier: str(getattr(n, p.identifier)) for p in n.bl_rna.properties
-                 if p.type == 'ENUM' and not p.is_readonly}
-        sub = _tree_signature(n.node_tree, seen) if getattr(n, 'node_tree', None) is not None else None
-        nodes.append((n.name, n.bl_idname, vals, props, sub))
-    links = sorted((l.from_node.name, l.from_socket.identifier, l.to_node.name, l.to_socket.identifier)
-                   for l in tree.links)
-    return [nodes, links]
-
 
 def rest_vertices(ob):
     """(V,3) float32 rest-pose positions of ob's original mesh, object space (Blender units)."""
@@ -146,15 +109,15 @@ def source_key(ob, depsgraph):
                              [m.name for m in vol.modifiers], bpy.context.scene.frame_current
                              if vol.data.is_sequence or vol.modifiers else 0]
     elif s.medium_source == 'FIELD':
-        key['field'] = _tree_signature(s.medium_field)
+        key['field'] = signatures.tree_signature(s.medium_field)
     elif s.medium_source == 'ATTRIBUTE':
         key['attribute'] = s.medium_attribute
         a = ob.data.attributes.get(s.medium_attribute)
         if a is not None and a.domain == 'POINT':
-            key['attribute_data'] = _digest(fields.read_attribute(a, len(ob.data.vertices))[0])
+            key['attribute_data'] = signatures.digest(fields.read_attribute(a, len(ob.data.vertices))[0])
     elif s.medium_source == 'ARRAY':
         arr = _arrays.get(ob.name)
-        key['array'] = None if arr is None else _digest(arr[0], arr[1], arr[2])
+        key['array'] = None if arr is None else signatures.digest(arr[0], arr[1], arr[2])
     inc = inclusion_objects(ob)
     if inc:
         key['inclusions'] = [(o.name, _matrix(o.evaluated_get(depsgraph).matrix_world).tolist(),
@@ -254,7 +217,7 @@ def field_lattice(user_group, rest, resolution):
         M = np.diag([h, h, h, 1.0])
         M[:3, 3] = lo
         return np.ascontiguousarray(data, np.float32), M
-    return _cached(_digest('field', _tree_signature(user_group), rest, int(resolution)), make)
+    return _cached(signatures.digest('field', signatures.tree_signature(user_group), rest, int(resolution)), make)
 
 
 def _volume_key(vol, depsgraph, grid_name):
@@ -262,7 +225,7 @@ def _volume_key(vol, depsgraph, grid_name):
     path = bpy.path.abspath(data.filepath) if data.filepath else ''
     stamp = os.path.getmtime(path) if path and os.path.isfile(path) else None
     animated = data.is_sequence or bool(vol.modifiers)
-    return _digest('volume', vol.name, path, stamp, grid_name, [m.name for m in vol.modifiers],
+    return signatures.digest('volume', vol.name, path, stamp, grid_name, [m.name for m in vol.modifiers],
                    bpy.context.scene.frame_current if animated else 0, data.packed_file is not None)
 
 
