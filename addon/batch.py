@@ -147,7 +147,8 @@ def _human(s):
             f"{s.get('bake_s', 0):.2f} s; mean ms per frame: {stages}")
     if "render" in s:
         fr = s["render"]["frames_ms"]
-        line += f"; EEVEE {sum(fr) / 1e3:.1f} s ({sum(fr) / max(len(fr), 1):.0f} ms per frame), sheet {s['render']['sheet']}"
+        line += (f"; EEVEE {sum(fr) / 1e3:.1f} s ({sum(fr) / max(len(fr), 1):.0f} ms per frame), "
+                 f"sheet {s['render']['sheet']}")
     return line
 
 

@@ -35,10 +35,11 @@ def _load():
         else:  # imported as a plain module (tests outside Blender)
             _MODULE = importlib.import_module('lucent_native')
     except ImportError as e:
+        py = f"{sys.version_info.major}.{sys.version_info.minor}"
         raise BridgeError(
-            f"the Lucent engine (lucent_native.cpython-{sys.version_info.major}{sys.version_info.minor}-*.so) "
-            f"is missing or does not load from {here}: {e}. Build it with 'make build' and install "
-            f"build/lucent.zip, or use a Blender whose Python is {sys.version_info.major}.{sys.version_info.minor}.") from e
+            f"the Lucent engine (lucent_native.cpython-{py.replace('.', '')}-*.so) is missing or does not load "
+            f"from {here}: {e}. Build it with 'make build' and install build/lucent.zip, or use a Blender whose "
+            f"Python is {py}.") from e
     return _MODULE
 
 

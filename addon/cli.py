@@ -35,7 +35,8 @@ def _enable_addon():
     pkg_dir = next((c for c in candidates if os.path.basename(c) == "lucent"
                     and os.path.isfile(os.path.join(c, "__init__.py"))), None)
     if pkg_dir is None:
-        raise RuntimeError(f"cannot find the add-on package 'lucent' (looked in {', '.join(candidates)}); run make build")
+        raise RuntimeError(f"cannot find the add-on package 'lucent' (looked in {', '.join(candidates)}); "
+                           f"run make build")
     parent = os.path.dirname(pkg_dir)
     if parent not in sys.path:
         sys.path.insert(0, parent)
@@ -49,8 +50,9 @@ if __name__ == "__main__":
     try:
         _enable_addon()
     except Exception as e:  # noqa: BLE001 - no add-on, no bake: say why and exit non-zero (as batch.fail)
-        print(f"lucent: error: {type(e).__name__}: {e}", file=sys.stderr)
-        print(json.dumps({"ok": False, "tool": "lucent-cli", "code": EXIT_INTERNAL, "error": f"{type(e).__name__}: {e}"},
+        message = f"{type(e).__name__}: {e}"
+        print(f"lucent: error: {message}", file=sys.stderr)
+        print(json.dumps({"ok": False, "tool": "lucent-cli", "code": EXIT_INTERNAL, "error": message},
                          separators=(",", ":")))
         sys.exit(EXIT_INTERNAL)
     import lucent.batch

@@ -111,10 +111,11 @@ def rasterize_uv(uv, triangles, values, size, pad=2):
         for dy, dx in ((1, 0), (-1, 0), (0, 1), (0, -1)):
             src = np.roll(np.roll(filled, dy, 0), dx, 1)
             col = np.roll(np.roll(img[..., :3], dy, 0), dx, 1)
-            if dy == 1: src[0, :] = False
-            if dy == -1: src[-1, :] = False
-            if dx == 1: src[:, 0] = False
-            if dx == -1: src[:, -1] = False
+            # np.roll wraps around: the row or column that wrapped has no neighbour.
+            if dy:
+                src[0 if dy == 1 else -1, :] = False
+            if dx:
+                src[:, 0 if dx == 1 else -1] = False
             acc += col * src[..., None]
             cnt += src
         ring = (~filled) & (cnt > 0)

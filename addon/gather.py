@@ -173,10 +173,12 @@ def material_medium(material, version, scale, density_scale=1.0):
         medium, notes = materials.medium_from_node(kind, values, method, version, scale)
         notes = [f"material '{name}': {n}" for n in notes]
         used = {'Subsurface', 'Subsurface Weight', 'Subsurface Scale', 'Subsurface Radius', 'Subsurface Color',
-                'Base Color', 'Subsurface IOR', 'IOR', 'Subsurface Anisotropy', 'Color', 'Scale', 'Radius', 'Anisotropy'}
+                'Base Color', 'Subsurface IOR', 'IOR', 'Subsurface Anisotropy', 'Color', 'Scale', 'Radius',
+                'Anisotropy'}
         tex = sorted(set(linked) & used)
         if tex:
-            notes.append(f"material '{name}': linked inputs {', '.join(tex)} are not evaluated; their unlinked values are used")
+            notes.append(f"material '{name}': linked inputs {', '.join(tex)} are not evaluated; their unlinked "
+                         f"values are used")
     if density_scale != 1.0:
         medium['sigma_t'] = tuple(min(s * density_scale, materials.SIGMA_T_OPAQUE) for s in medium['sigma_t'])
     return medium, notes

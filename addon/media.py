@@ -169,7 +169,8 @@ def volume_grid(vol, depsgraph, grid_name):
             ve = vol.evaluated_get(depsgraph)
             grids = ve.data.grids
             if not grids.load():
-                raise MediaError(f"Volume '{vol.name}': its grids could not be loaded ({grids.error_message or 'no data'})")
+                raise MediaError(f"Volume '{vol.name}': its grids could not be loaded "
+                                 f"({grids.error_message or 'no data'})")
             if len(grids) == 0:
                 raise MediaError(f"Volume '{vol.name}' has no grids")
             fd, tmp = tempfile.mkstemp(suffix='.vdb', prefix='lucent_')

@@ -99,7 +99,8 @@ class LUCENT_PT_scene_timings(bpy.types.Panel):
         for k in contract.STAGES + ('addon',):
             col.label(text=f"{k.capitalize():<10} {getattr(s, 'time_' + k):9.1f} ms")
         # Heterogeneous media: the engine's medium stage plus the add-on's description of the source.
-        col.label(text=f"Medium src {s.time_medium_source:9.1f} ms  (frame medium {s.time_medium + s.time_medium_source:.1f} ms)")
+        frame_medium = s.time_medium + s.time_medium_source
+        col.label(text=f"Medium src {s.time_medium_source:9.1f} ms  (frame medium {frame_medium:.1f} ms)")
 
 
 classes = (LUCENT_PT_object, LUCENT_PT_scene, LUCENT_PT_scene_timings)

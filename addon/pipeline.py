@@ -79,7 +79,8 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
                                f"make it single user (Object > Relation > Make Single User) to bake it apart")
             continue
         if writing and ob.data.library is not None:
-            fr.fail(ob.name, f"'{ob.name}': its mesh is linked from a library and cannot hold the result; make it local")
+            fr.fail(ob.name, f"'{ob.name}': its mesh is linked from a library and cannot hold the result; "
+                             f"make it local")
             continue
         if writing and ob.mode == 'EDIT':
             fr.fail(ob.name, f"'{ob.name}' is in Edit Mode: skipped")

@@ -8,7 +8,8 @@ from . import contract
 ADDON_ID = __package__ or 'lucent'
 
 # Threads and memory budget default to the bake contract's (contract.DEFAULTS).
-DEFAULTS = {'threads': contract.DEFAULTS.threads, 'cache_dir': '', 'memory_budget_mb': contract.DEFAULTS.memory_budget >> 20}
+DEFAULTS = {'threads': contract.DEFAULTS.threads, 'cache_dir': '',
+            'memory_budget_mb': contract.DEFAULTS.memory_budget >> 20}
 
 
 class LucentPreferences(bpy.types.AddonPreferences):

@@ -111,7 +111,8 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     last_frame: IntProperty(name="Last Frame", description="Frame of the last bake", default=0)
     # Times of the last frame's bake, summed over objects (milliseconds per stage).
     time_voxelize: FloatProperty(name="Voxelize", description="Solid voxelization of the mesh (ms)", default=0.0)
-    time_medium: FloatProperty(name="Medium", description="Per-voxel extinction from materials and density (ms)", default=0.0)
+    time_medium: FloatProperty(name="Medium", description="Per-voxel extinction from materials and density (ms)",
+                               default=0.0)
     time_rsm: FloatProperty(name="RSM", description="Reflective shadow maps of all lights (ms)", default=0.0)
     time_inject: FloatProperty(name="Inject", description="Seeding lit voxels with n0 = -ln(Ft P) (ms)", default=0.0)
     time_solve: FloatProperty(name="Solve", description="Multi-source shortest optical paths (ms)", default=0.0)
@@ -119,8 +120,8 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     time_sample: FloatProperty(name="Sample", description="Sampling the volume at the vertices (ms)", default=0.0)
     time_total: FloatProperty(name="Total", description="The whole engine call (ms)", default=0.0)
     time_medium_source: FloatProperty(
-        name="Medium Sources", description="Describing the medium sources in the add-on: field lattices, VDB reads (ms)",
-        default=0.0)
+        name="Medium Sources",
+        description="Describing the medium sources in the add-on: field lattices, VDB reads (ms)", default=0.0)
     time_addon: FloatProperty(name="Add-on", description="Gathering and writing back in Blender (ms)", default=0.0)
 
 

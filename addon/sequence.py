@@ -383,8 +383,8 @@ class SequenceJob:
         if self.write_current:
             try:
                 dg = self.context.evaluated_depsgraph_get()
-                self.playback = playback.apply_cache(self.context, self.scene, dg, self.cache_root, self.scene.frame_current,
-                                            objects=self.objects)
+                self.playback = playback.apply_cache(self.context, self.scene, dg, self.cache_root,
+                                                     self.scene.frame_current, objects=self.objects)
                 bad = {k: v for k, v in self.playback.items() if v not in ("hit", "missing")}
                 for k, v in bad.items():
                     self.warnings.append(f"'{k}' at frame {self.scene.frame_current}: cache {v}")

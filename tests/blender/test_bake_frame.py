@@ -48,7 +48,8 @@ def test_attribute_equals_engine_called_directly(lit_sphere):
                                   points=job.points, resolution=s.resolution, rsm_factor=s.rsm_factor,
                                   connectivity=s.connectivity, backend='cpu', model=s.model.lower())
     got = writeback.read_radiance(lit_sphere.data)
-    assert np.allclose(got, np.maximum(direct['radiance'], 0), rtol=1e-6, atol=0), np.abs(got - direct['radiance']).max()
+    assert np.allclose(got, np.maximum(direct['radiance'], 0), rtol=1e-6, atol=0), \
+        np.abs(got - direct['radiance']).max()
 
 
 def test_cancel_leaves_data_untouched(lit_sphere):

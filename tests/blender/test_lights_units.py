@@ -78,10 +78,13 @@ def _add_light(scene, kind, setup):
 CASES = {
     'sun': ('SUN', 0.0, lambda ld, ob: setattr(ob, 'rotation_euler', (0.4, 0.0, 0.0))),
     'point': ('POINT', 0.5, lambda ld, ob: None),
-    'spot_axis': ('SPOT', 0.0, lambda ld, ob: (setattr(ld, 'spot_size', math.radians(90)), setattr(ld, 'spot_blend', 0.0))),
-    'spot_edge': ('SPOT', 1.5, lambda ld, ob: (setattr(ld, 'spot_size', math.radians(90)), setattr(ld, 'spot_blend', 0.5))),
+    'spot_axis': ('SPOT', 0.0, lambda ld, ob: (setattr(ld, 'spot_size', math.radians(90)),
+                                               setattr(ld, 'spot_blend', 0.0))),
+    'spot_edge': ('SPOT', 1.5, lambda ld, ob: (setattr(ld, 'spot_size', math.radians(90)),
+                                               setattr(ld, 'spot_blend', 0.5))),
     'area_rect': ('AREA', 0.5, lambda ld, ob: (setattr(ld, 'shape', 'RECTANGLE'), setattr(ld, 'size', 1.0),
-                                                setattr(ld, 'size_y', 0.5), setattr(ob, 'rotation_euler', (0.5, 0.2, 0.0)),
+                                                setattr(ld, 'size_y', 0.5),
+                                                setattr(ob, 'rotation_euler', (0.5, 0.2, 0.0)),
                                                 setattr(ob, 'scale', (2.0, 1.0, 1.0)))),
     'area_disk': ('AREA', 0.5, lambda ld, ob: (setattr(ld, 'shape', 'DISK'), setattr(ld, 'size', 1.5))),
 }
@@ -173,7 +176,8 @@ def test_engine_rsm_flux_matches_prediction(scene, kind):
     light_pred = dict(light)
     if kind == 'AREA':
         light_pred['area_samples'] = light.get('area_samples', 4)  # same quadrature as the engine
-    e = sum(units.irradiance(light_pred, (x, y, 0.05), (0, 0, 1), spot_cosine=(kind == 'SPOT'))[0] for x in xs for y in xs)
+    e = sum(units.irradiance(light_pred, (x, y, 0.05), (0, 0, 1), spot_cosine=(kind == 'SPOT'))[0]
+            for x in xs for y in xs)
     predicted = e / (n * n)  # face area 1
     print(f'RESULT rsm {kind} flux {flux:.5g} predicted {predicted:.5g} ratio {flux / predicted:.4f}')
     assert flux == pytest.approx(predicted, rel=0.01)

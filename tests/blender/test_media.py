@@ -4,8 +4,6 @@ one, the rest pose follows a shape-key deformation, the field cache answers an u
 and bad sources (missing attribute, open inclusion, a bad grid) fail with a clear message."""
 
 import math
-import os
-import tempfile
 
 import bpy
 import numpy as np
@@ -460,6 +458,7 @@ def test_marked_inclusion_follows_an_armature(scene):
     marked = dens[mask] > 5.0
     drift = np.linalg.norm(c[marked].mean(0) - truth) / g.voxel_size
     moved = np.linalg.norm(truth - np.array(p0)) / g.voxel_size
-    print(f"RESULT armature 60 deg: drift {drift:.2f} voxels ({marked.sum()} marked), the centre moved {moved:.1f} voxels")
+    print(f"RESULT armature 60 deg: drift {drift:.2f} voxels ({marked.sum()} marked), "
+          f"the centre moved {moved:.1f} voxels")
     assert marked.sum() > 20 and moved > 5
     assert drift < 1.0

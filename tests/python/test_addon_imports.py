@@ -112,7 +112,8 @@ def test_no_import_cycles():
 @pytest.mark.parametrize('name', MODULES)
 def test_no_sibling_import_inside_a_function(name):
     _, in_function, _ = _imports(name)
-    assert not in_function, '; '.join(f'addon/{name}.py:{line} imports {s} inside a function' for line, s in in_function)
+    assert not in_function, '; '.join(f'addon/{name}.py:{line} imports {s} inside a function'
+                                      for line, s in in_function)
 
 
 @pytest.mark.parametrize('name', NO_BPY)
