@@ -95,11 +95,12 @@ def savings():
     g = gather_module()
     s = scs['dragon']
     v, t, tm, media, light = inputs(s)
-    job = {'vertices': v, 'triangles': t, 'triangle_media': None, 'lights': [light], 'media': media,
-           'mapping': None, 'num_points': len(v)}
+    job = g.contract.BakeJob(object='dragon', mesh='dragon', vertices=v, triangles=t, lights=[light], media=media,
+                             num_points=len(v))
+    settings = g.contract.DEFAULTS.replace(**prev)
     t0 = time.perf_counter()
     for _ in range(20):
-        g.input_hash(job, prev)
+        g.input_hash(job, settings)
     hash_ms = (time.perf_counter() - t0) / 20 * 1000
     out['skip'] = {'scene': 'dragon', 'hash_ms': hash_ms, 'bake_ms': bake(s, prev)['times']['total_ms']}
     return out
