@@ -10,17 +10,25 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-# Ranges, keyed as ln.BakeParams.limits() keys them: (min, max) for numbers, the allowed values for
-# choices. The engine's standalone ln.voxelize may keep a wider resolution range; a bake may not.
+# Ranges, as ln.BakeParams.limits() states them: (min, max) for numbers (None: unbounded; voxel_size
+# 0 means "use the resolution", else finite > 0), the allowed values for choices. The engine's
+# standalone ln.voxelize may keep a wider resolution range; a bake may not.
 LIMITS = {
     'resolution': (4, 1024),
+    'voxel_size': (0.0, math.inf),
+    'margin': (0.0, math.inf),
     'rsm_factor': (1, 16),
     'connectivity': (6, 18, 26),
+    'cutoff': (0.0, math.inf),
     'channels': (1, 3),
+    # The engine's enums by name (ln.Model, ln.Backend). More models may join (a diffusion model).
+    'model': ('PAPER', 'CALIBRATED'),
+    'backend': ('CPU', 'GPU'),
+    'threads': (0, None),
+    'memory_budget': (1, None),
 }
-# The engine's enums by name (ln.Model, ln.Backend). More models may join (a diffusion model).
-MODELS = ('PAPER', 'CALIBRATED')
-BACKENDS = ('CPU', 'GPU')
+MODELS = LIMITS['model']
+BACKENDS = LIMITS['backend']
 MEDIUM_KINDS = ('NONE', 'WORLD_GRID', 'REST_FIELD', 'VERTEX_FIELD')
 
 # Engine stages, each timed as '<stage>_ms' in the bake's 'times' (the Scene panel lists them).
@@ -80,9 +88,9 @@ class BakeSettings:
             bad('model', f"one of {', '.join(MODELS)}")
         if self.backend not in BACKENDS:
             bad('backend', f"one of {', '.join(BACKENDS)}")
-        if not integer('threads') or self.threads < 0:
+        if not integer('threads') or self.threads < LIMITS['threads'][0]:
             bad('threads', "an integer >= 0")
-        if not integer('memory_budget') or self.memory_budget <= 0:
+        if not integer('memory_budget') or self.memory_budget < LIMITS['memory_budget'][0]:
             bad('memory_budget', "a number of bytes > 0")
         if not isinstance(self.return_volume, bool):
             bad('return_volume', "True or False")
