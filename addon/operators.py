@@ -83,13 +83,14 @@ class LUCENT_OT_bake_frame(bpy.types.Operator):
         if self.make_single_user:
             make_single_user(gather.enabled_objects(scene))
         try:
-            self._jobs, self._fr = pipeline.gather_frame(scene, context.evaluated_depsgraph_get(),
-                                                         prefs=preferences.get(context))
+            self._steps = pipeline.frame(scene, context.evaluated_depsgraph_get(), prefs=preferences.get(context))
+            self._engine = next(self._steps)
         except gather.GatherError as e:
             self.report({'ERROR'}, f"Lucent: {e}")
             return {'CANCELLED'}
-        if not self._jobs:
-            return _report_frame(self, self._fr) if self._fr.status else self.execute(context)
+        if not self._engine.jobs:
+            fr = self._engine.fr
+            return _report_frame(self, pipeline.finish(self._steps)) if fr.status else self.execute(context)
         self._cancel = False
         self._progress = 0.0
         self._error = None
@@ -100,7 +101,7 @@ class LUCENT_OT_bake_frame(bpy.types.Operator):
 
         def work():
             try:
-                pipeline.run_engine(self._jobs, self._fr, progress)
+                self._engine(progress)
             except BaseException as e:  # Cancelled or anything unexpected: reported on the main thread
                 self._error = e
 
@@ -136,9 +137,7 @@ class LUCENT_OT_bake_frame(bpy.types.Operator):
         if self._error is not None:
             self.report({'ERROR'}, f"Lucent: {self._error}")
             return {'CANCELLED'}
-        pipeline.write_back(context.scene, self._fr)
-        pipeline.record(context.scene, self._fr)
-        return _report_frame(self, self._fr)
+        return _report_frame(self, pipeline.finish(self._steps))
 
 
 def _preview_targets(context, all_enabled):

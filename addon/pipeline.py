@@ -1,10 +1,10 @@
 """The frame pipeline: gather -> engine -> write-back, once per frame, for every entry point.
 
-bake_frame() is what the Bake Frame operator (operators.py), the live preview (handlers.py), the
-sequence bake (sequence.py, and through it the command line, cli.py) call. Its three stages are
-separate functions because two callers split them: the interactive operator runs run_engine() on
-a worker thread between gathering and writing, and cache playback (playback.py) writes cached
-radiance through write_back() without running the engine.
+frame() is the pipeline: the Bake Frame operator (operators.py) runs it with the engine stage on a
+worker thread, and bake_frame() runs it on the calling thread for the operator's synchronous path,
+the live preview (handlers.py) and the sequence bake (sequence.py, and through it the command
+line, cli.py and batch.py). Cache playback (playback.py) writes cached radiance through the same
+write_back() without running the engine.
 
   gather_frame  bpy: the scene's lights once, then one contract.BakeJob per object (gather.py)
   run_engine    no bpy: one bridge.bake per job (one ln.bake call each), errors kept per object
@@ -176,16 +176,50 @@ def record(scene, fr):
                       + (f" in {fr.times['total']:.0f} ms" if fr.baked else ""))
 
 
-def bake_frame(scene, depsgraph, objects=None, progress=None, for_render=False, prefs=None, overrides=None,
-               settings=None, known_hashes=None, reuse=None, on_result=None, baker=None, write=True):
-    """Bakes the current frame: gather_frame, run_engine, then (write=True) write_back and record,
-    only if nothing was cancelled. The arguments are those of the three stages. A frame where
-    every job came back unchanged (known_hashes) writes and records nothing: fr.changed is 0.
-    Returns the FrameResult; raises bridge.Cancelled (nothing written) or gather.NoLightsError."""
+class EngineStage:
+    """The engine stage of one frame, as frame() yields it: jobs and fr are the gathered jobs and
+    the frame's FrameResult; calling it (progress=None) runs run_engine on them, on any thread."""
+
+    def __init__(self, jobs, fr, reuse=None, on_result=None, baker=None):
+        self.jobs, self.fr = jobs, fr
+        self._kw = dict(reuse=reuse, on_result=on_result, baker=baker)
+
+    def __call__(self, progress=None):
+        return run_engine(self.jobs, self.fr, progress, **self._kw)
+
+
+def frame(scene, depsgraph, objects=None, for_render=False, prefs=None, overrides=None, settings=None,
+          known_hashes=None, reuse=None, on_result=None, baker=None, write=True):
+    """The frame pipeline, as a generator: gathers (gather_frame), yields the EngineStage for the
+    caller to run where it likes (the interactive operator: on a worker thread), then, with
+    write=True, writes back and records (write_back, record) and returns the FrameResult (see
+    finish). A caller that drops the generator after the engine was cancelled writes nothing. A
+    frame where every job came back unchanged (known_hashes) writes and records nothing:
+    fr.changed is 0. The arguments are those of the three stages. Raises gather.NoLightsError."""
     jobs, fr = gather_frame(scene, depsgraph, objects, for_render, prefs, overrides, settings, known_hashes,
                             writing=write)
-    run_engine(jobs, fr, progress, reuse, on_result, baker)
+    yield EngineStage(jobs, fr, reuse, on_result, baker)
     if write and (fr.changed or known_hashes is None):
         write_back(scene, fr)
         record(scene, fr)
     return fr
+
+
+def finish(steps):
+    """Runs a frame() generator past its engine stage: the write-back. Returns the FrameResult."""
+    try:
+        next(steps)
+    except StopIteration as done:
+        return done.value
+    raise RuntimeError("the frame pipeline yields once")
+
+
+def bake_frame(scene, depsgraph, objects=None, progress=None, for_render=False, prefs=None, overrides=None,
+               settings=None, known_hashes=None, reuse=None, on_result=None, baker=None, write=True):
+    """frame() run through on the calling thread: gather, engine (progress: callable(fraction) ->
+    bool, True cancels), write-back. Returns the FrameResult; raises bridge.Cancelled (nothing
+    written) or gather.NoLightsError."""
+    steps = frame(scene, depsgraph, objects, for_render, prefs, overrides, settings, known_hashes, reuse, on_result,
+                  baker, write)
+    next(steps)(progress)
+    return finish(steps)

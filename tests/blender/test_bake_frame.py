@@ -180,3 +180,24 @@ def test_cancel_from_another_thread_as_esc_does(lit_sphere):
     assert len(errors) == 1 and isinstance(errors[0], bridge.Cancelled), errors
     assert fr.results == {}
     assert np.array_equal(writeback.read_radiance(lit_sphere.data), before)
+
+
+def test_engine_stage_on_a_worker_thread_as_invoke_does(lit_sphere):
+    """The operator's interactive path: pipeline.frame gathers on the main thread, its engine stage
+    runs on a worker thread, finish() writes back: the same attribute as the synchronous bake."""
+    import threading
+    from lucent import pipeline, writeback
+    sc = bpy.context.scene
+    assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
+    want = writeback.read_radiance(lit_sphere.data).copy()
+    writeback.write_radiance(lit_sphere.data, np.zeros_like(want))
+    steps = pipeline.frame(sc, bpy.context.evaluated_depsgraph_get())
+    stage = next(steps)
+    assert [j.object for j in stage.jobs] == [lit_sphere.name]
+    t = threading.Thread(target=stage)
+    t.start()
+    t.join(60.0)
+    assert not t.is_alive() and not np.any(writeback.read_radiance(lit_sphere.data))  # nothing written yet
+    fr = pipeline.finish(steps)
+    assert fr.baked == [lit_sphere.name] and sc.lucent.last_message.startswith('1 baked')
+    np.testing.assert_array_equal(writeback.read_radiance(lit_sphere.data), want)
