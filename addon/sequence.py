@@ -241,7 +241,7 @@ class SequenceJob:
             except JobError:
                 raise
             except Exception as e:  # noqa: BLE001 - any failure of the engine call fails the frame
-                if self.cancel_requested or isinstance(e, (bridge.Cancelled, KeyboardInterrupt)):
+                if self.cancel_requested or isinstance(e, bridge.Cancelled):
                     raise JobError(EXIT_CANCELLED, f"cancelled at frame {frame}") from None
                 raise JobError(EXIT_BAKE, f"frame {frame}, object '{job.object}': {e}") from None
         return bake
