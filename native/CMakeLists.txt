@@ -58,16 +58,22 @@ target_include_directories(lucent_gpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                            PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated ${LUCENT_ROOT}/shaders)
 target_link_libraries(lucent_gpu PUBLIC lucent_core PRIVATE OpenGL::EGL OpenGL::OpenGL)
 
-# The Python module: one bindings file.
-pybind11_add_module(lucent_native ${CMAKE_CURRENT_SOURCE_DIR}/bindings/module.cpp)
-target_link_libraries(lucent_native PRIVATE lucent_core lucent_io lucent_gpu)
+# The engine's entry points that pick a backend (engine.h): the one library that sees core and GPU.
+add_library(lucent_engine STATIC ${CMAKE_CURRENT_SOURCE_DIR}/src/engine/engine.cpp)
+target_link_libraries(lucent_engine PUBLIC lucent_core lucent_gpu)
+target_compile_options(lucent_engine PRIVATE -Wall -Wextra)
+
+# The Python module: bindings by area (bindings/bind_*.cpp) over shared conversions (convert.cpp).
+file(GLOB LUCENT_BINDING_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bindings/*.cpp)
+pybind11_add_module(lucent_native ${LUCENT_BINDING_SOURCES})
+target_link_libraries(lucent_native PRIVATE lucent_engine lucent_io)
 
 if(LUCENT_TESTS)
   find_package(GTest REQUIRED)
   enable_testing()
   file(GLOB LUCENT_TEST_SOURCES CONFIGURE_DEPENDS ${LUCENT_ROOT}/tests/native/*.cpp)
   add_executable(lucent_tests ${LUCENT_TEST_SOURCES})
-  target_link_libraries(lucent_tests PRIVATE lucent_core lucent_io lucent_gpu GTest::gtest GTest::gtest_main
+  target_link_libraries(lucent_tests PRIVATE lucent_engine lucent_io GTest::gtest GTest::gtest_main
                         OpenEXR::OpenEXR OpenVDB::openvdb)
   # The real meshes the tests read ship with the repository, xz-compressed (tests/data/meshes); they
   # are unpacked into the build tree, so a fresh clone needs nothing beside it.

@@ -12,6 +12,7 @@
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
 #include "lucent/medium.h"
+#include "lucent/medium_source.h"
 #include "lucent/model.h"
 #include "lucent/radiance.h"
 #include "lucent/rsm.h"
@@ -59,7 +60,7 @@ void edge_sigma_for_model(Model model, std::vector<float>& sigma) {
 
 std::vector<Medium> prepare_bake(const MeshView& mesh, const std::vector<Light>& lights,
                                  const std::vector<Medium>& media_in, const std::int32_t* triangle_media,
-                                 const DensityField* density, const float* points, std::size_t num_points,
+                                 const MediumSource* medium, const float* points, std::size_t num_points,
                                  const BakeParams& params) {
   const BakeParams& p = params;
   if (p.rsm_factor < 1 || p.rsm_factor > 16) throw InvalidArgument("rsm_factor must be in [1, 16]");
@@ -78,7 +79,7 @@ std::vector<Medium> prepare_bake(const MeshView& mesh, const std::vector<Light>&
   if (media.empty()) throw InvalidArgument("bake needs at least one medium");
   if (media.size() > 65536) throw InvalidArgument("bake takes at most 65536 media");
   for (std::size_t i = 0; i < media.size(); ++i) validate_medium(media[i], i);
-  if (density) validate_density(*density);
+  if (medium) validate_medium_source(mesh, *medium);
   if (num_points && !points) throw InvalidArgument("points is null");
   for (std::size_t i = 0; i < 3 * num_points; ++i)
     if (!std::isfinite(points[i])) throw InvalidArgument("point " + std::to_string(i / 3) + " is NaN or infinite");
@@ -92,9 +93,9 @@ std::vector<Medium> prepare_bake(const MeshView& mesh, const std::vector<Light>&
 }
 
 bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
-                              const std::int32_t* triangle_media, const DensityField* density,
+                              const std::int32_t* triangle_media, const MediumSource* medium,
                               const BakeParams& params) {
-  bool grey = !density || density->channels == 1;
+  bool grey = !medium || density_channels(*medium) == 1;
   for (const Light& l : lights) grey = grey && l.color.x == l.color.y && l.color.x == l.color.z;
   // (the calibrated normalization depends on the albedo, so there the albedo must be grey too)
   auto grey_medium = [&](const Medium& m) {
@@ -109,14 +110,14 @@ bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& li
   return grey;
 }
 
+namespace cpu {
+
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
-                const std::int32_t* triangle_media, const DensityField* density, const float* points,
+                const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
   const auto t_total = Clock::now();
-  if (params.backend != Backend::Cpu)
-    throw InvalidArgument("lucent::bake is the CPU backend; backend 'gpu' runs through gpu::bake");
   const std::vector<Medium> media =
-      prepare_bake(mesh, lights, media_in, triangle_media, density, points, num_points, params);
+      prepare_bake(mesh, lights, media_in, triangle_media, medium, points, num_points, params);
   ThreadScope threads(params.threads);
   const int C = params.channels;
   BakeResult r;
@@ -125,7 +126,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   // Compute only what the scene needs: when every medium in use, the density and every light are
   // grey, the three channels are one problem. The whole pipeline then runs on one channel (a third
   // of the memory traffic and one solve) and the result is copied to three at the end.
-  const bool grey = C == 3 && channels_are_one_problem(mesh, lights, media, triangle_media, density, params);
+  const bool grey = C == 3 && channels_are_one_problem(mesh, lights, media, triangle_media, medium, params);
   const int Ci = grey ? 1 : C;  // channels computed internally
 
   // Memory check before anything big: per voxel the two flags and the mask, a medium id, sigma,
@@ -158,12 +159,19 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   std::vector<std::int32_t> voxel_media;
   int uniform_medium = triangle_media ? triangle_media[0] : 0;
   if (several) voxel_media = assign_media(mesh, triangle_media, int(media.size()), spec, mask.data(), interrupter);
+  DensityField density_field;
+  std::vector<float> density;
+  if (medium) {
+    density = evaluate_density(mesh, *medium, spec, mask.data(), interrupter);
+    density_field = {spec, density_channels(*medium), density.data()};
+  }
+  const DensityField* density_ptr = medium ? &density_field : nullptr;
   std::vector<float> sigma(count * Ci);
   if (several) {
-    build_sigma(media, voxel_media.data(), density, spec, mask.data(), Ci, sigma.data());
+    build_sigma(media, voxel_media.data(), density_ptr, spec, mask.data(), Ci, sigma.data());
   } else {
     std::vector<Medium> one{media[uniform_medium]};
-    build_sigma(one, nullptr, density, spec, mask.data(), Ci, sigma.data());
+    build_sigma(one, nullptr, density_ptr, spec, mask.data(), Ci, sigma.data());
   }
   edge_sigma_for_model(params.model, sigma);
   r.times.medium_ms = ms_since(t);
@@ -272,9 +280,13 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     };
     r.volume = widen(volume);
     r.paths = widen(paths);
+    r.density = std::move(density);
+    r.density_channels = medium ? density_field.channels : 0;
   }
   r.times.total_ms = ms_since(t_total);
   return r;
 }
+
+}  // namespace cpu
 
 }  // namespace lucent

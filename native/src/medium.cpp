@@ -79,10 +79,6 @@ std::vector<std::int32_t> assign_media(const MeshView& mesh, const std::int32_t*
       if (mask[v]) id[v] = 0;
     return id;
   }
-  for (std::int64_t f = 0; f < mesh.num_triangles; ++f)
-    if (triangle_media[f] < 0 || triangle_media[f] >= num_media)
-      throw InvalidArgument("triangle_media[" + std::to_string(f) + "] is outside [0, " + std::to_string(num_media) +
-                            ")");
   // 1. Surface voxels: the nearest triangle through each, as an atomic minimum of
   //    (float bits of the plane distance) << 32 | triangle, a total order (deterministic).
   std::vector<std::uint64_t> best(count, kNone);
@@ -147,6 +143,9 @@ void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_med
   if (media.empty()) throw InvalidArgument("build_sigma: no media");
   if (channels != 1 && channels != 3) throw InvalidArgument("build_sigma: channels must be 1 or 3");
   const std::int64_t count = static_cast<std::int64_t>(spec.count());
+  // The engine's own density (medium_source.h) lives on the bake grid: read it voxel for voxel.
+  const bool same_grid = density && density->spec.dims == spec.dims && density->spec.origin == spec.origin &&
+                         density->spec.voxel_size == spec.voxel_size;
 #pragma omp parallel for schedule(static) if (count > (1 << 16))
   for (std::int64_t v = 0; v < count; ++v) {
     float* s = sigma + v * channels;
@@ -157,7 +156,10 @@ void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_med
     int m = voxel_media && voxel_media[v] >= 0 ? voxel_media[v] : 0;
     double rgb[3];
     for (int c = 0; c < 3; ++c) rgb[c] = media[m].sigma_t[c];
-    if (density) {
+    if (same_grid) {
+      const float* d = density->data + v * density->channels;
+      for (int c = 0; c < 3; ++c) rgb[c] *= d[density->channels == 1 ? 0 : c];
+    } else if (density) {
       int i = int(v / (std::int64_t(spec.dims.y) * spec.dims.z)), j = int((v / spec.dims.z) % spec.dims.y),
           k = int(v % spec.dims.z);
       glm::dvec3 p = spec.centre(i, j, k);

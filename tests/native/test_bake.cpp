@@ -1,4 +1,5 @@
 #include "lucent/bake.h"
+#include "lucent/medium_source.h"
 
 #include <gtest/gtest.h>
 
@@ -42,11 +43,13 @@ BakeResult back_lit_slab(double T, float sigma, int threads = 0, int channels = 
   Medium m;
   m.sigma_t = {sigma, sigma, sigma};
   BakeParams p;
+  p.model = Model::Paper;  // the pre-issue-9 defaults this test was written for
+  p.connectivity = 26;
   p.voxelize.resolution = resolution;
   p.threads = threads;
   p.channels = channels;
   auto pts = exit_points(T);
-  return bake(slab.view(), {sun}, {m}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
+  return cpu::bake(slab.view(), {sun}, {m}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
 }
 
 }  // namespace
@@ -103,10 +106,12 @@ TEST(Bake, ColouredMediumAndVolumeAndDensity) {
   Medium m;
   m.sigma_t = {2.f, 8.f, 32.f};
   BakeParams p;
+  p.model = Model::Paper;  // the pre-issue-9 defaults this test was written for
+  p.connectivity = 26;
   p.voxelize.resolution = 32;
   p.return_volume = true;
   auto pts = exit_points(0.2);
-  BakeResult r = bake(slab.view(), {sun}, {m}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
+  BakeResult r = cpu::bake(slab.view(), {sun}, {m}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
   double R = mean(r.point_radiance, 3, 0), G = mean(r.point_radiance, 3, 1), B = mean(r.point_radiance, 3, 2);
   EXPECT_GT(R, G);
   EXPECT_GT(G, B);
@@ -116,12 +121,14 @@ TEST(Bake, ColouredMediumAndVolumeAndDensity) {
   float two = 2.f;
   DensityField d;
   d.spec.dims = {1, 1, 1};
+  d.spec.origin = {-5, -5, -5};
   d.spec.voxel_size = 10.0;
   d.data = &two;
-  BakeResult rd = bake(slab.view(), {sun}, {m}, nullptr, &d, pts.data(), pts.size() / 3, p);
+  const MediumSource two_everywhere = world_grid_source(d);
+  BakeResult rd = cpu::bake(slab.view(), {sun}, {m}, nullptr, &two_everywhere, pts.data(), pts.size() / 3, p);
   Medium m2 = m;
   for (auto& s : m2.sigma_t) s *= 2;
-  BakeResult r2 = bake(slab.view(), {sun}, {m2}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
+  BakeResult r2 = cpu::bake(slab.view(), {sun}, {m2}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
   for (std::size_t i = 0; i < rd.point_radiance.size(); ++i)
     EXPECT_FLOAT_EQ(rd.point_radiance[i], r2.point_radiance[i]);
 }
@@ -137,13 +144,15 @@ TEST(Bake, TriangleMediaCarryInward) {
   dense_m.sigma_t = {40.f, 40.f, 40.f};
   std::vector<std::int32_t> ids(12, 0);
   BakeParams p;
+  p.model = Model::Paper;  // the pre-issue-9 defaults this test was written for
+  p.connectivity = 26;
   p.voxelize.resolution = 32;
   auto pts = exit_points(0.2);
   BakeResult all_light =
-      bake(slab.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), pts.size() / 3, p);
+      cpu::bake(slab.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), pts.size() / 3, p);
   for (int f = 0; f < 12; ++f) ids[f] = 1;
   BakeResult all_dense =
-      bake(slab.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), pts.size() / 3, p);
+      cpu::bake(slab.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), pts.size() / 3, p);
   EXPECT_GT(mean(all_light.point_radiance, 3, 0), 10 * mean(all_dense.point_radiance, 3, 0));
 }
 
@@ -163,9 +172,11 @@ TEST(Bake, TwoMediaSideBySideEachDarkenTheirOwnHalf) {
   light_m.sigma_t = {2.f, 2.f, 2.f};
   dense_m.sigma_t = {40.f, 40.f, 40.f};
   BakeParams p;
+  p.model = Model::Paper;  // the pre-issue-9 defaults this test was written for
+  p.connectivity = 26;
   p.voxelize.resolution = 48;
   const std::vector<float> pts = {0.2f, 0.5f, 0.2f, 0.8f, 0.5f, 0.2f};  // over the left, then the right half
-  BakeResult r = bake(both.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), 2, p);
+  BakeResult r = cpu::bake(both.view(), {sun}, {light_m, dense_m}, ids.data(), nullptr, pts.data(), 2, p);
   const float lit = r.point_radiance[0], dark = r.point_radiance[3];
   EXPECT_GT(lit, 0.f);
   // exp(-2 * 0.2) against exp(-40 * 0.2): a ratio of about 2000, whatever the discretization.
@@ -178,27 +189,29 @@ TEST(Bake, RejectsBadInputAndCancels) {
   Medium m;
   float pt[3] = {0.5f, 0.5f, 0.2f};
   BakeParams p;
+  p.model = Model::Paper;  // the pre-issue-9 defaults this test was written for
+  p.connectivity = 26;
   p.voxelize.resolution = 16;
   p.channels = 2;
-  EXPECT_THROW(bake(slab.view(), {sun}, {m}, nullptr, nullptr, pt, 1, p), InvalidArgument);
+  EXPECT_THROW(cpu::bake(slab.view(), {sun}, {m}, nullptr, nullptr, pt, 1, p), InvalidArgument);
   p.channels = 3;
   p.rsm_factor = 0;
-  EXPECT_THROW(bake(slab.view(), {sun}, {m}, nullptr, nullptr, pt, 1, p), InvalidArgument);
+  EXPECT_THROW(cpu::bake(slab.view(), {sun}, {m}, nullptr, nullptr, pt, 1, p), InvalidArgument);
   p.rsm_factor = 2;
-  EXPECT_THROW(bake(slab.view(), {sun}, {}, nullptr, nullptr, pt, 1, p), InvalidArgument);
+  EXPECT_THROW(cpu::bake(slab.view(), {sun}, {}, nullptr, nullptr, pt, 1, p), InvalidArgument);
   Medium bad = m;
   bad.sigma_t[1] = -1.f;
-  EXPECT_THROW(bake(slab.view(), {sun}, {bad}, nullptr, nullptr, pt, 1, p), InvalidArgument);
+  EXPECT_THROW(cpu::bake(slab.view(), {sun}, {bad}, nullptr, nullptr, pt, 1, p), InvalidArgument);
   float nanpt[3] = {0.f, NAN, 0.f};
-  EXPECT_THROW(bake(slab.view(), {sun}, {m}, nullptr, nullptr, nanpt, 1, p), InvalidArgument);
+  EXPECT_THROW(cpu::bake(slab.view(), {sun}, {m}, nullptr, nullptr, nanpt, 1, p), InvalidArgument);
 
   struct CancelAt : Interrupter {
     int calls = 0;
     bool poll(double) override { return ++calls > 2; }
   } cancel;
-  EXPECT_THROW(bake(slab.view(), {sun}, {m}, nullptr, nullptr, pt, 1, p, &cancel), Cancelled);
+  EXPECT_THROW(cpu::bake(slab.view(), {sun}, {m}, nullptr, nullptr, pt, 1, p, &cancel), Cancelled);
   // No lights: nothing is lit, everything is 0 (not NaN).
-  BakeResult dark = bake(slab.view(), {}, {m}, nullptr, nullptr, pt, 1, p);
+  BakeResult dark = cpu::bake(slab.view(), {}, {m}, nullptr, nullptr, pt, 1, p);
   for (float x : dark.point_radiance) EXPECT_EQ(x, 0.f);
 }
 

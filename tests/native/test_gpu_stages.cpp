@@ -228,6 +228,8 @@ TEST(GpuInject, EveryLightTypeOnTheBunnyMatchesCpu) {
 
 BakeResult bake_with(const TestMesh& m, Backend b, int res, const std::vector<Light>& lights, int channels = 3) {
   BakeParams p;
+  p.model = Model::Paper;  // the pre-issue-9 defaults this test was written for
+  p.connectivity = 26;
   p.voxelize.resolution = res;
   p.backend = b;
   p.channels = channels;
@@ -236,7 +238,7 @@ BakeResult bake_with(const TestMesh& m, Backend b, int res, const std::vector<Li
   med.sigma_t = {60.f, 90.f, 140.f};
   std::vector<float> pts(m.vertices.begin(), m.vertices.begin() + std::min<std::size_t>(m.vertices.size(), 3 * 3000));
   return b == Backend::Gpu ? gpu::bake(m.view(), lights, {med}, nullptr, nullptr, pts.data(), pts.size() / 3, p)
-                           : bake(m.view(), lights, {med}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
+                           : cpu::bake(m.view(), lights, {med}, nullptr, nullptr, pts.data(), pts.size() / 3, p);
 }
 
 // Sampled radiance: the fraction of points off by more than rel 1e-3 (floor 1e-6 of the max).

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <vector>
 
+#include "lucent/bake.h"
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
 
@@ -118,10 +119,12 @@ TEST(Model, CalibratedSlabMatchesTheFittedContinuumLaw) {
   for (double T : {0.004, 0.008, 0.016}) {
     Slab s(0.04, T);
     BakeParams bp;
+    bp.model = Model::Paper;  // the pre-issue-9 defaults this test was written for
+    bp.connectivity = 26;
     bp.model = Model::Calibrated;
     bp.voxelize.voxel_size = 0.0005;
     float pt[3] = {0.f, 0.f, float(T)};
-    BakeResult r = bake(s.view(), {sun}, {m}, nullptr, nullptr, pt, 1, bp);
+    BakeResult r = cpu::bake(s.view(), {sun}, {m}, nullptr, nullptr, pt, 1, bp);
     const double want = N * diffuse_transmittance(eta) * fresnel_transmittance(eta, 1.0) * E * std::exp(-se * T);
     EXPECT_NEAR(r.point_radiance[0] / want, 1.0, 0.15)
         << "T=" << T << " got " << r.point_radiance[0] << " want " << want;
@@ -137,10 +140,12 @@ TEST(Model, PaperIsUnchangedByTheCalibratedModel) {
   Medium m = grey_medium(200.f, 0.9f);
   float pt[3] = {0.f, 0.f, 0.01f};
   BakeParams bp;
+  bp.model = Model::Paper;  // the pre-issue-9 defaults this test was written for
+  bp.connectivity = 26;
   bp.voxelize.voxel_size = 0.0005;
-  double paper = bake(s.view(), {sun}, {m}, nullptr, nullptr, pt, 1, bp).point_radiance[0];
+  double paper = cpu::bake(s.view(), {sun}, {m}, nullptr, nullptr, pt, 1, bp).point_radiance[0];
   bp.model = Model::Calibrated;
-  double cal = bake(s.view(), {sun}, {m}, nullptr, nullptr, pt, 1, bp).point_radiance[0];
+  double cal = cpu::bake(s.view(), {sun}, {m}, nullptr, nullptr, pt, 1, bp).point_radiance[0];
   const double want = diffuse_transmittance(1.4) * fresnel_transmittance(1.4, 1.0) * 10.0 * std::exp(-200.0 * 0.01);
   EXPECT_NEAR(paper / want, 1.0, 0.15);
   EXPECT_GT(cal, paper);  // sigma_edge < sigma_t for a scattering medium

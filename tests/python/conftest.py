@@ -79,3 +79,35 @@ def read_ply_fixture():
 @pytest.fixture(scope='session')
 def ply():
     return read_ply
+
+
+# The bake calls below were written before issue 9 made bake take typed settings; old_bake keeps
+# those call sites and their assertions: it builds ln.Light / ln.Medium / ln.BakeParams from the
+# keyword arguments, with the defaults those tests were written against (model PAPER, connectivity
+# 26), and gives a density on a grid of its own (density, density_origin, density_voxel_size) as a
+# WORLD_GRID MediumSource (sample (i,j,k) at that grid's voxel centre, 1 outside it).
+_OLD_DEFAULTS = {'model': 'paper', 'connectivity': 26}
+
+
+def density_source(ln, density, origin, voxel_size, **kw):
+    h = float(voxel_size)
+    M = np.diag([h, h, h, 1.0])
+    M[:3, 3] = np.asarray(origin, np.float64).reshape(3) + 0.5 * h
+    return ln.MediumSource(kind='WORLD_GRID', data=density, index_to_world=M, **kw)
+
+
+def old_bake(ln, vertices, triangles, lights, media=None, *, points=None, triangle_media=None, density=None,
+             density_origin=None, density_voxel_size=None, medium=None, progress=None, **settings):
+    lights = [light if isinstance(light, ln.Light) else ln.Light(**light) for light in lights]
+    if media is None:
+        media = [ln.Medium()]
+    elif isinstance(media, (dict, ln.Medium)):
+        media = [media]
+    media = [m if isinstance(m, ln.Medium) else ln.Medium(**m) for m in media]
+    if settings.get('voxel_size') is None:
+        settings.pop('voxel_size', None)
+    params = ln.BakeParams(**dict(_OLD_DEFAULTS, **settings))
+    if density is not None:
+        medium = density_source(ln, density, density_origin, density_voxel_size)
+    return ln.bake(vertices, triangles, lights, media, params, points=points, triangle_media=triangle_media,
+                   medium=medium, progress=progress)

@@ -49,7 +49,7 @@ void inject_seeds(const MeshView& mesh, const std::vector<Light>& lights, const 
 // density field (assign_media, build_sigma) is computed on the CPU from the GPU's mask and uploaded,
 // as are the vote's tie-breaks (docs/gpu.md).
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
-                const std::int32_t* triangle_media, const DensityField* density, const float* points,
+                const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);
 
 }  // namespace lucent::gpu

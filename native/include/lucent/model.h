@@ -18,7 +18,7 @@
 #include <array>
 #include <vector>
 
-#include "lucent/bake.h"
+#include "lucent/medium.h"
 #include "lucent/mesh.h"
 
 namespace lucent {

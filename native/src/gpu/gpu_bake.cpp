@@ -21,6 +21,7 @@
 #include "lucent/fresnel.h"
 #include "lucent/gpu.h"
 #include "lucent/medium.h"
+#include "lucent/medium_source.h"
 #include "lucent/mesh_topology.h"
 #include "lucent/model.h"
 #include "lucent/radiance.h"
@@ -139,18 +140,18 @@ void sample_points(const GridSpec& spec, int channels, const float* field, const
 }
 
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
-                const std::int32_t* triangle_media, const DensityField* density, const float* points,
+                const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
   const auto t_total = Clock::now();
   // The same checks and media as lucent::bake (bake.h): sigma_t replaced by the calibrated edge
   // extinction under Model::Calibrated; the seed irradiance is scaled by its normalization below.
   const std::vector<Medium> media =
-      prepare_bake(mesh, lights, media_in, triangle_media, density, points, num_points, params);
+      prepare_bake(mesh, lights, media_in, triangle_media, medium, points, num_points, params);
   gpu::device_info();  // fail fast (BackendUnavailable)
 
   const int C = params.channels;
   // Grey scenes solve one channel, exactly as lucent::bake decides it.
-  const bool grey = C == 3 && channels_are_one_problem(mesh, lights, media, triangle_media, density, params);
+  const bool grey = C == 3 && channels_are_one_problem(mesh, lights, media, triangle_media, medium, params);
   const int Ci = grey ? 1 : C;
 
   BakeResult r;
@@ -180,7 +181,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     for (std::int64_t f = 1; f < mesh.num_triangles && !several; ++f) several = triangle_media[f] != triangle_media[0];
   const int uniform_medium = triangle_media ? triangle_media[0] : 0;
   const double eta = media[uniform_medium].ior;
-  const bool host_medium = several || density;  // sigma varies per voxel: built on the CPU from the mask
+  const bool host_medium = several || medium;  // sigma varies per voxel: built on the CPU from the mask
   std::vector<float> triangle_eta;
   if (several) {
     triangle_eta.resize(mesh.num_triangles);
@@ -221,6 +222,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     volume.resize(count * C);
   }
   std::vector<std::uint8_t> mask;
+  std::vector<float> density;
   detail::GlWorker::instance().run(
       [&](detail::GlContext& gl, detail::JobState& state) {
         check_fits(gl, count * C * 4, "radiance volume");
@@ -251,6 +253,12 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
         tg = Clock::now();
         std::vector<float> sigma;
         std::vector<float> ft_voxel;
+        DensityField density_field;
+        if (medium) {
+          density = evaluate_density(mesh, *medium, spec, mask.data(), nullptr);
+          density_field = {spec, density_channels(*medium), density.data()};
+        }
+        const DensityField* density_ptr = medium ? &density_field : nullptr;
         std::unique_ptr<detail::Buffer> norm_voxel;
         if (host_medium) {
           std::vector<std::int32_t> voxel_media;
@@ -264,7 +272,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
           }
           sigma.resize(count * Ci);
           if (several) {
-            build_sigma(media, voxel_media.data(), density, spec, mask.data(), Ci, sigma.data());
+            build_sigma(media, voxel_media.data(), density_ptr, spec, mask.data(), Ci, sigma.data());
             std::vector<double> ft(media.size());
             for (std::size_t k = 0; k < media.size(); ++k) ft[k] = diffuse_transmittance(media[k].ior);
             ft_voxel.resize(count);
@@ -272,7 +280,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
               ft_voxel[v] = static_cast<float>(ft[voxel_media[v] >= 0 ? voxel_media[v] : 0]);
           } else {
             std::vector<Medium> one{media[uniform_medium]};
-            build_sigma(one, nullptr, density, spec, mask.data(), Ci, sigma.data());
+            build_sigma(one, nullptr, density_ptr, spec, mask.data(), Ci, sigma.data());
           }
         }
         r.times.medium_ms = ms_since(tg);
@@ -362,6 +370,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   if (params.return_volume) {
     r.volume = std::move(volume);
     r.paths = std::move(paths);
+    r.density = std::move(density);
+    r.density_channels = medium ? density_channels(*medium) : 0;
   }
   r.times.total_ms = ms_since(t_total);
   return r;
