@@ -101,13 +101,11 @@ def bake(job, settings, progress=None):
     medium (a MediumSpec or None). settings: contract.BakeSettings (validated where it was made).
     progress: callable(fraction) -> bool, True cancels.
     Returns the engine's result dict ('radiance' (P,C) float32, 'times', 'grid', and with
-    settings.return_volume 'volume' and 'paths').
+    settings.return_volume 'volume' and 'paths', and 'density' when there is a medium).
     Raises Cancelled, or BridgeError with the engine's message."""
     m = _load()
     names = job.medium.inclusion_names if job.medium is not None else []
     try:
-        if not hasattr(m, 'MediumSource'):  # INTERIM until the engine's [api] commit lands
-            return _bake_interim(m, job, settings, progress)
         return m.bake(job.vertices, job.triangles, _lights(m, job.lights), _media(m, job.media), params(settings),
                       points=job.points, triangle_media=job.triangle_media, medium=medium_source(job.medium),
                       progress=progress)
@@ -121,46 +119,3 @@ def bake(job, settings, progress=None):
     except (ValueError, TypeError, OSError, RuntimeError) as e:
         raise BridgeError(_name_inclusions(str(e), names)) from e
 
-
-# INTERIM (removed when the engine's ln.MediumSource lands): the engine of today takes a density on
-# its own grid, so evaluate the MediumSpec here as media.py used to.
-def _bake_interim(m, job, settings, progress):
-    s = settings
-    kw = dict(media=job.media, points=job.points, triangle_media=job.triangle_media, resolution=s.resolution,
-              margin=s.margin, rsm_factor=s.rsm_factor, connectivity=s.connectivity, cutoff=s.cutoff,
-              channels=s.channels, model=s.model.lower(), backend=s.backend.lower(), return_volume=s.return_volume,
-              threads=s.threads, memory_budget=float(s.memory_budget), progress=progress)
-    if s.voxel_size:
-        kw['voxel_size'] = s.voxel_size
-    spec = job.medium
-    if spec is not None:
-        import numpy as np
-        V, T = job.vertices, job.triangles
-        g = m.voxelize(V, T, resolution=s.resolution, memory_budget=float(s.memory_budget))
-        mask = g.solid | g.surface
-        dens = None
-        if spec.kind == 'REST_FIELD':
-            coords = m.material_coords(V, T, spec.rest_vertices, g.origin, g.voxel_size, mask)['coords']
-            vals = m.sample_grid(spec.data, spec.index_to_world, coords[mask], background=spec.background)
-        elif spec.kind == 'WORLD_GRID':
-            vals = m.sample_grid(spec.data, spec.index_to_world, g.origin + (np.argwhere(mask) + 0.5) * g.voxel_size,
-                                 background=spec.background)
-        if spec.kind in ('REST_FIELD', 'WORLD_GRID'):
-            dens = np.ones(g.shape + vals.shape[1:], np.float32)
-            dens[mask] = vals
-        elif spec.kind == 'VERTEX_FIELD':
-            dens = m.carry_vertex_field(V, T, spec.values, g.origin, g.voxel_size, mask, outside=1.0)
-        else:
-            dens = np.ones(g.shape, np.float32)
-        dens = np.maximum(dens, 0.0) * np.float32(spec.strength)
-        for i, (Vi, Ti, ratio) in enumerate(spec.inclusions):
-            try:
-                gi = m.voxelize_on(Vi, Ti, g.origin, g.voxel_size, g.shape, require_closed=True)
-            except ValueError as e:
-                raise ValueError(f"inclusion {i}: {e}") from e
-            if dens.ndim == 3:
-                dens = np.repeat(dens[..., None], 3, axis=3)
-            dens[gi.solid & mask] = ratio
-        kw.update(density=np.ascontiguousarray(dens, np.float32), density_origin=np.asarray(g.origin, np.float64),
-                  density_voxel_size=float(g.voxel_size))
-    return m.bake(job.vertices, job.triangles, job.lights, **kw)

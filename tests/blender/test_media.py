@@ -40,46 +40,20 @@ def _linear_x_group(a=1.0, b=5.0):
     return tree
 
 
-def _reference_density(job, resolution):
-    """The density a MediumSpec stands for, on the bake's grid, evaluated with the engine's
-    standalone functions as the bake's medium stage does (docs/media.md): (density, grid)."""
-    from lucent import bridge
-    ln = bridge.native()
-    spec, V, T = job.medium, job.vertices, job.triangles
-    g = ln.voxelize(V, T, resolution=resolution)
-    mask = g.solid | g.surface
-    dens = np.ones(g.shape, np.float32)
-    if spec.kind == 'REST_FIELD':
-        coords = ln.material_coords(V, T, spec.rest_vertices, g.origin, g.voxel_size, mask)['coords']
-        vals = ln.sample_grid(spec.data, spec.index_to_world, coords[mask], background=spec.background)
-        dens = np.ones(g.shape + vals.shape[1:], np.float32)
-        dens[mask] = vals
-    elif spec.kind == 'VERTEX_FIELD':
-        dens = ln.carry_vertex_field(V, T, spec.values, g.origin, g.voxel_size, mask, outside=1.0)
-    dens = np.maximum(dens, 0.0) * np.float32(spec.strength)
-    for Vi, Ti, ratio in spec.inclusions:
-        gi = ln.voxelize_on(Vi, Ti, g.origin, g.voxel_size, g.shape, require_closed=True)
-        if dens.ndim == 3:
-            dens = np.repeat(dens[..., None], 3, axis=3)
-        dens[gi.solid & mask] = ratio
-    return dens, g
-
-
 def _density(ob, resolution=24):
-    """Gathers ob (media.py describes its medium source), bakes it once through the bridge (the
-    engine evaluates the source and refuses a bad one), and returns the density the source stands
-    for at the bake grid's medium voxels: (density, grid, mask, voxel centres, notes)."""
+    """Gathers ob (media.py describes its medium source) and bakes it once through the bridge with
+    return_volume: the engine evaluates the source on the bake's own grid (and refuses a bad one)
+    and returns that density. (density, grid, mask of the medium voxels, their centres, notes)."""
     from lucent import bridge, gather
     sc = bpy.context.scene
     dg = bpy.context.evaluated_depsgraph_get()
-    settings = gather.bake_settings(sc, ob).replace(resolution=resolution)
+    settings = gather.bake_settings(sc, ob).replace(resolution=resolution, return_volume=True)
     job = gather.gather_object(ob, sc, dg, settings=settings)
     job.points = job.points[:1]  # the medium is what is tested here, not the sampling
     if not job.lights:
         job.lights = [{'type': 'SUN', 'direction': (0.0, 0.0, -1.0), 'strength': 1.0}]
     res = bridge.bake(job, settings)
-    dens, g = _reference_density(job, resolution)
-    assert tuple(res['grid'].shape) == tuple(g.shape)  # the bake's own grid
+    g, dens = res['grid'], res['density']
     mask = g.solid | g.surface
     centres = g.origin + (np.argwhere(mask) + 0.5) * g.voxel_size
     return dens, g, mask, centres, job.notes
