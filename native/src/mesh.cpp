@@ -11,6 +11,7 @@ namespace lucent {
 // Both scans run in parallel; each keeps the smallest offending index, so the error names the first
 // offender whatever the thread count.
 void validate_mesh(const MeshView& mesh) {
+  if (mesh.validated) return;
   if (mesh.num_vertices <= 0 || mesh.num_triangles <= 0 || !mesh.vertices || !mesh.triangles)
     throw InvalidArgument("the mesh is empty: it needs at least one vertex and one triangle");
   const std::int64_t none = std::numeric_limits<std::int64_t>::max();

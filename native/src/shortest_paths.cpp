@@ -382,12 +382,16 @@ void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, c
 
 }  // namespace
 
+void validate_connectivity(int connectivity) {
+  if (connectivity != 6 && connectivity != 18 && connectivity != 26)
+    throw InvalidArgument("connectivity must be 6, 18 or 26, got " + std::to_string(connectivity));
+}
+
 void validate_path_inputs(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                           double voxel_size, const PathParams& params) {
   if (dims.x < 1 || dims.y < 1 || dims.z < 1) throw InvalidArgument("grid dimensions must be >= 1");
   if (channels < 1) throw InvalidArgument("channels must be >= 1");
-  if (params.connectivity != 6 && params.connectivity != 18 && params.connectivity != 26)
-    throw InvalidArgument("connectivity must be 6, 18 or 26, got " + std::to_string(params.connectivity));
+  validate_connectivity(params.connectivity);
   if (!std::isfinite(voxel_size) || voxel_size <= 0) throw InvalidArgument("voxel_size must be finite and > 0");
   if (std::isnan(params.cutoff)) throw InvalidArgument("cutoff must not be NaN");
   if (!sigma || !seeds) throw InvalidArgument("sigma and seeds must not be null");
@@ -409,6 +413,14 @@ void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, co
   if (double(dims.x + 2) * double(dims.y + 2) * double(dims.z + 2) >= 2147483647.0)
     throw BudgetExceeded("grid too large for the solver: over 2^31 voxels");
   validate_path_inputs(dims, channels, sigma, seeds, voxel_size, params);
+  solve_shortest_paths(dims, channels, sigma, seeds, mask, voxel_size, params, out, interrupter);
+}
+
+void solve_shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
+                          const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
+                          Interrupter* interrupter) {
+  if (double(dims.x + 2) * double(dims.y + 2) * double(dims.z + 2) >= 2147483647.0)
+    throw BudgetExceeded("grid too large for the solver: over 2^31 voxels");
   RegionGuard guard(interrupter);
   const std::size_t count = static_cast<std::size_t>(dims.x) * dims.y * dims.z;
   // Parallelism, measured on the project's 2-core machine (bench/results.md): channels are

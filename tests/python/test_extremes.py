@@ -122,7 +122,8 @@ def test_resolution_range_and_memory_guard(ln):
     with pytest.raises(MemoryError):
         old_bake(ln, v, t, [sun()], media=medium(100.0), resolution=512, memory_budget=64 << 20)
     with pytest.raises(MemoryError):
-        old_bake(ln, v, t, [sun()], media=medium(100.0), resolution=2048)  # default budget (4 GiB)
+        # default budget (4 GiB); 1024 is the largest resolution since issue 9 (was 2048)
+        old_bake(ln, v, t, [sun()], media=medium(100.0), resolution=1024)
     with pytest.raises(ValueError):
         old_bake(ln, v, t, [sun()], media=medium(100.0), resolution=3)
 

@@ -1,4 +1,6 @@
-// One frame of the whole pipeline: voxelize, render RSMs, seed, solve, emit, sample.
+// One frame of the whole pipeline: voxelize, evaluate the medium, render RSMs, seed, solve, emit,
+// sample. Its settings are in bake_params.h, its plan (shared by both backends) in plan.h, and
+// engine::bake (engine.h) picks the backend.
 #pragma once
 
 #include <array>
@@ -33,22 +35,12 @@ struct BakeResult {
   StageTimes times;
 };
 
+// One bake on the CPU. mesh: world metres (MeshView). lights: in the engine's units (lights.h).
+// media: one or more media; triangle_media: num_triangles ids into media, or nullptr for media[0].
+// medium: the heterogeneous source (medium.h), evaluated on the bake grid, or nullptr.
 // points: num_points by 3 world-space sample positions (usually the mesh vertices).
-// media: one or more media; triangle_media (num_triangles ids into media) or nullptr for media[0].
-// Throws InvalidArgument, BudgetExceeded, BackendUnavailable or Cancelled; returns nothing partial.
-// Checks every input of a bake (both backends) and returns the media the solver sees: media as given
-// under Model::Paper, with sigma_t replaced by the calibrated edge extinction under Calibrated.
-// Throws InvalidArgument naming the first bad input.
-std::vector<Medium> prepare_bake(const MeshView& mesh, const std::vector<Light>& lights,
-                                 const std::vector<Medium>& media, const std::int32_t* triangle_media,
-                                 const MediumSource* medium, const float* points, std::size_t num_points,
-                                 const BakeParams& params);
-
-// True when grey lights, media (as prepare_bake returned them) and density make the three channels
-// one problem, so a bake solves one channel and copies it ("compute only what the scene needs").
-bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
-                              const std::int32_t* triangle_media, const MediumSource* medium, const BakeParams& params);
-
+// The inputs are checked once by plan_bake (plan.h). Throws InvalidArgument, BudgetExceeded or
+// Cancelled (gpu::bake also BackendUnavailable); returns nothing partial.
 namespace cpu {
 // The CPU backend. Callers that let params.backend choose use engine::bake (engine.h).
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,

@@ -30,11 +30,21 @@ struct PathParams {
 // The contract checks of shortest_paths, shared by every backend (each adds its own size limit):
 // dims and channels >= 1, connectivity 6/18/26, finite voxel_size > 0, no NaN cutoff, sigma finite
 // and >= 0, seeds finite or +inf. Throws InvalidArgument naming the first bad element.
+// Throws InvalidArgument unless connectivity is 6, 18 or 26: the one check of it, for the solver's
+// inputs and the bake plan.
+void validate_connectivity(int connectivity);
+
 void validate_path_inputs(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                           double voxel_size, const PathParams& params);
 
 void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                     const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
                     Interrupter* interrupter = nullptr);
+
+// shortest_paths without validate_path_inputs, for the bake: its plan checked the settings and it
+// built sigma (finite, >= 0) and the seeds (finite or +inf) itself. The size limit still applies.
+void solve_shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
+                          const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
+                          Interrupter* interrupter = nullptr);
 
 }  // namespace lucent

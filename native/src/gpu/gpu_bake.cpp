@@ -24,6 +24,7 @@
 #include "lucent/medium_source.h"
 #include "lucent/mesh_topology.h"
 #include "lucent/model.h"
+#include "lucent/plan.h"
 #include "lucent/radiance.h"
 #include "lucent/rsm.h"
 
@@ -139,32 +140,23 @@ void sample_points(const GridSpec& spec, int channels, const float* field, const
       nullptr);
 }
 
-BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
+BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
   const auto t_total = Clock::now();
-  // The same checks and media as lucent::bake (bake.h): sigma_t replaced by the calibrated edge
-  // extinction under Model::Calibrated; the seed irradiance is scaled by its normalization below.
-  const std::vector<Medium> media =
-      prepare_bake(mesh, lights, media_in, triangle_media, medium, points, num_points, params);
+  // The same plan as lucent::cpu::bake (plan.h): checks, grid, memory estimate, the solver's media
+  // under the model (the seed irradiance is scaled by plan.seed_factor below).
+  const BakePlan plan = plan_bake(mesh_in, lights, media_in, triangle_media, medium, points, num_points, params);
+  const MeshView& mesh = plan.mesh;
+  const std::vector<Medium>& media = plan.media;
   gpu::device_info();  // fail fast (BackendUnavailable)
-
-  const int C = params.channels;
-  // Grey scenes solve one channel, exactly as lucent::bake decides it.
-  const bool grey = C == 3 && channels_are_one_problem(mesh, lights, media, triangle_media, medium, params);
-  const int Ci = grey ? 1 : C;
+  const int C = plan.channels;
+  const int Ci = plan.solve_channels;  // grey scenes solve one channel, as the CPU decides it
 
   BakeResult r;
   r.channels = C;
-  const GridSpec spec = fit_grid(mesh, params.voxelize);
-  {
-    double bytes = double(spec.count()) * (3 + 4 + Ci * (4.0 * 4 + 8) + (params.return_volume ? 8.0 * C : 0.0));
-    if (bytes > double(params.voxelize.memory_budget))
-      throw BudgetExceeded("the bake needs about " + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
-                           " MiB for a " + std::to_string(spec.dims.x) + "x" + std::to_string(spec.dims.y) + "x" +
-                           std::to_string(spec.dims.z) + " grid, over the memory budget; lower the resolution");
-    check_spec(spec, "gpu bake");
-  }
+  const GridSpec spec = plan.spec;
+  check_spec(spec, "gpu bake");
   const std::size_t count = spec.count();
 
   // Host-side set-up: the voxelizer's mode, the media, the RSM views and the fixed-point scale.
@@ -176,10 +168,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
   // WindingNumber asked for, or a mesh far outside its grid: the CPU voxelizer.
   if (!gpu_vox) r.grid = lucent::voxelize_on(mesh, spec, params.voxelize.inside, interrupter);
   const double cpu_vox_ms = ms_since(t);
-  bool several = false;
-  if (triangle_media)
-    for (std::int64_t f = 1; f < mesh.num_triangles && !several; ++f) several = triangle_media[f] != triangle_media[0];
-  const int uniform_medium = triangle_media ? triangle_media[0] : 0;
+  const bool several = plan.several;
+  const int uniform_medium = plan.uniform_medium;
   const double eta = media[uniform_medium].ior;
   const bool host_medium = several || medium;  // sigma varies per voxel: built on the CPU from the mask
   std::vector<float> triangle_eta;
@@ -187,18 +177,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
     triangle_eta.resize(mesh.num_triangles);
     for (std::int64_t f = 0; f < mesh.num_triangles; ++f) triangle_eta[f] = media[triangle_media[f]].ior;
   }
-  // Calibrated normalization per medium and internal channel (bake.cpp's reduction of P).
   const bool calib = params.model == Model::Calibrated;
-  std::vector<std::array<double, 3>> norm_m(media.size(), std::array<double, 3>{1.0, 1.0, 1.0});
-  if (calib) {
-    const CalibratedParams calibrated = fitted_calibrated_params();
-    for (std::size_t k = 0; k < media.size(); ++k) norm_m[k] = calibrated_normalization(media[k], calibrated);
-  }
-  auto norm_of = [&](int medium, int c) {
-    const auto& n = norm_m[medium];
-    if (Ci == 3) return n[c];
-    return C == 1 ? 0.2126 * n[0] + 0.7152 * n[1] + 0.0722 * n[2] : n[0];  // luminance, or grey
-  };
+  auto norm_of = [&](int m, int c) { return plan.seed_factor(m, c); };
   float uniform_sigma[3] = {0, 0, 0};
   if (!host_medium) {  // build_sigma's own value for a one-voxel grid of this medium
     GridSpec one_spec;
@@ -309,7 +289,7 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
         double solve_ms = 0, radiance_ms = 0, seed_ms = 0, medium_gpu_ms = 0;
         for (int c = 0; c < Ci; ++c) {
           tg = Clock::now();
-          detail::seeds_gl(gl, accum, count, Ci, c, S, params.cutoff, dist, norm_of(uniform_medium, c),
+          detail::seeds_gl(gl, accum, count, Ci, c, S, plan.paths.cutoff, dist, norm_of(uniform_medium, c),
                            norm_voxel.get());
           glFinish();
           seed_ms += ms_since(tg);
@@ -337,8 +317,8 @@ BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const st
           glFinish();
           medium_gpu_ms += ms_since(tg);
           tg = Clock::now();
-          detail::relax_paths(gl, state, dm, params.connectivity, params.cutoff, dist, half_cost, 0.5 + 0.4 * c / Ci,
-                              0.5 + 0.4 * (c + 1) / Ci);
+          detail::relax_paths(gl, state, dm, plan.paths.connectivity, plan.paths.cutoff, dist, half_cost,
+                              0.5 + 0.4 * c / Ci, 0.5 + 0.4 * (c + 1) / Ci);
           glFinish();
           solve_ms += ms_since(tg);
           tg = Clock::now();
