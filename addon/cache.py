@@ -156,12 +156,20 @@ def write_object(root, obj_name, frame, radiance, key, extra=None):
     return entry
 
 
+# Manifest facts that vary between two bakes of the same inputs; write_manifest drops them.
+VOLATILE_INFO = ("stages_ms",)
+
+
 def write_manifest(root, frame, entries, info=None):
     """Writes the frame's manifest, after every object file of the frame is in place.
 
-    entries: {object name: write_object() entry}. info: extra JSON-able facts (timings, settings).
+    entries: {object name: write_object() entry}. info: extra JSON-able facts (the scene, settings).
+    Timings (info["stages_ms"]) are left out: they differ from run to run, and a cache must depend
+    on its inputs only, so that a farm's chunks and one process write byte-identical files
+    (docs/farm.md). The CLI's summary keeps them.
     """
     doc = {"version": FORMAT_VERSION, "frame": int(frame), "objects": entries}
+    info = {k: v for k, v in (info or {}).items() if k not in VOLATILE_INFO}
     if info:
         doc["info"] = _canonical(info)
     data = json.dumps(doc, indent=1, sort_keys=True).encode()
