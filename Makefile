@@ -13,9 +13,10 @@ BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-
 
 DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev \
   libopenexr-dev libopenvdb-dev libboost-iostreams-dev libgtest-dev libegl-dev libgl-dev libgles-dev libomp-dev \
-  python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib
+  python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib \
+  slurm-wlm munge
 
-.PHONY: deps build native addon test test-native test-python test-blender demo bench clean
+.PHONY: deps build native addon test test-native test-python test-blender test-farm demo bench bench-farm clean
 
 deps:
 	@missing=$$(dpkg-query -W -f='$${Package} $${Status}\n' $(DEB_PACKAGES) 2>/dev/null | \
@@ -42,7 +43,7 @@ addon: native
 	@cp $(NATIVE)/lucent_native*.so $(BUILD)/addon/lucent/
 	@cd $(BUILD)/addon && rm -f ../lucent.zip && zip -qr ../lucent.zip lucent
 
-test: deps build test-native test-python test-blender
+test: deps build test-native test-python test-blender test-farm
 
 test-native:
 	@cd $(NATIVE) && ctest --output-on-failure -j $(JOBS)
@@ -53,11 +54,20 @@ test-python:
 test-blender:
 	@$(BLENDER_RUN) --python tests/blender/run.py -- -q tests/blender
 
+# A chunked bake on a real Slurm: tests/farm/slurm_local.sh starts (as root) a private one-node
+# cluster for the session and stops it afterwards (docs/farm.md).
+test-farm: deps build
+	@LUCENT_BUILD=$(abspath $(BUILD)) $(PYTHON) -m pytest -q tests/farm
+
 demo: deps build
 	@$(BLENDER_RUN) --python $(BUILD)/addon/lucent/cli.py -- --demo --frames 1-24 --out $(BUILD)/demo --render --sheet docs/images/demo_contact_sheet.png
 
 bench: build
 	@$(PYTHON) bench/bench_engine.py
+
+# Farm overhead per task against bake time, on the local Slurm (bench/farm_results.md).
+bench-farm: deps build
+	@LUCENT_BUILD=$(abspath $(BUILD)) $(PYTHON) bench/farm_overhead.py
 
 clean:
 	rm -rf $(BUILD)

@@ -553,6 +553,7 @@ def cmd_finalize(a):
         fr = _frames_of(job, k)
         bad = [f for f in fr if f not in ok]
         chunks.append({"chunk": k, "frames": [fr[0], fr[-1]], "rc": rec.get("rc"), "job_id": rec.get("job_id"),
+                       "array_job_id": rec.get("array_job_id"),
                        "node": rec.get("node"), "wall_s": round(rec["end"] - rec["start"], 3) if rec else None,
                        "bake_s": s.get("bake_s"), "cli_wall_s": s.get("wall_s"), "missing": ranges(bad)})
         per_frame.extend(s.get("per_frame", []))
