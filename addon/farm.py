@@ -433,6 +433,7 @@ def _submit(job, indices, after):
     still-running tasks in after ('<array>_<i>') succeed; records both in DIR/farm/job.json."""
     fd = farm_dir(job["out"])
     array = ",".join(str(i) for i in indices)
+    t_submit = time.time()
     array_id = sbatch(os.path.join(fd, "chunks.sbatch"), f"--array={array}")
     deps = ":".join([array_id] + after)
     try:
@@ -442,7 +443,7 @@ def _submit(job, indices, after):
         _run(["scancel", array_id], check=False)
         raise
     job["submissions"].append({"array_job": array_id, "indices": indices, "finalize_job": final_id,
-                               "after": after, "time": time.time()})
+                               "after": after, "time": t_submit})
     save_job(job)
 
 
@@ -561,7 +562,9 @@ def cmd_finalize(a):
             totals[key] = round(totals.get(key, 0.0) + v, 3)
         warnings.extend(w for w in s.get("warnings", []) if w not in warnings)
         objects.update(s.get("objects", []))
-    failed = [c["chunk"] for c in chunks if c["rc"] != 0 or c["missing"]]
+    # A chunk failed when a frame of it is missing, or when its task said so; no record (a task
+    # killed, or a scheduler that runs the CLI itself, as Flamenco) counts by its frames alone.
+    failed = [c["chunk"] for c in chunks if c["missing"] or c["rc"] not in (0, None)]
     manifest = {"ok": not missing and not corrupt, "out": out, "blend": job["blend"], "frames": job["frames"],
                 "count": len(frames), "cached": len(ok), "missing": ranges(missing),
                 "corrupt": [{"frame": f, "object": o, "status": st} for f, o, st in corrupt],
@@ -583,6 +586,19 @@ def cmd_finalize(a):
         print(f"lucent farm: error: {'; '.join(what)}", file=sys.stderr)
         return 1
     print(f"lucent farm: all {len(frames)} frames verified in {out}; manifest {farm_dir(out)}/manifest.json")
+    return 0
+
+
+def cmd_flamenco(a):
+    """Writes the Flamenco 3 job type (farm_flamenco.js) with the Workers' add-on folder and Python."""
+    with open(os.path.join(HERE, "farm_flamenco.js")) as f:
+        text = f.read()
+    text = text.replace('"@ADDON@"', json.dumps(os.path.abspath(a.addon))).replace('"@PYTHON@"', json.dumps(a.python))
+    if a.output == "-":
+        sys.stdout.write(text)
+    else:
+        _atomic_write_text(os.path.abspath(a.output), text)
+        print(f"lucent farm: wrote the Flamenco job type 'Lucent Bake' to {a.output}")
     return 0
 
 
@@ -621,6 +637,10 @@ def make_parser():
         c.add_argument("out")
         if name == "status":
             c.add_argument("--json", action="store_true")
+    fl = sub.add_parser("flamenco", help="write a Flamenco 3 job type of the same plan (not tested on Flamenco)")
+    fl.add_argument("output", help="the .js to write, e.g. <manager>/scripts/lucent_bake.js ('-': stdout)")
+    fl.add_argument("--addon", default=HERE, help="the add-on folder on the Workers (default: this file's folder)")
+    fl.add_argument("--python", default=sys.executable or "python3", help="Python with numpy on the Workers")
     r = sub.add_parser("resubmit", help="submit again the array indices whose chunk failed")
     r.add_argument("--failed", action="store_true", required=True)
     r.add_argument("out")
@@ -628,7 +648,7 @@ def make_parser():
 
 
 COMMANDS = {"submit": cmd_submit, "status": cmd_status, "cancel": cmd_cancel, "resubmit": cmd_resubmit,
-            "finalize": cmd_finalize}
+            "finalize": cmd_finalize, "flamenco": cmd_flamenco}
 
 
 def main(argv=None):
