@@ -14,7 +14,7 @@ BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-
 DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev \
   libopenexr-dev libopenvdb-dev libboost-iostreams-dev libgtest-dev libegl-dev libgl-dev libgles-dev libomp-dev \
   python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib \
-  slurm-wlm munge
+  slurm-wlm munge nodejs
 
 .PHONY: deps build native addon test test-native test-python test-blender test-farm demo bench bench-farm clean
 

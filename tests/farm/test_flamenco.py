@@ -15,7 +15,7 @@ HARNESS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "flamenco_har
 @pytest.fixture(scope="module")
 def job_type(farm_module, tmp_path_factory):
     if shutil.which("node") is None:
-        pytest.fail("node is needed for the Flamenco job type's check (apt-get install nodejs)")
+        pytest.fail("node is needed for the Flamenco job type's check (make deps installs nodejs)")
     path = str(tmp_path_factory.mktemp("flamenco") / "lucent_bake.js")
     assert farm_module.main(["flamenco", path, "--addon", "/shared/lucent", "--python", "/usr/bin/python3"]) == 0
     subprocess.run(["node", "--check", path], check=True)
