@@ -42,10 +42,6 @@ DEFAULT_BUDGET_BYTES = 2048 << 20     # preferences.DEFAULTS['memory_budget_mb']
 BAKE_BYTES_PER_VOXEL = 3 + 4 + 3 * (4 * 4 + 8)
 VDB_BYTES_PER_VOXEL = 3 * 8
 
-# Scheduler states of a task that ended without finishing (squeue/sacct/scontrol spellings).
-FAILED_STATES = {"FAILED", "CANCELLED", "TIMEOUT", "NODE_FAIL", "PREEMPTED", "OUT_OF_MEMORY", "BOOT_FAIL",
-                 "DEADLINE", "REVOKED"}
-
 
 class FarmError(Exception):
     """A farm command that cannot go on; the message says why."""
@@ -374,8 +370,12 @@ def cmd_submit(a):
     if not a.demo:
         if not a.blend or not os.path.isfile(a.blend):
             raise FarmError(f"no such .blend: {a.blend!r} (or pass --demo)")
-    if os.path.exists(os.path.join(farm_dir(out), JOB_FILE)) and not a.force:
-        raise FarmError(f"'{out}' already holds a farm job; use status/resubmit, or --force to start over")
+    if os.path.exists(os.path.join(farm_dir(out), JOB_FILE)):
+        if not a.force:
+            raise FarmError(f"'{out}' already holds a farm job; use status/resubmit, or --force to start over")
+        old = load_job(out)
+        if old["submissions"] and not a.dry_run and any(active_tasks(old)):
+            raise FarmError(f"'{out}' holds a farm job that is still queued or running: farm.py cancel {out} first")
     cli_args = []
     if a.resolution:
         cli_args += ["--resolution", str(a.resolution)]
