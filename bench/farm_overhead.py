@@ -136,17 +136,48 @@ def write_md(results, path):
               "the first frame and the summary: *set-up*), means over the tasks; *overhead share*, the summed "
               "overheads over the summed task walls; *first-frame extra*, "
               "how much longer the first frame of a process takes than the median one (it is counted in the bake, "
-              "but it is paid once per task too); *load*, the machine's 1-minute load average during the run (it "
+              "but it is paid once per task too; 0 where a chunk has one frame, with nothing to compare); *load*, the machine's 1-minute load average during the run (it "
               "has 2 cores, shared with other work: the times grow with it).", ""]
+    lines += advice(results)
     with open(path, "w") as f:
         f.write("\n".join(lines))
+
+
+def advice(results):
+    """Frames per chunk for a given overhead share: a task costs O + k t (O its fixed cost, the
+    overhead and the first frame's extra; t a frame), so the share O / (O + k t) <= s needs
+    k >= O (1 - s) / (s t)."""
+    lines = ["## Chunk-size advice from these numbers", "",
+             "A task costs a fixed *O* (its overhead plus the first frame's extra) and *t* per frame, so *k* frames "
+             "per chunk spend the share O / (O + k t) on overhead; at most *s* needs k >= O (1 - s) / (s t). "
+             "*O* is the mean over the runs with at least 3 frames per chunk, *t* the median frame of those runs.",
+             "", "| resolution | O (s) | t (s) | k for 10% | k for 5% | seconds of baking per chunk for 5% |",
+             "|---:|---:|---:|---:|---:|---:|"]
+    for res, r in results["runs"].items():
+        runs = [f for f in r["farm"] if f["frames_per_chunk"] >= 3]
+        o = statistics.mean(f["task_overhead_s"] + f["warmup_ms"] / 1e3 for f in runs)
+        t = statistics.median(f["frame_ms"] for f in runs) / 1e3
+        k10, k5 = (int(-(-o * (1 - sh) // (sh * t))) for sh in (0.10, 0.05))
+        lines.append(f"| {res} | {o:.1f} | {t:.2f} | {k10} | {k5} | {k5 * t:.0f} |")
+    lines += ["", "The fixed cost is about the same at any resolution (Blender's start dominates it, and it grows "
+              "with the machine's load); a frame's time grows with the resolution, so the frames per chunk fall as "
+              "the resolution rises. On a cluster, take *O* and *t* from one task's record "
+              "(`DIR/farm/tasks/chunk_K.json`: `end - start` against the summary's `bake_s` and `per_frame`) "
+              "and size the rest of the chunks from them; see docs/farm.md.", ""]
+    return lines
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--res", default="64,128", help="resolutions, comma-separated")
     ap.add_argument("--chunks", default="1,2,4,8,24")
+    ap.add_argument("--from-json", action="store_true", help="rewrite farm_results.md from farm_results.json")
     a = ap.parse_args()
+    here = os.path.dirname(os.path.abspath(__file__))
+    if a.from_json:
+        with open(os.path.join(here, "farm_results.json")) as f:
+            write_md(json.load(f), os.path.join(here, "farm_results.md"))
+        return
     # A SIGTERM still stops the cluster (the finally below).
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     work = tempfile.mkdtemp(prefix="lucent-farm-bench-")
@@ -165,7 +196,6 @@ def main():
             results["runs"][str(res)] = r
     finally:
         run([SLURM, "stop", slurm_dir])
-    here = os.path.dirname(os.path.abspath(__file__))
     with open(os.path.join(here, "farm_results.json"), "w") as f:
         json.dump(results, f, indent=1)
     write_md(results, os.path.join(here, "farm_results.md"))
