@@ -152,3 +152,32 @@ def test_killed_task_then_resubmit_failed(slurm, farm_module, scene, tmp_path):
     assert not glob.glob(os.path.join(out, "**", ".tmp-*"), recursive=True)
     assert "no failed chunk" in farm("resubmit", "--failed", out).stdout
     assert_identical(ref, out)
+
+
+def test_resubmit_while_other_tasks_run(slurm, farm_module, scene, tmp_path):
+    """A resubmission made while the rest of the array still runs: its finalize job waits for the
+    new task and for those of the first submission that are still pending or running."""
+    blend, ref = scene
+    out = str(tmp_path / "early")
+    submit(blend, out)
+    sub = submissions(farm_module, out)[-1]
+    first = os.path.join(out, "frames", "000001.json")
+    t = time.time()
+    while not os.path.exists(first):
+        assert time.time() - t < 300, "chunk 1 never cached its first frame"
+        time.sleep(0.02)
+    subprocess.run(["scancel", f"{sub['array_job']}_0"], check=True)
+    t = time.time()
+    while f"{sub['array_job']}_0" in " ".join(squeue([sub["array_job"]])):
+        assert time.time() - t < 60, "the cancelled task is still queued"
+        time.sleep(0.1)
+    p = farm("resubmit", "--failed", out)
+    assert "resubmitted array indices 0 (chunks 1)" in p.stdout, p.stdout
+    again = submissions(farm_module, out)[-1]
+    # Chunks 2-4 were pending or running (two task slots on this node), so the new finalize waits for them.
+    assert again["indices"] == [0] and again["after"], again
+    assert set(again["after"]) <= {f"{sub['array_job']}_{i}" for i in (1, 2, 3)}
+    wait_gone([sub["array_job"], again["array_job"], again["finalize_job"]])
+    log = os.path.join(out, "farm", "logs", f"finalize_{again['finalize_job']}.log")
+    assert "all 24 frames verified" in open(log).read()
+    assert_identical(ref, out)
