@@ -367,6 +367,9 @@ def cmd_submit(a):
     frames = parse_frames(a.frames)
     plan = chunk_plan(frames, a.chunks)
     out = os.path.abspath(a.out)
+    if any(c.isspace() for c in out):
+        # #SBATCH lines (--output, --chdir) are not parsed by a shell: a blank would split the path.
+        raise FarmError(f"the output folder may not contain blanks: {out!r}")
     if not a.demo:
         if not a.blend or not os.path.isfile(a.blend):
             raise FarmError(f"no such .blend: {a.blend!r} (or pass --demo)")
