@@ -181,3 +181,17 @@ def test_resubmit_while_other_tasks_run(slurm, farm_module, scene, tmp_path):
     log = os.path.join(out, "farm", "logs", f"finalize_{again['finalize_job']}.log")
     assert "all 24 frames verified" in open(log).read()
     assert_identical(ref, out)
+
+
+def test_cancel(slurm, farm_module, scene, tmp_path):
+    blend, _ = scene
+    out = str(tmp_path / "cancelled")
+    submit(blend, out)
+    sub = submissions(farm_module, out)[-1]
+    assert squeue([sub["array_job"], sub["finalize_job"]])
+    p = farm("cancel", out)
+    assert f"cancelled {sub['array_job']}, {sub['finalize_job']}" in p.stdout, p.stdout
+    wait_gone([sub["array_job"], sub["finalize_job"]], timeout=60)
+    report = json.loads(farm("status", "--json", out).stdout)
+    assert [c["state"] for c in report["chunks"]] == ["failed"] * 4, report["chunks"]
+    assert report["cached"] < 24 and report["finalize"]["job"] == sub["finalize_job"]
