@@ -136,7 +136,8 @@ def write_md(results, path):
               "the first frame and the summary: *set-up*), means over the tasks; *overhead share*, the summed "
               "overheads over the summed task walls; *first-frame extra*, "
               "how much longer the first frame of a process takes than the median one (it is counted in the bake, "
-              "but it is paid once per task too; 0 where a chunk has one frame, with nothing to compare); *load*, the machine's 1-minute load average during the run (it "
+              "but it is paid once per task too; 0 where a chunk has one frame, with nothing to compare); *load*, the "
+              "machine's 1-minute load average during the run (it "
               "has 2 cores, shared with other work: the times grow with it).", ""]
     lines += advice(results)
     with open(path, "w") as f:
