@@ -1,9 +1,7 @@
-"""Per-frame caches: the round trip through a saved and reloaded .blend, playback without
-recomputing, stale and topology checks, and files that never look complete (issue 3)."""
-import os
-
+"""Per-frame caches in Blender: the round trip through a saved and reloaded .blend, playback without
+recomputing, stale and topology checks (issue 3). The file format alone (files that never look
+complete, atomic writes) is tests/python/test_addon_cache.py's."""
 import numpy as np
-import pytest
 
 import _seq_common as C
 
