@@ -43,6 +43,7 @@ addon: native
 	@find $(BUILD)/addon/lucent -name '__pycache__' -prune -exec rm -rf {} +
 	@rm -f $(BUILD)/addon/lucent/README.md
 	@cp $(NATIVE)/lucent_native*.so $(BUILD)/addon/lucent/
+	@cp native/lucent_native.pyi $(BUILD)/addon/lucent/
 	@cd $(BUILD)/addon && rm -f ../lucent.zip && zip -qr ../lucent.zip lucent
 
 # ruff (ruff.toml) and clang-format (.clang-format); tools/lint.py says which ruff it runs.

@@ -34,8 +34,6 @@ struct VoxelizeParams {
   InsideTest inside = InsideTest::Auto;
   std::size_t memory_budget = std::size_t(4) << 30;  // bytes; a larger grid is refused (BudgetExceeded)
   int max_resolution = 2048;                         // per axis, matches EEVEE's 3D texture limit
-  bool deterministic =
-      true;  // results never depend on thread count (always true today; kept for parity with other params)
 };
 
 // Bytes the voxelizer needs per voxel: the solid and surface outputs (the parity bits live in the
