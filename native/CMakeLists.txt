@@ -73,7 +73,7 @@ if(LUCENT_TESTS)
   enable_testing()
   file(GLOB LUCENT_TEST_SOURCES CONFIGURE_DEPENDS ${LUCENT_ROOT}/tests/native/*.cpp)
   add_executable(lucent_tests ${LUCENT_TEST_SOURCES})
-  target_link_libraries(lucent_tests PRIVATE lucent_engine lucent_io GTest::gtest GTest::gtest_main
+  target_link_libraries(lucent_tests PRIVATE lucent_engine lucent_io GTest::gtest
                         OpenEXR::OpenEXR OpenVDB::openvdb)
   # The real meshes the tests read ship with the repository, xz-compressed (tests/data/meshes); they
   # are unpacked into the build tree, so a fresh clone needs nothing beside it.

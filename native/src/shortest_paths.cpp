@@ -48,9 +48,12 @@ struct PaddedGrid {
   // The 26 neighbours as 9 rows of three along z: row r holds the voxels at (dx, dy, -1..1), so
   // one 4-wide load covers a row (lane 3 is ignored). lengths[r] holds the step lengths of the
   // row's lanes, +inf for a lane the connectivity excludes (and for u itself), so an excluded
-  // neighbour's candidate is +inf (or NaN when both half costs are 0): never an improvement.
+  // neighbour's candidate is +inf: never an improvement. excluded[r] is 1 in those lanes and 0 in
+  // the others; it is added to the half-cost sum so that an excluded lane never computes inf * 0
+  // (a NaN, and an invalid-operation trap) when both half costs are 0; x + 0 keeps used lanes exact.
   std::int64_t row_offset[9];  // offset of the row's dz = -1 voxel from u
   alignas(16) float lengths[9][4];
+  alignas(16) float excluded[9][4];
 
   std::size_t index(int i, int j, int k) const { return (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k; }
 };
@@ -65,8 +68,10 @@ void make_stencil(PaddedGrid& g, int connectivity) {
         int order = std::abs(dx) + std::abs(dy) + std::abs(dz);
         bool used = order > 0 && !(connectivity == 6 && order > 1) && !(connectivity == 18 && order > 2);
         g.lengths[r][dz + 1] = used ? static_cast<float>(std::sqrt(static_cast<double>(order))) : inf;
+        g.excluded[r][dz + 1] = used ? 0.f : 1.f;
       }
       g.lengths[r][3] = inf;
+      g.excluded[r][3] = 1.f;
     }
 }
 
@@ -113,7 +118,8 @@ inline void relax(const PaddedGrid& g, const Dist& dist, std::size_t u, float du
   const __m128 hu = _mm_set1_ps(hc[u]), d0 = _mm_set1_ps(du);
   for (int r = 0; r < 9; ++r) {
     const std::size_t v0 = static_cast<std::size_t>(static_cast<std::int64_t>(u) + g.row_offset[r]);
-    __m128 cand = _mm_add_ps(d0, _mm_mul_ps(_mm_load_ps(g.lengths[r]), _mm_add_ps(hu, _mm_loadu_ps(hc + v0))));
+    const __m128 half = _mm_add_ps(_mm_add_ps(hu, _mm_loadu_ps(hc + v0)), _mm_load_ps(g.excluded[r]));
+    __m128 cand = _mm_add_ps(d0, _mm_mul_ps(_mm_load_ps(g.lengths[r]), half));
     int better = _mm_movemask_ps(_mm_cmplt_ps(cand, _mm_loadu_ps(dist.d + v0))) & 7;
     if (!better) continue;
     alignas(16) float c[4];
@@ -361,11 +367,17 @@ void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, c
     std::sort(sources.begin(), sources.end());
     // An exact bucket width is the smallest possible edge weight: one voxel step through the
     // smallest sigma. The ring must span the largest edge weight (a sqrt3 step through sigma_max).
+    // A voxel with sigma = 0 makes delta 0: no bucket width, so the heap (and no 0/0 on the way).
     const double delta = voxel_size * sigma_min;
     const double max_step = params.connectivity == 26 ? kSqrt3 : params.connectivity == 18 ? kSqrt2 : 1.0;
-    const double ring = delta > 0 ? std::ceil(max_step * sigma_max / sigma_min) + 2.0 : kInfD;
-    const double span = (sources.back().value - sources.front().value) / delta;
-    if (delta > 0 && ring <= static_cast<double>(kMaxRingBuckets) && std::isfinite(span) && span < 4e15)
+    bool buckets = false;
+    double ring = 0;
+    if (delta > 0) {
+      ring = std::ceil(max_step * sigma_max / sigma_min) + 2.0;
+      const double span = (sources.back().value - sources.front().value) / delta;
+      buckets = ring <= static_cast<double>(kMaxRingBuckets) && std::isfinite(span) && span < 4e15;
+    }
+    if (buckets)
       solve_buckets(g, dist, ws.tag, sources, delta, static_cast<std::int64_t>(ring), threads, poll);
     else
       solve_heap(g, dist, sources, poll);
