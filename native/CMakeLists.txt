@@ -16,15 +16,29 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 option(LUCENT_TESTS "Build the GoogleTest binary" ON)
 option(LUCENT_FPE_TESTS "Trap floating-point errors in the C++ tests" ON)
 
-# Blender 3.4 uses the system Python 3.11; never the one first on PATH.
-set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Blender's Python")
+# Build for Blender's Python (3.4 uses the system Python 3.11): the Makefile passes
+# -DPython3_EXECUTABLE=/usr/bin/python3, since the python3 first on PATH may be another one.
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(glm CONFIG REQUIRED)
 find_package(OpenEXR CONFIG REQUIRED)
-list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
-find_package(OpenVDB REQUIRED)
+# OpenVDB ships a config package in newer releases; Debian's 10.0 ships only FindOpenVDB.cmake, in
+# <prefix>/lib/<multiarch>/cmake/OpenVDB, which find_file looks up under the usual prefixes.
+find_package(OpenVDB CONFIG QUIET)
+if(NOT OpenVDB_FOUND)
+  find_file(LUCENT_FIND_OPENVDB FindOpenVDB.cmake
+            PATHS ${CMAKE_PREFIX_PATH} ${CMAKE_SYSTEM_PREFIX_PATH}
+            PATH_SUFFIXES lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB lib/cmake/OpenVDB lib64/cmake/OpenVDB
+                          share/OpenVDB/cmake
+            NO_DEFAULT_PATH)
+  if(NOT LUCENT_FIND_OPENVDB)
+    message(FATAL_ERROR "OpenVDB not found: install libopenvdb-dev or add its prefix to CMAKE_PREFIX_PATH")
+  endif()
+  get_filename_component(LUCENT_OPENVDB_MODULE_DIR ${LUCENT_FIND_OPENVDB} DIRECTORY)
+  list(APPEND CMAKE_MODULE_PATH ${LUCENT_OPENVDB_MODULE_DIR})
+  find_package(OpenVDB REQUIRED)
+endif()
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 
 set(LUCENT_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
