@@ -22,6 +22,8 @@ from mathutils import Vector
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 CACHE = os.environ.get('LUCENT_FID_CACHE', os.path.join(HERE, 'cache'))
+sys.path.insert(0, os.path.join(ROOT, 'bench'))
+import engine_calls  # noqa: E402  (bake_with_settings, read_ply)
 sys.path.insert(0, os.path.join(ROOT, 'addon'))  # materials.py and units.py are bpy-free
 import materials  # noqa: E402
 import units  # noqa: E402
@@ -40,12 +42,7 @@ def _import_native():
 
 
 def _read_ply(path):
-    import importlib.util
-    conftest = os.path.join(ROOT, 'tests', 'python', 'conftest.py')
-    spec = importlib.util.spec_from_file_location('_lucent_conftest', conftest)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.read_ply(path)
+    return engine_calls.read_ply(path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -281,7 +278,8 @@ def lucent_bake(ln, ob, lo, desc, bake_kw):
     co, tris, mi, media, light = lucent_inputs(ob, lo, desc)
     n = len(co)
     kw = dict(bake_kw)
-    res = ln.bake(co, tris, [light], media=media, triangle_media=mi if len(media) > 1 else None, **kw)
+    res = engine_calls.bake_with_settings(ln, co, tris, [light], media=media,
+                                         triangle_media=mi if len(media) > 1 else None, **kw)
     rad = np.asarray(res['radiance'], np.float32)
     if rad.shape[1] == 1:
         rad = np.repeat(rad, 3, axis=1)

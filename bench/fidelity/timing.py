@@ -15,6 +15,9 @@ import harness
 import refs
 import sweep
 
+sys.path.insert(0, os.path.join(harness.ROOT, 'bench'))
+from engine_calls import bake_with_settings  # noqa: E402
+
 ln = sweep.ln
 REPEAT = int(os.environ.get('FID_REPEAT', 3))
 # One thread: on this shared 2-core machine (load ~10) two OpenMP threads stall at every barrier
@@ -37,8 +40,8 @@ def bake(scene, kw, repeat=REPEAT, **extra):
     v, t, tm, media, light = inputs(scene)
     best = None
     for _ in range(repeat):
-        r = ln.bake(v, t, [light], media=media, triangle_media=tm if len(media) > 1 else None, threads=THREADS,
-                    **dict(kw, **extra))
+        r = bake_with_settings(ln, v, t, [light], media=media, triangle_media=tm if len(media) > 1 else None,
+                               threads=THREADS, **dict(kw, **extra))
         if best is None or r['times']['total_ms'] < best['times']['total_ms']:
             best = r
     return best
@@ -68,8 +71,11 @@ def savings():
     v, t, tm, media, light = inputs(s)
     grey = dict(media[0], sigma_t=(600.0, 600.0, 600.0), albedo=(0.99, 0.99, 0.99))
     almost = dict(grey, sigma_t=(600.0, 600.0, 600.0 * (1 + 1e-6)))
-    rg = min((ln.bake(v, t, [light], media=grey, threads=THREADS, **prev) for _ in range(REPEAT)), key=lambda r: r['times']['total_ms'])
-    ra = min((ln.bake(v, t, [light], media=almost, threads=THREADS, **prev) for _ in range(REPEAT)), key=lambda r: r['times']['total_ms'])
+    def fastest(media):
+        runs = (bake_with_settings(ln, v, t, [light], media=media, threads=THREADS, **prev) for _ in range(REPEAT))
+        return min(runs, key=lambda r: r['times']['total_ms'])
+
+    rg, ra = fastest(grey), fastest(almost)
     out['grey'] = {'one_solve_ms': rg['times']['total_ms'], 'three_solves_ms': ra['times']['total_ms'],
                    'one_solve_solve_ms': rg['times']['solve_ms'], 'three_solves_solve_ms': ra['times']['solve_ms'],
                    'max_abs_diff': float(np.abs(np.asarray(rg['radiance']) - np.asarray(ra['radiance'])).max())}

@@ -81,7 +81,7 @@ def ply():
     return read_ply
 
 
-# The bake calls below were written before issue 9 made bake take typed settings; old_bake keeps
+# The bake calls below were written before issue 9 made bake take typed settings; bake_with_settings keeps
 # those call sites and their assertions: it builds ln.Light / ln.Medium / ln.BakeParams from the
 # keyword arguments, with the defaults those tests were written against (model PAPER, connectivity
 # 26), and gives a density on a grid of its own (density, density_origin, density_voxel_size) as a
@@ -96,14 +96,17 @@ def density_source(ln, density, origin, voxel_size, **kw):
     return ln.MediumSource(kind='WORLD_GRID', data=density, index_to_world=M, **kw)
 
 
-def old_bake(ln, vertices, triangles, lights, media=None, *, points=None, triangle_media=None, density=None,
+def bake_with_settings(ln, vertices, triangles, lights, media=None, *, points=None, triangle_media=None, density=None,
              density_origin=None, density_voxel_size=None, medium=None, progress=None, **settings):
-    lights = [light if isinstance(light, ln.Light) else ln.Light(**light) for light in lights]
+    def typed(cls, x):
+        return x if isinstance(x, cls) else cls(**{k: v for k, v in x.items() if k != 'name'})
+
+    lights = [typed(ln.Light, light) for light in lights]
     if media is None:
         media = [ln.Medium()]
     elif isinstance(media, (dict, ln.Medium)):
         media = [media]
-    media = [m if isinstance(m, ln.Medium) else ln.Medium(**m) for m in media]
+    media = [typed(ln.Medium, m) for m in media]
     if settings.get('voxel_size') is None:
         settings.pop('voxel_size', None)
     params = ln.BakeParams(**dict(_OLD_DEFAULTS, **settings))
