@@ -5,7 +5,7 @@ reverse, then the handlers and the Scene/Object pointer properties go, leaving n
 The cache playback handler registers before the live preview's, which skips frames it served.
 
 Only this file, registering, needs the Blender-side modules; the format layer (contract,
-materials, units, signatures, emitters, environment, bridge, cache, export) imports no bpy.
+materials, units, signatures, emitters, environment, bridge, cache, export, farm) imports no bpy.
 Outside Blender (tests/python) the add-on folder is imported as a bare package without running
 this file (tests/python/_addon.py), rather than this file guessing whether bpy is there."""
 
