@@ -37,39 +37,6 @@ void validate_medium(const Medium& m, std::size_t index) {
   if (!std::isfinite(m.ior) || m.ior < 1.f || m.ior > 4.f) throw InvalidArgument(who + "ior must be in [1, 4]");
 }
 
-void validate_density(const DensityField& d) {
-  if (d.channels != 1 && d.channels != 3) throw InvalidArgument("density must have 1 or 3 channels");
-  if (!d.data) throw InvalidArgument("density has no data");
-  if (!(d.spec.voxel_size > 0) || !std::isfinite(d.spec.voxel_size) || d.spec.dims.x < 1 || d.spec.dims.y < 1 ||
-      d.spec.dims.z < 1)
-    throw InvalidArgument("density grid needs voxel_size > 0 and dims >= 1");
-  if (!std::isfinite(d.spec.origin.x) || !std::isfinite(d.spec.origin.y) || !std::isfinite(d.spec.origin.z))
-    throw InvalidArgument("density origin must be finite");
-  std::size_t n = d.spec.count() * d.channels;
-  for (std::size_t i = 0; i < n; ++i)
-    if (!std::isfinite(d.data[i]) || d.data[i] < 0.f)
-      throw InvalidArgument("density value " + std::to_string(i) + " is NaN, infinite or negative");
-}
-
-double sample_density(const DensityField& d, const glm::dvec3& p, int c) {
-  if (d.channels == 1) c = 0;
-  glm::dvec3 g = (p - d.spec.origin) / d.spec.voxel_size - 0.5;
-  glm::dvec3 hi = glm::dvec3(d.spec.dims - 1);
-  g = glm::clamp(g, glm::dvec3(0.0), hi);
-  glm::ivec3 b = glm::min(glm::ivec3(glm::floor(g)), d.spec.dims - 1);
-  glm::dvec3 t = g - glm::dvec3(b);
-  double acc = 0;
-  for (int corner = 0; corner < 8; ++corner) {
-    glm::ivec3 q = b + glm::ivec3(corner & 1, (corner >> 1) & 1, (corner >> 2) & 1);
-    q = glm::min(q, d.spec.dims - 1);
-    double w =
-        ((corner & 1) ? t.x : 1 - t.x) * (((corner >> 1) & 1) ? t.y : 1 - t.y) * (((corner >> 2) & 1) ? t.z : 1 - t.z);
-    if (w == 0) continue;
-    acc += w * d.data[d.spec.index(q.x, q.y, q.z) * d.channels + c];
-  }
-  return acc;
-}
-
 std::vector<std::int32_t> assign_media(const MeshView& mesh, const std::int32_t* triangle_media, int num_media,
                                        const GridSpec& spec, const std::uint8_t* mask, Interrupter* interrupter) {
   const std::size_t count = spec.count();
@@ -143,9 +110,9 @@ void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_med
   if (media.empty()) throw InvalidArgument("build_sigma: no media");
   if (channels != 1 && channels != 3) throw InvalidArgument("build_sigma: channels must be 1 or 3");
   const std::int64_t count = static_cast<std::int64_t>(spec.count());
-  // The engine's own density (medium_source.h) lives on the bake grid: read it voxel for voxel.
-  const bool same_grid = density && density->spec.dims == spec.dims && density->spec.origin == spec.origin &&
-                         density->spec.voxel_size == spec.voxel_size;
+  if (density &&
+      (density->spec.dims != spec.dims || (density->channels != 1 && density->channels != 3) || !density->data))
+    throw InvalidArgument("build_sigma: the density must be 1 or 3 channels on the bake grid");
 #pragma omp parallel for schedule(static) if (count > (1 << 16))
   for (std::int64_t v = 0; v < count; ++v) {
     float* s = sigma + v * channels;
@@ -156,19 +123,9 @@ void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_med
     int m = voxel_media && voxel_media[v] >= 0 ? voxel_media[v] : 0;
     double rgb[3];
     for (int c = 0; c < 3; ++c) rgb[c] = media[m].sigma_t[c];
-    if (same_grid) {
+    if (density) {
       const float* d = density->data + v * density->channels;
       for (int c = 0; c < 3; ++c) rgb[c] *= d[density->channels == 1 ? 0 : c];
-    } else if (density) {
-      int i = int(v / (std::int64_t(spec.dims.y) * spec.dims.z)), j = int((v / spec.dims.z) % spec.dims.y),
-          k = int(v % spec.dims.z);
-      glm::dvec3 p = spec.centre(i, j, k);
-      if (density->channels == 1) {
-        double d = sample_density(*density, p, 0);
-        for (double& x : rgb) x *= d;
-      } else {
-        for (int c = 0; c < 3; ++c) rgb[c] *= sample_density(*density, p, c);
-      }
     }
     for (double& x : rgb) x = std::min(x, double(FLT_MAX));  // finite for the solver
     if (channels == 1)

@@ -142,17 +142,4 @@ std::vector<float> evaluate_density(const MeshView& mesh, const MediumSource& s,
   return dens;
 }
 
-MediumSource world_grid_source(const DensityField& d) {
-  MediumSource s;
-  s.kind = MediumSourceKind::WorldGrid;
-  s.field.dims = d.spec.dims;
-  s.field.channels = d.channels;
-  s.field.data = d.data;
-  glm::dmat4 m(d.spec.voxel_size);
-  m[3] = glm::dvec4(d.spec.origin + 0.5 * d.spec.voxel_size, 1.0);
-  s.field.index_to_world = m;
-  s.background = 1.f;
-  return s;
-}
-
 }  // namespace lucent

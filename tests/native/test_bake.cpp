@@ -1,5 +1,4 @@
 #include "lucent/bake.h"
-#include "lucent/medium_source.h"
 
 #include <gtest/gtest.h>
 
@@ -26,6 +25,19 @@ std::vector<float> exit_points(double T) {
   for (int i = 0; i < 5; ++i)
     for (int j = 0; j < 5; ++j) p.insert(p.end(), {float(0.3 + 0.1 * i), float(0.3 + 0.1 * j), float(T)});
   return p;
+}
+
+// A WORLD_GRID source over a DensityField's grid: sample (i,j,k) at its voxel centre.
+MediumSource world_grid_source(const DensityField& d) {
+  MediumSource s;
+  s.kind = MediumSourceKind::WorldGrid;
+  s.field.dims = d.spec.dims;
+  s.field.channels = d.channels;
+  s.field.data = d.data;
+  glm::dmat4 m(d.spec.voxel_size);
+  m[3] = glm::dvec4(d.spec.origin + 0.5 * d.spec.voxel_size, 1.0);
+  s.field.index_to_world = m;
+  return s;
 }
 
 double mean(const std::vector<float>& x, int channels, int c) {

@@ -44,10 +44,10 @@ void inject_seeds(const MeshView& mesh, const std::vector<Light>& lights, const 
                   const std::uint8_t* mask, int rsm_factor, double eta, const float* triangle_eta, int channels,
                   float* seeds, Interrupter* interrupter = nullptr);
 
-// Same contract as lucent::bake (both models), every stage on the GPU in one job: voxelization, the RSMs and
-// injection, the solve, radiance and sampling. The medium of a bake with several media or a
-// density field (assign_media, build_sigma) is computed on the CPU from the GPU's mask and uploaded,
-// as are the vote's tie-breaks (docs/gpu.md).
+// Same contract as lucent::cpu::bake (both models, the same plan: plan.h), every stage on the GPU in
+// one job: voxelization, the RSMs and injection, the solve, radiance and sampling. The medium of a
+// bake with several media or a medium source (assign_media, evaluate_density, build_sigma) is
+// computed on the CPU from the GPU's mask and uploaded, as are the vote's tie-breaks (docs/gpu.md).
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);

@@ -22,9 +22,8 @@ struct Medium {
   float ior = 1.4f;                                   // relative index of refraction (eta)
 };
 
-// A per-voxel density multiplier on a grid of its own, sampled trilinearly at the bake grid's voxel
-// centres (world space); on the bake's own grid it is read voxel for voxel. data: spec.count() *
-// channels, finite and >= 0.
+// A per-voxel density multiplier on the bake grid (what evaluate_density makes of a MediumSource,
+// medium_source.h). data: spec.count() * channels (1 or 3), finite and >= 0.
 struct DensityField {
   GridSpec spec;
   int channels = 1;
@@ -62,15 +61,6 @@ struct MediumSource {
 // Throws InvalidArgument unless sigma_t is finite and >= 0, albedo in [0,1], g in (-1,1), ior in [1,4].
 void validate_medium(const Medium& m, std::size_t index);
 
-// Throws InvalidArgument for a density field with a bad grid, channel count, or a NaN, Inf or
-// negative value.
-void validate_density(const DensityField& d);
-
-// Density channel c (0 when the field has one channel) at world point p: trilinear between voxel
-// centres, clamped to the field's edge outside it (a field that ends at its bounds keeps its border
-// value rather than dropping to 0, which would open a hole in the medium).
-double sample_density(const DensityField& d, const glm::dvec3& p, int c);
-
 // Medium id of every voxel in mask (spec.count() flags), -1 elsewhere. Each surface-touching voxel
 // takes the medium of the nearest triangle through it (by the distance from the voxel centre to the
 // triangle's plane, ties to the lower triangle index), found by sampling every triangle at a pitch
@@ -83,9 +73,9 @@ std::vector<std::int32_t> assign_media(const MeshView& mesh, const std::int32_t*
                                        Interrupter* interrupter = nullptr);
 
 // sigma (spec.count()*channels, 1/m): media[id].sigma_t per voxel (voxel_media or nullptr for
-// media[0]), times density (read voxel for voxel when density->spec is spec, else sampled at the
-// voxel centre); 0 outside mask. channels = 1 takes the Rec. 709 luminance of the RGB extinction (a
-// grey approximation: exp(-mean sigma d) is not the mean of exp(-sigma d), see docs/model.md).
+// media[0]), times density (on this grid, voxel for voxel; nullptr: 1); 0 outside mask. channels = 1 takes the Rec. 709
+// luminance of the RGB extinction (a grey approximation: exp(-mean sigma d) is not the mean of exp(-sigma d), see
+// docs/model.md).
 void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_media, const DensityField* density,
                  const GridSpec& spec, const std::uint8_t* mask, int channels, float* sigma);
 

@@ -35,8 +35,4 @@ int density_channels(const MediumSource& source);
 std::vector<float> evaluate_density(const MeshView& mesh, const MediumSource& source, const GridSpec& spec,
                                     const std::uint8_t* mask, Interrupter* interrupter = nullptr);
 
-// A WorldGrid source that reads a DensityField (sample (i,j,k) at its voxel centre), with density
-// 1 more than half a voxel outside it: the C++ tests' way to give a density on a grid of its own.
-MediumSource world_grid_source(const DensityField& d);
-
 }  // namespace lucent

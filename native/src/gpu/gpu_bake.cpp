@@ -5,7 +5,7 @@
 // path field and the radiance volume stay on the GPU between stages; what comes back is the solid
 // and surface flags (the result's SolidGrid, and the mask the sampler and the CPU medium need) and
 // the point values (and the volumes, if asked). What still runs on the CPU: the per-light view set-up
-// (a few numbers), the medium of a bake with several media or a density field (assign_media,
+// (a few numbers), the medium of a bake with several media or a medium source (assign_media, evaluate_density,
 // build_sigma on the GPU's mask), the vote's few winding-number tie-breaks, and voxelization when
 // WindingNumber is asked for (docs/gpu.md).
 #include <algorithm>
@@ -322,7 +322,7 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
           glFinish();
           solve_ms += ms_since(tg);
           tg = Clock::now();
-          // Grey: one solve feeds all three channels (as lucent::bake does).
+          // Grey: one solve feeds all three channels (as lucent::cpu::bake does).
           const int e0 = Ci == C ? c : 0, e1 = Ci == C ? c : C - 1;
           for (int e = e0; e <= e1; ++e) emit_gl(gl, ubo, dist, ftb.get(), ft_uniform, count, C, e, field);
           glFinish();
