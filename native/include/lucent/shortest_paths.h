@@ -21,22 +21,23 @@ struct PathParams {
   int threads = 0;  // 0: OpenMP default. Results never depend on it.
 };
 
+// Throws InvalidArgument unless connectivity is 6, 18 or 26: the one check of it, for the solver's
+// inputs and the bake plan.
+void validate_connectivity(int connectivity);
+
+// The contract checks of shortest_paths, shared by every backend (each adds its own size limit):
+// dims and channels >= 1, connectivity 6/18/26, finite voxel_size > 0, no NaN cutoff, sigma finite
+// and >= 0, seeds finite or +inf. Throws InvalidArgument naming the first bad element.
+void validate_path_inputs(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
+                          double voxel_size, const PathParams& params);
+
 // dims: nx,ny,nz. channels: C >= 1. Arrays are C order [x][y][z][c] (see grid.h):
 //   sigma  count*C extinction, 1/m, finite and >= 0
 //   seeds  count*C initial values, finite or +inf (no source); may be negative
 //   mask   count flags or nullptr (all voxels); voxels outside it are never entered and get +inf
 //   out    count*C results; +inf where unreachable (or beyond the cutoff)
-// Throws InvalidArgument for bad settings or values, Cancelled if interrupted.
-// The contract checks of shortest_paths, shared by every backend (each adds its own size limit):
-// dims and channels >= 1, connectivity 6/18/26, finite voxel_size > 0, no NaN cutoff, sigma finite
-// and >= 0, seeds finite or +inf. Throws InvalidArgument naming the first bad element.
-// Throws InvalidArgument unless connectivity is 6, 18 or 26: the one check of it, for the solver's
-// inputs and the bake plan.
-void validate_connectivity(int connectivity);
-
-void validate_path_inputs(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
-                          double voxel_size, const PathParams& params);
-
+// Throws InvalidArgument for bad settings or values (validate_path_inputs), BudgetExceeded past
+// 2^31 padded voxels, Cancelled if interrupted.
 void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                     const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
                     Interrupter* interrupter = nullptr);
