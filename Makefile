@@ -14,7 +14,7 @@ BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-
 DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev \
   libopenexr-dev libopenvdb-dev libboost-iostreams-dev libgtest-dev libegl-dev libgl-dev libgles-dev libomp-dev \
   python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib \
-  clang-format nodejs npm xz-utils patchelf slurm-wlm munge
+  clang-format nodejs xz-utils patchelf slurm-wlm munge
 
 RUFF_WASM   := @astral-sh/ruff-wasm-nodejs@0.17.4
 
