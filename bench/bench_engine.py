@@ -20,7 +20,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from engine_calls import bake_with_settings  # noqa: E402
+from engine_calls import bake_kw  # noqa: E402
 from meshes import read_ply  # noqa: E402
 
 MESH_DIR = os.path.normpath(os.path.join(ROOT, '..', 'shared', 'meshes'))
@@ -68,7 +68,7 @@ def bench_bake(ln, name, V, F, resolutions, repeats):
         times, walls = [], []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            r = bake_with_settings(ln, V, F, back_light(V), media=medium_for(V), resolution=res)
+            r = bake_kw(ln, V, F, back_light(V), media=medium_for(V), resolution=res)
             walls.append((time.perf_counter() - t0) * 1e3)
             times.append(r['times'])
         stages = {k: median([t[k] for t in times]) for k in times[0]}
@@ -229,7 +229,7 @@ def main():
     print('bake', flush=True)
     for name, (V, F) in meshes.items():
         # Warm-up (thread pool, page faults) is not part of the measurement.
-        bake_with_settings(ln, V, F, back_light(V), media=medium_for(V), resolution=32)
+        bake_kw(ln, V, F, back_light(V), media=medium_for(V), resolution=32)
         results['bake'] += bench_bake(ln, name, V, F, resolutions, 3 if args.quick else 7)
     print('solver', flush=True)
     V, F = meshes['bunny']

@@ -31,7 +31,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tests", "python"))
-from conftest import bake_with_settings, read_ply  # noqa: E402
+from conftest import bake_kw, read_ply  # noqa: E402
 
 STAGES = ["voxelize_ms", "medium_ms", "rsm_ms", "inject_ms", "solve_ms", "radiance_ms", "sample_ms", "total_ms"]
 
@@ -73,7 +73,7 @@ def run(ln, v, t, res, backend, repeat):
     best = {k: float("inf") for k in STAGES}
     out = None
     for _ in range(repeat):
-        out = bake_with_settings(ln, v, t, lights, media=media, resolution=res, backend=backend)
+        out = bake_kw(ln, v, t, lights, media=media, resolution=res, backend=backend)
         for k in STAGES:
             best[k] = min(best[k], out["times"][k])
     return best, np.asarray(out["radiance"]), out["grid"].shape
@@ -83,7 +83,7 @@ def check_parity(ln, v, t, res):
     """One untimed bake per backend with the volumes: are the grids identical, how many voxels are
     reachable on one side only, and how far apart are the path values (docs/gpu.md tolerances)."""
     lights, media = scene(v)
-    r = {b: bake_with_settings(ln, v, t, lights, media=media, resolution=res, backend=b, return_volume=True)
+    r = {b: bake_kw(ln, v, t, lights, media=media, resolution=res, backend=b, return_volume=True)
          for b in ("gpu", "cpu")}
     same = all(np.array_equal(np.asarray(getattr(r["cpu"]["grid"], k)), np.asarray(getattr(r["gpu"]["grid"], k)))
                for k in ("solid", "surface"))

@@ -1,5 +1,5 @@
 """The benchmarks' way into lucent_native.bake: plain light and medium dicts and keyword settings,
-through the one helper the module tests use (tests/python/conftest.py, bake_with_settings), so the
+through the one helper the module tests use (tests/python/conftest.py, bake_kw), so the
 tests and the benchmarks share one conversion to the typed call."""
 
 import importlib.util
@@ -11,5 +11,5 @@ _spec = importlib.util.spec_from_file_location('_lucent_test_conftest',
 conftest = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(conftest)
 
-bake_with_settings = conftest.bake_with_settings
+bake_kw = conftest.bake_kw
 read_ply = conftest.read_ply

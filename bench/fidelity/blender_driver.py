@@ -23,7 +23,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 CACHE = os.environ.get('LUCENT_FID_CACHE', os.path.join(HERE, 'cache'))
 sys.path.insert(0, os.path.join(ROOT, 'bench'))
-import engine_calls  # noqa: E402  (bake_with_settings, read_ply)
+import engine_calls  # noqa: E402  (bake_kw, read_ply)
 sys.path.insert(0, os.path.join(ROOT, 'addon'))  # materials.py and units.py are bpy-free
 import materials  # noqa: E402
 import units  # noqa: E402
@@ -278,7 +278,7 @@ def lucent_bake(ln, ob, lo, desc, bake_kw):
     co, tris, mi, media, light = lucent_inputs(ob, lo, desc)
     n = len(co)
     kw = dict(bake_kw)
-    res = engine_calls.bake_with_settings(ln, co, tris, [light], media=media,
+    res = engine_calls.bake_kw(ln, co, tris, [light], media=media,
                                          triangle_media=mi if len(media) > 1 else None, **kw)
     rad = np.asarray(res['radiance'], np.float32)
     if rad.shape[1] == 1:

@@ -198,7 +198,7 @@ def _lucent(ln, ob, lo, field_fn, resolution, model='paper'):
         dens = np.maximum(field_fn(centres), 0).astype(np.float32).reshape(g.shape)
         kw.update(density=dens, density_origin=g.origin, density_voxel_size=g.voxel_size)
     field_ms = 1000 * (time.perf_counter() - t0)
-    r = blender_driver.engine_calls.bake_with_settings(ln, V, T, [light], medium, **kw)
+    r = blender_driver.engine_calls.bake_kw(ln, V, T, [light], medium, **kw)
     return r['radiance'], r['times'], field_ms
 
 

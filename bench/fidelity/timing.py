@@ -16,7 +16,7 @@ import refs
 import sweep
 
 sys.path.insert(0, os.path.join(harness.ROOT, 'bench'))
-from engine_calls import bake_with_settings  # noqa: E402
+from engine_calls import bake_kw  # noqa: E402
 
 ln = sweep.ln
 REPEAT = int(os.environ.get('FID_REPEAT', 3))
@@ -40,7 +40,7 @@ def bake(scene, kw, repeat=REPEAT, **extra):
     v, t, tm, media, light = inputs(scene)
     best = None
     for _ in range(repeat):
-        r = bake_with_settings(ln, v, t, [light], media=media, triangle_media=tm if len(media) > 1 else None,
+        r = bake_kw(ln, v, t, [light], media=media, triangle_media=tm if len(media) > 1 else None,
                                threads=THREADS, **dict(kw, **extra))
         if best is None or r['times']['total_ms'] < best['times']['total_ms']:
             best = r
@@ -72,7 +72,7 @@ def savings():
     grey = dict(media[0], sigma_t=(600.0, 600.0, 600.0), albedo=(0.99, 0.99, 0.99))
     almost = dict(grey, sigma_t=(600.0, 600.0, 600.0 * (1 + 1e-6)))
     def fastest(media):
-        runs = (bake_with_settings(ln, v, t, [light], media=media, threads=THREADS, **prev) for _ in range(REPEAT))
+        runs = (bake_kw(ln, v, t, [light], media=media, threads=THREADS, **prev) for _ in range(REPEAT))
         return min(runs, key=lambda r: r['times']['total_ms'])
 
     rg, ra = fastest(grey), fastest(almost)

@@ -81,11 +81,13 @@ def ply():
     return read_ply
 
 
-# The bake calls below were written before issue 9 made bake take typed settings; bake_with_settings keeps
-# those call sites and their assertions: it builds ln.Light / ln.Medium / ln.BakeParams from the
-# keyword arguments, with the defaults those tests were written against (model PAPER, connectivity
-# 26), and gives a density on a grid of its own (density, density_origin, density_voxel_size) as a
-# WORLD_GRID MediumSource (sample (i,j,k) at that grid's voxel centre, 1 outside it).
+# Many module tests, and the benchmarks (bench/engine_calls.py), bake from plain dicts and keyword
+# settings, as they were written before issue 9 made bake take typed settings. bake_kw keeps those
+# call sites and their assertions: it builds ln.Light / ln.Medium / ln.BakeParams from the dicts and
+# keywords (leaving out the 'name' key that the add-on's light dicts carry), with the defaults those
+# tests were written against (model PAPER, connectivity 26), and gives a density on a grid of its own
+# (density, density_origin, density_voxel_size) as a WORLD_GRID MediumSource (sample (i,j,k) at that
+# grid's voxel centre, 1 outside it).
 _OLD_DEFAULTS = {'model': 'paper', 'connectivity': 26}
 
 
@@ -96,8 +98,8 @@ def density_source(ln, density, origin, voxel_size, **kw):
     return ln.MediumSource(kind='WORLD_GRID', data=density, index_to_world=M, **kw)
 
 
-def bake_with_settings(ln, vertices, triangles, lights, media=None, *, points=None, triangle_media=None, density=None,
-             density_origin=None, density_voxel_size=None, medium=None, progress=None, **settings):
+def bake_kw(ln, vertices, triangles, lights, media=None, *, points=None, triangle_media=None, density=None,
+            density_origin=None, density_voxel_size=None, medium=None, progress=None, **settings):
     def typed(cls, x):
         return x if isinstance(x, cls) else cls(**{k: v for k, v in x.items() if k != 'name'})
 

@@ -3,7 +3,7 @@ result dict, and validation."""
 import numpy as np
 import pytest
 
-from conftest import bake_with_settings
+from conftest import bake_kw
 
 TIME_KEYS = {"voxelize_ms", "medium_ms", "rsm_ms", "inject_ms", "solve_ms", "radiance_ms", "sample_ms", "total_ms"}
 
@@ -11,7 +11,7 @@ TIME_KEYS = {"voxelize_ms", "medium_ms", "rsm_ms", "inject_ms", "solve_ms", "rad
 def _lit_vs_shadow(ln, v, t, resolution, sigma):
     d = np.array([0.0, -0.6, -0.8])  # light travels down and to -y: lights the +y, +z side
     sun = {"type": "SUN", "direction": list(d), "strength": 3.0}
-    r = bake_with_settings(ln, v, t, [sun], {"sigma_t": sigma}, resolution=resolution)
+    r = bake_kw(ln, v, t, [sun], {"sigma_t": sigma}, resolution=resolution)
     L = r["radiance"]
     assert L.shape == (len(v), 3) and L.dtype == np.float32
     assert np.isfinite(L).all() and (L >= 0).all()
@@ -39,21 +39,21 @@ def test_dragon_5k(ln, mesh_dir, ply):
 def test_volume_channels_and_grey_shortcut(ln, mesh_dir, ply):
     v, t = ply(f"{mesh_dir}/bunny.ply")
     sun = {"type": "SUN", "direction": [0, 0, -1], "strength": 1.0}
-    r3 = bake_with_settings(ln, v, t, [sun], {"sigma_t": 2.0}, resolution=24, return_volume=True)
+    r3 = bake_kw(ln, v, t, [sun], {"sigma_t": 2.0}, resolution=24, return_volume=True)
     g = r3["grid"]
     assert r3["volume"].shape == g.shape + (3,) and r3["paths"].shape == g.shape + (3,)
     medium = g.solid | g.surface
     assert np.isinf(r3["paths"][~medium]).all()                     # never entered
     assert (r3["volume"][~medium] == 0).all()
-    r1 = bake_with_settings(ln, v, t, [sun], {"sigma_t": 2.0}, resolution=24, channels=1)
+    r1 = bake_kw(ln, v, t, [sun], {"sigma_t": 2.0}, resolution=24, channels=1)
     assert r1["radiance"].shape == (len(v), 1)
     np.testing.assert_allclose(r1["radiance"][:, 0], r3["radiance"][:, 0], rtol=1e-6)
     # A coloured medium: red (least extinction) is brightest on average.
-    rc = bake_with_settings(ln, v, t, [sun], {"sigma_t": [1.0, 3.0, 9.0]}, resolution=24)["radiance"]
+    rc = bake_kw(ln, v, t, [sun], {"sigma_t": [1.0, 3.0, 9.0]}, resolution=24)["radiance"]
     assert rc[:, 0].mean() > rc[:, 1].mean() > rc[:, 2].mean()
     # Two lights add power: at least as bright everywhere.
     back = {"type": "SUN", "direction": [0, 0, 1], "strength": 1.0}
-    r2 = bake_with_settings(ln, v, t, [sun, back], {"sigma_t": 2.0}, resolution=24)["radiance"]
+    r2 = bake_kw(ln, v, t, [sun, back], {"sigma_t": 2.0}, resolution=24)["radiance"]
     assert (r2 >= r3["radiance"] * (1 - 1e-6)).all()
 
 
@@ -61,8 +61,8 @@ def test_thread_count_does_not_change_results(ln, mesh_dir, ply):
     v, t = ply(f"{mesh_dir}/dragon_5k.ply")
     spot = {"type": "SPOT", "position": [0.0, 0.3, 0.0], "direction": [0, -1, 0], "spot_angle": 1.2,
             "spot_blend": 0.3, "strength": 2.0, "color": [1.0, 0.8, 0.6]}
-    a = bake_with_settings(ln, v, t, [spot], {"sigma_t": 100.0}, resolution=32, threads=1)["radiance"]
-    b = bake_with_settings(ln, v, t, [spot], {"sigma_t": 100.0}, resolution=32, threads=2)["radiance"]
+    a = bake_kw(ln, v, t, [spot], {"sigma_t": 100.0}, resolution=32, threads=1)["radiance"]
+    b = bake_kw(ln, v, t, [spot], {"sigma_t": 100.0}, resolution=32, threads=2)["radiance"]
     np.testing.assert_array_equal(a, b)
     assert a.max() > 0
 
@@ -71,29 +71,29 @@ def test_validation(ln, mesh_dir, ply):
     v, t = ply(f"{mesh_dir}/bunny.ply")
     sun = {"type": "SUN"}
     with pytest.raises(ValueError, match="model"):
-        bake_with_settings(ln, v, t, [sun], model="exact", resolution=16)
+        bake_kw(ln, v, t, [sun], model="exact", resolution=16)
     with pytest.raises(ValueError, match="channels"):
-        bake_with_settings(ln, v, t, [sun], channels=2, resolution=16)
+        bake_kw(ln, v, t, [sun], channels=2, resolution=16)
     with pytest.raises(ValueError, match="rsm_factor"):
-        bake_with_settings(ln, v, t, [sun], rsm_factor=0, resolution=16)
+        bake_kw(ln, v, t, [sun], rsm_factor=0, resolution=16)
     with pytest.raises(ValueError, match="connectivity"):
-        bake_with_settings(ln, v, t, [sun], connectivity=7, resolution=16)
+        bake_kw(ln, v, t, [sun], connectivity=7, resolution=16)
     with pytest.raises(ValueError, match="strength"):
-        bake_with_settings(ln, v, t, [{"type": "SUN", "strength": -1.0}], resolution=16)
+        bake_kw(ln, v, t, [{"type": "SUN", "strength": -1.0}], resolution=16)
     with pytest.raises(ValueError, match="sigma_t"):
-        bake_with_settings(ln, v, t, [sun], {"sigma_t": -1.0}, resolution=16)
+        bake_kw(ln, v, t, [sun], {"sigma_t": -1.0}, resolution=16)
     with pytest.raises(ValueError, match="point"):
         pts = np.zeros((2, 3), np.float32)
         pts[1, 0] = np.nan
-        bake_with_settings(ln, v, t, [sun], points=pts, resolution=16)
+        bake_kw(ln, v, t, [sun], points=pts, resolution=16)
     with pytest.raises(ValueError):
-        bake_with_settings(ln, v, t, [sun], points=np.zeros((3, 2), np.float32), resolution=16)
+        bake_kw(ln, v, t, [sun], points=np.zeros((3, 2), np.float32), resolution=16)
     with pytest.raises(ValueError, match="density"):
         # (a negative density is clamped to 0 since issue 9, as the add-on did; Inf is refused)
-        bake_with_settings(ln, v, t, [sun], density=np.full((2, 2, 2), np.inf, np.float32), density_origin=[0, 0, 0],
+        bake_kw(ln, v, t, [sun], density=np.full((2, 2, 2), np.inf, np.float32), density_origin=[0, 0, 0],
                 density_voxel_size=1.0, resolution=16)
     with pytest.raises(ln.Cancelled):
-        bake_with_settings(ln, v, t, [sun], resolution=16, progress=lambda f: True)
+        bake_kw(ln, v, t, [sun], resolution=16, progress=lambda f: True)
 
 
 @pytest.mark.parametrize("light", [
@@ -114,7 +114,7 @@ def test_extreme_lights_and_scales_stay_finite(ln, mesh_dir, ply, light, scale):
     for k in ("area_u", "area_v"):
         if k in light:
             light[k] = list(np.asarray(light[k]) * scale / 10.0)
-    r = bake_with_settings(ln, v, t, [light], {"sigma_t": 20.0 / scale}, resolution=20)
+    r = bake_kw(ln, v, t, [light], {"sigma_t": 20.0 / scale}, resolution=20)
     L = r["radiance"]
     assert np.isfinite(L).all() and (L >= 0).all()
     assert L.max() > 0

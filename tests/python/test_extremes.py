@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import bake_with_settings
+from conftest import bake_kw
 
 MODELS = ("paper", "calibrated")
 
@@ -46,7 +46,7 @@ def bake_slab(ln, thickness, sigma, model, width=None, strength=10.0, resolution
     width = width if width is not None else 4.0 * thickness
     v, t = box((width, width, thickness))
     pts = exit_point(thickness) if points is None else points
-    r = bake_with_settings(ln, v, t, [sun(strength=strength)], media=medium(sigma), points=pts, resolution=resolution,
+    r = bake_kw(ln, v, t, [sun(strength=strength)], media=medium(sigma), points=pts, resolution=resolution,
                 model=model, **kw)
     return np.asarray(r["radiance"], np.float64)
 
@@ -116,16 +116,16 @@ def test_light_strength_range_linear(ln, model):
 def test_resolution_range_and_memory_guard(ln):
     v, t = box((0.02, 0.02, 0.01))
     for res in (4, 5, 8, 64):
-        r = bake_with_settings(ln, v, t, [sun()], media=medium(100.0), resolution=res)
+        r = bake_kw(ln, v, t, [sun()], media=medium(100.0), resolution=res)
         assert_clean(r["radiance"])
     # A grid over the budget is refused before anything is allocated, as MemoryError.
     with pytest.raises(MemoryError):
-        bake_with_settings(ln, v, t, [sun()], media=medium(100.0), resolution=512, memory_budget=64 << 20)
+        bake_kw(ln, v, t, [sun()], media=medium(100.0), resolution=512, memory_budget=64 << 20)
     with pytest.raises(MemoryError):
         # default budget (4 GiB); 1024 is the largest resolution since issue 9 (was 2048)
-        bake_with_settings(ln, v, t, [sun()], media=medium(100.0), resolution=1024)
+        bake_kw(ln, v, t, [sun()], media=medium(100.0), resolution=1024)
     with pytest.raises(ValueError):
-        bake_with_settings(ln, v, t, [sun()], media=medium(100.0), resolution=3)
+        bake_kw(ln, v, t, [sun()], media=medium(100.0), resolution=3)
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -135,7 +135,7 @@ def test_light_inside_object(ln, model):
     for kind in ("POINT", "SPOT"):
         light = {"type": kind, "position": (0.0, 0.0, 0.0), "direction": (0.0, 0.0, 1.0), "strength": 5.0,
                  "color": (1.0, 1.0, 1.0), "spot_angle": 1.0}
-        r = bake_with_settings(ln, v, t, [light], media=medium(100.0), points=pts, resolution=24, model=model)
+        r = bake_kw(ln, v, t, [light], media=medium(100.0), points=pts, resolution=24, model=model)
         assert_clean(r["radiance"])
 
 
@@ -147,7 +147,7 @@ def test_grazing_light(ln, model):
     pts = np.array([[0.0, 0.0, 0.005], [0.0, 0.0, -0.005], [0.02, 0.0, 0.0]], np.float32)
     for d in ((math.sin(math.radians(89.99)), 0.0, math.cos(math.radians(89.99))), (1.0, 0.0, 0.0),
               (0.0, 1.0, 1e-7)):
-        r = bake_with_settings(ln, v, t, [sun(direction=d)], media=medium(100.0), points=pts, resolution=24, model=model)
+        r = bake_kw(ln, v, t, [sun(direction=d)], media=medium(100.0), points=pts, resolution=24, model=model)
         assert_clean(r["radiance"])
 
 
@@ -156,7 +156,7 @@ def test_calibrated_darker_with_sigma_per_channel(ln):
     T = 0.006
     v, t = box((0.04, 0.04, T))
     m = {"sigma_t": (200.0, 400.0, 800.0), "albedo": (0.99, 0.99, 0.99), "anisotropy": 0.0, "ior": 1.4}
-    r = np.asarray(bake_with_settings(ln, v, t, [sun()], media=m, points=exit_point(T), resolution=24,
+    r = np.asarray(bake_kw(ln, v, t, [sun()], media=m, points=exit_point(T), resolution=24,
                             model="calibrated")["radiance"])
     assert_clean(r)
     assert r[0, 0] > r[0, 1] > r[0, 2] >= 0

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, _native_dir, bake_with_settings, read_ply
+from conftest import _native_dir, bake_kw, read_ply
 
 GPU_OFF = os.environ.get("LUCENT_GPU") in ("off", "0")
 pytestmark = pytest.mark.skipif(GPU_OFF, reason="LUCENT_GPU=off")
@@ -42,7 +42,8 @@ def test_paths_match_cpu_with_mask_channels_and_cutoff(ln, conn):
         cpu = ln.shortest_paths(sigma, seeds, 0.03, connectivity=conn, mask=mask, cutoff=cutoff, backend="cpu")
         gpu = ln.shortest_paths(sigma, seeds, 0.03, connectivity=conn, mask=mask, cutoff=cutoff, backend="gpu")
         either = np.where(np.isfinite(cpu), cpu, gpu)
-        near_cut = np.isfinite(either) & (np.abs(np.where(np.isfinite(either), either, 0) - cutoff) < 1e-5 * max(1.0, cutoff))
+        gap = np.abs(np.where(np.isfinite(either), either, 0) - cutoff)
+        near_cut = np.isfinite(either) & (gap < 1e-5 * max(1.0, cutoff))
         ok = ~near_cut  # a value within rounding of the cutoff may fall on either side of it
         assert rel_max(gpu[ok], cpu[ok]) <= 1e-5
         assert np.isfinite(cpu).sum() > cpu.size // 20
@@ -56,7 +57,7 @@ def _bake_pair(ln, v, t, **kw):
     media = {"sigma_t": [40 / ext, 60 / ext, 90 / ext], "ior": 1.4}
     out = {}
     for b in ("cpu", "gpu"):
-        out[b] = bake_with_settings(ln, v, t, lights, media=media, backend=b, return_volume=True, **kw)
+        out[b] = bake_kw(ln, v, t, lights, media=media, backend=b, return_volume=True, **kw)
     return out["cpu"], out["gpu"]
 
 
@@ -81,7 +82,7 @@ def test_bake_matches_cpu(ln, mesh_dir, mesh, res):
 def test_bake_is_bitwise_deterministic(ln, mesh_dir):
     v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
     lights = [{"type": "SUN", "direction": [0.0, -1.0, 0.3], "strength": 2.0}]
-    runs = [bake_with_settings(ln, v, t, lights, media={"sigma_t": 8.0}, resolution=32, backend="gpu", return_volume=True)
+    runs = [bake_kw(ln, v, t, lights, media={"sigma_t": 8.0}, resolution=32, backend="gpu", return_volume=True)
             for _ in range(2)]
     for key in ("radiance", "paths", "volume"):
         assert np.asarray(runs[0][key]).tobytes() == np.asarray(runs[1][key]).tobytes(), key
@@ -99,9 +100,9 @@ def test_calibrated_model_matches_cpu(ln, mesh_dir, several):
     if several:
         kw["triangle_media"] = (np.arange(len(t)) % 5 == 0).astype(np.int32)
     lights = [{"type": "SUN", "direction": [0.3, -1.0, 0.2], "strength": 3.0}]
-    cpu = bake_with_settings(ln, v, t, lights, backend="cpu", **kw)
-    gpu = bake_with_settings(ln, v, t, lights, backend="gpu", **kw)
-    paper = bake_with_settings(ln, v, t, lights, backend="gpu", **dict(kw, model="paper"))
+    cpu = bake_kw(ln, v, t, lights, backend="cpu", **kw)
+    gpu = bake_kw(ln, v, t, lights, backend="gpu", **kw)
+    paper = bake_kw(ln, v, t, lights, backend="gpu", **dict(kw, model="paper"))
     assert np.asarray(cpu["radiance"]).max() > 0
     assert rel_max(gpu["paths"], cpu["paths"], floor=1.0) <= 1e-5
     assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 5e-5
@@ -111,11 +112,13 @@ def test_calibrated_model_matches_cpu(ln, mesh_dir, several):
 def test_fallback_message_when_the_backend_is_unavailable():
     # A fresh process: the worker thread and its context are created once per process.
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import numpy as np, lucent_native as ln\n"
-            "try:\n    ln.shortest_paths(np.ones((4,4,4),np.float32), np.zeros((4,4,4),np.float32), 1.0, backend='gpu')\n"
+            "try:\n    ln.shortest_paths(np.ones((4,4,4),np.float32), np.zeros((4,4,4),np.float32), 1.0, "
+            "backend='gpu')\n"
             "except RuntimeError as e:\n    print('RuntimeError:', e); sys.exit(0)\n"
             "sys.exit(1)\n")
     env = dict(os.environ, LUCENT_GPU="off")
-    r = subprocess.run([sys.executable, "-c", code, _native_dir()], env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-c", code, _native_dir()], env=env, capture_output=True, text=True,
+                       timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "LUCENT_GPU=off" in r.stdout
 
@@ -126,7 +129,7 @@ def test_every_stage_runs_on_gpu_and_reports_its_time(ln, mesh_dir):
     v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
     cpu, gpu = _bake_pair(ln, v, t, resolution=32)
     for k in ("solid", "surface"):
-        assert np.array_equal(np.asarray(cpu["grid"].__getattribute__(k)), np.asarray(gpu["grid"].__getattribute__(k))), k
+        assert np.array_equal(np.asarray(getattr(cpu["grid"], k)), np.asarray(getattr(gpu["grid"], k))), k
     for k in ("voxelize_ms", "rsm_ms", "inject_ms", "solve_ms", "radiance_ms", "sample_ms"):
         assert gpu["times"][k] > 0, k
 
@@ -148,8 +151,8 @@ def test_spot_area_several_media_and_density_match_cpu(ln, mesh_dir, channels):
     dens = np.random.default_rng(3).uniform(0.5, 2.0, (6, 6, 6)).astype(np.float32)
     kw = dict(media=media, triangle_media=tri_media, density=dens, density_origin=(lo - 0.05 * ext).tolist(),
               density_voxel_size=1.1 * ext / 6, resolution=32, channels=channels, return_volume=True)
-    cpu = bake_with_settings(ln, v, t, lights, backend="cpu", **kw)
-    gpu = bake_with_settings(ln, v, t, lights, backend="gpu", **kw)
+    cpu = bake_kw(ln, v, t, lights, backend="cpu", **kw)
+    gpu = bake_kw(ln, v, t, lights, backend="gpu", **kw)
     assert np.asarray(cpu["radiance"]).max() > 0
     assert rel_max(gpu["paths"], cpu["paths"], floor=1.0) <= 1e-5
     assert rel_max(gpu["radiance"], cpu["radiance"], floor=1e-6) <= 5e-5
@@ -163,8 +166,8 @@ def test_odd_edge_mesh_votes_on_the_gpu_like_the_cpu(ln):
                   [1, 3, 5], [3, 7, 5]], np.int32)  # no +z face
     lights = [{"type": "SUN", "direction": [0.2, 0.1, -1.0], "strength": 2.0}]
     kw = dict(media={"sigma_t": 30.0}, resolution=24, return_volume=True, points=v * 0.9 + 0.05)
-    cpu = bake_with_settings(ln, v, t, lights, backend="cpu", **kw)
-    gpu = bake_with_settings(ln, v, t, lights, backend="gpu", **kw)
+    cpu = bake_kw(ln, v, t, lights, backend="cpu", **kw)
+    gpu = bake_kw(ln, v, t, lights, backend="gpu", **kw)
     assert cpu["grid"].inside_test == gpu["grid"].inside_test == "vote"
     assert np.array_equal(np.asarray(cpu["grid"].solid), np.asarray(gpu["grid"].solid))
     assert np.asarray(cpu["radiance"]).max() > 0
@@ -175,7 +178,7 @@ def test_odd_edge_mesh_votes_on_the_gpu_like_the_cpu(ln):
 def test_gpu_bake_can_be_cancelled(ln, mesh_dir):
     v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
     with pytest.raises(ln.Cancelled):
-        bake_with_settings(ln, v, t, [{"type": "SUN"}], resolution=32, backend="gpu", progress=lambda f: True)
+        bake_kw(ln, v, t, [{"type": "SUN"}], resolution=32, backend="gpu", progress=lambda f: True)
     # the worker is usable afterwards
-    r = bake_with_settings(ln, v, t, [{"type": "SUN"}], resolution=16, backend="gpu")
+    r = bake_kw(ln, v, t, [{"type": "SUN"}], resolution=16, backend="gpu")
     assert np.asarray(r["radiance"]).max() > 0

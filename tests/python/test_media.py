@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, bake_with_settings
+from conftest import ROOT, bake_kw
 
 sys.path.insert(0, os.path.join(ROOT, 'bench'))
 import media_drift  # noqa: E402  (bar_mesh, bend, measure_drift: shared with the drift bench)
@@ -39,7 +39,7 @@ def test_numpy_density_slab_transmits_integrated_sigma(ln):
     M = np.diag([2.0, 2.0, h_d, 1.0])
     M[:3, 3] = [0.0, 0.0, 0.5 * h_d]
     src = ln.MediumSource(kind='WORLD_GRID', data=dens, index_to_world=M)
-    r = bake_with_settings(ln, V, T, [sun], {'sigma_t': s0}, medium=src, voxel_size=0.01, channels=1, return_volume=True)
+    r = bake_kw(ln, V, T, [sun], {'sigma_t': s0}, medium=src, voxel_size=0.01, channels=1, return_volume=True)
     g = r['grid']
     n, L = r['paths'], r['volume']
     i, j = g.shape[0] // 2, g.shape[1] // 2
@@ -54,7 +54,7 @@ def test_numpy_density_slab_transmits_integrated_sigma(ln):
     ratio = float(L[i, j, bot] / L[i, j, top])
     assert ratio == pytest.approx(np.exp(-integral), rel=0.02)
     # the density was used: a homogeneous slab transmits far more
-    r0 = bake_with_settings(ln, V, T, [sun], {'sigma_t': s0}, voxel_size=0.01, channels=1, return_volume=True)
+    r0 = bake_kw(ln, V, T, [sun], {'sigma_t': s0}, voxel_size=0.01, channels=1, return_volume=True)
     assert r0['volume'][i, j, bot] / r0['volume'][i, j, top] > 10 * ratio
 
 
@@ -67,13 +67,13 @@ def test_density_on_the_bake_grid_is_taken_exactly(ln):
     dens = rng.uniform(0.5, 2.0, g.shape).astype(np.float32)
     sun = {'type': 'SUN', 'direction': [0, 0, -1], 'strength': 1.0}
     kw = dict(voxel_size=0.02, channels=1, return_volume=True)
-    r = bake_with_settings(ln, V, T, [sun], {'sigma_t': 5.0}, density=dens, density_origin=g.origin,
+    r = bake_kw(ln, V, T, [sun], {'sigma_t': 5.0}, density=dens, density_origin=g.origin,
                 density_voxel_size=g.voxel_size, **kw)
     assert r['grid'].shape == g.shape and np.allclose(r['grid'].origin, g.origin)
     # sigma_t halved and density doubled: the same extinction, so the same paths
     dens2 = dens.copy()
     dens2[:, :, :] *= 2
-    r2 = bake_with_settings(ln, V, T, [sun], {'sigma_t': 2.5}, density=dens2, density_origin=g.origin,
+    r2 = bake_kw(ln, V, T, [sun], {'sigma_t': 2.5}, density=dens2, density_origin=g.origin,
                  density_voxel_size=g.voxel_size, **kw)
     m = g.solid | g.surface
     np.testing.assert_allclose(r2['paths'][m], r['paths'][m], rtol=1e-5)
@@ -85,9 +85,9 @@ def test_bad_numpy_density_is_rejected(ln):
     bad = np.ones((4, 4, 4), np.float32)
     bad[1, 2, 3] = np.nan
     with pytest.raises(ValueError, match='NaN'):
-        bake_with_settings(ln, V, T, [sun], density=bad, density_origin=[0, 0, 0], density_voxel_size=0.1, resolution=8)
+        bake_kw(ln, V, T, [sun], density=bad, density_origin=[0, 0, 0], density_voxel_size=0.1, resolution=8)
     with pytest.raises(ValueError, match='index_to_world'):  # (was density_voxel_size before issue 9)
-        bake_with_settings(ln, V, T, [sun], medium=ln.MediumSource(kind='WORLD_GRID', data=np.ones((4, 4, 4))), resolution=8)
+        bake_kw(ln, V, T, [sun], medium=ln.MediumSource(kind='WORLD_GRID', data=np.ones((4, 4, 4))), resolution=8)
 
 
 def test_carried_vertex_attribute_matches_a_linear_field(ln):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import bake_with_settings
+from conftest import bake_kw
 
 from test_extremes import box, exit_point, sun
 
@@ -53,7 +53,7 @@ def test_calibrated_slab_follows_the_fitted_law(ln):
     n = ln.calibrated_normalization(SLAB)
     for T in (0.004, 0.008):
         v, t = box((0.04, 0.04, T))
-        r = np.asarray(bake_with_settings(ln, v, t, [sun(strength=E)], media=SLAB, points=exit_point(T), voxel_size=0.0005,
+        r = np.asarray(bake_kw(ln, v, t, [sun(strength=E)], media=SLAB, points=exit_point(T), voxel_size=0.0005,
                                model="calibrated")["radiance"])[0]
         for c in range(3):
             want = n[c] * ft_diffuse(ETA) * ft_normal(ETA) * E * math.exp(-s[c] * T)
@@ -63,9 +63,9 @@ def test_calibrated_slab_follows_the_fitted_law(ln):
 def test_calibrated_one_channel_and_several_media(ln):
     T = 0.006
     v, t = box((0.04, 0.04, T))
-    r3 = np.asarray(bake_with_settings(ln, v, t, [sun()], media=SLAB, points=exit_point(T), resolution=32,
+    r3 = np.asarray(bake_kw(ln, v, t, [sun()], media=SLAB, points=exit_point(T), resolution=32,
                              model="calibrated")["radiance"])
-    r1 = np.asarray(bake_with_settings(ln, v, t, [sun()], media=SLAB, points=exit_point(T), resolution=32, model="calibrated",
+    r1 = np.asarray(bake_kw(ln, v, t, [sun()], media=SLAB, points=exit_point(T), resolution=32, model="calibrated",
                             channels=1)["radiance"])
     assert r1.shape == (1, 1) and np.isfinite(r1).all() and r1[0, 0] > 0
     # Luminance solve: between the darkest and the brightest channel.
@@ -73,9 +73,9 @@ def test_calibrated_one_channel_and_several_media(ln):
     # Two media by triangle: the one with the larger radius (smaller sigma) transmits more.
     thin = dict(SLAB, sigma_t=tuple(x / 4 for x in SLAB["sigma_t"]))
     tm = np.zeros(len(t), np.int32)
-    left = bake_with_settings(ln, v, t, [sun()], media=[SLAB, thin], triangle_media=tm, points=exit_point(T), resolution=32,
+    left = bake_kw(ln, v, t, [sun()], media=[SLAB, thin], triangle_media=tm, points=exit_point(T), resolution=32,
                    model="calibrated")["radiance"]
-    right = bake_with_settings(ln, v, t, [sun()], media=[SLAB, thin], triangle_media=tm + 1, points=exit_point(T), resolution=32,
+    right = bake_kw(ln, v, t, [sun()], media=[SLAB, thin], triangle_media=tm + 1, points=exit_point(T), resolution=32,
                     model="calibrated")["radiance"]
     assert np.all(np.asarray(right) > np.asarray(left))
 
@@ -97,8 +97,8 @@ def test_auto_resolution_and_display_cutoff(ln):
     v, t = box((0.03, 0.03, T))
     m = {"sigma_t": 400.0, "albedo": 0.0, "ior": ETA}
     pts = np.array([[0.0, 0.0, T / 2], [0.0, 0.0, -T / 2], [0.015, 0.0, 0.0]], np.float32)
-    full = np.asarray(bake_with_settings(ln, v, t, [sun(strength=E)], media=m, points=pts, resolution=48)["radiance"])
-    cut = np.asarray(bake_with_settings(ln, v, t, [sun(strength=E)], media=m, points=pts, resolution=48,
+    full = np.asarray(bake_kw(ln, v, t, [sun(strength=E)], media=m, points=pts, resolution=48)["radiance"])
+    cut = np.asarray(bake_kw(ln, v, t, [sun(strength=E)], media=m, points=pts, resolution=48,
                              cutoff=ln.display_cutoff(E, ETA, 8))["radiance"])
     brightest = ft_diffuse(ETA) * ft_normal(ETA) * E
     assert np.abs(full - cut).max() <= 0.5 / 255 * brightest * 1.0001
