@@ -1,0 +1,369 @@
+// The diffusion model's sources, solver and exitance (diffusion.h; derivation in docs/model.md,
+// "Diffusion model").
+#include "lucent/diffusion.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "lucent/errors.h"
+#include "lucent/fresnel.h"
+
+namespace lucent {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr float kFltMin = 1.17549435e-38f;
+
+double eta_at(const DiffusionMedium& m, std::size_t v) { return m.eta ? m.eta[v] : m.eta_uniform; }
+
+// Exitance per unit area and per unit fluence of a boundary face: J / phi_v = 2 D / (h + 4 A D).
+double boundary_conductance(double D, double A, double h) { return 2.0 * D / (h + 4.0 * A * D); }
+
+int medium_neighbours(const DiffusionMedium& m, int i, int j, int k) {
+  static const int off[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  int n = 0;
+  for (const auto& o : off) {
+    const int a = i + o[0], b = j + o[1], c = k + o[2];
+    if (m.spec.contains(a, b, c) && m.mask[m.spec.index(a, b, c)]) ++n;
+  }
+  return n;
+}
+
+// Padded multigrid vector <-> channel c of a channels-last grid field.
+void pack(const mg::Level& L, const GridSpec& s, int C, int c, const float* src, double scale, float* dst) {
+  std::fill(dst, dst + L.count(), 0.f);
+  for (int i = 0; i < s.dims.x; ++i)
+    for (int j = 0; j < s.dims.y; ++j)
+      for (int k = 0; k < s.dims.z; ++k) {
+        const std::size_t u = L.index(i, j, k);
+        if (L.diag[u] > 0.f) dst[u] = static_cast<float>(src[s.index(i, j, k) * C + c] * scale);
+      }
+}
+void unpack(const mg::Level& L, const GridSpec& s, int C, int c, const float* src, float* dst) {
+  for (int i = 0; i < s.dims.x; ++i)
+    for (int j = 0; j < s.dims.y; ++j)
+      for (int k = 0; k < s.dims.z; ++k) {
+        const std::size_t u = L.index(i, j, k);
+        dst[s.index(i, j, k) * C + c] = L.diag[u] > 0.f ? src[u] : 0.f;
+      }
+}
+
+// r = b - A x in double on the fine level (the outer residual of solve_diffusion).
+void residual_double(const mg::Level& L, const double* b, const double* x, double* r, int threads) {
+  const std::size_t sx = L.stride_x(), sy = L.stride_y();
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && L.count() >= (1u << 16))
+  for (int i = 0; i < L.n.x; ++i)
+    for (int j = 0; j < L.n.y; ++j) {
+      const std::size_t row = L.index(i, j, 0);
+      for (int k = 0; k < L.n.z; ++k) {
+        const std::size_t v = row + k;
+        r[v] =
+            L.diag[v] > 0.f
+                ? b[v] - (double(L.diag[v]) * x[v] - (double(L.cx[v]) * x[v + sx] + double(L.cx[v - sx]) * x[v - sx] +
+                                                      double(L.cy[v]) * x[v + sy] + double(L.cy[v - sy]) * x[v - sy] +
+                                                      double(L.cz[v]) * x[v + 1] + double(L.cz[v - 1]) * x[v - 1]))
+                : 0.0;
+      }
+    }
+}
+
+// Deterministic: per-slab partial sums added in slab order.
+double dot_double(const mg::Level& L, const double* a, const double* b, int threads) {
+  std::vector<double> slab(L.n.x, 0.0);
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && L.count() >= (1u << 16))
+  for (int i = 0; i < L.n.x; ++i) {
+    double s = 0;
+    for (int j = 0; j < L.n.y; ++j) {
+      const std::size_t row = L.index(i, j, 0);
+      for (int k = 0; k < L.n.z; ++k) s += a[row + k] * b[row + k];
+    }
+    slab[i] = s;
+  }
+  double s = 0;
+  for (double x : slab) s += x;
+  return s;
+}
+
+}  // namespace
+
+double robin_coefficient(double eta) {
+  const double f_dr = 1.0 - diffuse_transmittance(eta);  // Egan & Hilgeman fit (fresnel.h)
+  return (1.0 + f_dr) / (1.0 - f_dr);
+}
+
+double diffusion_coefficient(double sigma_a, double sigma_s, double voxel_size) {
+  return 1.0 / (3.0 * std::max(sigma_a + sigma_s, 1e-3 / voxel_size));
+}
+
+void validate_diffusion_medium(const DiffusionMedium& m) {
+  const glm::ivec3 d = m.spec.dims;
+  if (d.x < 1 || d.y < 1 || d.z < 1) throw InvalidArgument("diffusion: grid dimensions must be >= 1");
+  if (!(std::isfinite(m.spec.voxel_size) && m.spec.voxel_size > 0))
+    throw InvalidArgument("diffusion: voxel_size must be finite and > 0");
+  if (m.channels < 1) throw InvalidArgument("diffusion: channels must be >= 1");
+  if (!m.mask || !m.sigma_a || !m.sigma_s) throw InvalidArgument("diffusion: mask, sigma_a and sigma_s are required");
+  if (!m.eta && !(m.eta_uniform >= 1.0 && m.eta_uniform <= 4.0))
+    throw InvalidArgument("diffusion: eta must be in [1, 4]");
+  const std::size_t n = m.spec.count();
+  for (std::size_t v = 0; v < n; ++v) {
+    if (!m.mask[v]) continue;
+    if (m.eta && !(m.eta[v] >= 1.f && m.eta[v] <= 4.f))
+      throw InvalidArgument("diffusion: eta[" + std::to_string(v) + "] is outside [1, 4]");
+    for (int c = 0; c < m.channels; ++c) {
+      const float a = m.sigma_a[v * m.channels + c], s = m.sigma_s[v * m.channels + c];
+      if (!(std::isfinite(a) && a >= 0.f) || !(std::isfinite(s) && s >= 0.f))
+        throw InvalidArgument("diffusion: sigma_a or sigma_s at voxel " + std::to_string(v) +
+                              " is negative, NaN or infinite");
+    }
+  }
+}
+
+void diffusion_sources(const std::vector<RsmTexel>& texels, const DiffusionMedium& m, const float* triangle_eta,
+                       std::size_t num_triangles, float* q) {
+  validate_diffusion_medium(m);
+  const GridSpec& s = m.spec;
+  const int C = m.channels;
+  const double h = s.voxel_size, inv_h3 = 1.0 / (h * h * h);
+  auto voxel_of = [&](const glm::dvec3& p, std::size_t& v) {
+    const glm::dvec3 g = glm::floor((p - s.origin) / h);
+    const int i = int(std::clamp(g.x, -1.0, 1e9)), j = int(std::clamp(g.y, -1.0, 1e9)),
+              k = int(std::clamp(g.z, -1.0, 1e9));
+    if (!s.contains(i, j, k) || !m.mask[s.index(i, j, k)]) return false;
+    v = s.index(i, j, k);
+    return true;
+  };
+  // Adds `power` watts at p, trilinearly over the medium voxels among the eight centres around p.
+  auto deposit = [&](const glm::dvec3& p, int c, double power) {
+    const glm::dvec3 g = (p - s.origin) / h - 0.5;
+    const glm::dvec3 base = glm::floor(g), f = g - base;
+    std::size_t idx[8];
+    double w[8], sum = 0;
+    int used = 0;
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b)
+        for (int d = 0; d < 2; ++d) {
+          const int i = int(base.x) + a, j = int(base.y) + b, k = int(base.z) + d;
+          if (!s.contains(i, j, k) || !m.mask[s.index(i, j, k)]) continue;
+          const double wt = (a ? f.x : 1 - f.x) * (b ? f.y : 1 - f.y) * (d ? f.z : 1 - f.z);
+          if (wt <= 0) continue;
+          idx[used] = s.index(i, j, k);
+          w[used++] = wt;
+          sum += wt;
+        }
+    for (int u = 0; u < used; ++u) q[idx[u] * C + c] += static_cast<float>(power * w[u] / sum * inv_h3);
+  };
+  for (const RsmTexel& t : texels) {
+    const glm::dvec3 p(t.position), nrm(t.normal);
+    std::size_t v0 = 0;
+    bool found = voxel_of(p, v0);
+    for (int step = 1; step <= 4 && !found; ++step) found = voxel_of(p - nrm * (0.5 * h * step), v0);
+    if (!found) continue;
+    const double eta = triangle_eta && t.triangle >= 0 && std::size_t(t.triangle) < num_triangles
+                           ? double(triangle_eta[t.triangle])
+                           : eta_at(m, v0);
+    const double ft = fresnel_transmittance(eta, t.cos_theta);
+    if (!(ft > 0)) continue;
+    for (int c = 0; c < C; ++c) {
+      const double flux =
+          C == 1 ? 0.2126 * t.flux.x + 0.7152 * t.flux.y + 0.0722 * t.flux.z : double(t.flux[std::min(c, 2)]);
+      if (!(flux > 0)) continue;
+      const double st = std::max(double(m.sigma_a[v0 * C + c]) + m.sigma_s[v0 * C + c], 1e-3 / h);
+      double depth = 1.0 / st;
+      glm::dvec3 at = s.centre(0, 0, 0);
+      bool placed = false;
+      std::size_t v = 0;
+      for (int halvings = 0; halvings < 4 && !placed; ++halvings, depth *= 0.5) {
+        at = p - nrm * depth;
+        placed = voxel_of(at, v);
+      }
+      if (!placed) {  // the texel's own medium voxel (its centre)
+        const std::size_t k = v0 % s.dims.z, j = (v0 / s.dims.z) % s.dims.y,
+                          i = v0 / (std::size_t(s.dims.z) * s.dims.y);
+        at = s.centre(int(i), int(j), int(k));
+      }
+      deposit(at, c, ft * flux);
+    }
+  }
+}
+
+mg::Level diffusion_operator(const DiffusionMedium& m, int channel) {
+  const GridSpec& s = m.spec;
+  const int C = m.channels;
+  const double h = s.voxel_size;
+  mg::Level L = mg::make_level(s.dims);
+  std::vector<double> D(s.count(), 0.0);
+  for (std::size_t v = 0; v < s.count(); ++v)
+    if (m.mask[v]) D[v] = diffusion_coefficient(m.sigma_a[v * C + channel], m.sigma_s[v * C + channel], h);
+  const std::size_t sx = L.stride_x(), sy = L.stride_y();
+  for (int i = 0; i < s.dims.x; ++i)
+    for (int j = 0; j < s.dims.y; ++j)
+      for (int k = 0; k < s.dims.z; ++k) {
+        const std::size_t v = s.index(i, j, k);
+        if (!m.mask[v]) continue;
+        const std::size_t u = L.index(i, j, k);
+        // Harmonic mean on faces toward +x, +y, +z medium neighbours (flux continuity at interfaces).
+        auto face = [&](int a, int b, int c) -> float {
+          if (!s.contains(a, b, c) || !m.mask[s.index(a, b, c)]) return 0.f;
+          const double Dn = D[s.index(a, b, c)];
+          return static_cast<float>(2.0 * D[v] * Dn / (D[v] + Dn));
+        };
+        L.cx[u] = face(i + 1, j, k);
+        L.cy[u] = face(i, j + 1, k);
+        L.cz[u] = face(i, j, k + 1);
+        const int outside = 6 - medium_neighbours(m, i, j, k);
+        const double e = double(m.sigma_a[v * C + channel]) * h * h +
+                         outside * h * boundary_conductance(D[v], robin_coefficient(eta_at(m, v)), h);
+        L.diag[u] = static_cast<float>(e);
+      }
+  for (int i = 0; i < s.dims.x; ++i)
+    for (int j = 0; j < s.dims.y; ++j)
+      for (int k = 0; k < s.dims.z; ++k) {
+        const std::size_t u = L.index(i, j, k);
+        if (L.diag[u] > 0.f) L.diag[u] += L.cx[u] + L.cx[u - sx] + L.cy[u] + L.cy[u - sy] + L.cz[u] + L.cz[u - 1];
+      }
+  return L;
+}
+
+DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* phi, bool warm_start,
+                               const DiffusionParams& params, Interrupter* interrupter) {
+  validate_diffusion_medium(m);
+  if (!q || !phi) throw InvalidArgument("diffusion: q and phi are required");
+  if (!(params.tolerance > 0) || params.max_iterations < 0 || params.sweeps < 1 || params.coarse_sweeps < 1 ||
+      params.threads < 0)
+    throw InvalidArgument("diffusion: bad solver parameters");
+  const GridSpec& s = m.spec;
+  const int C = m.channels;
+  const std::size_t n = s.count();
+  for (std::size_t i = 0; i < n * C; ++i) {
+    if (!std::isfinite(q[i])) throw InvalidArgument("diffusion: q[" + std::to_string(i) + "] is NaN or infinite");
+    if (warm_start && !std::isfinite(phi[i]))
+      throw InvalidArgument("diffusion: warm-start phi[" + std::to_string(i) + "] is NaN or infinite");
+  }
+  const int threads = params.threads > 0 ? params.threads : omp_get_max_threads();
+  const double h2 = s.voxel_size * s.voxel_size;
+  DiffusionStats stats;
+  for (int c = 0; c < C; ++c) {
+    const std::vector<mg::Level> levels = mg::build_hierarchy(diffusion_operator(m, c));
+    const mg::Level& L = levels[0];
+    const std::size_t N = L.count();
+    std::vector<float> bq(N), xf(N, 0.f), r(N), e(N), z(N), p(N), Ap(N);
+    pack(L, s, C, c, q, h2, bq.data());
+    if (warm_start) pack(L, s, C, c, phi, 1.0, xf.data());
+    std::vector<double> x(xf.begin(), xf.end()), b(bq.begin(), bq.end()), rd(N);
+    mg::Workspace work;
+    const double bnorm = std::sqrt(dot_double(L, b.data(), b.data(), threads));
+    // The true residual b - A x in double, and its float copy for the inner solve.
+    auto true_residual = [&] {
+      residual_double(L, b.data(), x.data(), rd.data(), threads);
+      for (std::size_t v = 0; v < N; ++v) r[v] = static_cast<float>(rd[v]);
+      return std::sqrt(dot_double(L, rd.data(), rd.data(), threads));
+    };
+    auto finish = [&] {
+      for (std::size_t v = 0; v < N; ++v) xf[v] = static_cast<float>(x[v]);
+      unpack(L, s, C, c, xf.data(), phi);
+    };
+    auto cancel = [&](int it) {
+      if (interrupter && interrupter->poll((c + std::min(1.0, it / double(std::max(1, params.max_iterations)))) / C)) {
+        finish();
+        throw Cancelled();
+      }
+    };
+    int it = 0;
+    double rnorm = bnorm > 0 ? true_residual() : 0.0;
+    bool done = rnorm <= params.tolerance * bnorm;
+    // Mixed-precision iterative refinement: the residual and the iterate are double (a float
+    // iterate cannot reach a relative residual much below eps * cond(A)); each correction A e = r is
+    // solved in float by CG (Hestenes & Stiefel) preconditioned by one symmetric V-cycle, to a
+    // relative residual of kInner (or by one V-cycle when krylov is off).
+    constexpr double kInner = 1e-2;
+    while (!done && it < params.max_iterations) {
+      if (!params.krylov) {
+        cancel(it);
+        ++it;
+        mg::v_cycle(levels, r.data(), e.data(), params.sweeps, params.coarse_sweeps, work, threads);
+      } else {
+        std::fill(e.begin(), e.end(), 0.f);
+        const double r0 = mg::dot(L, r.data(), r.data(), threads);
+        mg::v_cycle(levels, r.data(), z.data(), params.sweeps, params.coarse_sweeps, work, threads);
+        p = z;
+        double rz = mg::dot(L, r.data(), z.data(), threads);
+        while (it < params.max_iterations) {
+          cancel(it);
+          ++it;
+          mg::apply(L, p.data(), Ap.data(), threads);
+          const double pAp = mg::dot(L, p.data(), Ap.data(), threads);
+          if (!(pAp > 0) || !(rz > 0)) break;  // breakdown (round-off at convergence): refine
+          const float alpha = static_cast<float>(rz / pAp);
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && N >= (1u << 16))
+          for (std::size_t v = 0; v < N; ++v) {
+            e[v] += alpha * p[v];
+            r[v] -= alpha * Ap[v];
+          }
+          const double rr = mg::dot(L, r.data(), r.data(), threads);
+          if (rr <= kInner * kInner * r0 || std::sqrt(rr) <= params.tolerance * bnorm) break;
+          mg::v_cycle(levels, r.data(), z.data(), params.sweeps, params.coarse_sweeps, work, threads);
+          const double rz_new = mg::dot(L, r.data(), z.data(), threads);
+          const float beta = static_cast<float>(rz_new / rz);
+          rz = rz_new;
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && N >= (1u << 16))
+          for (std::size_t v = 0; v < N; ++v) p[v] = z[v] + beta * p[v];
+        }
+      }
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && N >= (1u << 16))
+      for (std::size_t v = 0; v < N; ++v) x[v] += e[v];
+      rnorm = true_residual();
+      done = rnorm <= params.tolerance * bnorm;
+    }
+    finish();
+    stats.iterations = std::max(stats.iterations, it);
+    const double rel = bnorm > 0 ? rnorm / bnorm : 0.0;
+    stats.residual = std::max(stats.residual, rel);
+    stats.converged = stats.converged && done;
+  }
+  return stats;
+}
+
+void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radiance) {
+  validate_diffusion_medium(m);
+  const GridSpec& s = m.spec;
+  const int C = m.channels;
+  const double h = s.voxel_size;
+  for (std::size_t v = 0; v < s.count(); ++v)
+    for (int c = 0; c < C; ++c) {
+      float L = 0.f;
+      if (m.mask[v]) {
+        const double D = diffusion_coefficient(m.sigma_a[v * C + c], m.sigma_s[v * C + c], h);
+        const double J = boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
+        // A slightly negative iterate (solver tolerance) or a non-finite one emits nothing.
+        L = std::isfinite(J) ? static_cast<float>(std::min(std::max(J / kPi, 0.0), 3.4e38)) : 0.f;
+        if (L < kFltMin) L = 0.f;
+      }
+      radiance[v * C + c] = L;
+    }
+}
+
+DiffusionBalance diffusion_balance(const DiffusionMedium& m, const float* q, const float* phi, int channel) {
+  validate_diffusion_medium(m);
+  const GridSpec& s = m.spec;
+  const int C = m.channels;
+  const double h = s.voxel_size, h2 = h * h, h3 = h2 * h;
+  DiffusionBalance b;
+  for (int i = 0; i < s.dims.x; ++i)
+    for (int j = 0; j < s.dims.y; ++j)
+      for (int k = 0; k < s.dims.z; ++k) {
+        const std::size_t v = s.index(i, j, k);
+        if (!m.mask[v]) continue;
+        const double sa = m.sigma_a[v * C + channel], f = phi[v * C + channel];
+        b.injected += double(q[v * C + channel]) * h3;
+        b.absorbed += sa * f * h3;
+        const double D = diffusion_coefficient(sa, m.sigma_s[v * C + channel], h);
+        b.exitant +=
+            (6 - medium_neighbours(m, i, j, k)) * h2 * boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * f;
+      }
+  return b;
+}
+
+}  // namespace lucent

@@ -1,0 +1,212 @@
+#include "lucent/multigrid.h"
+
+#include <omp.h>
+
+#include <algorithm>
+
+namespace lucent::mg {
+namespace {
+
+// Loops shorter than this run on one thread: a barrier on this project's loaded 2-core machine
+// costs more than it saves (docs/model.md, "Stage times").
+constexpr std::size_t kParallelMin = std::size_t(1) << 16;
+
+bool parallel(const Level& L, int threads) { return threads > 1 && L.count() >= kParallelMin; }
+
+}  // namespace
+
+Level make_level(const glm::ivec3& n) {
+  Level L;
+  L.n = n;
+  L.p = n + 2;
+  L.diag.assign(L.count(), 0.f);
+  L.cx.assign(L.count(), 0.f);
+  L.cy.assign(L.count(), 0.f);
+  L.cz.assign(L.count(), 0.f);
+  return L;
+}
+
+Level coarsen(const Level& f) {
+  Level c = make_level((f.n + 1) / 2);
+  const std::size_t fsx = f.stride_x(), fsy = f.stride_y();
+  // Each coarse voxel gathers its (up to) eight children (serial: a pass over the fine grid, cheap
+  // next to the cycles).
+  for (int I = 0; I < c.n.x; ++I)
+    for (int J = 0; J < c.n.y; ++J)
+      for (int K = 0; K < c.n.z; ++K) {
+        double e = 0, gx = 0, gy = 0, gz = 0;
+        bool active = false;
+        for (int a = 0; a < 2; ++a)
+          for (int b = 0; b < 2; ++b)
+            for (int d = 0; d < 2; ++d) {
+              const int i = 2 * I + a, j = 2 * J + b, k = 2 * K + d;
+              if (i >= f.n.x || j >= f.n.y || k >= f.n.z) continue;
+              const std::size_t v = f.index(i, j, k);
+              if (!(f.diag[v] > 0.f)) continue;
+              active = true;
+              const double sum_c = double(f.cx[v]) + f.cx[v - fsx] + f.cy[v] + f.cy[v - fsy] + f.cz[v] + f.cz[v - 1];
+              e += std::max(0.0, double(f.diag[v]) - sum_c);
+              // Fine faces that cross the coarse voxel's +x, +y, +z faces (0 where the neighbour
+              // is inactive or outside the grid, since the fine level stores 0 there).
+              if (a == 1) gx += f.cx[v];
+              if (b == 1) gy += f.cy[v];
+              if (d == 1) gz += f.cz[v];
+            }
+        if (!active) continue;
+        const std::size_t u = c.index(I, J, K);
+        c.cx[u] = static_cast<float>(0.5 * gx);
+        c.cy[u] = static_cast<float>(0.5 * gy);
+        c.cz[u] = static_cast<float>(0.5 * gz);
+        c.diag[u] = static_cast<float>(e);  // the conductances are added below, once all are known
+      }
+  const std::size_t csx = c.stride_x(), csy = c.stride_y();
+  for (int I = 0; I < c.n.x; ++I)
+    for (int J = 0; J < c.n.y; ++J)
+      for (int K = 0; K < c.n.z; ++K) {
+        const std::size_t u = c.index(I, J, K);
+        // A coarse voxel with inactive children only has zero conductances from its neighbours'
+        // side too (their fine faces toward it carry 0), so it stays inactive.
+        const double sum_c = double(c.cx[u]) + c.cx[u - csx] + c.cy[u] + c.cy[u - csy] + c.cz[u] + c.cz[u - 1];
+        if (c.diag[u] > 0.f || sum_c > 0) c.diag[u] = static_cast<float>(c.diag[u] + sum_c);
+      }
+  return c;
+}
+
+std::vector<Level> build_hierarchy(Level fine, int min_dim, int max_levels) {
+  std::vector<Level> levels;
+  levels.push_back(std::move(fine));
+  while (int(levels.size()) < max_levels) {
+    const glm::ivec3 n = levels.back().n;
+    if (n.x <= min_dim || n.y <= min_dim || n.z <= min_dim) break;
+    levels.push_back(coarsen(levels.back()));
+  }
+  return levels;
+}
+
+void gauss_seidel(const Level& L, const float* b, float* x, int colour, int threads) {
+  const std::size_t sx = L.stride_x(), sy = L.stride_y();
+  const float* diag = L.diag.data();
+  const float* cx = L.cx.data();
+  const float* cy = L.cy.data();
+  const float* cz = L.cz.data();
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
+  for (int i = 0; i < L.n.x; ++i)
+    for (int j = 0; j < L.n.y; ++j) {
+      const int k0 = (colour + i + j) & 1;
+      const std::size_t row = L.index(i, j, 0);
+      for (int k = k0; k < L.n.z; k += 2) {
+        const std::size_t v = row + k;
+        if (!(diag[v] > 0.f)) continue;
+        const float s = b[v] + cx[v] * x[v + sx] + cx[v - sx] * x[v - sx] + cy[v] * x[v + sy] + cy[v - sy] * x[v - sy] +
+                        cz[v] * x[v + 1] + cz[v - 1] * x[v - 1];
+        x[v] = s / diag[v];
+      }
+    }
+}
+
+void apply(const Level& L, const float* x, float* y, int threads) {
+  const std::size_t sx = L.stride_x(), sy = L.stride_y();
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
+  for (int i = 0; i < L.n.x; ++i)
+    for (int j = 0; j < L.n.y; ++j) {
+      const std::size_t row = L.index(i, j, 0);
+      for (int k = 0; k < L.n.z; ++k) {
+        const std::size_t v = row + k;
+        y[v] = L.diag[v] * x[v] - (L.cx[v] * x[v + sx] + L.cx[v - sx] * x[v - sx] + L.cy[v] * x[v + sy] +
+                                   L.cy[v - sy] * x[v - sy] + L.cz[v] * x[v + 1] + L.cz[v - 1] * x[v - 1]);
+      }
+    }
+}
+
+void residual(const Level& L, const float* b, const float* x, float* r, int threads) {
+  apply(L, x, r, threads);
+  const std::size_t n = L.count();
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
+  for (std::size_t v = 0; v < n; ++v) r[v] = L.diag[v] > 0.f ? b[v] - r[v] : 0.f;
+}
+
+void restrict_sum(const Level& f, const Level& c, const float* r, float* b, int threads) {
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel(f, threads))
+  for (int I = 0; I < c.n.x; ++I)
+    for (int J = 0; J < c.n.y; ++J)
+      for (int K = 0; K < c.n.z; ++K) {
+        float s = 0.f;
+        for (int a = 0; a < 2; ++a)
+          for (int bb = 0; bb < 2; ++bb)
+            for (int d = 0; d < 2; ++d) {
+              const int i = 2 * I + a, j = 2 * J + bb, k = 2 * K + d;
+              if (i < f.n.x && j < f.n.y && k < f.n.z) s += r[f.index(i, j, k)];
+            }
+        const std::size_t u = c.index(I, J, K);
+        b[u] = c.diag[u] > 0.f ? s : 0.f;
+      }
+}
+
+void prolong_add(const Level& f, const Level& c, const float* xc, float* x, int threads) {
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel(f, threads))
+  for (int i = 0; i < f.n.x; ++i)
+    for (int j = 0; j < f.n.y; ++j) {
+      const std::size_t row = f.index(i, j, 0);
+      const std::size_t crow = c.index(i / 2, j / 2, 0);
+      for (int k = 0; k < f.n.z; ++k)
+        if (f.diag[row + k] > 0.f) x[row + k] += xc[crow + k / 2];
+    }
+}
+
+void v_cycle(const std::vector<Level>& levels, const float* r, float* z, int sweeps, int coarse_sweeps, Workspace& w,
+             int threads) {
+  const std::size_t nl = levels.size();
+  if (w.x.size() != nl) {
+    w.x.assign(nl, {});
+    w.b.assign(nl, {});
+    w.r.assign(nl, {});
+    for (std::size_t l = 0; l < nl; ++l) {
+      const std::size_t n = levels[l].count();
+      if (l > 0) w.x[l].assign(n, 0.f), w.b[l].assign(n, 0.f);
+      w.r[l].assign(n, 0.f);
+    }
+  }
+  // Down: smooth from zero, restrict the residual.
+  for (std::size_t l = 0; l < nl; ++l) {
+    const Level& L = levels[l];
+    const float* b = l == 0 ? r : w.b[l].data();
+    float* x = l == 0 ? z : w.x[l].data();
+    std::fill(x, x + L.count(), 0.f);
+    if (l + 1 == nl) {
+      // Coarsest: symmetric Gauss-Seidel, (red, black)^m then (black, red)^m.
+      for (int s = 0; s < coarse_sweeps; ++s) gauss_seidel(L, b, x, 0, threads), gauss_seidel(L, b, x, 1, threads);
+      for (int s = 0; s < coarse_sweeps; ++s) gauss_seidel(L, b, x, 1, threads), gauss_seidel(L, b, x, 0, threads);
+      break;
+    }
+    for (int s = 0; s < sweeps; ++s) gauss_seidel(L, b, x, 0, threads), gauss_seidel(L, b, x, 1, threads);
+    residual(L, b, x, w.r[l].data(), threads);
+    restrict_sum(L, levels[l + 1], w.r[l].data(), w.b[l + 1].data(), threads);
+  }
+  // Up: add the coarse correction, post-smooth in the reverse colour order (the adjoint of the
+  // pre-smoother, so the cycle is symmetric).
+  for (std::size_t l = nl - 1; l-- > 0;) {
+    const Level& L = levels[l];
+    const float* b = l == 0 ? r : w.b[l].data();
+    float* x = l == 0 ? z : w.x[l].data();
+    prolong_add(L, levels[l + 1], w.x[l + 1].data(), x, threads);
+    for (int s = 0; s < sweeps; ++s) gauss_seidel(L, b, x, 1, threads), gauss_seidel(L, b, x, 0, threads);
+  }
+}
+
+double dot(const Level& L, const float* a, const float* b, int threads) {
+  std::vector<double> slab(L.n.x, 0.0);
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
+  for (int i = 0; i < L.n.x; ++i) {
+    double s = 0;
+    for (int j = 0; j < L.n.y; ++j) {
+      const std::size_t row = L.index(i, j, 0);
+      for (int k = 0; k < L.n.z; ++k) s += double(a[row + k]) * b[row + k];
+    }
+    slab[i] = s;
+  }
+  double s = 0;
+  for (double x : slab) s += x;
+  return s;
+}
+
+}  // namespace lucent::mg
