@@ -74,3 +74,7 @@ if(LUCENT_TESTS)
   include(GoogleTest)
   gtest_discover_tests(lucent_tests DISCOVERY_TIMEOUT 60)
 endif()
+
+# Timing of the diffusion solver (bench/bench_diffusion.cpp): build/native/lucent_bench_diffusion.
+add_executable(lucent_bench_diffusion ${LUCENT_ROOT}/bench/bench_diffusion.cpp)
+target_link_libraries(lucent_bench_diffusion PRIVATE lucent_core)

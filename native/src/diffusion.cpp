@@ -189,14 +189,15 @@ void diffusion_sources(const std::vector<RsmTexel>& texels, const DiffusionMediu
   }
 }
 
-mg::Level diffusion_operator(const DiffusionMedium& m, int channel) {
+void diffusion_operator(const DiffusionMedium& m, int channel, mg::Level& L) {
   const GridSpec& s = m.spec;
   const int C = m.channels;
   const double h = s.voxel_size;
-  mg::Level L = mg::make_level(s.dims);
-  std::vector<double> D(s.count(), 0.0);
-  for (std::size_t v = 0; v < s.count(); ++v)
-    if (m.mask[v]) D[v] = diffusion_coefficient(m.sigma_a[v * C + channel], m.sigma_s[v * C + channel], h);
+  mg::reset(L, s.dims);
+  const double A_uniform = robin_coefficient(m.eta_uniform);
+  auto D_at = [&](std::size_t v) {
+    return diffusion_coefficient(m.sigma_a[v * C + channel], m.sigma_s[v * C + channel], h);
+  };
   const std::size_t sx = L.stride_x(), sy = L.stride_y();
   for (int i = 0; i < s.dims.x; ++i)
     for (int j = 0; j < s.dims.y; ++j)
@@ -204,18 +205,22 @@ mg::Level diffusion_operator(const DiffusionMedium& m, int channel) {
         const std::size_t v = s.index(i, j, k);
         if (!m.mask[v]) continue;
         const std::size_t u = L.index(i, j, k);
+        const double D = D_at(v);
+        int inside = 0;
         // Harmonic mean on faces toward +x, +y, +z medium neighbours (flux continuity at interfaces).
         auto face = [&](int a, int b, int c) -> float {
           if (!s.contains(a, b, c) || !m.mask[s.index(a, b, c)]) return 0.f;
-          const double Dn = D[s.index(a, b, c)];
-          return static_cast<float>(2.0 * D[v] * Dn / (D[v] + Dn));
+          ++inside;
+          const double Dn = D_at(s.index(a, b, c));
+          return static_cast<float>(2.0 * D * Dn / (D + Dn));
         };
         L.cx[u] = face(i + 1, j, k);
         L.cy[u] = face(i, j + 1, k);
         L.cz[u] = face(i, j, k + 1);
-        const int outside = 6 - medium_neighbours(m, i, j, k);
-        const double e = double(m.sigma_a[v * C + channel]) * h * h +
-                         outside * h * boundary_conductance(D[v], robin_coefficient(eta_at(m, v)), h);
+        inside += (i > 0 && m.mask[v - std::size_t(s.dims.y) * s.dims.z]) + (j > 0 && m.mask[v - s.dims.z]) +
+                  (k > 0 && m.mask[v - 1]);
+        const double A = m.eta ? robin_coefficient(m.eta[v]) : A_uniform;
+        const double e = double(m.sigma_a[v * C + channel]) * h * h + (6 - inside) * h * boundary_conductance(D, A, h);
         L.diag[u] = static_cast<float>(e);
       }
   for (int i = 0; i < s.dims.x; ++i)
@@ -224,11 +229,16 @@ mg::Level diffusion_operator(const DiffusionMedium& m, int channel) {
         const std::size_t u = L.index(i, j, k);
         if (L.diag[u] > 0.f) L.diag[u] += L.cx[u] + L.cx[u - sx] + L.cy[u] + L.cy[u - sy] + L.cz[u] + L.cz[u - 1];
       }
-  return L;
 }
 
 DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* phi, bool warm_start,
                                const DiffusionParams& params, Interrupter* interrupter) {
+  DiffusionSolver solver;
+  return solver.solve(m, q, phi, warm_start, params, interrupter);
+}
+
+DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, float* phi, bool warm_start,
+                                      const DiffusionParams& params, Interrupter* interrupter) {
   validate_diffusion_medium(m);
   if (!q || !phi) throw InvalidArgument("diffusion: q and phi are required");
   if (!(params.tolerance > 0) || params.max_iterations < 0 || params.sweeps < 1 || params.coarse_sweeps < 1 ||
@@ -246,14 +256,25 @@ DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* 
   const double h2 = s.voxel_size * s.voxel_size;
   DiffusionStats stats;
   for (int c = 0; c < C; ++c) {
-    const std::vector<mg::Level> levels = mg::build_hierarchy(diffusion_operator(m, c));
+    if (levels_.empty()) levels_.emplace_back();
+    diffusion_operator(m, c, levels_[0]);
+    mg::build_hierarchy(levels_);
+    const std::vector<mg::Level>& levels = levels_;
     const mg::Level& L = levels[0];
     const std::size_t N = L.count();
-    std::vector<float> bq(N), xf(N, 0.f), r(N), e(N), z(N), p(N), Ap(N);
+    // Scratch kept between solves (same grid size: no fresh pages).
+    for (std::vector<float>* a : {&bq_, &xf_, &r_, &e_, &z_, &p_, &Ap_}) a->resize(N);
+    for (std::vector<double>* a : {&x_, &b_, &rd_}) a->resize(N);
+    std::vector<float>&bq = bq_, &xf = xf_, &r = r_, &e = e_, &z = z_, &p = p_, &Ap = Ap_;
+    std::vector<double>&x = x_, &b = b_, &rd = rd_;
+    mg::Workspace& work = work_;
     pack(L, s, C, c, q, h2, bq.data());
-    if (warm_start) pack(L, s, C, c, phi, 1.0, xf.data());
-    std::vector<double> x(xf.begin(), xf.end()), b(bq.begin(), bq.end()), rd(N);
-    mg::Workspace work;
+    if (warm_start)
+      pack(L, s, C, c, phi, 1.0, xf.data());
+    else
+      std::fill(xf.begin(), xf.end(), 0.f);
+    std::copy(xf.begin(), xf.end(), x.begin());
+    std::copy(bq.begin(), bq.end(), b.begin());
     const double bnorm = std::sqrt(dot_double(L, b.data(), b.data(), threads));
     // The true residual b - A x in double, and its float copy for the inner solve.
     auto true_residual = [&] {

@@ -15,93 +15,95 @@ bool parallel(const Level& L, int threads) { return threads > 1 && L.count() >= 
 
 }  // namespace
 
-Level make_level(const glm::ivec3& n) {
-  Level L;
+void reset(Level& L, const glm::ivec3& n) {
   L.n = n;
   L.p = n + 2;
-  L.diag.assign(L.count(), 0.f);
-  L.cx.assign(L.count(), 0.f);
-  L.cy.assign(L.count(), 0.f);
-  L.cz.assign(L.count(), 0.f);
-  return L;
+  for (std::vector<float>* a : {&L.diag, &L.cx, &L.cy, &L.cz, &L.inv}) a->assign(L.count(), 0.f);
 }
 
-Level coarsen(const Level& f) {
-  Level c = make_level((f.n + 1) / 2);
-  const std::size_t fsx = f.stride_x(), fsy = f.stride_y();
-  // Each coarse voxel gathers its (up to) eight children (serial: a pass over the fine grid, cheap
-  // next to the cycles).
-  for (int I = 0; I < c.n.x; ++I)
-    for (int J = 0; J < c.n.y; ++J)
-      for (int K = 0; K < c.n.z; ++K) {
-        double e = 0, gx = 0, gy = 0, gz = 0;
-        bool active = false;
-        for (int a = 0; a < 2; ++a)
-          for (int b = 0; b < 2; ++b)
-            for (int d = 0; d < 2; ++d) {
-              const int i = 2 * I + a, j = 2 * J + b, k = 2 * K + d;
-              if (i >= f.n.x || j >= f.n.y || k >= f.n.z) continue;
-              const std::size_t v = f.index(i, j, k);
-              if (!(f.diag[v] > 0.f)) continue;
-              active = true;
-              const double sum_c = double(f.cx[v]) + f.cx[v - fsx] + f.cy[v] + f.cy[v - fsy] + f.cz[v] + f.cz[v - 1];
-              e += std::max(0.0, double(f.diag[v]) - sum_c);
-              // Fine faces that cross the coarse voxel's +x, +y, +z faces (0 where the neighbour
-              // is inactive or outside the grid, since the fine level stores 0 there).
-              if (a == 1) gx += f.cx[v];
-              if (b == 1) gy += f.cy[v];
-              if (d == 1) gz += f.cz[v];
-            }
-        if (!active) continue;
-        const std::size_t u = c.index(I, J, K);
-        c.cx[u] = static_cast<float>(0.5 * gx);
-        c.cy[u] = static_cast<float>(0.5 * gy);
-        c.cz[u] = static_cast<float>(0.5 * gz);
-        c.diag[u] = static_cast<float>(e);  // the conductances are added below, once all are known
+void coarsen(const Level& f, Level& c) {
+  reset(c, (f.n + 1) / 2);
+  const std::size_t fsx = f.stride_x(), fsy = f.stride_y(), csx = c.stride_x(), csy = c.stride_y();
+  // Scatter each fine voxel into its parent (one linear pass over the fine grid, serial so the
+  // float sums are always added in the same order). diag collects e first.
+  for (int i = 0; i < f.n.x; ++i)
+    for (int j = 0; j < f.n.y; ++j) {
+      const std::size_t row = f.index(i, j, 0), crow = c.index(i / 2, j / 2, 0);
+      for (int k = 0; k < f.n.z; ++k) {
+        const std::size_t v = row + k, u = crow + k / 2;
+        if (!(f.diag[v] > 0.f)) continue;
+        const float sum_c = f.cx[v] + f.cx[v - fsx] + f.cy[v] + f.cy[v - fsy] + f.cz[v] + f.cz[v - 1];
+        c.diag[u] += std::max(0.f, f.diag[v] - sum_c);
+        // Fine faces that cross the coarse voxel's +x, +y, +z faces (0 where the neighbour is
+        // inactive or outside the grid: the fine level stores 0 there).
+        if (i & 1) c.cx[u] += 0.5f * f.cx[v];
+        if (j & 1) c.cy[u] += 0.5f * f.cy[v];
+        if (k & 1) c.cz[u] += 0.5f * f.cz[v];
+        c.inv[u] = 1.f;  // marks the coarse voxel active until the diagonal is complete
       }
-  const std::size_t csx = c.stride_x(), csy = c.stride_y();
+    }
   for (int I = 0; I < c.n.x; ++I)
-    for (int J = 0; J < c.n.y; ++J)
+    for (int J = 0; J < c.n.y; ++J) {
+      const std::size_t row = c.index(I, J, 0);
       for (int K = 0; K < c.n.z; ++K) {
-        const std::size_t u = c.index(I, J, K);
-        // A coarse voxel with inactive children only has zero conductances from its neighbours'
-        // side too (their fine faces toward it carry 0), so it stays inactive.
-        const double sum_c = double(c.cx[u]) + c.cx[u - csx] + c.cy[u] + c.cy[u - csy] + c.cz[u] + c.cz[u - 1];
-        if (c.diag[u] > 0.f || sum_c > 0) c.diag[u] = static_cast<float>(c.diag[u] + sum_c);
+        const std::size_t u = row + K;
+        if (c.inv[u] == 0.f) continue;
+        c.diag[u] += c.cx[u] + c.cx[u - csx] + c.cy[u] + c.cy[u - csy] + c.cz[u] + c.cz[u - 1];
+        c.inv[u] = 0.f;
       }
-  return c;
+    }
+  finalize(c);
 }
 
-std::vector<Level> build_hierarchy(Level fine, int min_dim, int max_levels) {
-  std::vector<Level> levels;
-  levels.push_back(std::move(fine));
-  while (int(levels.size()) < max_levels) {
-    const glm::ivec3 n = levels.back().n;
+void finalize(Level& L) {
+  L.inv.resize(L.count());
+  for (std::size_t v = 0; v < L.count(); ++v) L.inv[v] = L.diag[v] > 0.f ? 1.f / L.diag[v] : 0.f;
+}
+
+void build_hierarchy(std::vector<Level>& levels, int min_dim, int max_levels) {
+  finalize(levels[0]);
+  std::size_t used = 1;
+  while (int(used) < max_levels) {
+    const glm::ivec3 n = levels[used - 1].n;
     if (n.x <= min_dim || n.y <= min_dim || n.z <= min_dim) break;
-    levels.push_back(coarsen(levels.back()));
+    if (levels.size() <= used) levels.emplace_back();
+    coarsen(levels[used - 1], levels[used]);
+    ++used;
   }
-  return levels;
+  levels.resize(used);
 }
 
 void gauss_seidel(const Level& L, const float* b, float* x, int colour, int threads) {
   const std::size_t sx = L.stride_x(), sy = L.stride_y();
-  const float* diag = L.diag.data();
+  const float* inv = L.inv.data();
   const float* cx = L.cx.data();
   const float* cy = L.cy.data();
   const float* cz = L.cz.data();
+  // Within one colour the update of a voxel reads only voxels of the other colour, so a row is
+  // computed densely into a buffer (contiguous: the compiler vectorizes it) and then only this
+  // colour's entries are stored. Inactive voxels have inv = 0 and stay 0. (The discarded entries
+  // read voxels of this colour that may be being written; they are never stored, so the result is
+  // the same as the strided loop's for any thread count.)
+  constexpr int kChunk = 256;
 #pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
-  for (int i = 0; i < L.n.x; ++i)
+  for (int i = 0; i < L.n.x; ++i) {
+    float tmp[kChunk];
     for (int j = 0; j < L.n.y; ++j) {
       const int k0 = (colour + i + j) & 1;
       const std::size_t row = L.index(i, j, 0);
-      for (int k = k0; k < L.n.z; k += 2) {
-        const std::size_t v = row + k;
-        if (!(diag[v] > 0.f)) continue;
-        const float s = b[v] + cx[v] * x[v + sx] + cx[v - sx] * x[v - sx] + cy[v] * x[v + sy] + cy[v - sy] * x[v - sy] +
-                        cz[v] * x[v + 1] + cz[v - 1] * x[v - 1];
-        x[v] = s / diag[v];
+      for (int c0 = 0; c0 < L.n.z; c0 += kChunk) {
+        const int len = std::min(kChunk, L.n.z - c0);
+        const std::size_t base = row + c0;
+        for (int k = 0; k < len; ++k) {
+          const std::size_t v = base + k;
+          tmp[k] = (b[v] + cx[v] * x[v + sx] + cx[v - sx] * x[v - sx] + cy[v] * x[v + sy] + cy[v - sy] * x[v - sy] +
+                    cz[v] * x[v + 1] + cz[v - 1] * x[v - 1]) *
+                   inv[v];
+        }
+        for (int k = (k0 + c0) & 1; k < len; k += 2) x[base + k] = tmp[k];
       }
     }
+  }
 }
 
 void apply(const Level& L, const float* x, float* y, int threads) {
@@ -156,12 +158,12 @@ void prolong_add(const Level& f, const Level& c, const float* xc, float* x, int 
 void v_cycle(const std::vector<Level>& levels, const float* r, float* z, int sweeps, int coarse_sweeps, Workspace& w,
              int threads) {
   const std::size_t nl = levels.size();
-  if (w.x.size() != nl) {
-    w.x.assign(nl, {});
-    w.b.assign(nl, {});
-    w.r.assign(nl, {});
-    for (std::size_t l = 0; l < nl; ++l) {
-      const std::size_t n = levels[l].count();
+  w.x.resize(nl);
+  w.b.resize(nl);
+  w.r.resize(nl);
+  for (std::size_t l = 0; l < nl; ++l) {  // kept between cycles and solves: no fresh pages
+    const std::size_t n = levels[l].count();
+    if (w.r[l].size() != n) {
       if (l > 0) w.x[l].assign(n, 0.f), w.b[l].assign(n, 0.f);
       w.r[l].assign(n, 0.f);
     }

@@ -96,14 +96,29 @@ void diffusion_sources(const std::vector<RsmTexel>& texels, const DiffusionMediu
 DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* phi, bool warm_start,
                                const DiffusionParams& params = {}, Interrupter* interrupter = nullptr);
 
+// The same solve as a reusable object: it keeps its multigrid levels and scratch between calls,
+// so a live preview that solves every frame on a grid of the same size allocates nothing after the
+// first frame (fresh pages cost microseconds each on this project's virtual machines).
+class DiffusionSolver {
+ public:
+  DiffusionStats solve(const DiffusionMedium& m, const float* q, float* phi, bool warm_start,
+                       const DiffusionParams& params = {}, Interrupter* interrupter = nullptr);
+
+ private:
+  std::vector<mg::Level> levels_;
+  mg::Workspace work_;
+  std::vector<float> bq_, xf_, r_, e_, z_, p_, Ap_;
+  std::vector<double> x_, b_, rd_;
+};
+
 // Emission radiance L = J / pi per voxel and channel (see the note at the top), 0 outside the mask;
 // radiance: spec.count()*C. Never NaN, Inf or denormal.
 void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radiance);
 
-// The discrete operator of one channel as the finest multigrid level (multigrid.h), every row
+// out = the discrete operator of one channel as the finest multigrid level (multigrid.h), every row
 // divided by h: conductance D_ab between medium neighbours, e = sigma_a h^2 + sum over boundary
 // faces of 2 D h / (h + 4 A D). Its right-hand side is q h^2. Used by both backends.
-mg::Level diffusion_operator(const DiffusionMedium& m, int channel);
+void diffusion_operator(const DiffusionMedium& m, int channel, mg::Level& out);
 
 // Power bookkeeping of one channel, watts: injected sum q h^3, absorbed sum sigma_a phi h^3, and
 // exitant = the flux through every boundary face, sum J h^2. For a converged solve

@@ -31,6 +31,7 @@ struct Level {
   glm::ivec3 n{0};                      // interior dimensions
   glm::ivec3 p{0};                      // padded dimensions n + 2
   std::vector<float> diag, cx, cy, cz;  // padded count; cx[v] couples v and v + (1,0,0)
+  std::vector<float> inv;               // 1 / diag, 0 on inactive voxels (finalize)
   std::size_t count() const { return std::size_t(p.x) * p.y * p.z; }
   // Padded index of interior voxel (i,j,k), 0 <= i < n.x.
   std::size_t index(int i, int j, int k) const { return (std::size_t(i + 1) * p.y + (j + 1)) * p.z + (k + 1); }
@@ -38,15 +39,21 @@ struct Level {
   std::size_t stride_y() const { return std::size_t(p.z); }
 };
 
-// An empty level of interior dimensions n (all voxels inactive).
-Level make_level(const glm::ivec3& n);
+// Makes L an empty level of interior dimensions n (all voxels inactive), reusing its storage: a
+// solver that keeps its levels between frames touches no fresh pages (a page fault costs
+// microseconds on this project's virtual machines, populated_allocator.h).
+void reset(Level& L, const glm::ivec3& n);
 
-// The next coarser level (dimensions ceil(n / 2)); see the note at the top.
-Level coarsen(const Level& fine);
+// Fills inv from diag (after the coefficients are set).
+void finalize(Level& L);
 
-// Levels from fine to coarse: coarsened while every dimension of the coarsest exceeds min_dim and
-// at most max_levels levels in all.
-std::vector<Level> build_hierarchy(Level fine, int min_dim = 3, int max_levels = 12);
+// coarse = the next coarser level of fine (dimensions ceil(n / 2)), see the note at the top.
+void coarsen(const Level& fine, Level& coarse);
+
+// levels[0] holds the finest level (finalized here); levels[1..] are rebuilt from it (reusing the
+// storage of any levels already there) while every dimension of the coarsest exceeds min_dim, at
+// most max_levels levels in all.
+void build_hierarchy(std::vector<Level>& levels, int min_dim = 3, int max_levels = 12);
 
 // Smoothing and transfers. Vectors are padded-count floats, zero on inactive voxels. `threads` is
 // the OpenMP thread count (results never depend on it: red-black Gauss-Seidel updates one colour
