@@ -1,0 +1,241 @@
+// gpu::solve_diffusion: the multigrid V-cycles of multigrid.cpp as compute dispatches on the GL
+// thread, channel after channel. The level coefficients come from the host (diffusion_operator,
+// mg::build_hierarchy), so both backends solve exactly the same discrete system.
+#include "lucent/gpu_diffusion.h"
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "gl_worker.h"
+
+namespace lucent::gpu {
+namespace {
+
+using detail::Buffer;
+using shared::DiffusionLevelParams;
+
+// One level's buffers on the GPU.
+struct GpuLevel {
+  glm::ivec3 n;
+  std::size_t count;
+  Buffer diag, inv, cx, cy, cz, x, b, r;
+  explicit GpuLevel(const mg::Level& L)
+      : n(L.n),
+        count(L.count()),
+        diag(count * 4, L.diag.data()),
+        inv(count * 4, L.inv.data()),
+        cx(count * 4, L.cx.data()),
+        cy(count * 4, L.cy.data()),
+        cz(count * 4, L.cz.data()),
+        x(count * 4),
+        b(count * 4),
+        r(count * 4) {}
+};
+
+void clear(const Buffer& buf) {
+  const float zero = 0.f;
+  glBindBuffer(GL_SHADER_STORAGE_BUFFER, buf.id);
+  glClearBufferData(GL_SHADER_STORAGE_BUFFER, GL_R32F, GL_RED, GL_FLOAT, &zero);
+}
+
+class Runner {
+ public:
+  Runner(detail::GlContext& gl, std::vector<GpuLevel>& levels)
+      : gl_(gl),
+        levels_(levels),
+        smooth_(gl.program("diffusion_smooth.comp")),
+        residual_(gl.program("diffusion_residual.comp")),
+        restrict_(gl.program("diffusion_restrict.comp")),
+        prolong_(gl.program("diffusion_prolong.comp")),
+        norm_(gl.program("diffusion_norm.comp")) {}
+
+  void smooth(std::size_t l, int colour) {
+    GpuLevel& L = levels_[l];
+    glUseProgram(smooth_);
+    params(l, colour);
+    L.x.bind_storage(LUCENT_BIND_DF_X);
+    L.b.bind_storage(LUCENT_BIND_DF_B);
+    L.inv.bind_storage(LUCENT_BIND_DF_INV);
+    L.cx.bind_storage(LUCENT_BIND_DF_CX);
+    L.cy.bind_storage(LUCENT_BIND_DF_CY);
+    L.cz.bind_storage(LUCENT_BIND_DF_CZ);
+    detail::dispatch_linear(L.count);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  }
+  void residual(std::size_t l) {
+    GpuLevel& L = levels_[l];
+    glUseProgram(residual_);
+    params(l, 0);
+    L.x.bind_storage(LUCENT_BIND_DF_X);
+    L.b.bind_storage(LUCENT_BIND_DF_B);
+    L.diag.bind_storage(LUCENT_BIND_DF_DIAG);
+    L.cx.bind_storage(LUCENT_BIND_DF_CX);
+    L.cy.bind_storage(LUCENT_BIND_DF_CY);
+    L.cz.bind_storage(LUCENT_BIND_DF_CZ);
+    L.r.bind_storage(LUCENT_BIND_DF_R);
+    detail::dispatch_linear(L.count);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  }
+  void restrict_to(std::size_t l) {  // residual of l -> rhs of l + 1
+    glUseProgram(restrict_);
+    params(l, 0);
+    levels_[l].r.bind_storage(LUCENT_BIND_DF_R);
+    levels_[l + 1].inv.bind_storage(LUCENT_BIND_DF_INV);
+    levels_[l + 1].b.bind_storage(LUCENT_BIND_DF_COARSE);
+    detail::dispatch_linear(levels_[l + 1].count);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  }
+  void prolong_from(std::size_t l) {  // x of l += P x of l + 1
+    glUseProgram(prolong_);
+    params(l, 0);
+    levels_[l].x.bind_storage(LUCENT_BIND_DF_X);
+    levels_[l].inv.bind_storage(LUCENT_BIND_DF_INV);
+    levels_[l + 1].x.bind_storage(LUCENT_BIND_DF_COARSE);
+    detail::dispatch_linear(levels_[l].count);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+  }
+  // ||v||_2 of level 0's buffer v (bound as the residual), partial sums added on the host.
+  double norm(const Buffer& v) {
+    const std::size_t count = levels_[0].count;
+    const std::size_t groups = (count + LUCENT_LINEAR_GROUP - 1) / LUCENT_LINEAR_GROUP;
+    if (partial_.bytes < groups * 4) partial_ = Buffer(groups * 4);
+    glUseProgram(norm_);
+    params(0, 0);
+    v.bind_storage(LUCENT_BIND_DF_R);
+    partial_.bind_storage(LUCENT_BIND_DF_PARTIAL);
+    detail::dispatch_linear(count);
+    glMemoryBarrier(GL_ALL_BARRIER_BITS);
+    std::vector<float> host(groups);
+    partial_.download(host.data(), groups * 4);
+    double s = 0;
+    for (float x : host) s += x;
+    return std::sqrt(s);
+  }
+  // One V-cycle on (b, x) of level 0 from its current x: the same sequence as mg::v_cycle applied
+  // to the error equation (identical in exact arithmetic).
+  void v_cycle(int sweeps, int coarse_sweeps) {
+    const std::size_t nl = levels_.size();
+    for (std::size_t l = 0; l < nl; ++l) {
+      if (l > 0) clear(levels_[l].x);
+      if (l + 1 == nl) {
+        for (int s = 0; s < coarse_sweeps; ++s) smooth(l, 0), smooth(l, 1);
+        for (int s = 0; s < coarse_sweeps; ++s) smooth(l, 1), smooth(l, 0);
+        break;
+      }
+      for (int s = 0; s < sweeps; ++s) smooth(l, 0), smooth(l, 1);
+      residual(l);
+      restrict_to(l);
+    }
+    for (std::size_t l = nl - 1; l-- > 0;) {
+      prolong_from(l);
+      for (int s = 0; s < sweeps; ++s) smooth(l, 1), smooth(l, 0);
+    }
+  }
+
+ private:
+  void params(std::size_t l, int colour) {
+    DiffusionLevelParams p{};
+    const GpuLevel& L = levels_[l];
+    p.nx = L.n.x;
+    p.ny = L.n.y;
+    p.nz = L.n.z;
+    p.colour = colour;
+    p.count = static_cast<std::uint32_t>(L.count);
+    if (l + 1 < levels_.size()) {
+      const GpuLevel& c = levels_[l + 1];
+      p.cnx = c.n.x;
+      p.cny = c.n.y;
+      p.cnz = c.n.z;
+      p.coarse_count = static_cast<std::uint32_t>(c.count);
+    }
+    detail::set_params(ubo_, p);
+  }
+
+  detail::GlContext& gl_;
+  std::vector<GpuLevel>& levels_;
+  GLuint smooth_, residual_, restrict_, prolong_, norm_;
+  Buffer ubo_, partial_;
+};
+
+}  // namespace
+
+DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* phi, bool warm_start,
+                               const DiffusionParams& params, Interrupter* interrupter) {
+  validate_diffusion_medium(m);
+  if (!q || !phi) throw InvalidArgument("diffusion: q and phi are required");
+  if (!(params.tolerance > 0) || params.max_iterations < 0 || params.sweeps < 1 || params.coarse_sweeps < 1)
+    throw InvalidArgument("diffusion: bad solver parameters");
+  const GridSpec& s = m.spec;
+  const int C = m.channels;
+  const std::size_t n = s.count();
+  if (double(s.dims.x + 2) * (s.dims.y + 2) * (s.dims.z + 2) >= 2147483647.0)
+    throw BudgetExceeded("grid too large for the gpu backend: over 2^31 voxels");
+  for (std::size_t i = 0; i < n * C; ++i) {
+    if (!std::isfinite(q[i])) throw InvalidArgument("diffusion: q[" + std::to_string(i) + "] is NaN or infinite");
+    if (warm_start && !std::isfinite(phi[i]))
+      throw InvalidArgument("diffusion: warm-start phi[" + std::to_string(i) + "] is NaN or infinite");
+  }
+  const double h2 = s.voxel_size * s.voxel_size;
+  DiffusionStats stats;
+  std::vector<mg::Level> levels(1);
+  for (int c = 0; c < C; ++c) {
+    diffusion_operator(m, c, levels[0]);
+    mg::build_hierarchy(levels);
+    const mg::Level& L0 = levels[0];
+    // Right-hand side and start, padded as the level (the CPU's pack).
+    std::vector<float> b(L0.count(), 0.f), x(L0.count(), 0.f);
+    for (int i = 0; i < s.dims.x; ++i)
+      for (int j = 0; j < s.dims.y; ++j)
+        for (int k = 0; k < s.dims.z; ++k) {
+          const std::size_t u = L0.index(i, j, k), v = s.index(i, j, k) * C + c;
+          if (!(L0.diag[u] > 0.f)) continue;
+          b[u] = static_cast<float>(q[v] * h2);
+          if (warm_start) x[u] = phi[v];
+        }
+    int iterations = 0;
+    double rel = 0;
+    bool done = false;
+    detail::GlWorker::instance().run(
+        [&](detail::GlContext& gl, detail::JobState& state) {
+          if (L0.count() * 4 > static_cast<std::size_t>(gl.limits().max_ssbo_block_bytes))
+            throw BudgetExceeded("gpu: a diffusion level exceeds GL_MAX_SHADER_STORAGE_BLOCK_SIZE");
+          std::vector<GpuLevel> gl_levels;
+          gl_levels.reserve(levels.size());
+          for (const mg::Level& L : levels) gl_levels.emplace_back(L);
+          gl_levels[0].b.upload(b.data(), b.size() * 4);
+          gl_levels[0].x.upload(x.data(), x.size() * 4);
+          Runner run(gl, gl_levels);
+          const double bnorm = run.norm(gl_levels[0].b);
+          run.residual(0);
+          double rnorm = run.norm(gl_levels[0].r);
+          done = rnorm <= params.tolerance * bnorm;
+          while (!done && iterations < params.max_iterations) {
+            state.check();
+            run.v_cycle(params.sweeps, params.coarse_sweeps);
+            ++iterations;
+            run.residual(0);
+            rnorm = run.norm(gl_levels[0].r);
+            done = rnorm <= params.tolerance * bnorm;
+            state.progress.store((c + double(iterations) / std::max(1, params.max_iterations)) / C,
+                                 std::memory_order_relaxed);
+          }
+          rel = bnorm > 0 ? rnorm / bnorm : 0.0;
+          gl_levels[0].x.download(x.data(), x.size() * 4);
+          gl.check_gl("diffusion");
+        },
+        interrupter);
+    for (int i = 0; i < s.dims.x; ++i)
+      for (int j = 0; j < s.dims.y; ++j)
+        for (int k = 0; k < s.dims.z; ++k) {
+          const std::size_t u = L0.index(i, j, k);
+          phi[s.index(i, j, k) * C + c] = L0.diag[u] > 0.f ? x[u] : 0.f;
+        }
+    stats.iterations = std::max(stats.iterations, iterations);
+    stats.residual = std::max(stats.residual, rel);
+    stats.converged = stats.converged && done;
+  }
+  return stats;
+}
+
+}  // namespace lucent::gpu

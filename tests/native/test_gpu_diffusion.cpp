@@ -1,0 +1,96 @@
+// gpu::solve_diffusion against the CPU solver on llvmpipe: a small heterogeneous sphere, three
+// channels, sources from texels, both solved to a tight tolerance (the discrete system is the
+// same, so the answers agree to the float precision of the GPU's iteration).
+#include "lucent/gpu_diffusion.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "lucent/errors.h"
+#include "lucent/gpu.h"
+
+namespace lucent {
+namespace {
+
+bool gpu_disabled() {
+  const char* e = std::getenv("LUCENT_GPU");
+  return e && (std::string(e) == "off" || std::string(e) == "0");
+}
+
+TEST(GpuDiffusion, MatchesCpuOnAHeterogeneousSphere) {
+  if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off";
+  ASSERT_NO_THROW(gpu::device_info());
+  const int n = 20, C = 3;
+  GridSpec spec;
+  spec.dims = {n, n + 3, n - 2};  // not a power of two, not a cube: odd coarse levels
+  spec.voxel_size = 1e-3;
+  const std::size_t count = spec.count();
+  std::vector<std::uint8_t> mask(count, 0);
+  std::vector<float> sa(count * C, 0.f), ss(count * C, 0.f), eta(count, 1.f);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> ua(2, 80), us(300, 3000), ue(1.0f, 1.5f);
+  const glm::dvec3 centre = spec.centre(n / 2, (n + 3) / 2, (n - 2) / 2);
+  const double R = 8.3e-3;
+  for (int i = 0; i < spec.dims.x; ++i)
+    for (int j = 0; j < spec.dims.y; ++j)
+      for (int k = 0; k < spec.dims.z; ++k) {
+        if (glm::length(spec.centre(i, j, k) - centre) > R) continue;
+        const std::size_t v = spec.index(i, j, k);
+        mask[v] = 1;
+        eta[v] = ue(rng);
+        for (int c = 0; c < C; ++c) sa[v * C + c] = ua(rng), ss[v * C + c] = us(rng);
+      }
+  DiffusionMedium m;
+  m.spec = spec;
+  m.channels = C;
+  m.mask = mask.data();
+  m.sigma_a = sa.data();
+  m.sigma_s = ss.data();
+  m.eta = eta.data();
+  std::vector<RsmTexel> texels;
+  for (int a = 0; a < 60; ++a) {
+    const double th = 1.4 * (a % 10) / 10.0, ph = 6.283 * (a / 10) / 6.0;
+    const glm::dvec3 nrm(std::sin(th) * std::cos(ph), std::sin(th) * std::sin(ph), std::cos(th));
+    RsmTexel t;
+    t.position = glm::vec3(centre + nrm * R);
+    t.normal = glm::vec3(nrm);
+    t.cos_theta = float(nrm.z);
+    t.flux = glm::vec3(1e-3f, 0.5e-3f, 0.2e-3f);
+    t.triangle = -1;
+    texels.push_back(t);
+  }
+  std::vector<float> q(count * C, 0.f), cpu(count * C, 0.f), gpu(count * C, 0.f);
+  diffusion_sources(texels, m, nullptr, 0, q.data());
+  DiffusionParams p;
+  p.tolerance = 1e-6;
+  p.max_iterations = 100;
+  const DiffusionStats sc = solve_diffusion(m, q.data(), cpu.data(), false, p);
+  ASSERT_TRUE(sc.converged);
+  p.tolerance = 1e-5;
+  const DiffusionStats sg = gpu::solve_diffusion(m, q.data(), gpu.data(), false, p);
+  std::printf("gpu: %d v-cycles, residual %.1e\n", sg.iterations, sg.residual);
+  ASSERT_TRUE(sg.converged) << sg.residual;
+  float peak = 0.f;
+  for (float x : cpu) peak = std::max(peak, x);
+  double worst = 0;
+  for (std::size_t i = 0; i < cpu.size(); ++i) {
+    if (!mask[i / C]) {
+      ASSERT_EQ(gpu[i], 0.f);
+      continue;
+    }
+    worst = std::max(worst, std::abs(double(gpu[i]) - cpu[i]) / (cpu[i] + 1e-3 * peak));
+  }
+  std::printf("gpu vs cpu: worst |dphi| / (phi + 1e-3 max phi) = %.2e\n", worst);
+  EXPECT_LT(worst, 1e-3);
+  // A warm start from the converged answer needs no cycle.
+  const DiffusionStats sw = gpu::solve_diffusion(m, q.data(), gpu.data(), true, p);
+  EXPECT_EQ(sw.iterations, 0);
+}
+
+}  // namespace
+}  // namespace lucent
