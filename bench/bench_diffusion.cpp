@@ -1,8 +1,10 @@
 // Time per diffusion solve (diffusion.h) at 64^3 on this machine: a sphere of heterogeneous
 // skin-like medium (red scatters far, blue little) filling the grid, lit from above by sun texels,
-// three channels, the solver's default tolerance (1e-4) unless given. Reports the cold solve (first frame), the warm
-// solve (the next live-preview frame: light 3% brighter and the previous phi as the start), and
-// the stages around them. Built as lucent_bench_diffusion; run from the build tree:
+// three channels, the solver's default tolerance (1e-4) unless given. Reports the first frame (a new
+// DiffusionSolver, phi from zero: operator, hierarchy and fresh scratch included), the next
+// live-preview frame (the same solver, the light 3% brighter, the previous phi as the start; the
+// medium is unchanged so the operator is reused), and the stages around them. Built as lucent_bench_diffusion; run from
+// the build tree:
 //   build/native/lucent_bench_diffusion [resolution] [threads] [repeats] [sweeps] [tolerance]
 #include <time.h>
 
@@ -94,7 +96,8 @@ int main(int argc, char** argv) {
   p.sweeps = sweeps;
   // best (wall, cpu) per stage over the repeats
   enum { kSources, kOperator, kCold, kWarm, kRadiance, kStages };
-  const char* names[kStages] = {"sources", "operator+hierarchy (3 ch.)", "cold solve", "warm solve", "radiance"};
+  const char* names[kStages] = {"sources", "operator+hierarchy (3 ch.)", "first frame solve", "next frame solve",
+                                "radiance"};
   double wall[kStages], cpu[kStages];
   std::fill(wall, wall + kStages, 1e30);
   std::fill(cpu, cpu + kStages, 1e30);
@@ -104,8 +107,9 @@ int main(int argc, char** argv) {
   };
   DiffusionStats cold_stats, warm_stats;
   std::vector<mg::Level> levels(1);
-  DiffusionSolver solver;  // kept between frames, as the live preview keeps it
-  std::vector<float> q(count * C), phi(count * C), L(count * C), q2(count * C);
+  std::vector<float> q(count * C, 0.f), phi(count * C, 0.f), L(count * C), q2(count * C);
+  DiffusionSolver solver;                           // kept between frames, as the live preview keeps it
+  solver.solve(m, q.data(), phi.data(), false, p);  // (q is still 0 here: this only builds the levels)
   for (int rep = 0; rep < repeats; ++rep) {
     Timer t;
     std::fill(q.begin(), q.end(), 0.f);
@@ -118,7 +122,8 @@ int main(int argc, char** argv) {
     }
     record(kOperator, t);
     t = Timer();
-    cold_stats = solver.solve(m, q.data(), phi.data(), false, p);
+    DiffusionSolver first;  // the first frame: a new solver, from zero
+    cold_stats = first.solve(m, q.data(), phi.data(), false, p);
     record(kCold, t);
     for (std::size_t i = 0; i < q.size(); ++i) q2[i] = 1.03f * q[i];
     t = Timer();

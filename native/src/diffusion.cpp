@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <string>
 
 #include "lucent/errors.h"
@@ -85,6 +86,41 @@ double dot_double(const mg::Level& L, const double* a, const double* b, int thre
   double s = 0;
   for (double x : slab) s += x;
   return s;
+}
+
+// A 64-bit fingerprint of everything the operator depends on (grid, mask, coefficients, IORs):
+// word-wise multiply-xorshift mixing, about a millisecond at 64^3, against several for rebuilding
+// the operator. Not cryptographic; a collision between two frames' media is vanishingly unlikely.
+std::uint64_t medium_fingerprint(const DiffusionMedium& m) {
+  std::uint64_t h = 0x9E3779B97F4A7C15ull;
+  auto mix = [&h](std::uint64_t w) {
+    h ^= w + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
+    h *= 0xBF58476D1CE4E5B9ull;
+    h ^= h >> 31;
+  };
+  auto bytes = [&](const void* data, std::size_t n) {
+    const unsigned char* p = static_cast<const unsigned char*>(data);
+    std::size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+      std::uint64_t w;
+      std::memcpy(&w, p + i, 8);
+      mix(w);
+    }
+    std::uint64_t tail = 0;
+    std::memcpy(&tail, p + i, n - i);
+    mix(tail ^ n);
+  };
+  const std::size_t n = m.spec.count();
+  const double header[8] = {
+      m.spec.origin.x,       m.spec.origin.y,       m.spec.origin.z,       m.spec.voxel_size,
+      double(m.spec.dims.x), double(m.spec.dims.y), double(m.spec.dims.z), m.eta ? -1.0 : m.eta_uniform};
+  bytes(header, sizeof(header));
+  mix(std::uint64_t(m.channels));
+  bytes(m.mask, n);
+  bytes(m.sigma_a, n * m.channels * sizeof(float));
+  bytes(m.sigma_s, n * m.channels * sizeof(float));
+  if (m.eta) bytes(m.eta, n * sizeof(float));
+  return h;
 }
 
 }  // namespace
@@ -254,12 +290,20 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
   }
   const int threads = params.threads > 0 ? params.threads : omp_get_max_threads();
   const double h2 = s.voxel_size * s.voxel_size;
+  const std::uint64_t fp = medium_fingerprint(m);
+  const bool same_medium = has_medium_ && fp == fingerprint_ && int(levels_.size()) == C;
+  has_medium_ = false;  // until the levels below are complete (an exception may leave them half built)
+  levels_.resize(C);
   DiffusionStats stats;
   for (int c = 0; c < C; ++c) {
-    if (levels_.empty()) levels_.emplace_back();
-    diffusion_operator(m, c, levels_[0]);
-    mg::build_hierarchy(levels_);
-    const std::vector<mg::Level>& levels = levels_;
+    // The operator depends on the medium only: a frame whose medium is the previous frame's (the
+    // light moved) reuses the hierarchy.
+    if (!same_medium) {
+      if (levels_[c].empty()) levels_[c].emplace_back();
+      diffusion_operator(m, c, levels_[c][0]);
+      mg::build_hierarchy(levels_[c]);
+    }
+    const std::vector<mg::Level>& levels = levels_[c];
     const mg::Level& L = levels[0];
     const std::size_t N = L.count();
     // Scratch kept between solves (same grid size: no fresh pages).
@@ -344,6 +388,8 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
     stats.residual = std::max(stats.residual, rel);
     stats.converged = stats.converged && done;
   }
+  has_medium_ = true;
+  fingerprint_ = fp;
   return stats;
 }
 

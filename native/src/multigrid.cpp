@@ -106,16 +106,21 @@ void gauss_seidel(const Level& L, const float* b, float* x, int colour, int thre
   }
 }
 
-void apply(const Level& L, const float* x, float* y, int threads) {
+void apply(const Level& L, const float* __restrict x, float* __restrict y, int threads) {
   const std::size_t sx = L.stride_x(), sy = L.stride_y();
+  // Restrict-qualified views: y aliases none of the inputs, so the row loop vectorizes.
+  const float* __restrict diag = L.diag.data();
+  const float* __restrict cx = L.cx.data();
+  const float* __restrict cy = L.cy.data();
+  const float* __restrict cz = L.cz.data();
 #pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
   for (int i = 0; i < L.n.x; ++i)
     for (int j = 0; j < L.n.y; ++j) {
       const std::size_t row = L.index(i, j, 0);
       for (int k = 0; k < L.n.z; ++k) {
         const std::size_t v = row + k;
-        y[v] = L.diag[v] * x[v] - (L.cx[v] * x[v + sx] + L.cx[v - sx] * x[v - sx] + L.cy[v] * x[v + sy] +
-                                   L.cy[v - sy] * x[v - sy] + L.cz[v] * x[v + 1] + L.cz[v - 1] * x[v - 1]);
+        y[v] = diag[v] * x[v] - (cx[v] * x[v + sx] + cx[v - sx] * x[v - sx] + cy[v] * x[v + sy] +
+                                 cy[v - sy] * x[v - sy] + cz[v] * x[v + 1] + cz[v - 1] * x[v - 1]);
       }
     }
 }

@@ -98,14 +98,18 @@ DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* 
 
 // The same solve as a reusable object: it keeps its multigrid levels and scratch between calls,
 // so a live preview that solves every frame on a grid of the same size allocates nothing after the
-// first frame (fresh pages cost microseconds each on this project's virtual machines).
+// first frame (fresh pages cost microseconds each on this project's virtual machines), and when
+// the medium is the previous call's (same grid, mask, coefficients and IORs, compared by a 64-bit
+// fingerprint) it reuses the operator and its hierarchy instead of rebuilding them.
 class DiffusionSolver {
  public:
   DiffusionStats solve(const DiffusionMedium& m, const float* q, float* phi, bool warm_start,
                        const DiffusionParams& params = {}, Interrupter* interrupter = nullptr);
 
  private:
-  std::vector<mg::Level> levels_;
+  std::vector<std::vector<mg::Level>> levels_;  // per channel
+  std::uint64_t fingerprint_ = 0;
+  bool has_medium_ = false;
   mg::Workspace work_;
   std::vector<float> bq_, xf_, r_, e_, z_, p_, Ap_;
   std::vector<double> x_, b_, rd_;
