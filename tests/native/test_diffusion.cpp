@@ -2,6 +2,7 @@
 // reflectance and transmittance of a slab and of a two-layer slab with the Robin (extrapolated)
 // boundary condition, the energy balance, and convergence as the grid is refined.
 #include "lucent/diffusion.h"
+#include "lucent/diffusion_media.h"
 
 #include <gtest/gtest.h>
 
@@ -384,6 +385,36 @@ TEST(Diffusion, RejectsBadInput) {
   m.eta_uniform = 1.4;
   pb.q[0] = std::nanf("");
   EXPECT_THROW(solve_diffusion(m, pb.q.data(), pb.phi.data(), false), InvalidArgument);
+}
+
+TEST(Diffusion, CoefficientsFromMedia) {
+  GridSpec spec;
+  spec.dims = {3, 2, 2};
+  spec.voxel_size = 0.01;
+  std::vector<std::uint8_t> mask(spec.count(), 1);
+  mask[0] = 0;
+  Medium a, b;
+  a.sigma_t = {100.f, 200.f, 400.f};
+  a.albedo = {0.9f, 0.5f, 0.f};
+  a.anisotropy = 0.5f;
+  a.ior = 1.3f;
+  b.sigma_t = {10.f, 10.f, 10.f};
+  b.albedo = {0.99f, 0.99f, 0.99f};
+  b.ior = 1.5f;
+  std::vector<std::int32_t> ids(spec.count(), 0);
+  for (std::size_t v = 6; v < spec.count(); ++v) ids[v] = 1;
+  std::vector<float> sa(spec.count() * 3), ss(spec.count() * 3), eta(spec.count());
+  diffusion_coefficients({a, b}, ids.data(), nullptr, spec, mask.data(), 3, 0.01, sa.data(), ss.data(), eta.data());
+  EXPECT_EQ(sa[0], 0.f);
+  EXPECT_EQ(eta[0], 1.f);
+  EXPECT_FLOAT_EQ(sa[3 * 1 + 0], 100 * (1 - 0.9f + 0.01f));
+  EXPECT_FLOAT_EQ(sa[3 * 1 + 2], 400 * (1 + 0.01f));
+  EXPECT_FLOAT_EQ(ss[3 * 1 + 0], 100 * 0.9f * 0.5f);
+  EXPECT_FLOAT_EQ(ss[3 * 1 + 1], 200 * 0.5f * 0.5f);
+  EXPECT_FLOAT_EQ(eta[1], 1.3f);
+  EXPECT_FLOAT_EQ(sa[3 * 7 + 1], 10 * (1 - 0.99f + 0.01f));
+  EXPECT_FLOAT_EQ(ss[3 * 7 + 1], 10 * 0.99f);
+  EXPECT_FLOAT_EQ(eta[7], 1.5f);
 }
 
 }  // namespace
