@@ -79,7 +79,8 @@ double dot_double(const mg::Level& L, const double* a, const double* b, int thre
     double s = 0;
     for (int j = 0; j < L.n.y; ++j) {
       const std::size_t row = L.index(i, j, 0);
-      for (int k = 0; k < L.n.z; ++k) s += a[row + k] * b[row + k];
+      const int lo = L.lo[std::size_t(i) * L.n.y + j], hi = L.hi[std::size_t(i) * L.n.y + j];
+      for (int k = lo; k < hi; ++k) s += a[row + k] * b[row + k];
     }
     slab[i] = s;
   }
@@ -306,9 +307,18 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
     const std::vector<mg::Level>& levels = levels_[c];
     const mg::Level& L = levels[0];
     const std::size_t N = L.count();
-    // Scratch kept between solves (same grid size: no fresh pages).
-    for (std::vector<float>* a : {&bq_, &xf_, &r_, &e_, &z_, &p_, &Ap_}) a->resize(N);
-    for (std::vector<double>* a : {&x_, &b_, &rd_}) a->resize(N);
+    // Scratch kept between solves (same grid size: no fresh pages). The kernels write only inside
+    // the active spans (multigrid.h), the same for every channel, so a new medium starts from zeroed
+    // vectors.
+    for (std::vector<float>* a : {&bq_, &xf_, &r_, &e_, &z_, &p_, &Ap_}) {
+      if (!same_medium && c == 0) std::fill(a->begin(), a->end(), 0.f);
+      a->resize(N);
+    }
+    for (std::vector<double>* a : {&x_, &b_, &rd_}) {
+      if (!same_medium && c == 0) std::fill(a->begin(), a->end(), 0.0);
+      a->resize(N);
+    }
+    if (!same_medium && c == 0) work_.zero();
     std::vector<float>&bq = bq_, &xf = xf_, &r = r_, &e = e_, &z = z_, &p = p_, &Ap = Ap_;
     std::vector<double>&x = x_, &b = b_, &rd = rd_;
     mg::Workspace& work = work_;

@@ -58,6 +58,16 @@ void coarsen(const Level& f, Level& c) {
 void finalize(Level& L) {
   L.inv.resize(L.count());
   for (std::size_t v = 0; v < L.count(); ++v) L.inv[v] = L.diag[v] > 0.f ? 1.f / L.diag[v] : 0.f;
+  L.lo.assign(std::size_t(L.n.x) * L.n.y, 0);
+  L.hi.assign(std::size_t(L.n.x) * L.n.y, 0);
+  for (int i = 0; i < L.n.x; ++i)
+    for (int j = 0; j < L.n.y; ++j) {
+      const std::size_t row = L.index(i, j, 0), r = std::size_t(i) * L.n.y + j;
+      int lo = L.n.z, hi = 0;
+      for (int k = 0; k < L.n.z; ++k)
+        if (L.diag[row + k] > 0.f) lo = std::min(lo, k), hi = k + 1;
+      if (hi > 0) L.lo[r] = lo, L.hi[r] = hi;
+    }
 }
 
 void build_hierarchy(std::vector<Level>& levels, int min_dim, int max_levels) {
@@ -91,8 +101,9 @@ void gauss_seidel(const Level& L, const float* b, float* x, int colour, int thre
     for (int j = 0; j < L.n.y; ++j) {
       const int k0 = (colour + i + j) & 1;
       const std::size_t row = L.index(i, j, 0);
-      for (int c0 = 0; c0 < L.n.z; c0 += kChunk) {
-        const int len = std::min(kChunk, L.n.z - c0);
+      const int lo = L.lo[std::size_t(i) * L.n.y + j], hi = L.hi[std::size_t(i) * L.n.y + j];
+      for (int c0 = lo; c0 < hi; c0 += kChunk) {
+        const int len = std::min(kChunk, hi - c0);
         const std::size_t base = row + c0;
         for (int k = 0; k < len; ++k) {
           const std::size_t v = base + k;
@@ -100,7 +111,7 @@ void gauss_seidel(const Level& L, const float* b, float* x, int colour, int thre
                     cz[v] * x[v + 1] + cz[v - 1] * x[v - 1]) *
                    inv[v];
         }
-        for (int k = (k0 + c0) & 1; k < len; k += 2) x[base + k] = tmp[k];
+        for (int k = (k0 + c0) & 1; k < len; k += 2) x[base + k] = tmp[k];  // (c0 + k) % 2 == k0
       }
     }
   }
@@ -117,7 +128,8 @@ void apply(const Level& L, const float* __restrict x, float* __restrict y, int t
   for (int i = 0; i < L.n.x; ++i)
     for (int j = 0; j < L.n.y; ++j) {
       const std::size_t row = L.index(i, j, 0);
-      for (int k = 0; k < L.n.z; ++k) {
+      const int lo = L.lo[std::size_t(i) * L.n.y + j], hi = L.hi[std::size_t(i) * L.n.y + j];
+      for (int k = lo; k < hi; ++k) {
         const std::size_t v = row + k;
         y[v] = diag[v] * x[v] - (cx[v] * x[v + sx] + cx[v - sx] * x[v - sx] + cy[v] * x[v + sy] +
                                  cy[v - sy] * x[v - sy] + cz[v] * x[v + 1] + cz[v - 1] * x[v - 1]);
@@ -127,16 +139,20 @@ void apply(const Level& L, const float* __restrict x, float* __restrict y, int t
 
 void residual(const Level& L, const float* b, const float* x, float* r, int threads) {
   apply(L, x, r, threads);
-  const std::size_t n = L.count();
 #pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
-  for (std::size_t v = 0; v < n; ++v) r[v] = L.diag[v] > 0.f ? b[v] - r[v] : 0.f;
+  for (int i = 0; i < L.n.x; ++i)
+    for (int j = 0; j < L.n.y; ++j) {
+      const std::size_t row = L.index(i, j, 0);
+      const int lo = L.lo[std::size_t(i) * L.n.y + j], hi = L.hi[std::size_t(i) * L.n.y + j];
+      for (int k = lo; k < hi; ++k) r[row + k] = L.inv[row + k] > 0.f ? b[row + k] - r[row + k] : 0.f;
+    }
 }
 
 void restrict_sum(const Level& f, const Level& c, const float* r, float* b, int threads) {
 #pragma omp parallel for num_threads(threads) schedule(static) if (parallel(f, threads))
   for (int I = 0; I < c.n.x; ++I)
     for (int J = 0; J < c.n.y; ++J)
-      for (int K = 0; K < c.n.z; ++K) {
+      for (int K = c.lo[std::size_t(I) * c.n.y + J]; K < c.hi[std::size_t(I) * c.n.y + J]; ++K) {
         float s = 0.f;
         for (int a = 0; a < 2; ++a)
           for (int bb = 0; bb < 2; ++bb)
@@ -155,7 +171,8 @@ void prolong_add(const Level& f, const Level& c, const float* xc, float* x, int 
     for (int j = 0; j < f.n.y; ++j) {
       const std::size_t row = f.index(i, j, 0);
       const std::size_t crow = c.index(i / 2, j / 2, 0);
-      for (int k = 0; k < f.n.z; ++k)
+      const int lo = f.lo[std::size_t(i) * f.n.y + j], hi = f.hi[std::size_t(i) * f.n.y + j];
+      for (int k = lo; k < hi; ++k)
         if (f.diag[row + k] > 0.f) x[row + k] += xc[crow + k / 2];
     }
 }
@@ -207,7 +224,8 @@ double dot(const Level& L, const float* a, const float* b, int threads) {
     double s = 0;
     for (int j = 0; j < L.n.y; ++j) {
       const std::size_t row = L.index(i, j, 0);
-      for (int k = 0; k < L.n.z; ++k) s += double(a[row + k]) * b[row + k];
+      const int lo = L.lo[std::size_t(i) * L.n.y + j], hi = L.hi[std::size_t(i) * L.n.y + j];
+      for (int k = lo; k < hi; ++k) s += double(a[row + k]) * b[row + k];
     }
     slab[i] = s;
   }

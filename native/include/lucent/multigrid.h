@@ -19,6 +19,7 @@
 // Restriction sums the children (R = P^T), prolongation injects the parent (P).
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -32,6 +33,7 @@ struct Level {
   glm::ivec3 p{0};                      // padded dimensions n + 2
   std::vector<float> diag, cx, cy, cz;  // padded count; cx[v] couples v and v + (1,0,0)
   std::vector<float> inv;               // 1 / diag, 0 on inactive voxels (finalize)
+  std::vector<int> lo, hi;              // per row (i, j): active voxels lie in k in [lo, hi) (finalize)
   std::size_t count() const { return std::size_t(p.x) * p.y * p.z; }
   // Padded index of interior voxel (i,j,k), 0 <= i < n.x.
   std::size_t index(int i, int j, int k) const { return (std::size_t(i + 1) * p.y + (j + 1)) * p.z + (k + 1); }
@@ -44,7 +46,7 @@ struct Level {
 // microseconds on this project's virtual machines, populated_allocator.h).
 void reset(Level& L, const glm::ivec3& n);
 
-// Fills inv from diag (after the coefficients are set).
+// Fills inv and the row spans from diag (after the coefficients are set).
 void finalize(Level& L);
 
 // coarse = the next coarser level of fine (dimensions ceil(n / 2)), see the note at the top.
@@ -55,7 +57,9 @@ void coarsen(const Level& fine, Level& coarse);
 // most max_levels levels in all.
 void build_hierarchy(std::vector<Level>& levels, int min_dim = 3, int max_levels = 12);
 
-// Smoothing and transfers. Vectors are padded-count floats, zero on inactive voxels. `threads` is
+// Smoothing and transfers. Vectors are padded-count floats, zero on inactive voxels; the kernels
+// visit only each row's active span [lo, hi) and leave everything outside it untouched, so a
+// vector must be zero there when first used with a level. `threads` is
 // the OpenMP thread count (results never depend on it: red-black Gauss-Seidel updates one colour
 // at a time, every other operation writes disjoint outputs).
 //   colour 0 = red ((i+j+k) even), 1 = black.
@@ -71,6 +75,10 @@ void prolong_add(const Level& fine, const Level& coarse, const float* xc, float*
 // definite, so it can precondition CG. work holds per-level scratch (allocated on first use).
 struct Workspace {
   std::vector<std::vector<float>> x, b, r;
+  void zero() {
+    for (auto* a : {&x, &b, &r})
+      for (auto& v : *a) std::fill(v.begin(), v.end(), 0.f);
+  }
 };
 void v_cycle(const std::vector<Level>& levels, const float* r, float* z, int sweeps, int coarse_sweeps, Workspace& work,
              int threads);
