@@ -9,7 +9,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "lucent/bake.h"
+#include "lucent/medium.h"
 #include "lucent/grid.h"
 
 namespace lucent {
