@@ -120,6 +120,7 @@ LUCENT_BLOCK(SeedParams, lu_uint count; lu_int channels; lu_int channel; lu_int 
 #define LUCENT_BIND_DF_DIAG 7    // float[count]: the diagonal
 #define LUCENT_BIND_DF_COARSE 8  // float[coarse_count]: the coarser level's solution (prolong) or rhs (restrict)
 #define LUCENT_BIND_DF_PARTIAL 9 // float[groups]: per-work-group sums of squares (diffusion_norm.comp)
+#define LUCENT_BIND_DF_SIGMA_T 8 // diffusion_inject.comp: float[count*C] sigma_t', then float[count] eta if per voxel
 #if defined(__cplusplus) || defined(LUCENT_STAGE_DIFFUSION)
 LUCENT_BLOCK(DiffusionLevelParams, lu_int nx; lu_int ny; lu_int nz; lu_int colour; lu_int cnx; lu_int cny; lu_int cnz;
              lu_uint count; lu_uint coarse_count; lu_int pad0; lu_int pad1; lu_int pad2;)

@@ -13,6 +13,9 @@
 
 #include "lucent/errors.h"
 #include "lucent/gpu.h"
+#include "lucent/rsm.h"
+#include "lucent/voxelize.h"
+#include "voxel_test_meshes.h"
 
 namespace lucent {
 namespace {
@@ -90,6 +93,65 @@ TEST(GpuDiffusion, MatchesCpuOnAHeterogeneousSphere) {
   // A warm start from the converged answer needs no cycle.
   const DiffusionStats sw = gpu::solve_diffusion(m, q.data(), gpu.data(), true, p);
   EXPECT_EQ(sw.iterations, 0);
+}
+
+TEST(GpuDiffusion, SourcesMatchCpu) {
+  if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off";
+  ASSERT_NO_THROW(gpu::device_info());
+  // A box lit by a slanted sun and a point light, voxelized at 24 voxels on its longest axis; a
+  // medium with a per-voxel reduced mean free path from 0.2 to 3 voxels (so the depths, halvings
+  // and trilinear weights all vary) and per-voxel IORs.
+  const testing::TestMesh box = testing::box_mesh(glm::dvec3(0.0, 0.0, 0.0), glm::dvec3(0.024, 0.018, 0.01));
+  VoxelizeParams vp;
+  vp.resolution = 24;
+  const SolidGrid grid = voxelize(box.view(), vp);
+  const GridSpec& spec = grid.spec;
+  const int C = 3;
+  std::vector<std::uint8_t> mask(spec.count());
+  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = grid.solid[v] | grid.surface[v];
+  std::vector<float> sa(spec.count() * C), ss(spec.count() * C), eta(spec.count());
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> umfp(0.2f, 3.f), ue(1.f, 1.6f);
+  for (std::size_t v = 0; v < spec.count(); ++v) {
+    eta[v] = ue(rng);
+    for (int c = 0; c < C; ++c) {
+      const float st = float(1.0 / (umfp(rng) * spec.voxel_size));
+      sa[v * C + c] = 0.02f * st;
+      ss[v * C + c] = 0.98f * st;
+    }
+  }
+  DiffusionMedium m;
+  m.spec = spec;
+  m.channels = C;
+  m.mask = mask.data();
+  m.sigma_a = sa.data();
+  m.sigma_s = ss.data();
+  m.eta = eta.data();
+  Light sun;
+  sun.direction = glm::normalize(glm::dvec3(0.3, -0.4, -0.85));
+  sun.strength = 3.0;
+  sun.color = {1.0, 0.5, 0.25};
+  Light point;
+  point.type = LightType::Point;
+  point.position = {0.05, 0.03, 0.04};
+  point.strength = 0.2;
+  const std::vector<Light> lights = {sun, point};
+  std::vector<float> cpu(spec.count() * C, 0.f), gpu_q(spec.count() * C, 0.f);
+  RsmParams rp;
+  rp.factor = 2;
+  for (const Light& l : lights) diffusion_sources(render_rsm(box.view(), l, spec, rp), m, nullptr, 0, cpu.data());
+  gpu::diffusion_sources(box.view(), lights, m, 2, nullptr, gpu_q.data());
+  double peak = 0, total_c = 0, total_g = 0, worst = 0;
+  for (float x : cpu) peak = std::max(peak, double(x));
+  ASSERT_GT(peak, 0);
+  for (std::size_t i = 0; i < cpu.size(); ++i) {
+    total_c += cpu[i];
+    total_g += gpu_q[i];
+    worst = std::max(worst, std::abs(double(gpu_q[i]) - cpu[i]) / peak);
+  }
+  std::printf("gpu sources: worst |dq| / max q = %.2e, totals %.8e vs %.8e\n", worst, total_g, total_c);
+  EXPECT_LT(worst, 1e-5);
+  EXPECT_NEAR(total_g, total_c, 1e-6 * total_c);
 }
 
 }  // namespace

@@ -217,9 +217,12 @@ struct Accum {
 };
 // Rasterizes the views and adds their texels' irradiance to accum (64-bit fixed point, scale S) for the medium mask in
 // bits. tri_eta: per-triangle IORs or nullptr.
+// With diffusion_sigma (count*channels sigma_t' floats, then count IORs when voxel_eta), the views
+// go through shaders/diffusion_inject.comp instead: the diffusion model's sources (diffusion.h).
 void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const VoxelBits& bits,
                      const GridSpec& spec, const std::vector<RsmView>& views, int factor, double eta,
-                     const Buffer* tri_eta, int channels, double S, const Accum& accum, InjectTimes* times = nullptr);
+                     const Buffer* tri_eta, int channels, double S, const Accum& accum, InjectTimes* times = nullptr,
+                     const Buffer* diffusion_sigma = nullptr, bool voxel_eta = false);
 // The fixed-point scale S for these lights' views: 2^62 over the bound on any voxel's sum.
 double fixed_point_scale(const std::vector<std::vector<RsmView>>& views, const GridSpec& spec, int factor);
 // Eq. 2 for channel c of accum into dist (count floats), +inf past the cutoff. P is scaled by the

@@ -3,11 +3,15 @@
 // mg::build_hierarchy), so both backends solve exactly the same discrete system.
 #include "lucent/gpu_diffusion.h"
 
+#include <algorithm>
 #include <cmath>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "gl_worker.h"
+#include "lucent/rsm.h"
+#include "lucent/rsm_views.h"
 
 namespace lucent::gpu {
 namespace {
@@ -236,6 +240,61 @@ DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* 
     stats.converged = stats.converged && done;
   }
   return stats;
+}
+
+void diffusion_sources(const MeshView& mesh, const std::vector<Light>& lights, const DiffusionMedium& m, int rsm_factor,
+                       const float* triangle_eta, float* q, Interrupter* interrupter) {
+  validate_mesh(mesh);
+  for (const Light& l : lights) validate_light(l);
+  validate_diffusion_medium(m);
+  if (rsm_factor < 1 || rsm_factor > 16) throw InvalidArgument("rsm factor N must be in [1, 16]");
+  if (m.channels != 1 && m.channels != 3) throw InvalidArgument("gpu diffusion_sources: channels must be 1 or 3");
+  if (!q) throw InvalidArgument("gpu diffusion_sources: q is null");
+  const GridSpec& spec = m.spec;
+  const int C = m.channels;
+  const std::size_t count = spec.count();
+  if (double(count) * (C + 1) >= 2147483647.0 / 2) throw BudgetExceeded("grid too large for the gpu backend");
+  std::vector<std::vector<detail::RsmView>> views;
+  for (const Light& l : lights) views.push_back(rsm_views(l, spec, rsm_factor, RsmParams().max_texels));
+  // rsm_inject's scale bounds the sum of the texels landing in one voxel; trilinear deposits spread
+  // a texel over up to eight voxels, so one voxel can collect from several landing voxels' texels:
+  // 2^6 of headroom (the sum of the weights any voxel can collect is at most 27).
+  const double S = detail::fixed_point_scale(views, spec, rsm_factor) / 64.0;
+  // sigma_t' floored as diffusion_coefficient does (diffusion.h), then the IORs if per voxel.
+  const double floor_st = 1e-3 / spec.voxel_size;
+  std::vector<float> sigma(count * C + (m.eta ? count : 0), 0.f);
+  for (std::size_t v = 0; v < count; ++v) {
+    if (!m.mask[v]) continue;
+    for (int c = 0; c < C; ++c)
+      sigma[v * C + c] = static_cast<float>(std::max(double(m.sigma_a[v * C + c]) + m.sigma_s[v * C + c], floor_st));
+    if (m.eta) sigma[count * C + v] = m.eta[v];
+  }
+  std::vector<std::uint32_t> lo(count * C), hi(count * C);
+  detail::GlWorker::instance().run(
+      [&](detail::GlContext& gl, detail::JobState& state) {
+        if (sigma.size() * 4 > static_cast<std::size_t>(gl.limits().max_ssbo_block_bytes))
+          throw BudgetExceeded("gpu: the diffusion sources exceed GL_MAX_SHADER_STORAGE_BLOCK_SIZE");
+        detail::MeshBuffers mb = detail::upload_mesh(mesh);
+        detail::VoxelBits bits;
+        detail::upload_bits(m.mask, spec, bits);
+        std::unique_ptr<detail::Buffer> te;
+        if (triangle_eta) te = std::make_unique<detail::Buffer>(std::size_t(mesh.num_triangles) * 4, triangle_eta);
+        detail::Buffer sig(sigma.size() * 4, sigma.data());
+        detail::Accum accum(count * C);
+        for (auto& v : views)
+          detail::inject_views_gl(gl, state, mb, bits, spec, v, rsm_factor, m.eta_uniform, te.get(), C, S, accum,
+                                  nullptr, &sig, m.eta != nullptr);
+        accum.lo.download(lo.data(), lo.size() * 4);
+        accum.hi.download(hi.data(), hi.size() * 4);
+        gl.check_gl("diffusion_sources");
+      },
+      interrupter);
+  // The accumulator holds power / voxel_size^2 times S: q = that * h^2 / h^3.
+  const double to_q = 1.0 / (S * spec.voxel_size);
+  for (std::size_t i = 0; i < count * C; ++i) {
+    const double fixed = std::ldexp(double(hi[i]), 32) + double(lo[i]);
+    if (fixed > 0) q[i] += static_cast<float>(fixed * to_q);
+  }
 }
 
 }  // namespace lucent::gpu

@@ -39,13 +39,14 @@ double contribution_bound(const std::vector<RsmView>& views, const GridSpec& gri
 
 void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const VoxelBits& bits,
                      const GridSpec& spec, const std::vector<RsmView>& views, int factor, double eta,
-                     const Buffer* tri_eta, int channels, double S, const Accum& accum, InjectTimes* times) {
+                     const Buffer* tri_eta, int channels, double S, const Accum& accum, InjectTimes* times,
+                     const Buffer* diffusion_sigma, bool voxel_eta) {
   using Clock = std::chrono::steady_clock;
   auto since = [](Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); };
   const double pitch = spec.voxel_size / factor;
   Buffer ubo, dummy(4);
   const GLuint raster = gl.program("rsm_raster.comp");
-  const GLuint inject = gl.program("rsm_inject.comp");
+  const GLuint inject = gl.program(diffusion_sigma ? "diffusion_inject.comp" : "rsm_inject.comp");
   for (const RsmView& v : views) {
     state.check();
     const std::size_t texels = std::size_t(v.w) * v.h;
@@ -93,7 +94,7 @@ void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, co
     p.num_triangles = mesh.num_triangles;
     p.light_type = v.light_type;
     p.channels = channels;
-    p.per_triangle_eta = tri_eta ? 1 : 0;
+    p.per_triangle_eta = tri_eta ? 1 : (diffusion_sigma && voxel_eta ? 2 : 0);
     p.nx = spec.dims.x;
     p.ny = spec.dims.y;
     p.nz = spec.dims.z;
@@ -135,6 +136,7 @@ void inject_views_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, co
     accum.lo.bind_storage(LUCENT_BIND_ACCUM);
     accum.hi.bind_storage(LUCENT_BIND_ACCUM_HI);
     (tri_eta ? *tri_eta : dummy).bind_storage(LUCENT_BIND_TRI_ETA);
+    if (diffusion_sigma) diffusion_sigma->bind_storage(LUCENT_BIND_DF_SIGMA_T);
     glMemoryBarrier(GL_ALL_BARRIER_BITS);
     glDispatchCompute((v.w + 15) / 16, (v.h + 15) / 16, 1);
     glMemoryBarrier(GL_ALL_BARRIER_BITS);
