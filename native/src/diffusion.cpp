@@ -360,7 +360,7 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
         ++it;
         mg::v_cycle(levels, r.data(), e.data(), params.sweeps, params.coarse_sweeps, work, threads);
       } else {
-        std::fill(e.begin(), e.end(), 0.f);
+        mg::zero_spans(L, e.data());
         const double r0 = mg::dot(L, r.data(), r.data(), threads);
         mg::v_cycle(levels, r.data(), z.data(), params.sweeps, params.coarse_sweeps, work, threads);
         p = z;

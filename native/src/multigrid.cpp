@@ -177,6 +177,14 @@ void prolong_add(const Level& f, const Level& c, const float* xc, float* x, int 
     }
 }
 
+void zero_spans(const Level& L, float* x) {
+  for (int i = 0; i < L.n.x; ++i)
+    for (int j = 0; j < L.n.y; ++j) {
+      const std::size_t r = std::size_t(i) * L.n.y + j, row = L.index(i, j, 0);
+      std::fill(x + row + L.lo[r], x + row + L.hi[r], 0.f);
+    }
+}
+
 void v_cycle(const std::vector<Level>& levels, const float* r, float* z, int sweeps, int coarse_sweeps, Workspace& w,
              int threads) {
   const std::size_t nl = levels.size();
@@ -195,7 +203,7 @@ void v_cycle(const std::vector<Level>& levels, const float* r, float* z, int swe
     const Level& L = levels[l];
     const float* b = l == 0 ? r : w.b[l].data();
     float* x = l == 0 ? z : w.x[l].data();
-    std::fill(x, x + L.count(), 0.f);
+    zero_spans(L, x);
     if (l + 1 == nl) {
       // Coarsest: symmetric Gauss-Seidel, (red, black)^m then (black, red)^m.
       for (int s = 0; s < coarse_sweeps; ++s) gauss_seidel(L, b, x, 0, threads), gauss_seidel(L, b, x, 1, threads);

@@ -66,6 +66,7 @@ void build_hierarchy(std::vector<Level>& levels, int min_dim = 3, int max_levels
 void gauss_seidel(const Level& L, const float* b, float* x, int colour, int threads);
 void residual(const Level& L, const float* b, const float* x, float* r, int threads);  // r = b - A x
 void apply(const Level& L, const float* x, float* y, int threads);                     // y = A x
+void zero_spans(const Level& L, float* x);  // x = 0 on the active spans
 void restrict_sum(const Level& fine, const Level& coarse, const float* r, float* b, int threads);
 void prolong_add(const Level& fine, const Level& coarse, const float* xc, float* x, int threads);
 
