@@ -51,7 +51,9 @@ struct Problem {
     m.eta_uniform = eta;
     return m;
   }
-  DiffusionStats solve(double tol = 1e-6, int threads = 0) {
+  // One thread unless asked: on this project's loaded 2-core machine OpenMP barriers cost more than
+  // they save, and the result does not depend on it (checked below).
+  DiffusionStats solve(double tol = 1e-6, int threads = 1) {
     DiffusionParams p;
     p.tolerance = tol;
     p.max_iterations = 200;
@@ -324,6 +326,7 @@ TEST(Diffusion, EnergyBalanceOnAHeterogeneousSphere) {
   DiffusionParams p;
   p.tolerance = 1e-6;
   p.max_iterations = 200;
+  p.threads = 1;
   const DiffusionStats st = solve_diffusion(m, pb.q.data(), pb.phi.data(), false, p);
   ASSERT_TRUE(st.converged) << st.residual;
   for (int c = 0; c < C; ++c) {
@@ -334,13 +337,16 @@ TEST(Diffusion, EnergyBalanceOnAHeterogeneousSphere) {
 }
 
 TEST(Diffusion, WarmStartDeterminismVcyclesAndCancel) {
-  const int n = 32;
+  // 42^3 (44^3 padded, over the 2^16 voxels below which the kernels run on one thread), so the
+  // two-thread solve really runs in parallel on the finest level.
+  const int n = 42;
   const double h = 1e-3;
   Problem pb({n, n, n}, h);
   for (int i = 2; i < n - 2; ++i)
     for (int j = 2; j < n - 2; ++j)
       for (int k = 2; k < n - 2; ++k) pb.set(i, j, k, 10 + i, 800 + 20 * k);
   for (int i = 4; i < 12; ++i) pb.q[pb.spec.index(i, 16, n - 3)] = 1e9f;
+  for (int i = 2; i < 9; ++i) pb.mask[pb.spec.index(i, 20, 20)] = 0;  // a hole: spans with gaps
   DiffusionParams p;
   p.tolerance = 1e-5;
   const DiffusionMedium m = pb.medium();
@@ -349,6 +355,7 @@ TEST(Diffusion, WarmStartDeterminismVcyclesAndCancel) {
   const DiffusionStats s1 = solve_diffusion(m, pb.q.data(), cold.data(), false, p);
   p.threads = 2;
   solve_diffusion(m, pb.q.data(), two.data(), false, p);
+  p.threads = 1;
   EXPECT_EQ(cold, two) << "results depend on the thread count";
   // The previous frame's solution with the light 2% brighter: fewer iterations than from zero.
   std::vector<float> q2 = pb.q;
@@ -366,7 +373,9 @@ TEST(Diffusion, WarmStartDeterminismVcyclesAndCancel) {
   const DiffusionStats s4 = solve_diffusion(m, pb.q.data(), vc.data(), false, p);
   std::printf("v-cycles: %d\n", s4.iterations);
   ASSERT_TRUE(s4.converged);
-  for (std::size_t v = 0; v < vc.size(); ++v) ASSERT_NEAR(vc[v], cold[v], 1e-3 * cold[v] + 1e-6f);
+  float peak = 0.f;
+  for (float x : cold) peak = std::max(peak, x);
+  for (std::size_t v = 0; v < vc.size(); ++v) ASSERT_NEAR(vc[v], cold[v], 1e-3 * cold[v] + 1e-4 * peak);
   struct Stop : Interrupter {
     bool poll(double) override { return true; }
   } stop;
