@@ -353,7 +353,7 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
     // iterate cannot reach a relative residual much below eps * cond(A)); each correction A e = r is
     // solved in float by CG (Hestenes & Stiefel) preconditioned by one symmetric V-cycle, to a
     // relative residual of kInner (or by one V-cycle when krylov is off).
-    constexpr double kInner = 1e-2;
+    constexpr double kInner = 1e-3;
     while (!done && it < params.max_iterations) {
       if (!params.krylov) {
         cancel(it);

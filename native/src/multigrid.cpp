@@ -83,38 +83,61 @@ void build_hierarchy(std::vector<Level>& levels, int min_dim, int max_levels) {
   levels.resize(used);
 }
 
-void gauss_seidel(const Level& L, const float* b, float* x, int colour, int threads) {
+namespace {
+
+// One colour of red-black Gauss-Seidel on the x-slab i. Within one colour the update of a voxel
+// reads only voxels of the other colour, so a row is computed densely into a buffer (contiguous:
+// the compiler vectorizes it) and then only this colour's entries are stored. Inactive voxels have
+// inv = 0 and stay 0. (The discarded entries read voxels of this colour that another thread may
+// be writing; they are never stored, so the result is that of the strided loop.)
+void gs_slab(const Level& L, const float* b, float* x, int colour, int i) {
   const std::size_t sx = L.stride_x(), sy = L.stride_y();
   const float* inv = L.inv.data();
   const float* cx = L.cx.data();
   const float* cy = L.cy.data();
   const float* cz = L.cz.data();
-  // Within one colour the update of a voxel reads only voxels of the other colour, so a row is
-  // computed densely into a buffer (contiguous: the compiler vectorizes it) and then only this
-  // colour's entries are stored. Inactive voxels have inv = 0 and stay 0. (The discarded entries
-  // read voxels of this colour that may be being written; they are never stored, so the result is
-  // the same as the strided loop's for any thread count.)
   constexpr int kChunk = 256;
-#pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
-  for (int i = 0; i < L.n.x; ++i) {
-    float tmp[kChunk];
-    for (int j = 0; j < L.n.y; ++j) {
-      const int k0 = (colour + i + j) & 1;
-      const std::size_t row = L.index(i, j, 0);
-      const int lo = L.lo[std::size_t(i) * L.n.y + j], hi = L.hi[std::size_t(i) * L.n.y + j];
-      for (int c0 = lo; c0 < hi; c0 += kChunk) {
-        const int len = std::min(kChunk, hi - c0);
-        const std::size_t base = row + c0;
-        for (int k = 0; k < len; ++k) {
-          const std::size_t v = base + k;
-          tmp[k] = (b[v] + cx[v] * x[v + sx] + cx[v - sx] * x[v - sx] + cy[v] * x[v + sy] + cy[v - sy] * x[v - sy] +
-                    cz[v] * x[v + 1] + cz[v - 1] * x[v - 1]) *
-                   inv[v];
-        }
-        for (int k = (k0 + c0) & 1; k < len; k += 2) x[base + k] = tmp[k];  // (c0 + k) % 2 == k0
+  float tmp[kChunk];
+  for (int j = 0; j < L.n.y; ++j) {
+    const int k0 = (colour + i + j) & 1;
+    const std::size_t row = L.index(i, j, 0);
+    const int lo = L.lo[std::size_t(i) * L.n.y + j], hi = L.hi[std::size_t(i) * L.n.y + j];
+    for (int c0 = lo; c0 < hi; c0 += kChunk) {
+      const int len = std::min(kChunk, hi - c0);
+      const std::size_t base = row + c0;
+      for (int k = 0; k < len; ++k) {
+        const std::size_t v = base + k;
+        tmp[k] = (b[v] + cx[v] * x[v + sx] + cx[v - sx] * x[v - sx] + cy[v] * x[v + sy] + cy[v - sy] * x[v - sy] +
+                  cz[v] * x[v + 1] + cz[v - 1] * x[v - 1]) *
+                 inv[v];
       }
+      for (int k = (k0 + c0) & 1; k < len; k += 2) x[base + k] = tmp[k];  // (c0 + k) % 2 == k0
     }
   }
+}
+
+}  // namespace
+
+void gauss_seidel(const Level& L, const float* b, float* x, int colour, int threads) {
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel(L, threads))
+  for (int i = 0; i < L.n.x; ++i) gs_slab(L, b, x, colour, i);
+}
+
+void gauss_seidel_sweep(const Level& L, const float* b, float* x, int first, int threads) {
+  if (parallel(L, threads)) {
+    gauss_seidel(L, b, x, first, threads);
+    gauss_seidel(L, b, x, 1 - first, threads);
+    return;
+  }
+  // One pass over memory instead of two: the second colour of slab i - 1 runs right after the first
+  // colour of slab i. It reads the first colour on slabs i - 2, i - 1 and i, all updated by then,
+  // and slab i's first colour read the second colour of slab i - 1 before this changed it: the
+  // same arithmetic in an order with the same dependencies, so the same bits as two full passes.
+  for (int i = 0; i < L.n.x; ++i) {
+    gs_slab(L, b, x, first, i);
+    if (i > 0) gs_slab(L, b, x, 1 - first, i - 1);
+  }
+  if (L.n.x > 0) gs_slab(L, b, x, 1 - first, L.n.x - 1);
 }
 
 void apply(const Level& L, const float* __restrict x, float* __restrict y, int threads) {
@@ -206,11 +229,11 @@ void v_cycle(const std::vector<Level>& levels, const float* r, float* z, int swe
     zero_spans(L, x);
     if (l + 1 == nl) {
       // Coarsest: symmetric Gauss-Seidel, (red, black)^m then (black, red)^m.
-      for (int s = 0; s < coarse_sweeps; ++s) gauss_seidel(L, b, x, 0, threads), gauss_seidel(L, b, x, 1, threads);
-      for (int s = 0; s < coarse_sweeps; ++s) gauss_seidel(L, b, x, 1, threads), gauss_seidel(L, b, x, 0, threads);
+      for (int s = 0; s < coarse_sweeps; ++s) gauss_seidel_sweep(L, b, x, 0, threads);
+      for (int s = 0; s < coarse_sweeps; ++s) gauss_seidel_sweep(L, b, x, 1, threads);
       break;
     }
-    for (int s = 0; s < sweeps; ++s) gauss_seidel(L, b, x, 0, threads), gauss_seidel(L, b, x, 1, threads);
+    for (int s = 0; s < sweeps; ++s) gauss_seidel_sweep(L, b, x, 0, threads);
     residual(L, b, x, w.r[l].data(), threads);
     restrict_sum(L, levels[l + 1], w.r[l].data(), w.b[l + 1].data(), threads);
   }
@@ -221,7 +244,7 @@ void v_cycle(const std::vector<Level>& levels, const float* r, float* z, int swe
     const float* b = l == 0 ? r : w.b[l].data();
     float* x = l == 0 ? z : w.x[l].data();
     prolong_add(L, levels[l + 1], w.x[l + 1].data(), x, threads);
-    for (int s = 0; s < sweeps; ++s) gauss_seidel(L, b, x, 1, threads), gauss_seidel(L, b, x, 0, threads);
+    for (int s = 0; s < sweeps; ++s) gauss_seidel_sweep(L, b, x, 1, threads);
   }
 }
 

@@ -64,9 +64,12 @@ void build_hierarchy(std::vector<Level>& levels, int min_dim = 3, int max_levels
 // at a time, every other operation writes disjoint outputs).
 //   colour 0 = red ((i+j+k) even), 1 = black.
 void gauss_seidel(const Level& L, const float* b, float* x, int colour, int threads);
+// Colour `first`, then the other: the same result as two gauss_seidel calls (one pass over memory
+// when it runs on one thread).
+void gauss_seidel_sweep(const Level& L, const float* b, float* x, int first, int threads);
 void residual(const Level& L, const float* b, const float* x, float* r, int threads);  // r = b - A x
 void apply(const Level& L, const float* x, float* y, int threads);                     // y = A x
-void zero_spans(const Level& L, float* x);  // x = 0 on the active spans
+void zero_spans(const Level& L, float* x);                                             // x = 0 on the active spans
 void restrict_sum(const Level& fine, const Level& coarse, const float* r, float* b, int threads);
 void prolong_add(const Level& fine, const Level& coarse, const float* xc, float* x, int threads);
 
