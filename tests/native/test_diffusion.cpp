@@ -14,6 +14,9 @@
 
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
+#include "lucent/radiance.h"
+#include "lucent/voxelize.h"
+#include "voxel_test_meshes.h"
 
 namespace lucent {
 namespace {
@@ -380,6 +383,57 @@ TEST(Diffusion, WarmStartDeterminismVcyclesAndCancel) {
     bool poll(double) override { return true; }
   } stop;
   EXPECT_THROW(solve_diffusion(m, pb.q.data(), vc.data(), false, p, &stop), Cancelled);
+}
+
+TEST(Diffusion, BackLitBoxThroughThePipeline) {
+  // The CPU stages a bake runs, on a mesh: a 48 x 48 x 10 mm box voxelized at 64 voxels on its
+  // longest axis (0.75 mm voxels: the medium is solid | surface, 14 voxels thick), a sun from
+  // above through render_rsm, diffusion_sources, the solve, the exitance and sample_points at the
+  // centres of the top and bottom faces. Against the slab's closed form for the medium's discrete
+  // thickness, read as radiance L = Ft E R / pi (top) and Ft E T / pi (bottom). Measured: 0.05 %
+  // (top) and 0.2 % (bottom); the tolerance (2 %) leaves room for the surface sampling (trilinear
+  // between the boundary voxels and the ones half a voxel further in, a bias of order h |grad L|)
+  // and the lateral edges, 7 diffusion lengths away.
+  const double sa = 30, ss = 1000, eta = 1.4, E = 5.0;
+  const testing::TestMesh box = testing::box_mesh(glm::dvec3(0.0), glm::dvec3(0.048, 0.048, 0.010));
+  VoxelizeParams vp;
+  vp.resolution = 64;
+  const SolidGrid grid = voxelize(box.view(), vp);
+  const GridSpec& spec = grid.spec;
+  Problem pb(spec.dims, spec.voxel_size);
+  pb.spec = spec;
+  pb.eta = eta;
+  int zlo = spec.dims.z, zhi = -1;
+  for (int i = 0; i < spec.dims.x; ++i)
+    for (int j = 0; j < spec.dims.y; ++j)
+      for (int k = 0; k < spec.dims.z; ++k)
+        if (grid.solid[spec.index(i, j, k)] | grid.surface[spec.index(i, j, k)]) {
+          pb.set(i, j, k, sa, ss);
+          zlo = std::min(zlo, k), zhi = std::max(zhi, k);
+        }
+  Light sun;
+  sun.direction = {0, 0, -1};
+  sun.strength = E;
+  RsmParams rp;
+  rp.factor = 2;
+  diffusion_sources(render_rsm(box.view(), sun, spec, rp), pb.medium(), nullptr, 0, pb.q.data());
+  ASSERT_TRUE(pb.solve(1e-5).converged);
+  std::vector<float> L(spec.count());
+  diffusion_radiance(pb.medium(), pb.phi.data(), L.data());
+  const float points[6] = {0.024f, 0.024f, 0.010f, 0.024f, 0.024f, 0.0f};
+  float out[2];
+  sample_points(spec, 1, L.data(), pb.mask.data(), points, 2, out);
+  // The medium spans voxels zlo..zhi; the sun's texels land on the top face of the mesh, which lies
+  // inside voxel zhi, so the source depth is measured from the mesh's top face.
+  const double top = spec.origin.z + (zhi + 1) * spec.voxel_size, bottom = spec.origin.z + zlo * spec.voxel_size;
+  const double lift = top - 0.010;  // the discrete surface lies this far above the mesh's
+  const Slab1D ref = slab_reference({{top - bottom, sa, ss}}, lift + 1.0 / (sa + ss), eta);
+  const double S = fresnel_transmittance(eta, 1.0) * E;
+  const double L_top = S * ref.R / kPi, L_bottom = S * ref.T / kPi;
+  std::printf("box: %d voxels thick; top L %.5f (slab %.5f), bottom L %.5f (slab %.5f)\n", zhi - zlo + 1, out[0], L_top,
+              out[1], L_bottom);
+  EXPECT_NEAR(out[0], L_top, 0.02 * L_top);
+  EXPECT_NEAR(out[1], L_bottom, 0.02 * L_bottom);
 }
 
 TEST(Diffusion, RejectsBadInput) {
