@@ -3,6 +3,7 @@
 // boundary condition, the energy balance, and convergence as the grid is refined.
 #include "lucent/diffusion.h"
 #include "lucent/diffusion_media.h"
+#include "lucent/diffusion_stage.h"
 
 #include <gtest/gtest.h>
 
@@ -434,6 +435,30 @@ TEST(Diffusion, BackLitBoxThroughThePipeline) {
               out[1], L_bottom);
   EXPECT_NEAR(out[0], L_top, 0.02 * L_top);
   EXPECT_NEAR(out[1], L_bottom, 0.02 * L_bottom);
+
+  // The same through diffusion_stage, from a Medium (sigma_t, albedo): the same volume.
+  Medium med;
+  med.sigma_t = {float(sa + ss), float(sa + ss), float(sa + ss)};
+  med.albedo = {float(ss / (sa + ss)), float(ss / (sa + ss)), float(ss / (sa + ss))};
+  med.ior = float(eta);
+  const std::vector<Medium> media = {med};
+  const std::vector<Light> lights = {sun};
+  const MeshView mv = box.view();
+  DiffusionStageInput in;
+  in.mesh = &mv;
+  in.lights = &lights;
+  in.media = &media;
+  in.spec = spec;
+  in.mask = pb.mask.data();
+  in.channels = 1;
+  DiffusionParams p;
+  p.tolerance = 1e-5;
+  p.threads = 1;
+  std::vector<float> phi(spec.count(), 0.f), L2(spec.count(), 0.f);
+  ASSERT_TRUE(diffusion_stage(in, p, nullptr, phi.data(), false, L2.data()).converged);
+  float peak = 0.f;
+  for (float x : L) peak = std::max(peak, x);
+  for (std::size_t v = 0; v < L.size(); ++v) ASSERT_NEAR(L2[v], L[v], 1e-4 * peak) << v;
 }
 
 TEST(Diffusion, RejectsBadInput) {

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "lucent/diffusion_stage.h"
 #include "lucent/errors.h"
 #include "lucent/gpu.h"
 #include "lucent/rsm.h"
@@ -72,6 +73,7 @@ TEST(GpuDiffusion, MatchesCpuOnAHeterogeneousSphere) {
   DiffusionParams p;
   p.tolerance = 1e-6;
   p.max_iterations = 100;
+  p.threads = 1;
   const DiffusionStats sc = solve_diffusion(m, q.data(), cpu.data(), false, p);
   ASSERT_TRUE(sc.converged);
   p.tolerance = 1e-5;
@@ -152,6 +154,61 @@ TEST(GpuDiffusion, SourcesMatchCpu) {
   std::printf("gpu sources: worst |dq| / max q = %.2e, totals %.8e vs %.8e\n", worst, total_g, total_c);
   EXPECT_LT(worst, 1e-5);
   EXPECT_NEAR(total_g, total_c, 1e-6 * total_c);
+}
+
+TEST(GpuDiffusion, StageMatchesCpu) {
+  if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off";
+  ASSERT_NO_THROW(gpu::device_info());
+  // Two media on a box (one per half of its triangles, carried inward as the bake does), a
+  // slanted sun, 3 channels, 20 voxels: the whole stage on both backends.
+  const testing::TestMesh box = testing::box_mesh(glm::dvec3(0.0), glm::dvec3(0.02, 0.016, 0.008));
+  VoxelizeParams vp;
+  vp.resolution = 20;
+  const SolidGrid grid = voxelize(box.view(), vp);
+  const GridSpec& spec = grid.spec;
+  std::vector<std::uint8_t> mask(spec.count());
+  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = grid.solid[v] | grid.surface[v];
+  Medium a, b;
+  a.sigma_t = {900.f, 1500.f, 2500.f};
+  a.albedo = {0.99f, 0.97f, 0.9f};
+  a.ior = 1.4f;
+  b.sigma_t = {300.f, 300.f, 300.f};
+  b.albedo = {0.95f, 0.95f, 0.95f};
+  b.anisotropy = 0.3f;
+  b.ior = 1.3f;
+  const std::vector<Medium> media = {a, b};
+  std::vector<std::int32_t> ids(spec.count(), 0);
+  for (int i = spec.dims.x / 2; i < spec.dims.x; ++i)
+    for (int j = 0; j < spec.dims.y; ++j)
+      for (int k = 0; k < spec.dims.z; ++k) ids[spec.index(i, j, k)] = 1;
+  Light sun;
+  sun.direction = glm::normalize(glm::dvec3(-0.2, 0.1, -1.0));
+  sun.strength = 4.0;
+  const std::vector<Light> lights = {sun};
+  const MeshView mv = box.view();
+  DiffusionStageInput in;
+  in.mesh = &mv;
+  in.lights = &lights;
+  in.media = &media;
+  in.voxel_media = ids.data();
+  in.spec = spec;
+  in.mask = mask.data();
+  in.channels = 3;
+  DiffusionParams p;
+  p.tolerance = 1e-5;
+  p.threads = 1;
+  p.max_iterations = 100;
+  const std::size_t n = spec.count() * 3;
+  std::vector<float> phi_c(n, 0.f), phi_g(n, 0.f), L_c(n), L_g(n);
+  ASSERT_TRUE(diffusion_stage(in, p, nullptr, phi_c.data(), false, L_c.data()).converged);
+  ASSERT_TRUE(gpu::diffusion_stage(in, p, phi_g.data(), false, L_g.data()).converged);
+  float peak = 0.f;
+  for (float x : L_c) peak = std::max(peak, x);
+  ASSERT_GT(peak, 0.f);
+  double worst = 0;
+  for (std::size_t i = 0; i < n; ++i) worst = std::max(worst, std::abs(double(L_g[i]) - L_c[i]) / peak);
+  std::printf("gpu stage: worst |dL| / max L = %.2e\n", worst);
+  EXPECT_LT(worst, 1e-3);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@
 #pragma once
 
 #include "lucent/diffusion.h"
+#include "lucent/diffusion_stage.h"
 #include "lucent/lights.h"
 #include "lucent/mesh.h"
 
@@ -24,5 +25,11 @@ DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* 
 // medium's (m.eta or m.eta_uniform). channels 1 or 3.
 void diffusion_sources(const MeshView& mesh, const std::vector<Light>& lights, const DiffusionMedium& m, int rsm_factor,
                        const float* triangle_eta, float* q, Interrupter* interrupter = nullptr);
+
+// lucent::diffusion_stage with the RSMs, the sources and the solve on the GPU (the coefficients and
+// the exitance, two cheap per-voxel passes, on the host). Same contract, no reusable solver.
+DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionParams& params, float* phi,
+                               bool warm_start, float* radiance, Interrupter* interrupter = nullptr,
+                               DiffusionStageTimes* times = nullptr);
 
 }  // namespace lucent::gpu

@@ -4,12 +4,14 @@
 #include "lucent/gpu_diffusion.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "gl_worker.h"
+#include "lucent/diffusion_media.h"
 #include "lucent/rsm.h"
 #include "lucent/rsm_views.h"
 
@@ -295,6 +297,42 @@ void diffusion_sources(const MeshView& mesh, const std::vector<Light>& lights, c
     const double fixed = std::ldexp(double(hi[i]), 32) + double(lo[i]);
     if (fixed > 0) q[i] += static_cast<float>(fixed * to_q);
   }
+}
+
+DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionParams& params, float* phi,
+                               bool warm_start, float* radiance, Interrupter* interrupter, DiffusionStageTimes* times) {
+  using Clock = std::chrono::steady_clock;
+  auto since = [](Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); };
+  if (!in.mesh || !in.lights || !in.media || !in.mask || !phi || !radiance)
+    throw InvalidArgument("diffusion_stage: missing input");
+  const std::size_t count = in.spec.count();
+  const int C = in.channels;
+  DiffusionStageTimes t_local;
+  DiffusionStageTimes& T = times ? *times : t_local;
+  auto t = Clock::now();
+  std::vector<float> sigma_a(count * C), sigma_s(count * C), eta(count);
+  diffusion_coefficients(*in.media, in.voxel_media, in.density, in.spec, in.mask, C, in.absorption_floor,
+                         sigma_a.data(), sigma_s.data(), eta.data());
+  DiffusionMedium m;
+  m.spec = in.spec;
+  m.channels = C;
+  m.mask = in.mask;
+  m.sigma_a = sigma_a.data();
+  m.sigma_s = sigma_s.data();
+  m.eta = in.voxel_media ? eta.data() : nullptr;
+  m.eta_uniform = (*in.media)[0].ior;
+  T.medium_ms += since(t);
+  t = Clock::now();
+  std::vector<float> q(count * C, 0.f);
+  gpu::diffusion_sources(*in.mesh, *in.lights, m, in.rsm_factor, in.triangle_eta, q.data(), interrupter);
+  T.sources_ms += since(t);  // RSMs included
+  t = Clock::now();
+  const DiffusionStats stats = gpu::solve_diffusion(m, q.data(), phi, warm_start, params, interrupter);
+  T.solve_ms += since(t);
+  t = Clock::now();
+  lucent::diffusion_radiance(m, phi, radiance);
+  T.radiance_ms += since(t);
+  return stats;
 }
 
 }  // namespace lucent::gpu

@@ -1,0 +1,43 @@
+// The diffusion model as one stage of a bake (issue 11): from the bake's grid, medium mask and
+// media to the emission radiance volume the rest of the pipeline samples, on either backend. The
+// bake plan calls this where the other models run the shortest-path solve and Eq. 1.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "lucent/diffusion.h"
+#include "lucent/lights.h"
+#include "lucent/medium.h"
+#include "lucent/mesh.h"
+
+namespace lucent {
+
+struct DiffusionStageInput {
+  const MeshView* mesh = nullptr;              // the baked mesh (its RSMs give the sources)
+  const std::vector<Light>* lights = nullptr;  // in light order
+  const std::vector<Medium>* media = nullptr;  // as given (not the calibrated edge media)
+  const std::int32_t* voxel_media = nullptr;   // spec.count() ids, or nullptr for media[0]
+  const float* triangle_eta = nullptr;         // num_triangles IORs, or nullptr for the voxel's medium
+  const DensityField* density = nullptr;       // optional density multiplier
+  GridSpec spec;                               // the bake grid
+  const std::uint8_t* mask = nullptr;          // spec.count() medium flags (solid | surface)
+  int channels = 3;                            // 1 (luminance) or 3
+  int rsm_factor = 2;                          // N, RSM texels per voxel along each axis
+  double absorption_floor = 0.0;               // b of diffusion_coefficients
+};
+
+struct DiffusionStageTimes {
+  double medium_ms = 0, rsm_ms = 0, sources_ms = 0, solve_ms = 0, radiance_ms = 0;
+};
+
+// radiance: spec.count()*channels, L = J / pi (diffusion.h). solver: kept by the caller between
+// frames for the warm start and the operator reuse, or nullptr for a one-off solver; phi:
+// spec.count()*channels, the previous frame's fluence when warm_start, receives this frame's.
+// CPU: render_rsm + diffusion_sources + DiffusionSolver. Throws as its parts do (InvalidArgument,
+// BudgetExceeded, Cancelled).
+DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionParams& params, DiffusionSolver* solver,
+                               float* phi, bool warm_start, float* radiance, Interrupter* interrupter = nullptr,
+                               DiffusionStageTimes* times = nullptr);
+
+}  // namespace lucent
