@@ -6,6 +6,10 @@
 // medium is unchanged so the operator is reused), and the stages around them. Built as lucent_bench_diffusion; run from
 // the build tree:
 //   build/native/lucent_bench_diffusion [resolution] [threads] [repeats] [sweeps] [tolerance]
+// With --convergence MESH.ply, instead: the diffusion model's radiance at the mesh's vertices
+// (scaled to 10 cm, lit by a sun, one grey channel, through diffusion_stage and sample_points) at
+// 32, 48, 64, 96 and 128 voxels against its own solution at 192, as relative L1: the error of a
+// discretization that converges falls as the grid is refined.
 #include <time.h>
 
 #include <algorithm>
@@ -13,9 +17,14 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <vector>
 
 #include "lucent/diffusion.h"
+#include "lucent/diffusion_stage.h"
+#include "lucent/radiance.h"
+#include "lucent/voxelize.h"
+#include "voxel_test_meshes.h"
 
 using namespace lucent;
 using Clock = std::chrono::steady_clock;
@@ -34,7 +43,70 @@ struct Timer {
 static double ms(const Timer& t) { return std::chrono::duration<double, std::milli>(Clock::now() - t.wall).count(); }
 static double cpu_ms(const Timer& t) { return cpu_now() - t.cpu; }
 
+static int convergence(const char* path) {
+  testing::TestMesh mesh;
+  if (!testing::read_ply(path, mesh)) {
+    std::fprintf(stderr, "cannot read %s\n", path);
+    return 1;
+  }
+  float lo[3] = {1e30f, 1e30f, 1e30f}, hi[3] = {-1e30f, -1e30f, -1e30f};
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
+    lo[i % 3] = std::min(lo[i % 3], mesh.vertices[i]), hi[i % 3] = std::max(hi[i % 3], mesh.vertices[i]);
+  const float extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  for (float& v : mesh.vertices) v *= 0.1f / extent;  // 10 cm on the longest axis
+  const MeshView mv = mesh.view();
+  Medium med;  // sigma_s' = 1000 /m, sigma_tr = 200 /m: a diffusion length of 5 mm, 1/20 of the object
+  med.sigma_t = {1013.3f, 1013.3f, 1013.3f};
+  med.albedo = {1000.f / 1013.3f, 1000.f / 1013.3f, 1000.f / 1013.3f};
+  med.ior = 1.4f;
+  const std::vector<Medium> media = {med};
+  Light sun;
+  sun.direction = glm::normalize(glm::dvec3(0.2, -0.3, -1.0));
+  sun.strength = 10.0;
+  const std::vector<Light> lights = {sun};
+  const std::size_t nv = mesh.vertices.size() / 3;
+  auto bake = [&](int res, double& ms) {
+    VoxelizeParams vp;
+    vp.resolution = res;
+    const SolidGrid grid = voxelize(mv, vp);
+    std::vector<std::uint8_t> mask(grid.spec.count());
+    for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = grid.solid[v] | grid.surface[v];
+    DiffusionStageInput in;
+    in.mesh = &mv;
+    in.lights = &lights;
+    in.media = &media;
+    in.spec = grid.spec;
+    in.mask = mask.data();
+    in.channels = 1;
+    DiffusionParams p;
+    p.threads = 1;
+    p.tolerance = 1e-5;
+    p.max_iterations = 100;
+    std::vector<float> phi(grid.spec.count(), 0.f), L(grid.spec.count()), out(nv);
+    Timer t;
+    const DiffusionStats st = diffusion_stage(in, p, nullptr, phi.data(), false, L.data());
+    ms = cpu_ms(t);
+    sample_points(grid.spec, 1, L.data(), mask.data(), mesh.vertices.data(), nv, out.data());
+    std::printf("  %3d: %dx%dx%d, %d iterations, %.0f ms thread-cpu\n", res, grid.spec.dims.x, grid.spec.dims.y,
+                grid.spec.dims.z, st.iterations, ms);
+    return out;
+  };
+  double ms = 0;
+  std::printf("diffusion self-convergence on %s (%zu vertices):\n", path, nv);
+  const std::vector<float> ref = bake(192, ms);
+  double sum_ref = 0;
+  for (float x : ref) sum_ref += x;
+  for (int res : {32, 48, 64, 96, 128}) {
+    const std::vector<float> L = bake(res, ms);
+    double err = 0;
+    for (std::size_t i = 0; i < nv; ++i) err += std::abs(double(L[i]) - ref[i]);
+    std::printf("  rel-L1 at %3d against 192: %.4f\n", res, err / sum_ref);
+  }
+  return 0;
+}
+
 int main(int argc, char** argv) {
+  if (argc > 2 && std::string(argv[1]) == "--convergence") return convergence(argv[2]);
   const int n = argc > 1 ? std::atoi(argv[1]) : 64;
   const int threads = argc > 2 ? std::atoi(argv[2]) : 1;
   const int repeats = argc > 3 ? std::atoi(argv[3]) : 5;
