@@ -6,6 +6,7 @@
 // medium is unchanged so the operator is reused), and the stages around them. Built as lucent_bench_diffusion; run from
 // the build tree:
 //   build/native/lucent_bench_diffusion [resolution] [threads] [repeats] [sweeps] [tolerance]
+// (LUCENT_BENCH_GPU=1 adds the first-frame solve on the GPU backend.)
 // With --convergence MESH.ply, instead: the diffusion model's radiance at the mesh's vertices
 // (scaled to 10 cm, lit by a sun, one grey channel, through diffusion_stage and sample_points) at
 // 32, 48, 64, 96 and 128 voxels against its own solution at 192, as relative L1: the error of a
@@ -22,6 +23,8 @@
 
 #include "lucent/diffusion.h"
 #include "lucent/diffusion_stage.h"
+#include "lucent/gpu.h"
+#include "lucent/gpu_diffusion.h"
 #include "lucent/radiance.h"
 #include "lucent/voxelize.h"
 #include "voxel_test_meshes.h"
@@ -214,6 +217,18 @@ int main(int argc, char** argv) {
     if (st == kCold) std::printf("  (%d iterations, residual %.1e)", cold_stats.iterations, cold_stats.residual);
     if (st == kWarm) std::printf("  (%d iterations, residual %.1e)", warm_stats.iterations, warm_stats.residual);
     std::printf("\n");
+  }
+  if (std::getenv("LUCENT_BENCH_GPU")) {  // the same first-frame solve on the GPU backend (llvmpipe here)
+    std::vector<float> g(count * C, 0.f);
+    double best = 1e30;
+    DiffusionStats gs;
+    for (int rep = 0; rep < repeats; ++rep) {
+      Timer t;
+      gs = gpu::solve_diffusion(m, q.data(), g.data(), false, p);
+      best = std::min(best, ms(t));
+    }
+    std::printf("  gpu first frame solve        wall %7.1f ms  (%d v-cycles, residual %.1e; %s)\n", best, gs.iterations,
+                gs.residual, gpu::device_info().c_str());
   }
   return 0;
 }

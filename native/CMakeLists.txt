@@ -77,6 +77,6 @@ endif()
 
 # Timing of the diffusion solver (bench/bench_diffusion.cpp): build/native/lucent_bench_diffusion.
 add_executable(lucent_bench_diffusion ${LUCENT_ROOT}/bench/bench_diffusion.cpp)
-target_link_libraries(lucent_bench_diffusion PRIVATE lucent_core)
+target_link_libraries(lucent_bench_diffusion PRIVATE lucent_core lucent_gpu)
 target_include_directories(lucent_bench_diffusion PRIVATE ${LUCENT_ROOT}/tests/native)
 target_compile_definitions(lucent_bench_diffusion PRIVATE LUCENT_MESH_DIR="${LUCENT_ROOT}/../shared/meshes")
