@@ -110,17 +110,17 @@ LUCENT_BLOCK(SeedParams, lu_uint count; lu_int channels; lu_int channel; lu_int 
 
 // diffusion_*.comp: the multigrid of multigrid.h on one level (and its coarser neighbour for the
 // transfers). Levels are padded by one voxel on every side; count is the padded voxel count.
-#define LUCENT_BIND_DF_X 0       // float[count]: solution of the level
-#define LUCENT_BIND_DF_B 1       // float[count]: right-hand side of the level
-#define LUCENT_BIND_DF_INV 2     // float[count]: 1 / diag, 0 on inactive voxels
-#define LUCENT_BIND_DF_CX 3      // float[count]: conductance to the +x neighbour
-#define LUCENT_BIND_DF_CY 4      // float[count]: conductance to the +y neighbour
-#define LUCENT_BIND_DF_CZ 5      // float[count]: conductance to the +z neighbour
-#define LUCENT_BIND_DF_R 6       // float[count]: residual b - A x of the level
-#define LUCENT_BIND_DF_DIAG 7    // float[count]: the diagonal
-#define LUCENT_BIND_DF_COARSE 8  // float[coarse_count]: the coarser level's solution (prolong) or rhs (restrict)
-#define LUCENT_BIND_DF_PARTIAL 9 // float[groups]: per-work-group sums of squares (diffusion_norm.comp)
-#define LUCENT_BIND_DF_SIGMA_T 8 // diffusion_inject.comp: float[count*C] sigma_t', then float[count] eta if per voxel
+#define LUCENT_BIND_DF_X 0        // float[count]: solution of the level
+#define LUCENT_BIND_DF_B 1        // float[count]: right-hand side of the level
+#define LUCENT_BIND_DF_INV 2      // float[count]: 1 / diag, 0 on inactive voxels
+#define LUCENT_BIND_DF_CX 3       // float[count]: conductance to the +x neighbour
+#define LUCENT_BIND_DF_CY 4       // float[count]: conductance to the +y neighbour
+#define LUCENT_BIND_DF_CZ 5       // float[count]: conductance to the +z neighbour
+#define LUCENT_BIND_DF_R 6        // float[count]: residual b - A x of the level
+#define LUCENT_BIND_DF_DIAG 7     // float[count]: the diagonal
+#define LUCENT_BIND_DF_COARSE 8   // float[coarse_count]: the coarser level's solution (prolong) or rhs (restrict)
+#define LUCENT_BIND_DF_PARTIAL 9  // float[groups]: per-work-group sums of squares (diffusion_norm.comp)
+#define LUCENT_BIND_DF_SIGMA_T 8  // diffusion_inject.comp: float[count*C] sigma_t', then float[count] eta if per voxel
 #if defined(__cplusplus) || defined(LUCENT_STAGE_DIFFUSION)
 LUCENT_BLOCK(DiffusionLevelParams, lu_int nx; lu_int ny; lu_int nz; lu_int colour; lu_int cnx; lu_int cny; lu_int cnz;
              lu_uint count; lu_uint coarse_count; lu_int pad0; lu_int pad1; lu_int pad2;)
@@ -134,9 +134,7 @@ ivec3 lucent_df_coords(uint v, ivec3 n) {
   return ivec3(iv / (py * pz), (iv / pz) % py, iv % pz);
 }
 int lucent_df_index(ivec3 g, ivec3 n) { return (g.x * (n.y + 2) + g.y) * (n.z + 2) + g.z; }
-bool lucent_df_interior(ivec3 g, ivec3 n) {
-  return all(greaterThanEqual(g, ivec3(1))) && all(lessThanEqual(g, n));
-}
+bool lucent_df_interior(ivec3 g, ivec3 n) { return all(greaterThanEqual(g, ivec3(1))) && all(lessThanEqual(g, n)); }
 #endif
 
 #ifndef __cplusplus

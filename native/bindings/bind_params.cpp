@@ -21,7 +21,14 @@ namespace {
 py::tuple vec3_tuple(const glm::dvec3& v) { return py::make_tuple(v.x, v.y, v.z); }
 py::tuple rgb_tuple(const std::array<float, 3>& c) { return py::make_tuple(c[0], c[1], c[2]); }
 
-const char* model_name(Model m) { return m == Model::Paper ? "PAPER" : "CALIBRATED"; }
+const char* model_name(Model m) {
+  switch (m) {
+    case Model::Paper: return "PAPER";
+    case Model::Calibrated: return "CALIBRATED";
+    case Model::Diffusion: return "DIFFUSION";
+  }
+  return "?";
+}
 const char* backend_name(Backend b) { return b == Backend::Gpu ? "GPU" : "CPU"; }
 
 void set_params_key(BakeParams& p, const std::string& key, py::handle v) {
@@ -70,7 +77,9 @@ T from_kwargs(const py::kwargs& kw, Set set) {
 void bind_params(py::module_& m) {
   py::enum_<Model>(m, "Model", "The edge-cost model of a bake (docs/model.md).")
       .value("PAPER", Model::Paper, "Eqs. 1-3 of Ozawa et al. 2016 verbatim: edge cost = length * sigma_t")
-      .value("CALIBRATED", Model::Calibrated, "edge cost and normalization fitted to Cycles");
+      .value("CALIBRATED", Model::Calibrated, "edge cost and normalization fitted to Cycles")
+      .value("DIFFUSION", Model::Diffusion,
+             "the diffusion equation on the grid with a Robin boundary, exitance J / pi (issue 11)");
   py::enum_<Backend>(m, "Backend", "Where a bake or a solve runs.")
       .value("CPU", Backend::Cpu)
       .value("GPU", Backend::Gpu, "GLSL compute in a headless EGL context of the module's own (docs/gpu.md)");
@@ -173,7 +182,7 @@ void bind_params(py::module_& m) {
         d["connectivity"] = py::make_tuple(L::kConnectivities[0], L::kConnectivities[1], L::kConnectivities[2]);
         d["cutoff"] = py::make_tuple(0.0, inf);
         d["channels"] = py::make_tuple(L::kChannels[0], L::kChannels[1]);
-        d["model"] = py::make_tuple("PAPER", "CALIBRATED");
+        d["model"] = py::make_tuple("PAPER", "CALIBRATED", "DIFFUSION");
         d["backend"] = py::make_tuple("CPU", "GPU");
         d["threads"] = py::make_tuple(0, py::none());
         d["memory_budget"] = py::make_tuple(1, py::none());

@@ -264,11 +264,12 @@ Backend to_backend(py::handle obj, const std::string& key) {
 
 Model to_model(py::handle obj, const std::string& key) {
   if (py::isinstance<Model>(obj)) return obj.cast<Model>();
-  if (!PyUnicode_Check(obj.ptr())) wrong_type(key, "a Model or 'paper'/'calibrated'", obj);
+  if (!PyUnicode_Check(obj.ptr())) wrong_type(key, "a Model or 'paper'/'calibrated'/'diffusion'", obj);
   const std::string s = upper(obj.cast<std::string>());
   if (s == "PAPER") return Model::Paper;
   if (s == "CALIBRATED") return Model::Calibrated;
-  throw InvalidArgument(key + " must be 'paper' or 'calibrated', got '" + obj.cast<std::string>() + "'");
+  if (s == "DIFFUSION") return Model::Diffusion;
+  throw InvalidArgument(key + " must be 'paper', 'calibrated' or 'diffusion', got '" + obj.cast<std::string>() + "'");
 }
 
 LightType to_light_type(py::handle obj, const std::string& key) {

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <string>
 
+#include "lucent/diffusion_bake.h"
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
 #include "lucent/medium.h"
@@ -83,6 +84,14 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
     density_field = {spec, density_channels(*medium), density.data()};
   }
   const DensityField* density_ptr = medium ? &density_field : nullptr;
+  if (params.model == Model::Diffusion) {  // stages 3-6 of the diffusion model (diffusion_bake.h)
+    r.times.medium_ms = ms_since(t);
+    finish_diffusion_bake(plan, lights, triangle_media, mask, voxel_media, density_ptr, points, num_points, params,
+                          interrupter, r);
+    if (params.return_volume) r.density = std::move(density), r.density_channels = medium ? density_field.channels : 0;
+    r.times.total_ms = ms_since(t_total);
+    return r;
+  }
   std::vector<float> sigma(count * Ci);
   if (several) {
     build_sigma(media, voxel_media.data(), density_ptr, spec, mask.data(), Ci, sigma.data());

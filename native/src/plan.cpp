@@ -40,6 +40,7 @@ double BakePlan::seed_factor(int medium, int c) const {
 std::vector<Medium> solver_media(Model model, const std::vector<Medium>& media) {
   switch (model) {
     case Model::Paper: return media;
+    case Model::Diffusion: return media;  // sigma_a and sigma_s' come from the media as given (diffusion_media.h)
     case Model::Calibrated: return calibrated_edge_media(media, fitted_calibrated_params());
   }
   throw InvalidArgument("unknown model");
@@ -101,6 +102,11 @@ BakePlan plan_bake(const MeshView& mesh_in, const std::vector<Light>& lights, co
   const double density = medium ? 4.0 * density_channels(*medium) : 0.0;
   plan.bytes =
       double(plan.spec.count()) * (3 + 4 + Ci * (4.0 * 4 + 8) + density + (params.return_volume ? 8.0 * C : 0.0));
+  // Diffusion (diffusion_stage.h) also keeps, per voxel: sigma_a, sigma_s', q and phi per channel
+  // and one IOR (4 (4 Ci + 1)), a multigrid hierarchy per channel (five floats on the padded fine
+  // grid, 8/7 of it with the coarse levels: about 23 Ci) and the solver's scratch (7 floats and 3
+  // doubles: 52).
+  if (params.model == Model::Diffusion) plan.bytes += double(plan.spec.count()) * (4.0 * (4 * Ci + 1) + 23.0 * Ci + 52);
   if (plan.bytes > double(params.voxelize.memory_budget))
     throw BudgetExceeded("the bake needs about " + std::to_string(static_cast<long long>(plan.bytes / (1 << 20))) +
                          " MiB for a " + std::to_string(plan.spec.dims.x) + "x" + std::to_string(plan.spec.dims.y) +
@@ -116,7 +122,7 @@ bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& li
   for (const Light& l : lights) grey = grey && l.color.x == l.color.y && l.color.x == l.color.z;
   auto grey_medium = [&](const Medium& m) {
     return m.sigma_t[0] == m.sigma_t[1] && m.sigma_t[0] == m.sigma_t[2] &&
-           (params.model != Model::Calibrated || (m.albedo[0] == m.albedo[1] && m.albedo[0] == m.albedo[2]));
+           (params.model == Model::Paper || (m.albedo[0] == m.albedo[1] && m.albedo[0] == m.albedo[2]));
   };
   if (triangle_media) {
     for (std::int64_t f = 0; f < mesh.num_triangles && grey; ++f) grey = grey_medium(media[triangle_media[f]]);

@@ -26,7 +26,7 @@ def test_bake_params_defaults_are_the_preview_preset(ln):
     lim = ln.BakeParams.limits()
     assert lim['resolution'] == (4, 1024) and lim['rsm_factor'] == (1, 16)
     assert lim['connectivity'] == (6, 18, 26) and lim['channels'] == (1, 3)
-    assert lim['model'] == ('PAPER', 'CALIBRATED') and lim['backend'] == ('CPU', 'GPU')
+    assert lim['model'] == ('PAPER', 'CALIBRATED', 'DIFFUSION') and lim['backend'] == ('CPU', 'GPU')
     # read/write attributes and string enums in any case
     q = ln.BakeParams(model='paper', backend='GPU', resolution=32)
     assert q.model == ln.Model.PAPER and q.backend == ln.Backend.GPU and q.resolution == 32

@@ -14,6 +14,7 @@ namespace lucent {
 enum class Model {
   Paper,       // Eqs. 1-3 verbatim: edge cost = length * sigma_t
   Calibrated,  // edge cost and normalization fitted to Cycles (docs/model.md)
+  Diffusion,   // the diffusion equation on the grid with a Robin boundary (issue 11, diffusion.h)
 };
 
 enum class Backend { Cpu, Gpu };

@@ -9,8 +9,8 @@
 #include <cstdint>
 #include <vector>
 
-#include "lucent/medium.h"
 #include "lucent/grid.h"
+#include "lucent/medium.h"
 
 namespace lucent {
 

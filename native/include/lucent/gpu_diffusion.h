@@ -6,10 +6,12 @@
 // may not be reached (stats.converged then says so).
 #pragma once
 
+#include "lucent/bake.h"
 #include "lucent/diffusion.h"
 #include "lucent/diffusion_stage.h"
 #include "lucent/lights.h"
 #include "lucent/mesh.h"
+#include "lucent/plan.h"
 
 namespace lucent::gpu {
 
@@ -31,5 +33,13 @@ void diffusion_sources(const MeshView& mesh, const std::vector<Light>& lights, c
 DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionParams& params, float* phi,
                                bool warm_start, float* radiance, Interrupter* interrupter = nullptr,
                                DiffusionStageTimes* times = nullptr);
+
+// gpu::bake under Model::Diffusion, on its plan: voxelization (gpu::voxelize_on), the medium on the
+// host (assign_media, evaluate_density on the GPU's mask, as gpu::bake does), gpu::diffusion_stage
+// and gpu::sample_points, each its own GL job. Same result contract as lucent::cpu::bake under
+// Diffusion (r.paths holds the fluence).
+BakeResult bake_diffusion(const BakePlan& plan, const std::vector<Light>& lights, const std::int32_t* triangle_media,
+                          const MediumSource* medium, const float* points, std::size_t num_points,
+                          const BakeParams& params, Interrupter* interrupter = nullptr);
 
 }  // namespace lucent::gpu

@@ -41,6 +41,8 @@ struct BakePlan {
 //   Paper: Eqs. 1-3 verbatim, sigma = the medium's sigma_t.
 //   Calibrated: sigma_t replaced by the fitted per-channel edge extinction (calibrated_edge_media,
 //   model.h; albedo, g and ior kept).
+//   Diffusion: the media as given; the diffusion stage turns them into sigma_a and sigma_s'
+//   (diffusion_media.h) and does not use edge costs.
 std::vector<Medium> solver_media(Model model, const std::vector<Medium>& media);
 
 // N per medium and channel that scales the seed irradiance P (L = N Ft P exp(-path)): 1 under
@@ -58,7 +60,8 @@ BakePlan plan_bake(const MeshView& mesh, const std::vector<Light>& lights, const
 
 // True when grey lights, media (as solver_media returned them) and density make the three
 // channels one problem, so a bake solves one channel and copies it ("compute only what the scene
-// needs"). Under Calibrated the albedo must be grey too (the normalization depends on it).
+// needs"). Under Calibrated and Diffusion the albedo must be grey too (the normalization and
+// sigma_a depend on it).
 bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                               const std::int32_t* triangle_media, const MediumSource* medium, const BakeParams& params);
 

@@ -20,6 +20,7 @@
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
 #include "lucent/gpu.h"
+#include "lucent/gpu_diffusion.h"
 #include "lucent/medium.h"
 #include "lucent/medium_source.h"
 #include "lucent/mesh_topology.h"
@@ -147,6 +148,8 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   // The same plan as lucent::cpu::bake (plan.h): checks, grid, memory estimate, the solver's media
   // under the model (the seed irradiance is scaled by plan.seed_factor below).
   const BakePlan plan = plan_bake(mesh_in, lights, media_in, triangle_media, medium, points, num_points, params);
+  if (params.model == Model::Diffusion)  // its own sequence of GPU jobs (gpu_diffusion.h)
+    return bake_diffusion(plan, lights, triangle_media, medium, points, num_points, params, interrupter);
   const MeshView& mesh = plan.mesh;
   const std::vector<Medium>& media = plan.media;
   gpu::device_info();  // fail fast (BackendUnavailable)

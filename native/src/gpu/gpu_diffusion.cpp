@@ -12,6 +12,9 @@
 
 #include "gl_worker.h"
 #include "lucent/diffusion_media.h"
+#include "lucent/gpu.h"
+#include "lucent/medium.h"
+#include "lucent/medium_source.h"
 #include "lucent/rsm.h"
 #include "lucent/rsm_views.h"
 
@@ -333,6 +336,92 @@ DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionPar
   lucent::diffusion_radiance(m, phi, radiance);
   T.radiance_ms += since(t);
   return stats;
+}
+
+BakeResult bake_diffusion(const BakePlan& plan, const std::vector<Light>& lights, const std::int32_t* triangle_media,
+                          const MediumSource* medium, const float* points, std::size_t num_points,
+                          const BakeParams& params, Interrupter* interrupter) {
+  using Clock = std::chrono::steady_clock;
+  auto since = [](Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); };
+  const auto t_total = Clock::now();
+  gpu::device_info();  // fail fast (BackendUnavailable)
+  const MeshView& mesh = plan.mesh;
+  const int C = plan.channels, Ci = plan.solve_channels;
+  BakeResult r;
+  r.channels = C;
+  auto t = Clock::now();
+  r.grid = gpu::voxelize_on(mesh, plan.spec, params.voxelize.inside, interrupter);
+  r.times.voxelize_ms = since(t);
+  const GridSpec& spec = r.grid.spec;
+  const std::size_t count = spec.count();
+  t = Clock::now();
+  std::vector<std::uint8_t> mask(count);
+  for (std::size_t v = 0; v < count; ++v) mask[v] = (r.grid.solid[v] | r.grid.surface[v]) ? 1 : 0;
+  std::vector<std::int32_t> voxel_media;
+  if (plan.several)
+    voxel_media = assign_media(mesh, triangle_media, int(plan.media.size()), spec, mask.data(), interrupter);
+  std::vector<float> density;
+  DensityField density_field;
+  if (medium) {
+    density = evaluate_density(mesh, *medium, spec, mask.data(), interrupter);
+    density_field = {spec, density_channels(*medium), density.data()};
+  }
+  std::vector<float> triangle_eta;
+  if (plan.several) {
+    triangle_eta.resize(mesh.num_triangles);
+    for (std::int64_t f = 0; f < mesh.num_triangles; ++f) triangle_eta[f] = plan.media[triangle_media[f]].ior;
+  }
+  r.times.medium_ms = since(t);
+  const std::vector<Medium> one = {plan.media[plan.uniform_medium]};
+  DiffusionStageInput in;
+  in.mesh = &mesh;
+  in.lights = &lights;
+  in.media = plan.several ? &plan.media : &one;
+  in.voxel_media = plan.several ? voxel_media.data() : nullptr;
+  in.triangle_eta = plan.several ? triangle_eta.data() : nullptr;
+  in.density = medium ? &density_field : nullptr;
+  in.spec = spec;
+  in.mask = mask.data();
+  in.channels = Ci;
+  in.rsm_factor = params.rsm_factor;
+  DiffusionParams dp;
+  dp.threads = params.threads;
+  DiffusionStageTimes dt;
+  std::vector<float> phi(count * Ci, 0.f), volume(count * Ci);
+  gpu::diffusion_stage(in, dp, phi.data(), false, volume.data(), interrupter, &dt);
+  r.times.medium_ms += dt.medium_ms;
+  r.times.inject_ms = dt.sources_ms;  // the GPU's RSMs are part of its sources job
+  r.times.solve_ms = dt.solve_ms;
+  r.times.radiance_ms = dt.radiance_ms;
+  t = Clock::now();
+  r.point_radiance.assign(num_points * C, 0.f);
+  if (num_points) {
+    if (Ci == C) {
+      gpu::sample_points(spec, C, volume.data(), mask.data(), points, num_points, r.point_radiance.data());
+    } else {
+      std::vector<float> single(num_points);
+      gpu::sample_points(spec, 1, volume.data(), mask.data(), points, num_points, single.data());
+      for (std::size_t q = 0; q < num_points; ++q)
+        for (int c = 0; c < C; ++c) r.point_radiance[q * C + c] = single[q];
+    }
+  }
+  r.times.sample_ms = since(t);
+  check_interrupt(interrupter, 1.0);
+  if (params.return_volume) {
+    auto widen = [&](std::vector<float>& x) {
+      if (Ci == C) return std::move(x);
+      std::vector<float> w(count * C);
+      for (std::size_t v = 0; v < count; ++v)
+        for (int c = 0; c < C; ++c) w[v * C + c] = x[v];
+      return w;
+    };
+    r.volume = widen(volume);
+    r.paths = widen(phi);
+    r.density = std::move(density);
+    r.density_channels = medium ? density_field.channels : 0;
+  }
+  r.times.total_ms = since(t_total);
+  return r;
 }
 
 }  // namespace lucent::gpu

@@ -1,0 +1,82 @@
+"""bake under model DIFFUSION (issue 11, docs/model.md "Diffusion model") through the module: a back-lit
+slab against the closed form of the diffusion equation with the Robin boundary, both backends, and the
+result contract."""
+import numpy as np
+import pytest
+
+SA, SS, ETA, E = 30.0, 1000.0, 1.4, 5.0  # sigma_a, sigma_s' (1/m), IOR, sun irradiance (W/m^2)
+
+
+def _box(lo, hi):
+    lo, hi = np.asarray(lo, np.float32), np.asarray(hi, np.float32)
+    v = np.array([[hi[0] if c & 1 else lo[0], hi[1] if c & 2 else lo[1], hi[2] if c & 4 else lo[2]]
+                  for c in range(8)], np.float32)
+    f = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7],
+                  [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]], np.int32)
+    return v, f
+
+
+def _fresnel_t(eta, cos_i=1.0):
+    sin2_t = (1 - cos_i * cos_i) / eta ** 2
+    cos_t = np.sqrt(1 - sin2_t)
+    rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
+    rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
+    return 1 - 0.5 * (rs * rs + rp * rp)
+
+
+def _slab(thickness, z0):
+    """R and T of -D phi'' + sigma_a phi = delta(z - z0) on [0, thickness] with phi = 2AD|phi'| at both
+    faces: the Green's function u1(min) u2(max) / (D W), exitance phi / (2A) (diffusion.h)."""
+    fdr = -1.440 / ETA ** 2 + 0.710 / ETA + 0.668 + 0.0636 * ETA
+    A = (1 + fdr) / (1 - fdr)
+    D = 1 / (3 * (SA + SS))
+    k, zb = np.sqrt(SA / D), 2 * A * D
+    u1 = lambda z: np.sinh(k * z) + k * zb * np.cosh(k * z)  # noqa: E731
+    u2 = lambda z: np.sinh(k * (thickness - z)) + k * zb * np.cosh(k * (thickness - z))  # noqa: E731
+    W = k * u2(0) + u1(0) * (k * np.cosh(k * thickness) + k * k * zb * np.sinh(k * thickness))
+    return u1(0) * u2(z0) / (D * W) / (2 * A), u1(z0) * u2(thickness) / (D * W) / (2 * A)
+
+
+def _bake(ln, backend, **kw):
+    v, f = _box([0, 0, 0], [0.048, 0.048, 0.010])
+    sun = ln.Light(type='SUN', direction=[0, 0, -1], strength=E)
+    medium = ln.Medium(sigma_t=SA + SS, albedo=SS / (SA + SS), ior=ETA)
+    params = ln.BakeParams(model='diffusion', resolution=64, backend=backend, threads=1, **kw)
+    points = np.array([[0.024, 0.024, 0.010], [0.024, 0.024, 0.0]], np.float32)
+    return ln.bake(v, f, [sun], [medium], params, points=points)
+
+
+@pytest.mark.parametrize('backend', ['cpu', 'gpu'])
+def test_back_lit_slab_matches_the_closed_form(ln, backend):
+    if backend == 'gpu':
+        try:
+            ln.gpu_info()
+        except RuntimeError as e:
+            pytest.skip(f'no GPU context: {e}')
+    r = _bake(ln, backend, return_volume=True)
+    L = r['radiance']
+    assert L.shape == (2, 3) and np.isfinite(L).all() and (L > 0).all()
+    g = r['grid']
+    medium = g.solid | g.surface
+    ks = np.nonzero(medium[g.shape[0] // 2, g.shape[1] // 2])[0]
+    top = g.origin[2] + (ks.max() + 1) * g.voxel_size
+    bottom = g.origin[2] + ks.min() * g.voxel_size
+    # The discrete slab spans whole voxels; the texels land on the mesh's top face, inside the top voxel.
+    R, T = _slab(top - bottom, (top - 0.010) + 1 / (SA + SS))
+    S = _fresnel_t(ETA) * E
+    np.testing.assert_allclose(L[0], S * R / np.pi, rtol=0.02)  # lit face: reflection
+    np.testing.assert_allclose(L[1], S * T / np.pi, rtol=0.02)  # far face: transmission
+    assert (r['volume'][~medium] == 0).all() and (r['paths'][~medium] == 0).all()
+    assert (r['paths'][medium] >= 0).all()  # the fluence
+
+
+def test_backends_agree(ln):
+    cpu = _bake(ln, 'cpu')['radiance']
+    try:
+        ln.gpu_info()
+    except RuntimeError:
+        pytest.skip('no GPU context')
+    gpu = _bake(ln, 'gpu')['radiance']
+    np.testing.assert_allclose(gpu, cpu, rtol=2e-3)
+    with pytest.raises(ValueError, match="'paper', 'calibrated' or 'diffusion'"):
+        ln.BakeParams(model='exact')
