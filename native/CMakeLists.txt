@@ -110,3 +110,9 @@ if(LUCENT_TESTS)
   include(GoogleTest)
   gtest_discover_tests(lucent_tests DISCOVERY_TIMEOUT 60)
 endif()
+
+# Timing of the diffusion solver (bench/bench_diffusion.cpp): build/native/lucent_bench_diffusion.
+add_executable(lucent_bench_diffusion ${LUCENT_ROOT}/bench/bench_diffusion.cpp)
+target_link_libraries(lucent_bench_diffusion PRIVATE lucent_core lucent_gpu)
+target_include_directories(lucent_bench_diffusion PRIVATE ${LUCENT_ROOT}/tests/native)
+target_compile_definitions(lucent_bench_diffusion PRIVATE LUCENT_MESH_DIR="${LUCENT_ROOT}/../shared/meshes")
