@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, _native_dir, old_bake, read_ply
+from conftest import _native_dir, old_bake, read_ply
 
 GPU_OFF = os.environ.get("LUCENT_GPU") in ("off", "0")
 pytestmark = pytest.mark.skipif(GPU_OFF, reason="LUCENT_GPU=off")
@@ -42,7 +42,8 @@ def test_paths_match_cpu_with_mask_channels_and_cutoff(ln, conn):
         cpu = ln.shortest_paths(sigma, seeds, 0.03, connectivity=conn, mask=mask, cutoff=cutoff, backend="cpu")
         gpu = ln.shortest_paths(sigma, seeds, 0.03, connectivity=conn, mask=mask, cutoff=cutoff, backend="gpu")
         either = np.where(np.isfinite(cpu), cpu, gpu)
-        near_cut = np.isfinite(either) & (np.abs(np.where(np.isfinite(either), either, 0) - cutoff) < 1e-5 * max(1.0, cutoff))
+        near_cut = np.isfinite(either) & (np.abs(np.where(np.isfinite(either), either, 0) - cutoff)
+                                          < 1e-5 * max(1.0, cutoff))
         ok = ~near_cut  # a value within rounding of the cutoff may fall on either side of it
         assert rel_max(gpu[ok], cpu[ok]) <= 1e-5
         assert np.isfinite(cpu).sum() > cpu.size // 20
@@ -111,11 +112,13 @@ def test_calibrated_model_matches_cpu(ln, mesh_dir, several):
 def test_fallback_message_when_the_backend_is_unavailable():
     # A fresh process: the worker thread and its context are created once per process.
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import numpy as np, lucent_native as ln\n"
-            "try:\n    ln.shortest_paths(np.ones((4,4,4),np.float32), np.zeros((4,4,4),np.float32), 1.0, backend='gpu')\n"
+            "try:\n    ln.shortest_paths(np.ones((4,4,4),np.float32), np.zeros((4,4,4),np.float32), 1.0,"
+            " backend='gpu')\n"
             "except RuntimeError as e:\n    print('RuntimeError:', e); sys.exit(0)\n"
             "sys.exit(1)\n")
     env = dict(os.environ, LUCENT_GPU="off")
-    r = subprocess.run([sys.executable, "-c", code, _native_dir()], env=env, capture_output=True, text=True, timeout=120)
+    r = subprocess.run([sys.executable, "-c", code, _native_dir()], env=env, capture_output=True, text=True,
+                       timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "LUCENT_GPU=off" in r.stdout
 
@@ -126,7 +129,7 @@ def test_every_stage_runs_on_gpu_and_reports_its_time(ln, mesh_dir):
     v, t = read_ply(os.path.join(mesh_dir, "bunny.ply"))
     cpu, gpu = _bake_pair(ln, v, t, resolution=32)
     for k in ("solid", "surface"):
-        assert np.array_equal(np.asarray(cpu["grid"].__getattribute__(k)), np.asarray(gpu["grid"].__getattribute__(k))), k
+        assert np.array_equal(np.asarray(getattr(cpu["grid"], k)), np.asarray(getattr(gpu["grid"], k))), k
     for k in ("voxelize_ms", "rsm_ms", "inject_ms", "solve_ms", "radiance_ms", "sample_ms"):
         assert gpu["times"][k] > 0, k
 

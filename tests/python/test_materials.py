@@ -101,7 +101,8 @@ def test_no_subsurface_is_opaque_and_said_so():
     m, notes = M.medium_from_node('PRINCIPLED', dict(V3, **{'Subsurface': 0.0}), 'RANDOM_WALK', (3, 4))
     assert m['sigma_t'] == (M.SIGMA_T_OPAQUE,) * 3 and notes
     # one channel with zero radius: that channel only is opaque.
-    m, notes = M.medium_from_node('PRINCIPLED', dict(V4, **{'Subsurface Radius': (1.0, 0.0, 0.1)}), 'RANDOM_WALK', (4, 1))
+    m, notes = M.medium_from_node('PRINCIPLED', dict(V4, **{'Subsurface Radius': (1.0, 0.0, 0.1)}), 'RANDOM_WALK',
+                                  (4, 1))
     assert m['sigma_t'][1] == M.SIGMA_T_OPAQUE and m['sigma_t'][0] < 1e3 and len(notes) == 1
 
 
