@@ -130,7 +130,9 @@ std::vector<float> evaluate_density(const MeshView& mesh, const MediumSource& s,
   // 3. Inclusions: another material inside each closed mesh.
   for (std::size_t i = 0; i < s.inclusions.size(); ++i) {
     const Inclusion& inc = s.inclusions[i];
-    SolidGrid g = voxelize_on(inc.mesh, spec, InsideTest::Auto, interrupter);
+    MeshView mesh_i = inc.mesh;
+    mesh_i.validated = true;  // by validate_medium_source, in the plan
+    SolidGrid g = voxelize_on(mesh_i, spec, InsideTest::Auto, interrupter);
     if (!g.closed)
       throw InvalidArgument("inclusion " + std::to_string(i) +
                             ": the mesh is not closed (some edge is not shared by exactly two triangles); an "

@@ -30,8 +30,9 @@ int density_channels(const MediumSource& source);
 //      per-vertex values inward (carry_vertex_field, 1 outside mask); None is 1 everywhere;
 //   2. clamped to >= 0 and multiplied by strength;
 //   3. each inclusion, voxelized on spec, sets ratio (per channel) in its solid voxels of mask.
-// mesh: the bake's (deformed, world) mesh, validated. Throws InvalidArgument for an open inclusion
-// or one without triangles, naming it, and Cancelled.
+// mesh: the bake's (deformed, world) mesh; mesh and source passed validate_medium_source (the bake
+// plan's check: inclusion meshes are not validated again). Throws InvalidArgument for an open
+// inclusion, naming it, and Cancelled.
 std::vector<float> evaluate_density(const MeshView& mesh, const MediumSource& source, const GridSpec& spec,
                                     const std::uint8_t* mask, Interrupter* interrupter = nullptr);
 
