@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import _native_dir, old_bake, read_ply
+from conftest import ROOT, _native_dir, old_bake, read_ply
 
 GPU_OFF = os.environ.get("LUCENT_GPU") in ("off", "0")
 pytestmark = pytest.mark.skipif(GPU_OFF, reason="LUCENT_GPU=off")
@@ -182,3 +182,29 @@ def test_gpu_bake_can_be_cancelled(ln, mesh_dir):
     # the worker is usable afterwards
     r = old_bake(ln, v, t, [{"type": "SUN"}], resolution=16, backend="gpu")
     assert np.asarray(r["radiance"]).max() > 0
+
+
+def test_medium_source_and_inclusion_match_cpu(ln):
+    """A REST_FIELD source and an inclusion, evaluated by the engine on the CPU from the GPU's mask:
+    the GPU bake gives the CPU's density voxel for voxel and its radiance within tolerance."""
+    sys.path.insert(0, os.path.join(ROOT, "bench"))
+    import media_drift  # (bar_mesh, bend)
+    rest, t = media_drift.bar_mesh(L=1.0, w=0.1, n=20)
+    v = media_drift.bend(rest.astype(np.float64), np.radians(60)).astype(np.float32)
+    lo, hi = rest.min(0) - 0.02, rest.max(0) + 0.02
+    data = np.random.default_rng(5).uniform(0.2, 3.0, (10, 5, 5)).astype(np.float32)
+    M = np.diag(list((hi - lo) / (np.array(data.shape) - 1)) + [1.0])
+    M[:3, 3] = lo
+    vi, ti = media_drift.bar_mesh(L=0.2, w=0.05, n=2)
+    vi = (vi - vi.mean(0) + v[np.argmin(np.abs(v[:, 0] - np.median(v[:, 0])))]).astype(np.float32)
+    src = ln.MediumSource(kind="REST_FIELD", rest_vertices=rest.astype(np.float32), data=data, index_to_world=M,
+                          inclusions=[(vi, ti, (0.5, 2.0, 3.0))])
+    light = ln.Light(type="SUN", direction=(0.3, -0.2, -1.0), strength=2.0)
+    out = {}
+    for b in ("CPU", "GPU"):
+        params = ln.BakeParams(resolution=32, backend=b, return_volume=True)
+        out[b] = ln.bake(v, t, [light], [ln.Medium(sigma_t=(30.0, 40.0, 60.0), albedo=0.9)], params, medium=src)
+    np.testing.assert_array_equal(out["GPU"]["density"], out["CPU"]["density"])
+    assert np.asarray(out["CPU"]["radiance"]).max() > 0
+    assert rel_max(out["GPU"]["paths"], out["CPU"]["paths"], floor=1.0) <= 1e-5
+    assert rel_max(out["GPU"]["radiance"], out["CPU"]["radiance"], floor=1e-6) <= 5e-5
