@@ -1,5 +1,6 @@
-# Lucent native engine: a core static library (no Python), optional I/O and GPU libraries, the
-# pybind11 module lucent_native, and one GoogleTest binary.
+# Lucent native engine: a core static library (no Python), I/O and GPU libraries, the engine library
+# that picks a backend, the pybind11 module lucent_native, and one GoogleTest binary with its own
+# main (tests/native/test_main.cpp: floating-point traps under LUCENT_FPE_TESTS).
 cmake_minimum_required(VERSION 3.18)
 project(lucent_native LANGUAGES C CXX)
 
