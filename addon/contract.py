@@ -22,7 +22,7 @@ LIMITS = {
     'cutoff': (0.0, math.inf),
     'channels': (1, 3),
     # The engine's enums by name (ln.Model, ln.Backend). More models may join (a diffusion model).
-    'model': ('PAPER', 'CALIBRATED'),
+    'model': ('PAPER', 'CALIBRATED', 'DIFFUSION'),
     'backend': ('CPU', 'GPU'),
     'threads': (0, None),
     'memory_budget': (1, None),

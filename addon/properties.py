@@ -89,7 +89,9 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     model: EnumProperty(
         name="Model", description="Radiance model of the engine",
         items=[('paper', "Paper", "Ozawa et al. 2016 Eqs. 1-3 as published"),
-               ('calibrated', "Calibrated", "Edge cost and normalization fitted to Cycles (docs/model.md)")],
+               ('calibrated', "Calibrated", "Edge cost and normalization fitted to Cycles (docs/model.md)"),
+               ('diffusion', "Diffusion", "Steady diffusion with the partial-current boundary, solved by multigrid: "
+                                          "light spreads sideways and leaks out at the surface (docs/model.md)")],
         default=D.model.lower(), update=_mark_custom)
     playback_draft: BoolProperty(
         name="Draft During Playback", description="While the animation plays, the live preview bakes with the "

@@ -19,6 +19,7 @@ class Cancelled(RuntimeError):
 class Model:
     PAPER: ClassVar["Model"]
     CALIBRATED: ClassVar["Model"]
+    DIFFUSION: ClassVar["Model"]
     name: str
     value: int
     def __init__(self, value: int) -> None: ...
