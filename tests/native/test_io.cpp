@@ -2,11 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <openvdb/openvdb.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <vector>
@@ -82,6 +84,45 @@ TEST(Io, ExrRoundTripFlipsRowsToBlenderOrder) {
   }
   std::remove(path.c_str());
   EXPECT_THROW(io::write_exr("/nonexistent-dir/x.exr", w, h, rgba.data()), IoError);
+}
+
+TEST(Io, HalfExrRoundTripIsCompressedAndWithinHalfPrecision) {
+  const int w = 40, h = 24;
+  std::vector<float> rgba(static_cast<std::size_t>(w) * h * 4);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 4; ++c) rgba[(std::size_t(y) * w + x) * 4 + c] = c == 3 ? 1.f : 0.01f * x + 0.5f * y + c;
+  rgba[0] = 1e6f;  // beyond half's range: clamped, never Inf
+  for (auto comp : {io::ExrCompression::Zip, io::ExrCompression::Piz}) {
+    std::string path = temp_path("half.exr");
+    io::write_exr_half(path, w, h, rgba.data(), comp);
+    Imf::InputFile in(path.c_str());
+    EXPECT_EQ(in.header().compression(), comp == io::ExrCompression::Zip ? Imf::ZIP_COMPRESSION : Imf::PIZ_COMPRESSION);
+    EXPECT_EQ(in.header().channels().findChannel("G")->type, Imf::HALF);
+    std::vector<float> back(rgba.size());
+    Imf::FrameBuffer fb;
+    const char* names[4] = {"R", "G", "B", "A"};
+    for (int c = 0; c < 4; ++c)
+      fb.insert(names[c], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(back.data() + c), 4 * sizeof(float),
+                                     4 * sizeof(float) * w));
+    in.setFrameBuffer(fb);
+    in.readPixels(0, h - 1);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        for (int c = 0; c < 4; ++c) {
+          if (x == 0 && y == h - 1 && c == 0) continue;  // the clamped texel, checked below
+          // EXR row 0 is the top, which is Blender's last row; half keeps 11 significant bits.
+          const float want = rgba[(std::size_t(h - 1 - y) * w + x) * 4 + c];
+          ASSERT_NEAR(back[(std::size_t(y) * w + x) * 4 + c], want, std::fabs(want) * 1e-3f + 1e-6f);
+        }
+    EXPECT_FLOAT_EQ(back[(std::size_t(h - 1) * w) * 4], 65504.f);
+    // Compressed: well under the raw 8 bytes per texel.
+    EXPECT_LT(std::filesystem::file_size(path), std::uintmax_t(w) * h * 8);
+    std::remove(path.c_str());
+  }
+  std::vector<float> nan(16, 0.f);
+  nan[5] = std::nanf("");
+  EXPECT_THROW(io::write_exr_half(temp_path("nan.exr"), 2, 2, nan.data()), InvalidArgument);
 }
 
 }  // namespace

@@ -46,4 +46,12 @@ VdbDense read_vdb_grid(const std::string& path, const std::string& name = "",
 // Writes a width x height RGBA float32 image (row 0 at the bottom, as Blender stores pixels).
 void write_exr(const std::string& path, int width, int height, const float* rgba);
 
+// A compressed half-float RGBA image, for texture atlases that Blender reads back (issue 10: the
+// per-frame radiance atlas of a baked sequence). Same row order as write_exr (row 0 at the bottom).
+// Values are finite (else InvalidArgument) and clamped to half's range, +-65504, which is far above
+// any radiance of an emission shader of strength 1. ZIP suits smooth fields; PIZ suits noisy ones.
+enum class ExrCompression { None, Zip, Piz };
+void write_exr_half(const std::string& path, int width, int height, const float* rgba,
+                    ExrCompression compression = ExrCompression::Zip);
+
 }  // namespace lucent::io
