@@ -31,6 +31,8 @@ use_sequence() turns the image into an OpenEXR image sequence, which Blender pla
 without the add-on.
 """
 
+import time
+
 import bpy
 import numpy as np
 
@@ -216,6 +218,44 @@ def ensure_aov(view_layer):
     aov.name = AOV
     aov.type = 'COLOR'
     return aov
+
+
+# ---------------------------------------------------------------------------------------------
+# One frame's write-back: every object's grid into the scene atlas
+
+def write_grids(entries, pad, pack, unit_scale=1.0, frame=None, exr_path=None, write_exr=None, image=None):
+    """Writes one frame's grids and returns the time each step took (ms).
+
+    entries: [{'object', 'volume' (nx,ny,nz[,C]) radiance, 'mask' (nx,ny,nz) medium flags,
+    'origin' (3,) metres, 'voxel_size' metres}]; pad(volume, mask) and pack(volume) -> (rgba,
+    layout) are the engine's (lucent_native.pad_grid / pack_slices, through the bridge).
+    frame: key the placement there (a sequence). exr_path with write_exr(path, rgba): write the
+    atlas to that file (a sequence's frame); otherwise upload it to the in-memory image."""
+    times = {}
+    t = time.perf_counter()
+    blocks, layouts = [], []
+    for e in entries:
+        atlas, layout = pack(pad(e['volume'], e['mask']))
+        blocks.append(atlas)
+        layouts.append(layout)
+    times['pad_pack_ms'] = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    rgba, offsets, size = compose(blocks)
+    times['compose_ms'] = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    if exr_path is not None:
+        write_exr(exr_path, rgba)
+        times['exr_ms'] = (time.perf_counter() - t) * 1e3
+    else:
+        upload(rgba, image)
+        times['upload_ms'] = (time.perf_counter() - t) * 1e3
+    t = time.perf_counter()
+    for e, layout, off in zip(entries, layouts, offsets):
+        dims = np.shape(e['volume'])[:3]
+        set_placement(e['object'], placement(e['origin'], e['voxel_size'], dims, layout, off, size, unit_scale),
+                      frame)
+    times['placement_ms'] = (time.perf_counter() - t) * 1e3
+    return times
 
 
 # ---------------------------------------------------------------------------------------------

@@ -195,9 +195,6 @@ def test_linked_duplicates_show_their_own_grids(scene, engine):
     render their own values."""
     from lucent import volume_texture as vt
     vals = [(0.2, 0.6, 0.1), (0.9, 0.3, 0.5)]
-    blocks, layouts = zip(*(pack(_constant_grid(v)) for v in vals))
-    image, offsets, size = vt.compose(blocks)
-    vt.upload(image)
     m = _grid_material('shared')
     a = _xz_plane(0.2, 0.0, m)
     a.location.x = -0.15
@@ -206,9 +203,12 @@ def test_linked_duplicates_show_their_own_grids(scene, engine):
     b.location = (0.15, 0.0, 0.0)
     b.rotation_euler = a.rotation_euler
     assert b.data == a.data and b.active_material == a.active_material
-    for ob, layout, off in zip((a, b), layouts, offsets):
-        origin = np.array(ob.location) - 0.2
-        vt.set_placement(ob, vt.placement(origin, 0.1, (4, 4, 4), layout, off, size))
+    # One frame's write-back (padding is the identity here: the grids are constant).
+    entries = [{'object': ob, 'volume': _constant_grid(v), 'mask': np.ones((4, 4, 4), bool),
+                'origin': np.array(ob.location) - 0.2, 'voxel_size': 0.1} for ob, v in zip((a, b), vals)]
+    times = vt.write_grids(entries, pad=lambda v, mask: v, pack=pack)
+    assert set(times) == {'pad_pack_ms', 'compose_ms', 'upload_ms', 'placement_ms'}
+    assert a[vt.PROP_UV0][:] != b[vt.PROP_UV0][:]  # two blocks of one image
     _camera(scene, (0.0, -2.0, 0.0), (math.radians(90), 0, 0), 0.5)
     _setup_render(scene, engine)
     px = _render(scene, 'dups')
@@ -217,6 +217,16 @@ def test_linked_duplicates_show_their_own_grids(scene, engine):
     right = px[12:20][:, (c > 0.08) & (c < 0.22)].reshape(-1, 3).mean(0)
     print(f'RESULT {engine} duplicates left {left} right {right}')
     assert np.allclose(left, vals[0], atol=2e-3) and np.allclose(right, vals[1], atol=2e-3)
+
+
+def test_pack_blocks_never_overlap():
+    from lucent import volume_texture as vt
+    sizes = [(66, 66), (130, 40), (10, 200), (66, 66), (1, 1)]
+    offsets, (w, h) = vt.pack_blocks(sizes)
+    cover = np.zeros((h, w), int)
+    for (x0, y0), (bw, bh) in zip(offsets, sizes):
+        cover[y0:y0 + bh, x0:x0 + bw] += 1
+    assert cover.max() == 1 and cover.sum() == sum(bw * bh for bw, bh in sizes)
 
 
 def test_object_without_a_grid_shows_no_emission(scene):
