@@ -223,6 +223,14 @@ def ensure_aov(view_layer):
 # ---------------------------------------------------------------------------------------------
 # One frame's write-back: every object's grid into the scene atlas
 
+def grid_entry(ob, result):
+    """The write_grids entry of one engine result (a bake with return_volume): the radiance
+    volume, the medium mask (solid | surface, as the engine sampled it) and the grid's placement."""
+    g = result['grid']
+    return {'object': ob, 'volume': result['volume'], 'mask': np.logical_or(g.solid, g.surface),
+            'origin': np.asarray(g.origin, np.float64), 'voxel_size': float(g.voxel_size)}
+
+
 def write_grids(entries, pad, pack, unit_scale=1.0, frame=None, exr_path=None, write_exr=None, image=None):
     """Writes one frame's grids and returns the time each step took (ms).
 

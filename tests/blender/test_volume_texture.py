@@ -9,29 +9,11 @@ import tempfile
 
 import numpy as np
 import pytest
+from _grid_reference import pack
 
 bpy = pytest.importorskip("bpy")
 
 RES = 32
-
-
-def pack(grid, border=1, columns=None):
-    """The z-slice atlas of native/include/lucent/slice_atlas.h, written here from its documented
-    mapping (texel x = col*tw + border + i, y = row*th + border + j; borders repeat the edge)."""
-    nx, ny, nz, _ = grid.shape
-    columns = columns or int(math.ceil(math.sqrt(nz)))
-    rows = -(-nz // columns)
-    tw, th = nx + 2 * border, ny + 2 * border
-    out = np.zeros((rows * th, columns * tw, 4), np.float32)
-    out[..., 3] = 1.0
-    ii = np.clip(np.arange(tw) - border, 0, nx - 1)
-    jj = np.clip(np.arange(th) - border, 0, ny - 1)
-    for k in range(nz):
-        col, row = k % columns, k // columns
-        tile = grid[:, :, k, :3][np.ix_(ii, jj)]  # (tw, th, 3), x first
-        out[row * th:(row + 1) * th, col * tw:(col + 1) * tw, :3] = tile.transpose(1, 0, 2)
-    layout = {'border': border, 'tile_width': tw, 'tile_height': th, 'columns': columns}
-    return out, layout
 
 
 def ramp_grid(dims, voxel):
