@@ -56,6 +56,30 @@ def native():
     return _load()
 
 
+def has_grid_texture():
+    """True when the engine has the grid-texture functions (pad_grid, pack_slices, write_exr_half)."""
+    m = _load()
+    return all(hasattr(m, f) for f in ('pad_grid', 'pack_slices', 'write_exr_half'))
+
+
+def pad_grid(volume, mask, rings=1):
+    """The radiance volume padded outward from the medium mask (ln.pad_grid)."""
+    return _load().pad_grid(volume, mask, rings)
+
+
+def pack_slices(volume):
+    """(rgba (H, W, 4) float32, layout dict): the z-slice atlas of a volume (ln.pack_slices)."""
+    return _load().pack_slices(volume)
+
+
+def write_exr_half(path, rgba):
+    """A half-float, ZIP-compressed OpenEXR file of an (H, W, 4) image (ln.write_exr_half)."""
+    try:
+        _load().write_exr_half(path, rgba, 'zip')
+    except (OSError, ValueError) as e:
+        raise BridgeError(str(e)) from e
+
+
 def params(settings):
     """ln.BakeParams of a contract.BakeSettings (field for field)."""
     m = _load()

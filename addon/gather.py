@@ -38,7 +38,9 @@ DEFORM_MODIFIERS = {
     'UV_PROJECT', 'UV_WARP', 'NORMAL_EDIT', 'WEIGHTED_NORMAL', 'DATA_TRANSFER',
 }
 
-PREVIEW_GROUP = 'Lucent Preview'
+# The preview groups (writeback.GROUP per vertex, volume_texture.GROUP per pixel): the medium is
+# found through them. Named here so that gather does not import the write-back side.
+PREVIEW_GROUPS = ('Lucent Preview', 'Lucent Preview Grid')
 
 
 class GatherError(ValueError):
@@ -152,8 +154,8 @@ def find_subsurface_node(material):
                 return 'PRINCIPLED', n
             if n.bl_idname == 'ShaderNodeSubsurfaceScattering':
                 return 'SSS', n
-            if n.bl_idname in ('ShaderNodeMixShader', 'ShaderNodeAddShader') or (
-                    n.bl_idname == 'ShaderNodeGroup' and n.node_tree is not None and n.node_tree.name == PREVIEW_GROUP):
+            ours = n.bl_idname == 'ShaderNodeGroup' and n.node_tree is not None and n.node_tree.name in PREVIEW_GROUPS
+            if n.bl_idname in ('ShaderNodeMixShader', 'ShaderNodeAddShader') or ours:
                 stack.extend(s for s in reversed(n.inputs) if s.type == 'SHADER')
     return None, None
 
@@ -312,12 +314,14 @@ def _medium(job, ob, depsgraph, settings, version):
 
 
 def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None, for_render=False,
-                  known_hash=None, hash_only=False):
+                  known_hash=None, hash_only=False, per_pixel=False):
     """Everything one bake of ob needs, as a contract.BakeJob. settings: ob's BakeSettings
     (default: bake_settings(scene, ob)). lights: the scene's light dicts (gathered once per frame by the caller, or
     here). known_hash: the input hash of the result ob already holds; if the inputs still hash to
     it, the job comes back unchanged=True with no points and no medium (the costly parts are
     skipped); hash_only does the same whatever the hash (cache playback needs only the key).
+    per_pixel: the result is shown from the radiance grid (volume_texture.py), so the points are the
+    evaluated vertices whatever the modifiers do to the topology: nothing maps back to the original mesh.
     Raises GatherError when there is nothing to bake or a medium source cannot be used."""
     if ob.type != 'MESH':
         raise GatherError(f"'{ob.name}' is not a mesh")
@@ -350,7 +354,7 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         _medium(job, ob, depsgraph, settings, version)
     except media.MediaError as e:
         raise GatherError(str(e)) from e
-    if job.mapping == 'evaluated':
+    if job.mapping == 'evaluated' or per_pixel:
         job.points = verts
     else:
         points = deform_only_points(ob, depsgraph, scale)

@@ -152,7 +152,7 @@ def live_preview_changed(scene, on):
     if on:
         scene.render.use_lock_interface = True
         for ob in gather.enabled_objects(scene):
-            writeback.preview_enable(ob, scene.lucent.intensity)
+            writeback.preview_enable(ob, scene.lucent.intensity, pipeline.preview_surface(scene))
         state.hashes.clear()
     else:
         for ob in gather.enabled_objects(scene):

@@ -166,7 +166,7 @@ class LUCENT_OT_preview_enable(bpy.types.Operator):
             self.report({'WARNING'}, "Lucent: no mesh object")
             return {'CANCELLED'}
         for ob in obs:
-            writeback.preview_enable(ob, context.scene.lucent.intensity)
+            writeback.preview_enable(ob, context.scene.lucent.intensity, pipeline.preview_surface(context.scene))
         return {'FINISHED'}
 
 

@@ -75,6 +75,7 @@ class LUCENT_PT_scene(bpy.types.Panel):
         col.prop(s, "connectivity")
         layout.prop(s, "model")
         layout.prop(s, "intensity")
+        layout.prop(s, "surface")
         layout.prop(s, "debounce")
         row = layout.row(align=True)
         row.operator("lucent.bake_frame", icon='RENDER_STILL')

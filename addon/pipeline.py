@@ -8,12 +8,14 @@ radiance through write_back() without running the engine.
 
   gather_frame  bpy: the scene's lights once, then one contract.BakeJob per object (gather.py)
   run_engine    no bpy: one bridge.bake per job (one ln.bake call each), errors kept per object
-  write_back    bpy: the radiance onto each object's mesh (writeback.py), only once all baked
+  write_back    bpy: the radiance into the scene's grid atlas and each object's placement (surface
+                'PIXEL', volume_texture.py) or onto each object's mesh (surface 'VERTEX',
+                writeback.py), only once all baked
 """
 
 import time
 
-from . import bridge, contract, gather, writeback
+from . import bridge, contract, gather, volume_texture, writeback
 
 
 class FrameResult:
@@ -30,6 +32,7 @@ class FrameResult:
         self.jobs = {}        # object name -> the contract.BakeJob it baked
         self.errors = {}      # object name -> why it failed
         self.changed = 0      # jobs that were not unchanged (sent to the engine or reused)
+        self.texture_ms = {}  # per pixel: volume_texture.write_grids' times of the write-back
 
     @property
     def baked(self):
@@ -68,7 +71,9 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
     t0 = time.perf_counter()
     fr = FrameResult()
     objects = gather.enabled_objects(scene) if objects is None else list(objects)
-    shared = shared_mesh_owners(objects) if writing else {}
+    # Per pixel, each object's grid goes to its own properties: linked duplicates bake apart.
+    pixel = per_pixel(scene)
+    shared = shared_mesh_owners(objects) if writing and not pixel else {}
     lights, notes = gather.scene_lights(scene, depsgraph, for_render)
     fr.messages.extend(notes)
     jobs = []
@@ -86,8 +91,11 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
             continue
         try:
             s = settings[ob.name] if settings is not None else gather.bake_settings(scene, ob, prefs, overrides)
+            if pixel and not s.return_volume:
+                s = s.replace(return_volume=True)
             job = gather.gather_object(ob, scene, depsgraph, lights=lights, settings=s, for_render=for_render,
-                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only)
+                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only,
+                                       per_pixel=pixel)
         except (gather.GatherError, contract.ContractError) as e:
             fr.fail(ob.name, str(e))
             continue
@@ -136,14 +144,50 @@ def run_engine(jobs, fr, progress=None, reuse=None, on_result=None, baker=None):
     return fr
 
 
+def per_pixel(scene):
+    """The preview samples the radiance grid per pixel (Scene.lucent.surface 'PIXEL') and the
+    engine has the functions that make its texture."""
+    return scene.lucent.surface == 'PIXEL' and bridge.has_grid_texture()
+
+
+def _write_grids(scene, fr, grids, frame, exr_path):
+    fr.texture_ms = volume_texture.write_grids(
+        grids, bridge.pad_grid, bridge.pack_slices, unit_scale=gather.unit_scale(scene), frame=frame,
+        exr_path=exr_path, write_exr=bridge.write_exr_half, keep=exr_path is None)
+
+
+def write_grid_frame(scene, fr, frame, exr_path):
+    """A sequence frame per pixel: every result's grid into one OpenEXR atlas (exr_path) and the
+    placement keyed at frame; meshes are not touched."""
+    grids = [volume_texture.grid_entry(scene.objects[name], res) for name, res in fr.results.items()
+             if 'volume' in res and name in scene.objects]
+    if grids:
+        _write_grids(scene, fr, grids, frame, exr_path)
+    return len(grids)
+
+
+def preview_surface(scene):
+    """The surface the preview shows: 'PIXEL' where per_pixel(scene), else 'VERTEX'."""
+    return 'PIXEL' if per_pixel(scene) else 'VERTEX'
+
+
 def write_back(scene, fr):
-    """Writes every result's radiance onto its object's mesh; an object whose vertex count changed
-    since gathering is reported, not written. Engine results also set the object's status line
-    (cache playback passes results without 'times' and leaves it)."""
+    """Writes every result: per pixel (results with a 'volume') into the scene's grid atlas and
+    the object's placement properties, else the radiance onto the object's mesh, where an object
+    whose vertex count changed since gathering is reported, not written. Engine results also set
+    the object's status line (cache playback passes results without 'times' and leaves it)."""
     t0 = time.perf_counter()
+    grids = []
     for name, res in fr.results.items():
         ob = scene.objects.get(name)
         if ob is None:
+            continue
+        if 'volume' in res and per_pixel(scene):
+            grids.append(volume_texture.grid_entry(ob, res))
+            fr.status[name] = 'baked'
+            if 'times' in res:
+                ob.lucent.last_message = (f"baked a {'x'.join(str(n) for n in res['volume'].shape[:3])} grid in "
+                                          f"{res['times'].get('total_ms', 0):.0f} ms")
             continue
         try:
             writeback.write_radiance(ob.data, res['radiance'])
@@ -154,6 +198,8 @@ def write_back(scene, fr):
         if 'times' in res:
             ob.lucent.last_message = (f"baked {res['radiance'].shape[0]} points in "
                                       f"{res['times'].get('total_ms', 0):.0f} ms")
+    if grids:
+        _write_grids(scene, fr, grids, None, None)
     fr.addon_ms = fr.gather_ms + 1000.0 * (time.perf_counter() - t0)
     return fr
 

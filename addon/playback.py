@@ -115,8 +115,9 @@ def lucent_cache_playback(scene, depsgraph=None):
 
     Runs after the depsgraph is evaluated for the frame, so the key is computed from the same
     evaluated inputs the bake hashed: a stale entry (edited mesh, light or settings) is not used.
-    Nothing is recomputed; objects whose cache misses are left to the live preview."""
-    if _state["busy"] or not playback_enabled(scene):
+    Nothing is recomputed; objects whose cache misses are left to the live preview. Per pixel the
+    baked grid plays as an image sequence by itself (volume_texture.use_sequence): nothing to write."""
+    if _state["busy"] or not playback_enabled(scene) or pipeline.per_pixel(scene):
         return
     try:
         root = scene_cache_dir(scene, bpy.context)

@@ -99,6 +99,14 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     intensity: FloatProperty(
         name="Preview Intensity", description="Multiplier of the baked radiance in the preview shader",
         default=1.0, min=0.0, soft_max=10.0)
+    surface: EnumProperty(
+        name="Surface", description="How the preview shows the radiance on the surface",
+        items=[('PIXEL', "Per Pixel", "Sample the radiance grid at every shading point (a texture of z-slices "
+                                      "read by the preview node group): independent of the mesh's vertices and "
+                                      "modifiers, and playable without the add-on after Bake Sequence"),
+               ('VERTEX', "Per Vertex", "Write the radiance as a point attribute of the mesh (lucent_radiance) "
+                                        "and interpolate it between vertices")],
+        default='PIXEL')
     debounce: FloatProperty(
         name="Debounce", description="Seconds to wait after an edit before the live preview rebakes",
         default=0.2, min=0.0, max=5.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE')

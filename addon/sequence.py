@@ -17,7 +17,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
-from . import bridge, cache, contract, export, gather, pipeline, playback, preferences
+from . import bridge, cache, contract, export, gather, pipeline, playback, preferences, volume_texture, writeback
 
 
 class JobError(Exception):
@@ -154,6 +154,7 @@ class SequenceJob:
         self.reuse = reuse
         self.baker = baker
         self.write_current = write_current
+        self.pixel = pipeline.per_pixel(self.scene)  # the surface per pixel: an atlas per frame
         self.index = 0
         self.cancel_requested = False
         self.frame_fraction = 0.0  # progress inside the current frame, from the engine's callback
@@ -186,7 +187,7 @@ class SequenceJob:
         for o in obs:
             owners.setdefault(o.data.name, []).append(o.name)
         for mesh, names in owners.items():
-            if len(names) > 1:
+            if len(names) > 1 and not self.pixel:
                 # Each object gets its own cache entry; the shared mesh can show only one of them.
                 self.warnings.append(f"objects {', '.join(names)} share the mesh '{mesh}': each is cached, but "
                                      f"playback shows '{names[-1]}' on all (make them single user)")
@@ -270,7 +271,7 @@ class SequenceJob:
         written = []
 
         def reuse(job):
-            if not self.reuse or self.vdb or self.exr:
+            if not self.reuse or self.vdb or self.exr or self.pixel:  # per pixel: every frame's atlas is whole
                 return False
             _, status = cache.lookup(self.cache_root, job.object, frame, key=playback.cache_key(job),
                                      num_points=job.num_points)
@@ -330,6 +331,14 @@ class SequenceJob:
                 except OSError:
                     pass
             raise
+        if self.pixel:
+            t = time.perf_counter()
+            try:
+                os.makedirs(os.path.dirname(self.grid_file(frame)), exist_ok=True)
+                pipeline.write_grid_frame(self.scene, fr, frame, self.grid_file(frame))
+            except (OSError, bridge.BridgeError) as e:
+                raise JobError(EXIT_UNWRITABLE, f"frame {frame}: the grid texture: {e}") from None
+            add("grid_texture_ms", (time.perf_counter() - t) * 1e3)
         add("gather_ms", fr.gather_ms)
         add("medium_source_ms", fr.medium_source_ms)
         for note in fr.messages:
@@ -377,9 +386,34 @@ class SequenceJob:
         self.cancel_requested = True
         self._restore()
 
+    def grid_file(self, frame):
+        """The frame's radiance atlas (surface per pixel): an OpenEXR image sequence in the cache."""
+        return os.path.join(self.cache_root, "grid", f"radiance_{frame:04d}.exr")
+
+    def _show_grid_sequence(self):
+        """The preview reads the baked atlas as an image sequence, so any Blender (with the add-on
+        or without it) plays and renders every frame; the placement is keyed on the objects."""
+        done = sorted(r["frame"] for r in self.records)
+        first = done[0]
+        if done != list(range(first, first + len(done))):
+            self.warnings.append("the baked frames are not contiguous: the grid sequence plays from "
+                                 f"{first} and frames without a file show nothing")
+        path = self.grid_file(first)
+        if bpy.data.filepath:
+            try:
+                path = bpy.path.relpath(path)
+            except ValueError:  # another drive
+                pass
+        volume_texture.use_sequence(path, first, done[-1] - first + 1)
+        for ob in self.objects:
+            writeback.preview_enable(ob, self.scene.lucent.intensity, "PIXEL")
+
     def finish(self):
         """Restores the frame and shows the cached result of the current frame."""
         self._restore()
+        if self.pixel and self.records:
+            self._show_grid_sequence()
+            return
         if self.write_current:
             try:
                 dg = self.context.evaluated_depsgraph_get()

@@ -231,24 +231,43 @@ def grid_entry(ob, result):
             'origin': np.asarray(g.origin, np.float64), 'voxel_size': float(g.voxel_size)}
 
 
-def write_grids(entries, pad, pack, unit_scale=1.0, frame=None, exr_path=None, write_exr=None, image=None):
+# The live preview rebakes only the objects that changed; the others keep their blocks in the
+# scene atlas. {object name: (object, packed block, layout, dims, origin metres, voxel metres)}.
+_kept = {}
+
+
+def forget_grids():
+    """Drops the kept blocks (a new file, the preview switched off)."""
+    _kept.clear()
+
+
+def write_grids(entries, pad, pack, unit_scale=1.0, frame=None, exr_path=None, write_exr=None, image=None,
+                keep=True):
     """Writes one frame's grids and returns the time each step took (ms).
 
     entries: [{'object', 'volume' (nx,ny,nz[,C]) radiance, 'mask' (nx,ny,nz) medium flags,
     'origin' (3,) metres, 'voxel_size' metres}]; pad(volume, mask) and pack(volume) -> (rgba,
     layout) are the engine's (lucent_native.pad_grid / pack_slices, through the bridge).
     frame: key the placement there (a sequence). exr_path with write_exr(path, rgba): write the
-    atlas to that file (a sequence's frame); otherwise upload it to the in-memory image."""
+    atlas to that file (a sequence's frame); otherwise upload it to the in-memory image.
+    keep: the atlas also holds the blocks of earlier calls for objects not in entries (the live
+    preview); keep=False writes entries alone (a sequence frame holds every object it baked)."""
     times = {}
     t = time.perf_counter()
-    blocks, layouts = [], []
+    fresh = {}
     for e in entries:
         atlas, layout = pack(pad(e['volume'], e['mask']))
-        blocks.append(atlas)
-        layouts.append(layout)
+        ob = e['object']
+        fresh[ob.name] = (ob, atlas, layout, tuple(np.shape(e['volume'])[:3]), e['origin'], e['voxel_size'])
     times['pad_pack_ms'] = (time.perf_counter() - t) * 1e3
+    if keep:
+        for name in [n for n, v in _kept.items() if n not in fresh and not _alive(v[0])]:
+            del _kept[name]
+        _kept.update(fresh)
+        fresh = dict(_kept)
+    items = list(fresh.values())
     t = time.perf_counter()
-    rgba, offsets, size = compose(blocks)
+    rgba, offsets, size = compose([it[1] for it in items])
     times['compose_ms'] = (time.perf_counter() - t) * 1e3
     t = time.perf_counter()
     if exr_path is not None:
@@ -258,12 +277,17 @@ def write_grids(entries, pad, pack, unit_scale=1.0, frame=None, exr_path=None, w
         upload(rgba, image)
         times['upload_ms'] = (time.perf_counter() - t) * 1e3
     t = time.perf_counter()
-    for e, layout, off in zip(entries, layouts, offsets):
-        dims = np.shape(e['volume'])[:3]
-        set_placement(e['object'], placement(e['origin'], e['voxel_size'], dims, layout, off, size, unit_scale),
-                      frame)
+    for (ob, _, layout, dims, origin, voxel), off in zip(items, offsets):
+        set_placement(ob, placement(origin, voxel, dims, layout, off, size, unit_scale), frame)
     times['placement_ms'] = (time.perf_counter() - t) * 1e3
     return times
+
+
+def _alive(ob):
+    try:
+        return ob.name in bpy.data.objects
+    except ReferenceError:  # the object was removed
+        return False
 
 
 # ---------------------------------------------------------------------------------------------

@@ -4,12 +4,15 @@
     linear, in the units of an Emission shader of strength 1. Called only after every object of
     the frame baked, so a failed or cancelled bake writes nothing.
   * preview_enable / preview_disable: put a 'Lucent Preview' group node between the active output's
-    Surface and whatever fed it, adding the attribute as emission. Disabling reconnects the original
-    link and removes the node: the material is left as it was.
+    Surface and whatever fed it, adding Lucent's light as emission: per pixel from the radiance grid
+    (surface 'PIXEL', volume_texture.py's group) or from the attribute (surface 'VERTEX'). Disabling
+    reconnects the original link and removes the node: the material is left as it was.
 """
 
 import bpy
 import numpy as np
+
+from . import volume_texture
 
 ATTRIBUTE = 'lucent_radiance'
 GROUP = 'Lucent Preview'
@@ -117,23 +120,32 @@ def material_has_preview(material):
     return bool(material and material.node_tree and material.node_tree.nodes.get(NODE_NAME))
 
 
-def preview_enable_material(material, strength=1.0):
-    """Insert the group into one material (idempotent). Returns True if it changed the material."""
+def _group(surface):
+    return volume_texture.preview_group() if surface == 'PIXEL' else preview_group()
+
+
+def preview_enable_material(material, strength=1.0, surface='VERTEX'):
+    """Insert the group of surface ('PIXEL' or 'VERTEX') into one material (idempotent; switches
+    the group when the surface changed). Returns True if it changed the material."""
     if material is None:
         return False
     if not material.use_nodes:
         material.use_nodes = True
     tree = material.node_tree
     node = tree.nodes.get(NODE_NAME)
+    group = _group(surface)
     if node is not None:
         node.inputs['Strength'].default_value = strength
+        if node.node_tree != group:
+            node.node_tree = group
+            return True
         return False
     out = _output_node(tree)
     if out is None:
         out = tree.nodes.new('ShaderNodeOutputMaterial')
     surface = out.inputs['Surface']
     node = tree.nodes.new('ShaderNodeGroup')
-    node.node_tree = preview_group()
+    node.node_tree = group
     node.name = NODE_NAME
     node.label = NODE_NAME
     node.location = (out.location.x, out.location.y + 200)
@@ -172,8 +184,9 @@ def preview_disable_material(material):
     return True
 
 
-def preview_enable(ob, strength=1.0):
-    """Insert the preview into every material of ob (adds one material if it has none)."""
+def preview_enable(ob, strength=1.0, surface='VERTEX'):
+    """Insert the preview (surface 'PIXEL' or 'VERTEX') into every material of ob (adds one
+    material if it has none). PIXEL also adds the AOV 'lucent' to the view layers of ob's scenes."""
     changed = False
     if not ob.material_slots or all(s.material is None for s in ob.material_slots):
         mat = bpy.data.materials.new(f"{ob.name} Lucent")
@@ -186,7 +199,11 @@ def preview_enable(ob, strength=1.0):
         ob[KEY_ADDED_MATERIAL] = mat.name
         changed = True
     for slot in ob.material_slots:
-        changed |= preview_enable_material(slot.material, strength)
+        changed |= preview_enable_material(slot.material, strength, surface)
+    if surface == 'PIXEL':
+        for scene in ob.users_scene:
+            for view_layer in scene.view_layers:
+                volume_texture.ensure_aov(view_layer)
     return changed
 
 
@@ -213,6 +230,7 @@ def preview_disable(ob):
 
 
 def remove_preview_group():
-    g = bpy.data.node_groups.get(GROUP)
-    if g is not None and g.users == 0:
-        bpy.data.node_groups.remove(g)
+    for name in (GROUP, volume_texture.GROUP):
+        g = bpy.data.node_groups.get(name)
+        if g is not None and g.users == 0:
+            bpy.data.node_groups.remove(g)

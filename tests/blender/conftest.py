@@ -46,6 +46,8 @@ def scene(lucent):
     if hasattr(sc, "lucent"):
         sc.lucent["live_preview"] = False  # raw write: no update callback
         sc.lucent.preset = 'DRAFT'
+        # The tests written for the point attribute keep it; test_pixel_preview.py sets 'PIXEL'.
+        sc.lucent.surface = 'VERTEX'
     handlers.reset()
     yield sc
     if hasattr(sc, "lucent"):

@@ -1,86 +1,68 @@
-"""Issue 10's pixel tests: real bakes shown per pixel through the radiance-grid texture and compared
-in rendered images (never in attribute arrays)."""
+"""Issue 10's pixel tests: scenes baked through the add-on (Bake Frame, Bake Sequence) with the
+surface per pixel, shown through the radiance-grid texture and compared in rendered images
+(never in attribute arrays)."""
 
 import math
 import os
+import subprocess
 import tempfile
 
 import bmesh
 import numpy as np
 import pytest
-from _grid_reference import pack
-from _grid_reference import pad as pad_reference
+import _grid_reference as reference
 
 bpy = pytest.importorskip("bpy")
 
 RES = 64
-_RESULTS = {}
 
 
-def _native_or_reference():
-    """(pad, pack): the engine's bound functions when the module has them, else the references."""
+@pytest.fixture
+def pixel(scene, monkeypatch):
+    """The scene with the surface per pixel. Where the engine module does not have the texture
+    functions yet, the numpy references of their documented contracts stand in for them."""
     from lucent import bridge
-    ln = bridge.native()
-    if hasattr(ln, 'pad_grid') and hasattr(ln, 'pack_slices'):
-        return (lambda v, m: ln.pad_grid(v, m)), (lambda v: ln.pack_slices(v))
-    return pad_reference, pack
+    if not all(hasattr(bridge.native(), f) for f in ('pad_grid', 'pack_slices', 'write_exr_half')):
+        monkeypatch.setattr(bridge, 'has_grid_texture', lambda: True)
+        monkeypatch.setattr(bridge, 'pad_grid', lambda v, m, rings=1: reference.pad(v, m, rings))
+        monkeypatch.setattr(bridge, 'pack_slices', reference.pack)
+        monkeypatch.setattr(bridge, 'write_exr_half', _blender_exr)
+    scene.lucent.surface = 'PIXEL'
+    scene.lucent.preset = 'DRAFT'
+    return scene
 
 
-def _bake_texture(scene, objects):
-    """Bakes each object with the radiance volume and writes the frame's grids as the preview."""
-    from lucent import bridge, gather
-    from lucent import volume_texture as vt
-    dg = bpy.context.evaluated_depsgraph_get()
-    lights, _ = gather.scene_lights(scene, dg)
-    entries = []
-    for ob in objects:
-        settings = gather.bake_settings(scene, ob)
-        job = gather.gather_object(ob, scene, dg, lights=lights, settings=settings)
-        res = bridge.bake(job, settings, return_volume=True)
-        entries.append(vt.grid_entry(ob, res))
-        _RESULTS[ob.name] = res
-    pad, pk = _native_or_reference()
-    vt.write_grids(entries, pad, pk, unit_scale=gather.unit_scale(scene))
-    return entries
+def _blender_exr(path, rgba):
+    img = bpy.data.images.new('exr', rgba.shape[1], rgba.shape[0], float_buffer=True, is_data=True)
+    img.pixels.foreach_set(np.ascontiguousarray(rgba, np.float32).ravel())
+    img.filepath_raw = path
+    img.file_format = 'OPEN_EXR'
+    img.use_half_precision = True
+    img.save()
+    bpy.data.images.remove(img)
 
 
-def _use_vertex_preview(ob):
-    """The per-vertex attribute path, for contrast: the same bake's point radiance as emission."""
+def _black_and_preview(ob, surface='PIXEL'):
+    """Bake first, then this: a black, non-scattering surface + the preview as its only light."""
     from lucent import writeback
-    t = ob.active_material.node_tree
-    if 'Lucent Grid' in t.nodes:
-        t.nodes.remove(t.nodes['Lucent Grid'])
-    t.links.new(t.nodes['Principled BSDF'].outputs['BSDF'], t.nodes['Material Output'].inputs['Surface'])
-    writeback.write_radiance(ob.data, _RESULTS[ob.name]['radiance'])
-    writeback.preview_enable(ob)
+    for slot in ob.material_slots:
+        p = slot.material.node_tree.nodes['Principled BSDF']
+        p.inputs['Subsurface'].default_value = 0.0
+        p.inputs['Specular'].default_value = 0.0
+        p.inputs['Base Color'].default_value = (0, 0, 0, 1)
+    writeback.preview_enable(ob, 1.0, surface)
 
 
-def _use_texture_preview(ob):
-    """Black, non-scattering surface + the grid group as its only light."""
-    from lucent import volume_texture as vt
-    m = ob.active_material
-    t = m.node_tree
-    p = t.nodes['Principled BSDF']
-    p.inputs['Subsurface'].default_value = 0.0
-    p.inputs['Specular'].default_value = 0.0
-    p.inputs['Base Color'].default_value = (0, 0, 0, 1)
-    if 'Lucent Grid' not in t.nodes:
-        node = t.nodes.new('ShaderNodeGroup')
-        node.name = 'Lucent Grid'
-        node.node_tree = vt.preview_group()
-        out = t.nodes['Material Output']
-        t.links.new(p.outputs['BSDF'], node.inputs['Shader'])
-        t.links.new(node.outputs['Shader'], out.inputs['Surface'])
+def _restore_wax(ob):
+    for slot in ob.material_slots:
+        slot.material.node_tree.nodes['Principled BSDF'].inputs['Subsurface'].default_value = 1.0
 
 
-def _render(scene, engine, name):
+def _setup_render(scene, engine):
     w = bpy.data.worlds.get('lucent_black') or bpy.data.worlds.new('lucent_black')
     w.use_nodes = False
     w.color = (0, 0, 0)
     scene.world = w
-    for o in scene.objects:
-        if o.type == 'LIGHT':
-            o.hide_render = True  # only the emission is seen
     scene.render.engine = engine
     scene.render.resolution_x = scene.render.resolution_y = RES
     scene.render.resolution_percentage = 100
@@ -88,38 +70,39 @@ def _render(scene, engine, name):
     scene.view_settings.look = 'None'
     scene.render.image_settings.file_format = 'OPEN_EXR'
     scene.render.image_settings.color_depth = '32'
-    if engine == 'CYCLES':
-        scene.cycles.samples = 8
-        scene.cycles.use_denoising = False
-        scene.cycles.device = 'CPU'
-    else:
-        scene.eevee.taa_render_samples = 4
-    path = os.path.join(tempfile.mkdtemp(prefix='lucent_pixel_'), name + '.exr')
-    scene.render.filepath = path
-    bpy.ops.render.render(write_still=True)
+    scene.cycles.samples = 8
+    scene.cycles.use_denoising = False
+    scene.cycles.device = 'CPU'
+    scene.eevee.taa_render_samples = 4
+
+
+def _read(path):
     img = bpy.data.images.load(path)
-    px = np.array(img.pixels[:], np.float32).reshape(RES, RES, 4)[..., :3]
+    px = np.array(img.pixels[:], np.float32).reshape(img.size[1], img.size[0], 4)[..., :3]
     bpy.data.images.remove(img)
-    for o in scene.objects:
-        if o.type == 'LIGHT':
-            o.hide_render = False
     return px
 
 
-def _candle(scene, cuts):
+def _render(scene, engine, name):
+    _setup_render(scene, engine)
+    lights = [o for o in scene.objects if o.type == 'LIGHT']
+    for o in lights:
+        o.hide_render = True  # only the emission is seen
+    path = os.path.join(tempfile.mkdtemp(prefix='lucent_pixel_'), name + '.exr')
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    for o in lights:
+        o.hide_render = False
+    return _read(path)
+
+
+def _bake(ob):
+    assert bpy.ops.lucent.bake_frame() == {'FINISHED'}, ob.lucent.last_message
+
+
+def _wax(radius=(0.04, 0.03, 0.02)):
     from conftest import translucent_material
-    bpy.ops.mesh.primitive_cylinder_add(vertices=32, radius=0.02, depth=0.1)
-    ob = bpy.context.active_object
-    if cuts:
-        bm = bmesh.new()
-        bm.from_mesh(ob.data)
-        vertical = [e for e in bm.edges if abs(e.verts[0].co.z - e.verts[1].co.z) > 0.05]
-        bmesh.ops.subdivide_edges(bm, edges=vertical, cuts=cuts, use_grid_fill=False)
-        bm.to_mesh(ob.data)
-        bm.free()
-    ob.data.materials.append(translucent_material('wax', radius=(0.04, 0.03, 0.02)))
-    ob.lucent.enabled = True
-    return ob
+    return translucent_material('wax', radius=radius)
 
 
 def _point_light(scene, location, energy):
@@ -149,22 +132,40 @@ def _rel_l1_lit(a, b):
     return float(np.abs(a - b)[lit].mean() / max(b[lit].mean(), 1e-12)), int(lit.sum())
 
 
+def _candle(cuts):
+    bpy.ops.mesh.primitive_cylinder_add(vertices=32, radius=0.02, depth=0.1)
+    ob = bpy.context.active_object
+    if cuts:
+        bm = bmesh.new()
+        bm.from_mesh(ob.data)
+        vertical = [e for e in bm.edges if abs(e.verts[0].co.z - e.verts[1].co.z) > 0.05]
+        bmesh.ops.subdivide_edges(bm, edges=vertical, cuts=cuts, use_grid_fill=False)
+        bm.to_mesh(ob.data)
+        bm.free()
+    ob.data.materials.append(_wax())
+    ob.lucent.enabled = True
+    return ob
+
+
 @pytest.mark.parametrize('engine', ['CYCLES', 'BLENDER_EEVEE'])
-def test_candle_does_not_depend_on_its_loop_cuts(scene, engine):
+def test_candle_does_not_depend_on_its_loop_cuts(pixel, engine):
     """A primitive cylinder (vertices only at its rims) lit by a point light above renders within
     10 % (mean over lit pixels) of the same cylinder with 24 loop cuts."""
-    from conftest import need_engine
-    need_engine()
-    scene.lucent.preset = 'DRAFT'
+    scene = pixel
     _point_light(scene, (0.0, 0.0, 0.09), 2.0)
     _side_camera(scene, 0.14)
     images, vertex = {}, {}
     for cuts in (0, 24):
-        ob = _candle(scene, cuts)
-        _bake_texture(scene, [ob])
-        _use_texture_preview(ob)
+        ob = _candle(cuts)
+        scene.lucent.surface = 'PIXEL'
+        _bake(ob)
+        _black_and_preview(ob, 'PIXEL')
         images[cuts] = _render(scene, engine, f'candle{cuts}')
-        _use_vertex_preview(ob)
+        # The per-vertex path on the same scene, for contrast.
+        _restore_wax(ob)
+        scene.lucent.surface = 'VERTEX'
+        _bake(ob)
+        _black_and_preview(ob, 'VERTEX')
         vertex[cuts] = _render(scene, engine, f'candle{cuts}_vertex')
         bpy.data.objects.remove(ob)
     rel, lit = _rel_l1_lit(images[0], images[24])
@@ -177,3 +178,158 @@ def test_candle_does_not_depend_on_its_loop_cuts(scene, engine):
     assert rel < 0.10
     # The comparison can tell meshes apart: the per-vertex path, which sees only the rims, does not pass it.
     assert rel_vertex > 0.10
+
+
+def _split_edges_modifier(ob):
+    """A Geometry Nodes modifier that splits every edge: each face becomes a piece of its own."""
+    g = bpy.data.node_groups.new('split', 'GeometryNodeTree')
+    g.inputs.new('NodeSocketGeometry', 'Geometry')
+    g.outputs.new('NodeSocketGeometry', 'Geometry')
+    gi, go = g.nodes.new('NodeGroupInput'), g.nodes.new('NodeGroupOutput')
+    split = g.nodes.new('GeometryNodeSplitEdges')
+    g.links.new(gi.outputs[0], split.inputs['Mesh'])
+    g.links.new(split.outputs['Mesh'], go.inputs[0])
+    mod = ob.modifiers.new('split', 'NODES')
+    mod.node_group = g
+    return mod
+
+
+def _sphere(name, location=(0.0, 0.0, 0.0)):
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.04, location=location, segments=24, ring_count=12)
+    ob = bpy.context.active_object
+    ob.name = name
+    ob.data.materials.append(_wax())
+    ob.lucent.enabled = True
+    return ob
+
+
+def test_topology_per_frame_shows_light_on_every_frame(pixel):
+    """A Remesh modifier with an animated voxel size and a Geometry Nodes split both show light on
+    every frame (Cycles), and it is the light of the same shape baked without modifiers (the frame's
+    evaluated mesh as a plain object)."""
+    scene = pixel
+    ld = bpy.data.lights.new('sun', 'SUN')
+    ld.energy = 5.0
+    sun = bpy.data.objects.new('sun', ld)
+    scene.collection.objects.link(sun)
+    sun.rotation_euler = (math.radians(-60), 0, 0)  # light travels +y and down: the camera side is lit
+    _side_camera(scene, 0.1)
+    ob = _sphere('remeshed')
+    remesh = ob.modifiers.new('remesh', 'REMESH')
+    remesh.mode = 'VOXEL'
+    for f, size in ((1, 0.004), (3, 0.008)):
+        remesh.voxel_size = size
+        remesh.keyframe_insert('voxel_size', frame=f)
+    split = _split_edges_modifier(ob)
+    counts = []
+    for frame in (1, 2, 3):
+        scene.frame_set(frame)
+        split.show_render = split.show_viewport = frame != 2  # frame 2: Remesh alone
+        dg = bpy.context.evaluated_depsgraph_get()
+        ob_eval = ob.evaluated_get(dg)
+        counts.append(len(ob_eval.data.vertices))
+        plain = bpy.data.objects.new('plain', bpy.data.meshes.new_from_object(ob_eval))
+        scene.collection.objects.link(plain)
+        plain.matrix_world = ob.matrix_world
+        plain.lucent.enabled = True
+        _restore_wax(ob)
+        _bake(ob)  # bakes both: each object has its own grid
+        assert 'grid' in ob.lucent.last_message and 'grid' in plain.lucent.last_message, ob.lucent.last_message
+        _black_and_preview(ob)
+        images = {}
+        for shown, hidden in ((ob, plain), (plain, ob)):
+            shown.hide_render, hidden.hide_render = False, True
+            images[shown.name] = _render(scene, 'CYCLES', f'{shown.name}{frame}')
+        ob.hide_render = False
+        px, ref = images[ob.name], images['plain']
+        rel, lit = _rel_l1_lit(px, ref)
+        print(f'RESULT topology frame {frame}: {counts[-1]} evaluated vertices, mean {px.mean():.4g} '
+              f'(modifiers applied {ref.mean():.4g}), rel-L1 {rel:.4f} over {lit} px')
+        assert lit > 300 and px.mean() > 1e-3
+        assert rel < 0.10
+        bpy.data.objects.remove(plain)
+    assert len(set(counts)) == 3 and len(ob.data.vertices) not in counts  # the topology really changed
+
+
+def test_linked_duplicates_lit_differently_look_different(pixel):
+    """Two linked duplicates (one mesh, one material), a point light behind one of them: each shows
+    its own light (EEVEE)."""
+    scene = pixel
+    a = _sphere('A', (-0.06, 0.0, 0.0))
+    b = bpy.data.objects.new('B', a.data)
+    scene.collection.objects.link(b)
+    b.location = (0.06, 0.0, 0.0)
+    b.lucent.enabled = True
+    assert b.data == a.data and b.active_material == a.active_material
+    ld = bpy.data.lights.new('spot', 'SPOT')
+    ld.energy = 5.0
+    ld.spot_size = math.radians(30)
+    ld.shadow_soft_size = 0.0
+    spot = bpy.data.objects.new('spot', ld)
+    scene.collection.objects.link(spot)
+    spot.location = (-0.06, 0.15, 0.0)  # behind A, seen through it by the camera at -y; B is outside the cone
+    spot.rotation_euler = (math.radians(-90), 0, 0)  # shines along -y
+    _side_camera(scene, 0.24)
+    _bake(a)
+    assert 'grid' in a.lucent.last_message and 'grid' in b.lucent.last_message
+    _black_and_preview(a)
+    px = _render(scene, 'BLENDER_EEVEE', 'duplicates')
+    left, right = px[24:40, 10:28].mean(), px[24:40, 36:54].mean()
+    print(f'RESULT duplicates A (lit from behind) {left:.4g}, B {right:.4g}')
+    assert left > 1e-3 and left > 3.0 * right
+
+
+_PLAYER = """
+import bpy, sys
+assert 'lucent' not in bpy.context.preferences.addons, 'the add-on must not be enabled here'
+sc = bpy.context.scene
+sc.frame_set(int(sys.argv[-2]))
+for o in sc.objects:
+    if o.type == 'LIGHT':
+        o.hide_render = True
+sc.render.filepath = sys.argv[-1]
+bpy.ops.render.render(write_still=True)
+"""
+
+
+def test_sequence_plays_without_the_addon(pixel):
+    """A sequence baked with Lucent (light energy keyed 1 -> 6 over frames 1-6), saved, opened in a
+    Blender without the add-on and rendered at frame 6 shows frame 6's light: 6 times frame 1's."""
+    from lucent import sequence
+    scene = pixel
+    ob = _sphere('seq')
+    light = _point_light(scene, (0.0, -0.08, 0.03), 1.0)
+    for f in (1, 6):
+        light.data.energy = float(f)
+        light.data.keyframe_insert('energy', frame=f)
+    for fc in light.data.animation_data.action.fcurves:
+        for kp in fc.keyframe_points:
+            kp.interpolation = 'LINEAR'
+    _side_camera(scene, 0.1)
+    _setup_render(scene, 'CYCLES')
+    scene.frame_start, scene.frame_end = 1, 6
+    tmp = tempfile.mkdtemp(prefix='lucent_pseq_')
+    job = sequence.SequenceJob(bpy.context, range(1, 7), cache_root=os.path.join(tmp, 'cache')).prepare()
+    job.run()
+    assert all(os.path.isfile(job.grid_file(f)) for f in range(1, 7)), os.listdir(os.path.join(tmp, 'cache'))
+    _black_and_preview(ob)
+    scene.frame_set(1)
+    frame1 = _render(scene, 'CYCLES', 'frame1')  # with the add-on, from the same image sequence
+    blend = os.path.join(tmp, 'seq.blend')
+    bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
+    player = os.path.join(tmp, 'player.py')
+    with open(player, 'w') as fh:
+        fh.write(_PLAYER)
+    out = os.path.join(tmp, 'frame6.exr')
+    env = dict(os.environ)
+    env.pop('DISPLAY', None)
+    env['EGL_PLATFORM'] = 'surfaceless'
+    r = subprocess.run([bpy.app.binary_path, '--factory-startup', '-b', blend, '-noaudio', '--python-exit-code', '1',
+                        '--python', player, '--', '6', out], env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    frame6 = _read(out)
+    lit = frame1.max(-1) > 0.02 * frame1.max()
+    ratio = float(frame6[lit].mean() / frame1[lit].mean())
+    print(f'RESULT sequence without the add-on: frame 6 / frame 1 = {ratio:.4f} over {int(lit.sum())} px')
+    assert lit.sum() > 100
+    assert abs(ratio - 6.0) < 0.3
