@@ -139,6 +139,8 @@ def compose(blocks):
         if a.ndim != 3 or a.shape[2] != 4:
             raise VolumeTextureError(f'an atlas block must be (H, W, 4), got {a.shape}')
     offsets, (w, h) = pack_blocks([(a.shape[1], a.shape[0]) for a in arrays])
+    if len(arrays) == 1:  # one object: its atlas is the image (no copy)
+        return arrays[0], offsets, (w, h)
     out = np.zeros((h, w, 4), np.float32)
     out[..., 3] = 1.0
     for a, (x0, y0) in zip(arrays, offsets):

@@ -78,4 +78,4 @@ for n in (64, 128):
     place_ms = median_ms(lambda: vt.set_placement(ob, vt.placement((0, 0, 0), 0.01, (n,) * 3, layout, (0, 0),
                                                                      (rgba.shape[1], rgba.shape[0]))))
     print(f'| {n}^3 | {rgba.shape[1]}x{rgba.shape[0]} | {pad_ms:.1f} | {pack_ms:.1f} | {compose_ms:.1f} | '
-          f'{upload_ms:.1f} | {place_ms:.2f} | {total_ms:.1f} |')
+          f'{upload_ms:.1f} | {place_ms:.3f} | {total_ms:.1f} |')

@@ -44,9 +44,12 @@ def test_attribute_equals_engine_called_directly(lit_sphere):
     assert fr.baked == [lit_sphere.name]
     job = gather.gather_object(lit_sphere, sc, dg)
     s = gather.bake_settings(sc, lit_sphere)
-    direct = bridge.native().bake(job.vertices, job.triangles, job.lights, media=job.media,
-                                  points=job.points, resolution=s.resolution, rsm_factor=s.rsm_factor,
-                                  connectivity=s.connectivity, backend='cpu', model=s.model.lower())
+    ln = bridge.native()
+    lights = [ln.Light(**{k: v for k, v in d.items() if k != 'name'}) for d in job.lights]
+    media = [ln.Medium(**{k: v for k, v in d.items() if k != 'name'}) for d in job.media]
+    params = ln.BakeParams(resolution=s.resolution, rsm_factor=s.rsm_factor, connectivity=s.connectivity,
+                           backend='cpu', model=s.model.lower())
+    direct = ln.bake(job.vertices, job.triangles, lights, media, params, points=job.points)
     got = writeback.read_radiance(lit_sphere.data)
     assert np.allclose(got, np.maximum(direct['radiance'], 0), rtol=1e-6, atol=0), np.abs(got - direct['radiance']).max()
 
