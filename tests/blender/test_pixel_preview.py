@@ -333,3 +333,35 @@ def test_sequence_plays_without_the_addon(pixel):
     print(f'RESULT sequence without the add-on: frame 6 / frame 1 = {ratio:.4f} over {int(lit.sum())} px')
     assert lit.sum() > 100
     assert abs(ratio - 6.0) < 0.3
+
+
+def test_live_preview_swaps_the_texture_per_frame(pixel):
+    """With the live preview on, each frame change rebakes and swaps the in-memory atlas: a sun
+    keyed 2 -> 8 shows 4 times the light, and the object's grid placement is set."""
+    from lucent import volume_texture as vt
+    scene = pixel
+    ob = _sphere('live')
+    ld = bpy.data.lights.new('sun', 'SUN')
+    sun = bpy.data.objects.new('sun', ld)
+    scene.collection.objects.link(sun)
+    for f, e in ((1, 2.0), (2, 8.0)):
+        ld.energy = e
+        ld.keyframe_insert('energy', frame=f)
+    scene.lucent.debounce = 0.0
+    scene.frame_set(1)
+    scene.lucent.live_preview = True
+    try:
+        bpy.context.evaluated_depsgraph_get()
+        assert ob.active_material.node_tree.nodes['Lucent Preview'].node_tree.name == vt.GROUP
+        maxima = {}
+        for f in (1, 2):
+            scene.frame_set(f)
+            img = bpy.data.images[vt.IMAGE]
+            px = np.array(img.pixels[:], np.float32)
+            maxima[f] = float(px.reshape(-1, 4)[:, :3].max())
+            assert ob[vt.PROP_VOXEL] > 0, ob.lucent.last_message
+        print(f'RESULT live preview atlas max frame 1 {maxima[1]:.4g}, frame 2 {maxima[2]:.4g}')
+        assert maxima[1] > 0 and abs(maxima[2] / maxima[1] - 4.0) < 0.05
+        assert any(aov.name == vt.AOV for aov in scene.view_layers[0].aovs)
+    finally:
+        scene.lucent.live_preview = False
