@@ -10,7 +10,7 @@ import tempfile
 import bpy
 import numpy as np
 
-from . import bridge, cache, gather, pipeline, preferences
+from . import bridge, cache, gather, pipeline, preferences, volume_texture
 
 DEFAULT_FOLDER = "//lucent_cache/"
 SCENE_KEY = "lucent_cache_dir"
@@ -116,8 +116,13 @@ def lucent_cache_playback(scene, depsgraph=None):
     Runs after the depsgraph is evaluated for the frame, so the key is computed from the same
     evaluated inputs the bake hashed: a stale entry (edited mesh, light or settings) is not used.
     Nothing is recomputed; objects whose cache misses are left to the live preview. Per pixel the
-    baked grid plays as an image sequence by itself (volume_texture.use_sequence): nothing to write."""
-    if _state["busy"] or not playback_enabled(scene) or pipeline.per_pixel(scene):
+    baked grid plays as an image sequence by itself (volume_texture.use_sequence): nothing is
+    written, and the report says which objects the sequence shows at this frame."""
+    if _state["busy"] or not playback_enabled(scene):
+        return
+    if pipeline.per_pixel(scene):
+        _state["frame"] = scene.frame_current
+        _state["last_report"] = volume_texture.sequence_report(gather.enabled_objects(scene), scene.frame_current)
         return
     try:
         root = scene_cache_dir(scene, bpy.context)

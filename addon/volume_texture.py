@@ -31,6 +31,8 @@ use_sequence() turns the image into an OpenEXR image sequence, which Blender pla
 without the add-on.
 """
 
+import os
+import re
 import time
 
 import bpy
@@ -208,6 +210,29 @@ def use_sequence(filepath, frame_start, frame_count, image=None):
             node.image_user.use_auto_refresh = True
             node.image_user.use_cyclic = False
     return img
+
+
+def sequence_frame_file(frame, image=None):
+    """The absolute path of frame's file in the atlas image sequence, or None when the image is
+    not a sequence. The sequence's files are numbered by scene frame (use_sequence's offset)."""
+    img = image or bpy.data.images.get(IMAGE)
+    if img is None or img.source != 'SEQUENCE' or not img.filepath:
+        return None
+    path = bpy.path.abspath(img.filepath)
+    m = re.search(r'(\d+)(\.[^./\\]+)$', path)
+    if m is None:
+        return None
+    return path[:m.start(1)] + f'{frame:0{len(m.group(1))}d}' + m.group(2)
+
+
+def sequence_report(objects, frame):
+    """{object name: 'hit' | 'missing'}: whether the atlas sequence shows ob's grid at frame (the
+    frame's file exists and ob has its placement); {} when no sequence is playing."""
+    path = sequence_frame_file(frame)
+    if path is None:
+        return {}
+    there = os.path.isfile(path)
+    return {ob.name: 'hit' if there and ob.get(PROP_VOXEL, 0) > 0 else 'missing' for ob in objects}
 
 
 def ensure_aov(view_layer):

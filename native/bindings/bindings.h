@@ -17,5 +17,6 @@ void bind_bake(pybind11::module_& m);      // bind_bake.cpp: MediumSource, bake
 void bind_io(pybind11::module_& m);        // bind_io.cpp
 void bind_model(pybind11::module_& m);     // bind_model.cpp
 void bind_gpu(pybind11::module_& m);       // bind_gpu.cpp
+void bind_texture(pybind11::module_& m);   // bind_texture.cpp: pad_grid, slice_atlas, pack_slices, write_exr_half
 
 }  // namespace lucent::bindings

@@ -22,4 +22,5 @@ PYBIND11_MODULE(lucent_native, m) {
   bind_io(m);
   bind_model(m);
   bind_gpu(m);
+  bind_texture(m);
 }
