@@ -64,7 +64,7 @@ print(f"node group: first build {group_ms:.2f} ms ({len(bpy.data.node_groups[vt.
       f"reuse {group_again_ms:.3f} ms")
 print('| grid | atlas | pad ms | pack ms | compose ms | upload ms | placement ms | write-back total ms |')
 print('|---|---|---|---|---|---|---|---|')
-for n in (64, 128):
+def row(n):
     vol, mask = sphere_grid(n)
     padded = pad(vol, mask)
     atlas, layout = pack(padded)
@@ -75,7 +75,11 @@ for n in (64, 128):
     upload_ms = median_ms(lambda: vt.upload(rgba))
     entry = [{'object': ob, 'volume': vol, 'mask': mask, 'origin': (0, 0, 0), 'voxel_size': 0.01}]
     total_ms = median_ms(lambda: vt.write_grids(entry, pad, pack, keep=False))
-    place_ms = median_ms(lambda: vt.set_placement(ob, vt.placement((0, 0, 0), 0.01, (n,) * 3, layout, (0, 0),
-                                                                     (rgba.shape[1], rgba.shape[0]))))
+    values = vt.placement((0, 0, 0), 0.01, (n,) * 3, layout, (0, 0), (rgba.shape[1], rgba.shape[0]))
+    place_ms = median_ms(lambda: vt.set_placement(ob, values))
     print(f'| {n}^3 | {rgba.shape[1]}x{rgba.shape[0]} | {pad_ms:.1f} | {pack_ms:.1f} | {compose_ms:.1f} | '
           f'{upload_ms:.1f} | {place_ms:.3f} | {total_ms:.1f} |')
+
+
+for n in (64, 128):
+    row(n)
