@@ -137,9 +137,10 @@ def test_ramp_grid_renders_its_trilinear_value(scene, engine):
     assert px[inner][..., 1].max() - px[inner][..., 1].min() > 0.3
 
 
-def test_aov_holds_lucent_emission_alone(scene):
+@pytest.mark.parametrize('engine', ['BLENDER_EEVEE', 'CYCLES'])
+def test_aov_holds_lucent_emission_alone(scene, engine):
     """Under an emissive base shader, the combined pass is base + grid and the AOV 'lucent' is the
-    grid alone (Cycles; the compositor routes the AOV to the saved image)."""
+    grid alone (the compositor routes the AOV to the saved image)."""
     from lucent import volume_texture as vt
     atlas, layout = pack(ramp_grid(DIMS, VOXEL))
     vt.upload(atlas)
@@ -147,7 +148,7 @@ def test_aov_holds_lucent_emission_alone(scene):
     ob = _xz_plane(0.5, 0.0, m)
     vt.set_placement(ob, vt.placement(ORIGIN, VOXEL, DIMS, layout, (0, 0), (atlas.shape[1], atlas.shape[0])))
     _camera(scene, (0.0, -2.0, 0.0), (math.radians(90), 0, 0), 0.5)
-    _setup_render(scene, 'CYCLES', res=16)
+    _setup_render(scene, engine, res=16)
     aov = vt.ensure_aov(scene.view_layers[0])
     assert vt.ensure_aov(scene.view_layers[0]) == aov and len(scene.view_layers[0].aovs) == 1
     combined = _render(scene, 'combined')
@@ -162,7 +163,7 @@ def test_aov_holds_lucent_emission_alone(scene):
     scene.use_nodes = False
     inner = (slice(2, -2), slice(2, -2))
     diff = combined[inner] - lucent[inner]
-    print(f'RESULT aov combined-minus-lucent mean {diff.reshape(-1, 3).mean(0)}')
+    print(f'RESULT {engine} aov combined-minus-lucent mean {diff.reshape(-1, 3).mean(0)}')
     assert np.allclose(diff, (0.5, 0.0, 0.0), atol=2e-3)
     assert lucent[inner][..., 1].min() > 0.05  # the grid is there
 
