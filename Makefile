@@ -14,11 +14,12 @@ BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-
 DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev \
   libopenexr-dev libopenvdb-dev libboost-iostreams-dev libgtest-dev libegl-dev libgl-dev libgles-dev libomp-dev \
   python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib \
-  clang-format nodejs npm xz-utils
+  clang-format nodejs npm xz-utils patchelf slurm-wlm munge
 
 RUFF_WASM   := @astral-sh/ruff-wasm-nodejs@0.17.4
 
-.PHONY: deps build native addon lint test test-native test-python test-blender demo bench clean
+.PHONY: deps build native addon package lint test test-native test-python test-blender test-farm demo bench \
+  bench-farm clean
 
 deps:
 	@missing=$$(dpkg-query -W -f='$${Package} $${Status}\n' $(DEB_PACKAGES) 2>/dev/null | \
@@ -54,7 +55,12 @@ $(BUILD)/tools/node_modules/@astral-sh/ruff-wasm-nodejs/package.json:
 	@command -v ruff >/dev/null || npm install --silent --no-audit --no-fund --prefix $(BUILD)/tools $(RUFF_WASM)
 	@mkdir -p $(dir $@) && touch $@
 
-test: deps build test-native test-python test-blender
+# A self-contained add-on for Blender's own downloads: the module and the libraries it needs, with an
+# $ORIGIN rpath (tools/package.py says what stays with the system).
+package: addon
+	@$(PYTHON) tools/package.py
+
+test: deps build package test-native test-python test-blender test-farm
 
 test-native:
 	@cd $(NATIVE) && ctest --output-on-failure -j $(JOBS)
@@ -65,11 +71,20 @@ test-python:
 test-blender:
 	@$(BLENDER_RUN) --python tests/blender/run.py -- -q tests/blender
 
+# A chunked bake on a real Slurm: tests/farm/slurm_local.sh starts (as root) a private one-node
+# cluster for the session and stops it afterwards (docs/farm.md).
+test-farm: deps build
+	@LUCENT_BUILD=$(abspath $(BUILD)) $(PYTHON) -m pytest -q tests/farm
+
 demo: deps build
 	@$(BLENDER_RUN) --python $(BUILD)/addon/lucent/cli.py -- --demo --frames 1-24 --out $(BUILD)/demo --render --sheet docs/images/demo_contact_sheet.png
 
 bench: build
 	@$(PYTHON) bench/bench_engine.py
+
+# Farm overhead per task against bake time, on the local Slurm (bench/farm_results.md).
+bench-farm: deps build
+	@LUCENT_BUILD=$(abspath $(BUILD)) $(PYTHON) bench/farm_overhead.py
 
 clean:
 	rm -rf $(BUILD)

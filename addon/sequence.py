@@ -242,7 +242,7 @@ class SequenceJob:
             except JobError:
                 raise
             except Exception as e:  # noqa: BLE001 - any failure of the engine call fails the frame
-                if self.cancel_requested or isinstance(e, (bridge.Cancelled, KeyboardInterrupt)):
+                if self.cancel_requested or isinstance(e, bridge.Cancelled):
                     raise JobError(EXIT_CANCELLED, f"cancelled at frame {frame}") from None
                 raise JobError(EXIT_BAKE, f"frame {frame}, object '{job.object}': {e}") from None
         return bake
@@ -417,8 +417,8 @@ class SequenceJob:
         if self.write_current:
             try:
                 dg = self.context.evaluated_depsgraph_get()
-                self.playback = playback.apply_cache(self.context, self.scene, dg, self.cache_root, self.scene.frame_current,
-                                            objects=self.objects)
+                self.playback = playback.apply_cache(self.context, self.scene, dg, self.cache_root,
+                                                     self.scene.frame_current, objects=self.objects)
                 bad = {k: v for k, v in self.playback.items() if v not in ("hit", "missing")}
                 for k, v in bad.items():
                     self.warnings.append(f"'{k}' at frame {self.scene.frame_current}: cache {v}")

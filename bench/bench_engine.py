@@ -20,6 +20,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
+from engine_calls import bake_with_settings  # noqa: E402
 from meshes import read_ply  # noqa: E402
 
 MESH_DIR = os.path.normpath(os.path.join(ROOT, '..', 'shared', 'meshes'))
@@ -67,7 +68,7 @@ def bench_bake(ln, name, V, F, resolutions, repeats):
         times, walls = [], []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            r = ln.bake(V, F, back_light(V), media=medium_for(V), resolution=res)
+            r = bake_with_settings(ln, V, F, back_light(V), media=medium_for(V), resolution=res)
             walls.append((time.perf_counter() - t0) * 1e3)
             times.append(r['times'])
         stages = {k: median([t[k] for t in times]) for k in times[0]}
@@ -193,14 +194,16 @@ def write_markdown(results, path):
                  + ' | '.join(f'{s[k]:.2f}' for k in ('voxelize_ms', 'medium_ms', 'rsm_ms', 'inject_ms', 'solve_ms',
                                                       'radiance_ms', 'sample_ms', 'total_ms')) + ' |')
     L += ['', '## Solver against peers (bunny voxel graph, 26-connectivity, identical inputs)', '',
-          '| res | voxels | sources | lucent ms | lucent 1 thread ms | MCP_Geometric ms | scipy dijkstra ms | vs MCP | vs scipy | max rel diff (scipy / MCP) |',
+          '| res | voxels | sources | lucent ms | lucent 1 thread ms | MCP_Geometric ms | scipy dijkstra ms | vs MCP | '
+          'vs scipy | max rel diff (scipy / MCP) |',
           '|---|---|---|---|---|---|---|---|---|---|']
     for r in results['solver']:
         L.append(f'| {r["resolution"]} | {r["voxels"]} | {r["sources"]} | {r["lucent_ms"]:.1f} | '
                  f'{r["lucent_1thread_ms"]:.1f} | {r["mcp_ms"]:.0f} | {r.get("scipy_ms", float("nan")):.0f} | '
                  f'{r["vs_mcp"]:.1f}x | {r.get("vs_scipy", float("nan")):.1f}x | '
                  f'{r.get("scipy_max_rel_diff", float("nan")):.1e} / {r["mcp_max_rel_diff"]:.1e} |')
-    L += ['', 'scipy time excludes building its graph. MCP_Geometric uses the same edge cost, (c_a+c_b)/2 times the step length.', '',
+    L += ['', 'scipy time excludes building its graph. MCP_Geometric uses the same edge cost, (c_a+c_b)/2 times the '
+          'step length.', '',
           '## Voxelizer against Blender Mesh to Volume (same voxel size, filled interior)', '',
           '| mesh | res | voxel size | lucent ms | Mesh to Volume ms | ratio |', '|---|---|---|---|---|---|']
     for r in results['voxelizer']:
@@ -226,7 +229,7 @@ def main():
     print('bake', flush=True)
     for name, (V, F) in meshes.items():
         # Warm-up (thread pool, page faults) is not part of the measurement.
-        ln.bake(V, F, back_light(V), media=medium_for(V), resolution=32)
+        bake_with_settings(ln, V, F, back_light(V), media=medium_for(V), resolution=32)
         results['bake'] += bench_bake(ln, name, V, F, resolutions, 3 if args.quick else 7)
     print('solver', flush=True)
     V, F = meshes['bunny']

@@ -15,6 +15,9 @@ import harness
 import refs
 import sweep
 
+sys.path.insert(0, os.path.join(harness.ROOT, 'bench'))
+from engine_calls import bake_with_settings  # noqa: E402
+
 ln = sweep.ln
 REPEAT = int(os.environ.get('FID_REPEAT', 3))
 # One thread: on this shared 2-core machine (load ~10) two OpenMP threads stall at every barrier
@@ -37,8 +40,8 @@ def bake(scene, kw, repeat=REPEAT, **extra):
     v, t, tm, media, light = inputs(scene)
     best = None
     for _ in range(repeat):
-        r = ln.bake(v, t, [light], media=media, triangle_media=tm if len(media) > 1 else None, threads=THREADS,
-                    **dict(kw, **extra))
+        r = bake_with_settings(ln, v, t, [light], media=media, triangle_media=tm if len(media) > 1 else None,
+                               threads=THREADS, **dict(kw, **extra))
         if best is None or r['times']['total_ms'] < best['times']['total_ms']:
             best = r
     return best
@@ -50,7 +53,8 @@ def gather_module():
     pkg = types.ModuleType('lucent_addon')
     pkg.__path__ = [os.path.join(harness.ROOT, 'addon')]
     sys.modules['lucent_addon'] = pkg
-    spec = importlib.util.spec_from_file_location('lucent_addon.gather', os.path.join(harness.ROOT, 'addon', 'gather.py'))
+    path = os.path.join(harness.ROOT, 'addon', 'gather.py')
+    spec = importlib.util.spec_from_file_location('lucent_addon.gather', path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules['lucent_addon.gather'] = mod
     spec.loader.exec_module(mod)
@@ -67,8 +71,11 @@ def savings():
     v, t, tm, media, light = inputs(s)
     grey = dict(media[0], sigma_t=(600.0, 600.0, 600.0), albedo=(0.99, 0.99, 0.99))
     almost = dict(grey, sigma_t=(600.0, 600.0, 600.0 * (1 + 1e-6)))
-    rg = min((ln.bake(v, t, [light], media=grey, threads=THREADS, **prev) for _ in range(REPEAT)), key=lambda r: r['times']['total_ms'])
-    ra = min((ln.bake(v, t, [light], media=almost, threads=THREADS, **prev) for _ in range(REPEAT)), key=lambda r: r['times']['total_ms'])
+    def fastest(media):
+        runs = (bake_with_settings(ln, v, t, [light], media=media, threads=THREADS, **prev) for _ in range(REPEAT))
+        return min(runs, key=lambda r: r['times']['total_ms'])
+
+    rg, ra = fastest(grey), fastest(almost)
     out['grey'] = {'one_solve_ms': rg['times']['total_ms'], 'three_solves_ms': ra['times']['total_ms'],
                    'one_solve_solve_ms': rg['times']['solve_ms'], 'three_solves_solve_ms': ra['times']['solve_ms'],
                    'max_abs_diff': float(np.abs(np.asarray(rg['radiance']) - np.asarray(ra['radiance'])).max())}
@@ -94,11 +101,12 @@ def savings():
     g = gather_module()
     s = scs['dragon']
     v, t, tm, media, light = inputs(s)
-    job = {'vertices': v, 'triangles': t, 'triangle_media': None, 'lights': [light], 'media': media,
-           'mapping': None, 'num_points': len(v)}
+    job = g.contract.BakeJob(object='dragon', mesh='dragon', vertices=v, triangles=t, lights=[light], media=media,
+                             num_points=len(v))
+    settings = g.contract.DEFAULTS.replace(**prev)
     t0 = time.perf_counter()
     for _ in range(20):
-        g.input_hash(job, prev)
+        g.input_hash(job, settings)
     hash_ms = (time.perf_counter() - t0) / 20 * 1000
     out['skip'] = {'scene': 'dragon', 'hash_ms': hash_ms, 'bake_ms': bake(s, prev)['times']['total_ms']}
     return out

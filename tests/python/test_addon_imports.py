@@ -18,7 +18,8 @@ PACKAGE = 'lucent'
 MODULES = sorted(f[:-3] for f in os.listdir(ADDON) if f.endswith('.py'))
 # The format layer: plain Python and numpy (and the engine, through bridge). farm.py joins it
 # where it exists (a render-farm front end that another branch adds).
-NO_BPY = [m for m in ('contract', 'materials', 'units', 'bridge', 'cache', 'export', 'farm') if m in MODULES]
+NO_BPY = [m for m in ('contract', 'materials', 'units', 'bridge', 'cache', 'export', 'signatures', 'emitters',
+                        'environment', 'farm') if m in MODULES]
 BLENDER_ONLY = ('bpy', 'mathutils', 'bmesh', 'addon_utils', 'gpu', 'bgl', 'blf')
 
 
@@ -111,7 +112,8 @@ def test_no_import_cycles():
 @pytest.mark.parametrize('name', MODULES)
 def test_no_sibling_import_inside_a_function(name):
     _, in_function, _ = _imports(name)
-    assert not in_function, '; '.join(f'addon/{name}.py:{line} imports {s} inside a function' for line, s in in_function)
+    assert not in_function, '; '.join(f'addon/{name}.py:{line} imports {s} inside a function'
+                                      for line, s in in_function)
 
 
 @pytest.mark.parametrize('name', NO_BPY)
