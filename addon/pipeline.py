@@ -201,6 +201,11 @@ def write_back(scene, fr):
                                       f"{res['times'].get('total_ms', 0):.0f} ms")
     if grids:
         _write_grids(scene, fr, grids, None, None)
+        # A grid is seen only through the preview group, so the bake installs it (and the AOV
+        # 'lucent'): a Bake Frame shows its result. preview_enable leaves a material that has it as is.
+        for name, res in fr.results.items():
+            if 'volume' in res and name in scene.objects:
+                writeback.preview_enable(scene.objects[name], scene.lucent.intensity, 'PIXEL')
     fr.addon_ms = fr.gather_ms + 1000.0 * (time.perf_counter() - t0)
     return fr
 
