@@ -27,7 +27,7 @@ import time
 import bpy
 import numpy as np
 
-from . import contract, materials, media, units
+from . import contract, emitters, materials, media, units, world
 
 # Modifiers that move vertices but keep their number and order: the attribute written on the
 # original mesh maps one to one onto their result.
@@ -241,6 +241,65 @@ def scene_lights(scene, depsgraph, for_render=False):
         notes.extend(f"light '{ob.name}': {x}" for x in n)
         if d['strength'] > 0.0 and max(d['color']) > 0.0:
             lights.append(d)
+        else:
+            notes.append(f"light '{ob.name}' has zero energy or a black colour: it adds no light")
+    s = scene.lucent
+    if s.use_world:
+        wl, wn = world.lights(scene.world, s.world_lights)
+        lights.extend(wl)
+        notes.extend(wn)
+    if s.use_emitters:
+        el, en = emitter_lights(scene, depsgraph, s.emitter_lights, for_render)
+        lights.extend(el)
+        notes.extend(en)
+    return lights, notes
+
+
+def material_emission(material):
+    """(3,) radiance that a material's surface emits (an Emission node's Color x Strength, or a
+    Principled BSDF's Emission x Emission Strength, the first found from the active output through
+    Mix and Add shaders), or None. Linked inputs use their unlinked values."""
+    if material is None or not material.use_nodes or material.node_tree is None:
+        return None
+    out = _active_output(material.node_tree)
+    stack = [out.inputs['Surface']] if out is not None else []
+    seen = set()
+    while stack:
+        for link in stack.pop().links:
+            n = link.from_node
+            if n.name in seen:
+                continue
+            seen.add(n.name)
+            if n.bl_idname == 'ShaderNodeEmission':
+                c, k = n.inputs['Color'].default_value, n.inputs['Strength'].default_value
+            elif n.bl_idname == 'ShaderNodeBsdfPrincipled' and 'Emission Strength' in n.inputs:
+                key = 'Emission Color' if 'Emission Color' in n.inputs else 'Emission'
+                c, k = n.inputs[key].default_value, n.inputs['Emission Strength'].default_value
+            elif n.bl_idname in ('ShaderNodeMixShader', 'ShaderNodeAddShader'):
+                stack.extend(sk for sk in n.inputs if sk.type == 'SHADER')
+                continue
+            else:
+                continue
+            L = np.maximum(np.asarray(c[:3], np.float64) * float(k), 0.0)
+            return L if L.max() > 0.0 else None
+    return None
+
+
+def emitter_lights(scene, depsgraph, count, for_render=False):
+    """(engine AREA light dicts, notes): every visible mesh without Lucent whose materials emit,
+    as `count` lights per object of equal power (emitters.mesh_lights)."""
+    scale = unit_scale(scene)
+    lights, notes = [], []
+    for ob in sorted(scene.objects, key=lambda o: o.name):
+        if ob.type != 'MESH' or ob.lucent.enabled or (ob.hide_render if for_render else not ob.visible_get()):
+            continue
+        radiance = [material_emission(slot.material) for slot in ob.material_slots]
+        if not any(r is not None for r in radiance):
+            continue
+        verts, tris, mat_index = mesh_arrays(ob.evaluated_get(depsgraph), scale)
+        per_slot = np.array([r if r is not None else np.zeros(3) for r in radiance])
+        L = per_slot[np.clip(mat_index, 0, len(per_slot) - 1)]
+        lights.extend(emitters.mesh_lights(verts, tris, L, count, name=f"emitter '{ob.name}'"))
     return lights, notes
 
 

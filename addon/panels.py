@@ -77,6 +77,12 @@ class LUCENT_PT_scene(bpy.types.Panel):
         layout.prop(s, "intensity")
         layout.prop(s, "surface")
         layout.prop(s, "debounce")
+        for use, count in (("use_world", "world_lights"), ("use_emitters", "emitter_lights")):
+            row = layout.row(heading=s.bl_rna.properties[use].name)
+            row.prop(s, use, text="")
+            sub = row.row()
+            sub.active = getattr(s, use)
+            sub.prop(s, count)
         row = layout.row(align=True)
         row.operator("lucent.bake_frame", icon='RENDER_STILL')
         row.operator("lucent.bake_sequence", icon='RENDER_ANIMATION')

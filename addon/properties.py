@@ -93,6 +93,19 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
                ('diffusion', "Diffusion", "Steady diffusion with the partial-current boundary, solved by multigrid: "
                                           "light spreads sideways and leaks out at the surface (docs/model.md)")],
         default=D.model.lower(), update=_mark_custom)
+    use_world: BoolProperty(
+        name="World Light", description="Light the objects with the world (colour, HDRI, sky) as suns sampled "
+                                        "from it by median cut (docs/lights.md)",
+        default=False)
+    world_lights: IntProperty(
+        name="World Suns", description="Suns the world is sampled into (8 for drafts, 32 for previews, 128 "
+                                       "for finals); each costs one shadow map", default=32, min=1, max=256)
+    use_emitters: BoolProperty(
+        name="Emissive Meshes", description="Meshes whose materials emit (Emission shader, Principled emission) "
+                                            "light the objects as area lights", default=False)
+    emitter_lights: IntProperty(
+        name="Lights per Emitter", description="Area lights of equal power each emissive mesh is split into",
+        default=8, min=1, max=256)
     playback_draft: BoolProperty(
         name="Draft During Playback", description="While the animation plays, the live preview bakes with the "
                                                   "Draft quality so playback stays interactive; the next edit or "

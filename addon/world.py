@@ -20,7 +20,7 @@ import tempfile
 import bpy
 import numpy as np
 
-from . import signatures
+from . import environment, signatures
 
 _CACHE_SIZE = 4
 _cache = {}  # signature -> (H, W, 3) float32 radiance
@@ -117,3 +117,13 @@ def capture(world, width=128, height=64):
         _cache.pop(next(iter(_cache)))
     _cache[key] = img
     return img
+
+
+def lights(world, count, width=128, height=64):
+    """(engine SUN light dicts, notes): the world as `count` suns (environment.world_lights)."""
+    if world is None:
+        return [], []
+    out = environment.world_lights(capture(world, width, height), count, name=f"world '{world.name}'")
+    if not out:
+        return [], [f"world '{world.name}' is black: it adds no light"]
+    return out, []
