@@ -4,7 +4,10 @@
 #include <cmath>
 #include <string>
 
+#include <omp.h>
+
 #include "lucent/errors.h"
+#include "lucent/resources.h"
 
 namespace lucent {
 
@@ -24,9 +27,11 @@ bool frame(const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c, glm::d
 }  // namespace
 
 std::vector<float> material_coords(const MeshView& deformed, const float* rest_vertices, const SurfaceMap& map,
-                                   const GridSpec& spec) {
+                                   const GridSpec& spec, Interrupter* interrupter, std::size_t memory_budget) {
   if (!rest_vertices) throw InvalidArgument("material_coords: no rest positions");
+  validate_grid_spec(spec, "material_coords");
   const std::size_t count = spec.count();
+  check_budget(double(count) * 3 * sizeof(float), memory_budget, "material_coords");
   if (map.triangle.size() != count) throw InvalidArgument("material_coords: the surface map was made on another grid");
   for (std::int64_t i = 0; i < 3 * deformed.num_vertices; ++i)
     if (!std::isfinite(rest_vertices[i]))
@@ -36,30 +41,38 @@ std::vector<float> material_coords(const MeshView& deformed, const float* rest_v
   std::vector<float> out(count * 3, 0.f);
   const std::int64_t n = static_cast<std::int64_t>(count);
   const std::int64_t syz = std::int64_t(spec.dims.y) * spec.dims.z;
-#pragma omp parallel for schedule(static) if (n > (1 << 15))
-  for (std::int64_t v = 0; v < n; ++v) {
-    std::int32_t f = map.triangle[v];
-    if (f < 0) continue;
-    const std::int32_t* t = deformed.triangles + 3 * std::int64_t(f);
-    glm::dvec3 p = spec.centre(int(v / syz), int((v / spec.dims.z) % spec.dims.y), int(v % spec.dims.z));
-    glm::dvec3 a = deformed.vertex(t[0]), a0 = rest.vertex(t[0]);
-    glm::dmat3 md, mr;
-    glm::dvec3 q;
-    if (frame(a, deformed.vertex(t[1]), deformed.vertex(t[2]), md) &&
-        frame(a0, rest.vertex(t[1]), rest.vertex(t[2]), mr)) {
-      q = a0 + mr * (glm::inverse(md) * (p - a));
-    } else {
-      // Degenerate frame: translate with the nearest of the three vertices.
-      int best = 0;
-      double bd = 1e300;
-      for (int c = 0; c < 3; ++c) {
-        double d = glm::length(p - deformed.vertex(t[c]));
-        if (d < bd) bd = d, best = c;
+  constexpr std::int64_t kChunk = 1 << 14;
+  RegionGuard guard(interrupter);
+#pragma omp parallel for schedule(dynamic, 1) if (n > (1 << 15))
+  for (std::int64_t v0 = 0; v0 < n; v0 += kChunk) {
+    if (omp_get_thread_num() == 0) guard.poll(double(v0) / double(n));
+    guard.run([&] {
+      for (std::int64_t v = v0; v < std::min(n, v0 + kChunk); ++v) {
+        std::int32_t f = map.triangle[v];
+        if (f < 0) continue;
+        const std::int32_t* t = deformed.triangles + 3 * std::int64_t(f);
+        glm::dvec3 p = spec.centre(int(v / syz), int((v / spec.dims.z) % spec.dims.y), int(v % spec.dims.z));
+        glm::dvec3 a = deformed.vertex(t[0]), a0 = rest.vertex(t[0]);
+        glm::dmat3 md, mr;
+        glm::dvec3 q;
+        if (frame(a, deformed.vertex(t[1]), deformed.vertex(t[2]), md) &&
+            frame(a0, rest.vertex(t[1]), rest.vertex(t[2]), mr)) {
+          q = a0 + mr * (glm::inverse(md) * (p - a));
+        } else {
+          // Degenerate frame: translate with the nearest of the three vertices.
+          int best = 0;
+          double bd = 1e300;
+          for (int c = 0; c < 3; ++c) {
+            double d = glm::length(p - deformed.vertex(t[c]));
+            if (d < bd) bd = d, best = c;
+          }
+          q = rest.vertex(t[best]) + (p - deformed.vertex(t[best]));
+        }
+        for (int c = 0; c < 3; ++c) out[3 * v + c] = static_cast<float>(q[c]);
       }
-      q = rest.vertex(t[best]) + (p - deformed.vertex(t[best]));
-    }
-    for (int c = 0; c < 3; ++c) out[3 * v + c] = static_cast<float>(q[c]);
+    });
   }
+  guard.rethrow();
   return out;
 }
 

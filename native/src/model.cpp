@@ -68,6 +68,8 @@ int auto_resolution(double extent, const std::vector<Medium>& media, double mean
 }
 
 double mean_chord_length(const MeshView& mesh) {
+  if (mesh.num_triangles == 0) return 0.0;
+  validate_mesh(mesh);  // out-of-range indices were read past the vertex array (issue 17)
   // V = (1/6) sum p0 . (p1 x p2) (divergence theorem), A = (1/2) sum |(p1 - p0) x (p2 - p0)|.
   double V = 0, A = 0;
   for (std::int64_t f = 0; f < mesh.num_triangles; ++f) {

@@ -11,6 +11,7 @@
 
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
+#include "lucent/resources.h"
 
 namespace lucent {
 
@@ -34,6 +35,7 @@ void check_spec(const GridSpec& spec, const char* who) {
   if (!(spec.voxel_size > 0) || !std::isfinite(spec.voxel_size) || spec.dims.x < 1 || spec.dims.y < 1 ||
       spec.dims.z < 1)
     throw InvalidArgument(std::string(who) + ": the grid needs voxel_size > 0 and dims >= 1");
+  validate_grid_spec(spec, who);  // NaN/Inf origins made every index conversion undefined (issue 17)
 }
 
 }  // namespace

@@ -19,6 +19,7 @@
 #include <string>
 
 #include "lucent/errors.h"
+#include "lucent/resources.h"
 #include "lucent/rsm_views.h"
 
 namespace lucent {
@@ -36,7 +37,10 @@ inline void atomic_min(std::uint64_t* slot, std::uint64_t key) {
   }
 }
 
-int thread_count(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
+int thread_count(int threads) {
+  threads = clamp_threads(threads);
+  return threads > 0 ? threads : omp_get_max_threads();
+}
 
 // Rasterizes every triangle into the view's key buffer (w*h, kEmpty where nothing is seen).
 // Vertices are projected once per view into texel coordinates (texel centres at integers); each
@@ -75,12 +79,13 @@ void rasterize(const MeshView& mesh, const RsmView& view, int threads, std::vect
       if (!clipped) {
         double lo_x = std::min({p0.x, p1.x, p2.x}), hi_x = std::max({p0.x, p1.x, p2.x});
         double lo_y = std::min({p0.y, p1.y, p2.y}), hi_y = std::max({p0.y, p1.y, p2.y});
-        int a0 = static_cast<int>(std::max(0.0, std::ceil(lo_x - 1e-7)));
-        int b0 = static_cast<int>(std::max(0.0, std::ceil(lo_y - 1e-7)));
+        // Bounds compared as doubles before any cast: far or huge coordinates (1e30) would
+        // overflow int (issue 17). Once inside [0, w-1] x [0, h-1] the casts are exact.
+        double fa0 = std::max(0.0, std::ceil(lo_x - 1e-7)), fb0 = std::max(0.0, std::ceil(lo_y - 1e-7));
         double fa1 = std::min(double(view.w - 1), std::floor(hi_x + 1e-7));
         double fb1 = std::min(double(view.h - 1), std::floor(hi_y + 1e-7));
-        if (!(a0 <= fa1) || !(b0 <= fb1)) return;  // no texel centre: the usual case for small triangles
-        int a1 = int(fa1), b1 = int(fb1);
+        if (!(fa0 <= fa1) || !(fb0 <= fb1)) return;  // no texel centre: the usual case for small triangles
+        int a0 = int(fa0), b0 = int(fb0), a1 = int(fa1), b1 = int(fb1);
         double area = (p1.x - p0.x) * (p2.y - p0.y) - (p1.y - p0.y) * (p2.x - p0.x);
         if (!(area != 0.0)) return;  // edge-on: it carries no flux
         const glm::dvec2 q[3] = {{p0.x, p0.y},

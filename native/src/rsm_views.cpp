@@ -10,6 +10,8 @@
 namespace lucent {
 namespace {
 
+constexpr double kMaxFace = double(1 << 30);  // texels on a side; more never fits a budget
+
 // Any unit vector's two orthonormal complements (Duff et al. 2017, "Building an orthonormal basis,
 // revisited"), so that e1 x e2 = n.
 void basis(const glm::dvec3& n, glm::dvec3& e1, glm::dvec3& e2) {
@@ -89,9 +91,12 @@ std::vector<RsmView> cube_views(const glm::dvec3& eye, const glm::dvec3& n, cons
     v.x0 = -1 + kx0 * dt;
     v.y0 = -1 + ky0 * dt;
     v.dx = v.dy = dt;
-    v.w = static_cast<int>(kx1 - kx0);
-    v.h = static_cast<int>(ky1 - ky0);
-    if (v.w <= 0 || v.h <= 0) continue;
+    // A face more than 2^30 texels wide (a tiny dt at extreme voxel sizes) keeps a width that
+    // still counts as over any budget, so rsm_views coarsens it, instead of an int overflow that
+    // dropped the face silently (issue 17).
+    if (!(kx1 - kx0 > 0) || !(ky1 - ky0 > 0)) continue;
+    v.w = static_cast<int>(std::min(kx1 - kx0, kMaxFace));
+    v.h = static_cast<int>(std::min(ky1 - ky0, kMaxFace));
     views.push_back(v);
   }
   return views;
@@ -154,10 +159,10 @@ std::vector<RsmView> rsm_views(const Light& light, const GridSpec& grid, int fac
     v.y0 = w0;
     v.dx = v.dy = pitch;
     double w = std::ceil((u1 - u0) / pitch), h = std::ceil((w1 - w0) / pitch);
-    if (w * h > budget)
-      throw BudgetExceeded("the sun's shadow map needs " + std::to_string(static_cast<long long>(w * h)) +
-                           " texels, over the budget of " + std::to_string(max_texels) +
-                           "; lower the resolution or the RSM factor");
+    // Each side alone too: w * h is NaN for inf * 0, and a NaN passed the test (issue 17).
+    if (!(w * h <= budget) || !(w <= budget) || !(h <= budget))
+      throw BudgetExceeded("the sun's shadow map needs " + std::to_string(w * h) + " texels, over the budget of " +
+                           std::to_string(max_texels) + "; lower the resolution or the RSM factor");
     v.w = std::max(1, static_cast<int>(w));
     v.h = std::max(1, static_cast<int>(h));
     v.flux = rgb * (pitch * pitch);

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "lucent/errors.h"
+#include "lucent/resources.h"
 #include "populated_allocator.h"
 
 namespace lucent {
@@ -316,14 +317,36 @@ struct Workspace {
 };
 constexpr std::size_t kKeepWorkspaceBytes = std::size_t(32) << 20;
 
-// The calling thread's kept workspace (each OpenMP worker keeps its own).
-Workspace& thread_workspace() {
-  thread_local Workspace kept;
-  return kept;
-}
-void release_if_large(Workspace& ws) {
-  if (ws.bytes() > kKeepWorkspaceBytes) ws = Workspace();
-}
+// The calling thread's kept workspace (each OpenMP worker keeps its own), lent to one solve at a
+// time. A solve started while the thread's workspace is lent out (shortest_paths called again from
+// its own progress callback, on the same thread) gets a fresh one of its own: sharing it would
+// resize the outer solve's arrays under it (a use-after-free, issue 17).
+struct KeptWorkspace {
+  Workspace ws;
+  bool lent = false;
+};
+class WorkspaceLease {
+ public:
+  WorkspaceLease() {
+    thread_local KeptWorkspace kept;
+    if (!kept.lent) {
+      kept_ = &kept;
+      kept.lent = true;
+    }
+  }
+  ~WorkspaceLease() {
+    if (!kept_) return;
+    if (kept_->ws.bytes() > kKeepWorkspaceBytes) kept_->ws = Workspace();
+    kept_->lent = false;
+  }
+  WorkspaceLease(const WorkspaceLease&) = delete;
+  WorkspaceLease& operator=(const WorkspaceLease&) = delete;
+  Workspace& get() { return kept_ ? kept_->ws : own_; }
+
+ private:
+  KeptWorkspace* kept_ = nullptr;
+  Workspace own_;
+};
 
 void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, const float* sigma, const float* seeds,
                    const std::uint8_t* mask, double voxel_size, const PathParams& params, int threads, float* out,
@@ -409,25 +432,30 @@ void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, co
   if (double(dims.x + 2) * double(dims.y + 2) * double(dims.z + 2) >= 2147483647.0)
     throw BudgetExceeded("grid too large for the solver: over 2^31 voxels");
   validate_path_inputs(dims, channels, sigma, seeds, voxel_size, params);
-  RegionGuard guard(interrupter);
   const std::size_t count = static_cast<std::size_t>(dims.x) * dims.y * dims.z;
+  const int requested = clamp_threads(params.threads);
+  // Per channel solved at once: the padded cost, distance and tag arrays (4 bytes each per padded
+  // voxel, plus the settled flags of the heap fallback and its entries, about 16 bytes a voxel).
+  const double padded = double(dims.x + 2) * double(dims.y + 2) * double(dims.z + 2);
+  const int at_once = std::min(channels, std::max(1, requested > 0 ? requested : omp_get_max_threads()));
+  check_budget(padded * 28.0 * at_once, params.memory_budget, "shortest_paths");
+  RegionGuard guard(interrupter);
   // Parallelism, measured on the project's 2-core machine (bench/results.md): channels are
   // independent problems and run side by side, one thread each, with no shared writes. Relaxing
   // one bucket with several threads (atomic minimum per voxel, a barrier per bucket) was slower
   // than one thread at 64^3 and 128^3, so it is used only when asked for with params.threads >= 2
   // on a single channel. Every result is exact either way: nothing depends on the thread count.
-  const int available = std::max(1, params.threads > 0 ? params.threads : omp_get_max_threads());
+  const int available = std::max(1, requested > 0 ? requested : omp_get_max_threads());
   const int across = std::min(available, channels);
-  const int within = channels == 1 && params.threads >= 2 ? params.threads : 1;
+  const int within = channels == 1 && requested >= 2 ? requested : 1;
 #pragma omp parallel for num_threads(across) schedule(dynamic, 1)
   for (int c = 0; c < channels; ++c) {
     const int t = omp_get_thread_num();
     guard.run([&] {
       Poller poll{&guard, count * static_cast<std::size_t>(channels)};
       poll.is_caller = t == 0;  // thread 0 of the team is the calling thread
-      Workspace& ws = thread_workspace();
-      solve_channel(ws, dims, channels, c, sigma, seeds, mask, voxel_size, params, within, out, poll);
-      release_if_large(ws);
+      WorkspaceLease lease;
+      solve_channel(lease.get(), dims, channels, c, sigma, seeds, mask, voxel_size, params, within, out, poll);
     });
   }
   guard.rethrow();

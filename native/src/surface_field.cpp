@@ -6,7 +6,10 @@
 #include <cstring>
 #include <string>
 
+#include <omp.h>
+
 #include "lucent/errors.h"
+#include "lucent/resources.h"
 
 namespace lucent {
 
@@ -56,11 +59,14 @@ glm::dvec3 closest_barycentric(const glm::dvec3& p, const glm::dvec3& a, const g
 }
 
 SurfaceMap map_to_surface(const MeshView& mesh, const GridSpec& spec, const std::uint8_t* mask,
-                          Interrupter* interrupter) {
+                          Interrupter* interrupter, std::size_t memory_budget) {
   validate_mesh(mesh);
+  validate_grid_spec(spec, "map_to_surface");
   if (!mask) throw InvalidArgument("map_to_surface: no mask");
   if (mesh.num_triangles >= (std::int64_t(1) << 32)) throw InvalidArgument("map_to_surface: too many triangles");
   const std::size_t count = spec.count();
+  // triangle (4) + source (8) + best key (8) + the BFS queue (8) per voxel.
+  check_budget(double(spec.dims.x) * spec.dims.y * spec.dims.z * 28.0, memory_budget, "map_to_surface");
   SurfaceMap out;
   out.triangle.assign(count, -1);
   out.source.assign(count, -1);
@@ -68,22 +74,47 @@ SurfaceMap map_to_surface(const MeshView& mesh, const GridSpec& spec, const std:
   //    floats order like their bit patterns, so the key is a total order: deterministic.
   std::vector<std::uint64_t> best(count, kNone);
   const double h = spec.voxel_size;
+  // The grid's box grown by one voxel: samples outside it cannot reach a voxel, so each row of
+  // samples is clipped to it first. Without that, a big triangle on a small grid walked up to
+  // 4096^2 / 2 samples to mark none (1,000 of them took 3.5 minutes; issue 17).
+  const glm::dvec3 box_lo = spec.origin - h, box_hi = spec.origin + glm::dvec3(spec.dims + 1) * h;
   RegionGuard guard(interrupter);
-#pragma omp parallel for schedule(dynamic, 256) if (mesh.num_triangles > 4096)
+  std::int64_t done = 0;  // triangles finished by the calling thread, for its progress
+#pragma omp parallel for schedule(dynamic, 64) if (mesh.num_triangles > 4096)
   for (std::int64_t f = 0; f < mesh.num_triangles; ++f) {
+    if (omp_get_thread_num() == 0 && (++done & 63) == 0) guard.poll(0.5 * double(f) / double(mesh.num_triangles));
     guard.run([&] {
       const std::int32_t* t = mesh.triangles + 3 * f;
       glm::dvec3 a = mesh.vertex(t[0]), b = mesh.vertex(t[1]), c = mesh.vertex(t[2]);
       if (!(glm::length(glm::cross(b - a, c - a)) > 0)) return;
+      if (glm::any(glm::lessThan(glm::max(glm::max(a, b), c), box_lo)) ||
+          glm::any(glm::greaterThan(glm::min(glm::min(a, b), c), box_hi)))
+        return;  // wholly outside the grid
       double edge = std::max({glm::length(b - a), glm::length(c - b), glm::length(a - c)});
       int s = std::max(1, static_cast<int>(std::min(4096.0, std::ceil(edge / (0.5 * h)))));
-      for (int i = 0; i <= s; ++i)
-        for (int j = 0; i + j <= s; ++j) {
+      const glm::dvec3 step = (c - a) / double(s);
+      for (int i = 0; i <= s; ++i) {
+        if (guard.stopped()) return;
+        // Row i: p(j) = base + j * step for j in [0, s - i]; keep the j whose p is in the box.
+        const glm::dvec3 base = a + (b - a) * (double(i) / s);
+        double j0 = 0, j1 = s - i;
+        for (int ax = 0; ax < 3 && j0 <= j1; ++ax) {
+          if (step[ax] == 0) {
+            if (base[ax] < box_lo[ax] || base[ax] > box_hi[ax]) j1 = -1;
+            continue;
+          }
+          double ta = (box_lo[ax] - base[ax]) / step[ax], tb = (box_hi[ax] - base[ax]) / step[ax];
+          j0 = std::max(j0, std::floor(std::min(ta, tb)));
+          j1 = std::min(j1, std::ceil(std::max(ta, tb)));
+        }
+        if (!(j0 <= j1)) continue;
+        for (int j = int(j0); j <= int(j1); ++j) {
           glm::dvec3 p = a + (b - a) * (double(i) / s) + (c - a) * (double(j) / s);
           // Every voxel whose CLOSED box holds the sample: a face lying exactly on a voxel
           // boundary (a box mesh fitted with a whole-voxel margin) then seeds the voxels on both
           // sides, not only the one above, which may be outside the mask.
-          glm::dvec3 u = (p - spec.origin) / h;
+          // Clamped before the cast: a sample just outside the box must not overflow int.
+          glm::dvec3 u = glm::clamp((p - spec.origin) / h, glm::dvec3(-2.0), glm::dvec3(spec.dims + 2));
           glm::ivec3 lo(glm::floor(u - 1e-7)), hi(glm::floor(u + 1e-7));
           for (int x = lo.x; x <= hi.x; ++x)
             for (int y = lo.y; y <= hi.y; ++y)
@@ -99,6 +130,7 @@ SurfaceMap map_to_surface(const MeshView& mesh, const GridSpec& spec, const std:
                 atomic_min(&best[v], (std::uint64_t(bits) << 32) | std::uint64_t(f));
               }
         }
+      }
     });
   }
   guard.rethrow();
@@ -115,6 +147,7 @@ SurfaceMap map_to_surface(const MeshView& mesh, const GridSpec& spec, const std:
   const std::size_t sy = spec.dims.z, sx = std::size_t(spec.dims.y) * spec.dims.z;
   const int off[6][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}, {0, 0, -1}, {0, 0, 1}};
   for (std::size_t head = 0; head < queue.size(); ++head) {
+    if ((head & 0xfffff) == 0xfffff) check_interrupt(interrupter, 0.5 + 0.5 * double(head) / double(count));
     std::size_t v = queue[head];
     int i = int(v / sx), j = int((v / sy) % spec.dims.y), k = int(v % sy);
     for (auto& o : off) {
@@ -131,10 +164,13 @@ SurfaceMap map_to_surface(const MeshView& mesh, const GridSpec& spec, const std:
 }
 
 std::vector<float> carry_vertex_field(const MeshView& mesh, const SurfaceMap& map, const GridSpec& spec,
-                                      const float* values, int channels, float outside) {
+                                      const float* values, int channels, float outside, Interrupter* interrupter,
+                                      std::size_t memory_budget) {
   if (channels < 1) throw InvalidArgument("carry_vertex_field: channels must be >= 1");
   if (!values) throw InvalidArgument("carry_vertex_field: no values");
+  validate_grid_spec(spec, "carry_vertex_field");
   const std::size_t count = spec.count();
+  check_budget(double(count) * channels * sizeof(float), memory_budget, "carry_vertex_field");
   if (map.triangle.size() != count || map.source.size() != count)
     throw InvalidArgument("carry_vertex_field: the surface map was made on another grid");
   for (std::int64_t i = 0; i < mesh.num_vertices * channels; ++i)
@@ -154,9 +190,16 @@ std::vector<float> carry_vertex_field(const MeshView& mesh, const SurfaceMap& ma
   };
   const std::int64_t n = static_cast<std::int64_t>(count);
   // Surface voxels first (their own source), then every other voxel copies its source.
-#pragma omp parallel for schedule(static) if (n > (1 << 16))
-  for (std::int64_t v = 0; v < n; ++v)
-    if (map.triangle[v] >= 0 && map.source[v] == v) blend(std::size_t(v), out.data() + v * channels);
+  RegionGuard guard(interrupter);
+#pragma omp parallel for schedule(dynamic, 1 << 14) if (n > (1 << 16))
+  for (std::int64_t v0 = 0; v0 < n; v0 += 1 << 14) {
+    if (omp_get_thread_num() == 0) guard.poll(double(v0) / double(n));
+    guard.run([&] {
+      for (std::int64_t v = v0; v < std::min<std::int64_t>(n, v0 + (1 << 14)); ++v)
+        if (map.triangle[v] >= 0 && map.source[v] == v) blend(std::size_t(v), out.data() + v * channels);
+    });
+  }
+  guard.rethrow();
 #pragma omp parallel for schedule(static) if (n > (1 << 16))
   for (std::int64_t v = 0; v < n; ++v)
     if (map.triangle[v] >= 0 && map.source[v] != v)

@@ -22,6 +22,7 @@
 
 #include "lucent/errors.h"
 #include "lucent/mesh_topology.h"
+#include "lucent/resources.h"
 #include "lucent/triangle_box.h"
 #include "lucent/winding_number.h"
 
@@ -205,12 +206,15 @@ GridSpec fit_grid_validated(const MeshView& mesh, const VoxelizeParams& p) {
     count_d *= dims_d[a];
   }
   double bytes_d = count_d * static_cast<double>(kVoxelizeBytesPerVoxel);
-  if (bytes_d > static_cast<double>(p.memory_budget)) {
+  // The budget is never more than the machine has free (resources.h), whatever the caller asked.
+  const std::size_t budget = effective_budget(p.memory_budget);
+  if (bytes_d > static_cast<double>(budget)) {
     char msg[400];
     std::snprintf(msg, sizeof msg,
                   "a %.0f x %.0f x %.0f grid (%.3g voxels, %.3g bytes at %zu bytes per voxel) is over the "
-                  "memory budget of %zu bytes; use a lower resolution or a larger voxel_size",
-                  dims_d[0], dims_d[1], dims_d[2], count_d, bytes_d, kVoxelizeBytesPerVoxel, p.memory_budget);
+                  "memory budget of %zu bytes (the smaller of the one asked for and the machine's available memory); "
+                  "use a lower resolution or a larger voxel_size",
+                  dims_d[0], dims_d[1], dims_d[2], count_d, bytes_d, kVoxelizeBytesPerVoxel, budget);
     throw BudgetExceeded(msg);
   }
   // After the budget, so that an absurd voxel_size (1e-9 on a unit mesh) reads as a memory error.
@@ -497,8 +501,11 @@ SolidGrid voxelize(const MeshView& mesh, const VoxelizeParams& params, Interrupt
   return voxelize_validated(mesh, spec, params.inside, interrupter);
 }
 
-SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside, Interrupter* interrupter) {
+SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside, Interrupter* interrupter,
+                      std::size_t memory_budget) {
   validate_mesh(mesh);
+  check_spec(spec);
+  check_budget(double(spec.dims.x) * spec.dims.y * spec.dims.z * kVoxelizeBytesPerVoxel, memory_budget, "voxelize_on");
   return voxelize_validated(mesh, spec, inside, interrupter);
 }
 

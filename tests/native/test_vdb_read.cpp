@@ -2,8 +2,14 @@
 
 #include <openvdb/openvdb.h>
 
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iterator>
 #include <vector>
 
 #include "lucent/errors.h"
@@ -86,6 +92,147 @@ TEST(VdbRead, BadInputsGiveClearErrors) {
   EXPECT_THROW(io::read_vdb_grid(ipath, "labels"), InvalidArgument);
   EXPECT_THROW(io::read_vdb_grid(ipath), InvalidArgument);  // no float grid at all
   std::filesystem::remove(ipath);
+}
+
+// Hostile files (issue 17). The reader runs OpenVDB in a child process, so whatever a damaged file
+// does to OpenVDB, this process gets a typed error within the deadline, and its heap is untouched.
+std::vector<char> read_bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::vector<char>(std::istreambuf_iterator<char>(f), {});
+}
+void write_bytes(const std::string& path, const std::vector<char>& b) {
+  std::ofstream f(path, std::ios::binary);
+  f.write(b.data(), std::streamsize(b.size()));
+}
+
+// A ZIP-compressed float grid of 32^3 varying values: several leaves, each with a compressed size.
+std::string zip_vdb(const char* name) {
+  openvdb::initialize();
+  auto g = openvdb::FloatGrid::create(0.f);
+  g->setName("density");
+  auto acc = g->getAccessor();
+  for (int i = 0; i < 32; ++i)
+    for (int j = 0; j < 32; ++j)
+      for (int k = 0; k < 32; ++k) acc.setValue(openvdb::Coord(i, j, k), float((i * 7 + j * 3 + k) % 17) + 0.5f);
+  const std::string path = temp_path(name);
+  openvdb::io::File file(path);
+  file.setCompression(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK);
+  file.write({g});
+  file.close();
+  return path;
+}
+
+void expect_typed(const std::function<void()>& f, const std::string& what) {
+  try {
+    f();
+  } catch (const IoError&) {
+  } catch (const InvalidArgument&) {
+  } catch (const BudgetExceeded&) {
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << what << ": untyped error " << e.what();
+  }
+}
+
+// The reproducer of the heap overflow: a leaf's compressed-size field (an int64 just before its
+// zipped bytes) changed so that OpenVDB copies more bytes than the leaf's buffer holds.
+TEST(VdbRead, HostileCompressedSizeIsContained) {
+  const std::string path = zip_vdb("zip.vdb");
+  const std::vector<char> good = read_bytes(path);
+  ASSERT_NO_THROW(io::read_vdb_grid(path));
+  int tried = 0;
+  for (std::size_t off = 0; off + 8 <= good.size() && tried < 40; ++off) {
+    std::int64_t v;
+    std::memcpy(&v, good.data() + off, 8);
+    if (v < 64 || v > 4096) continue;  // a plausible compressed-size field
+    ++tried;
+    std::vector<char> bad = good;
+    const std::int64_t hostile = -3206;  // "stored uncompressed, 3206 bytes" into a 2048-byte leaf
+    std::memcpy(bad.data() + off, &hostile, 8);
+    const std::string bpath = temp_path("zip_bad.vdb");
+    write_bytes(bpath, bad);
+    expect_typed([&] { io::read_vdb_grid(bpath, "", std::size_t(64) << 20, nullptr, 20.0); },
+                 "offset " + std::to_string(off));
+    expect_typed([&] { io::list_vdb_grids(bpath, nullptr, 20.0); }, "list, offset " + std::to_string(off));
+  }
+  EXPECT_GT(tried, 0);
+  // This process's heap is intact: a good read still works after every hostile one.
+  io::VdbDense d = io::read_vdb_grid(path);
+  EXPECT_EQ(d.dims, glm::ivec3(32));
+  std::filesystem::remove(path);
+  std::filesystem::remove(temp_path("zip_bad.vdb"));
+}
+
+// Truncated and bit-flipped files end within the deadline with a typed error (they ran 7 s and
+// 57 s and grew to 1.6 and 9 GB before).
+TEST(VdbRead, DamagedFilesEndQuicklyWithTypedErrors) {
+  const std::string path = zip_vdb("dmg.vdb");
+  const std::vector<char> good = read_bytes(path);
+  std::vector<std::vector<char>> cases;
+  cases.emplace_back(good.begin(), good.begin() + std::min<std::size_t>(200, good.size()));
+  cases.emplace_back(good.begin(), good.begin() + good.size() / 2);
+  std::uint32_t s = 12345;
+  for (int n = 0; n < 12; ++n) {
+    std::vector<char> b = good;
+    for (int f = 0; f < 4; ++f) {
+      s = s * 1664525u + 1013904223u;
+      b[s % b.size()] ^= char(1 << ((s >> 24) % 8));
+    }
+    cases.push_back(b);
+  }
+  const std::string bpath = temp_path("dmg_bad.vdb");
+  for (std::size_t c = 0; c < cases.size(); ++c) {
+    write_bytes(bpath, cases[c]);
+    auto t0 = std::chrono::steady_clock::now();
+    expect_typed([&] { io::read_vdb_grid(bpath, "", std::size_t(64) << 20, nullptr, 8.0); },
+                 "case " + std::to_string(c));
+    expect_typed([&] { io::list_vdb_grids(bpath, nullptr, 8.0); }, "list case " + std::to_string(c));
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 20.0) << c;
+  }
+  std::filesystem::remove(path);
+  std::filesystem::remove(bpath);
+}
+
+// Active voxels at -2^30 and +2^30 on x: Coord::dim() wraps negative in int32, and the negative byte
+// count passed max_bytes. Now the box is measured in double and the read refused.
+TEST(VdbRead, HugeActiveBoundsAreRefused) {
+  openvdb::initialize();
+  auto g = openvdb::FloatGrid::create(0.f);
+  g->setName("density");
+  g->tree().setValue(openvdb::Coord(-(1 << 30), 0, 0), 1.f);
+  g->tree().setValue(openvdb::Coord((1 << 30), 0, 0), 1.f);
+  const std::string path = temp_path("huge.vdb");
+  openvdb::io::File(path).write({g});
+  EXPECT_THROW(io::read_vdb_grid(path), BudgetExceeded);
+  std::filesystem::remove(path);
+}
+
+// A read can be cancelled: the interrupter is polled while the child works, and the child killed.
+struct StopNow : Interrupter {
+  bool poll(double) override { return true; }
+};
+TEST(VdbRead, ReadsCanBeCancelled) {
+  const std::string path = zip_vdb("cancel.vdb");
+  StopNow stop;
+  EXPECT_THROW(io::read_vdb_grid(path, "", std::size_t(1) << 30, &stop), Cancelled);
+  EXPECT_THROW(io::list_vdb_grids(path, &stop), Cancelled);
+  std::filesystem::remove(path);
+}
+
+// voxel_size 1e-30 reached OpenVDB, whose ArithmeticError came back as an untyped RuntimeError.
+TEST(VdbRead, WriteRefusesVoxelSizesOpenVdbCannotHold) {
+  GridSpec spec;
+  spec.dims = {2, 2, 2};
+  std::vector<float> d(8, 1.f);
+  const std::string path = temp_path("tiny.vdb");
+  std::filesystem::remove(path);
+  for (double h : {1e-30, 1e-12, 1e30}) {
+    spec.voxel_size = h;
+    EXPECT_THROW(io::write_vdb(path, spec, {{"density", 1, d.data()}}), InvalidArgument) << h;
+  }
+  spec.voxel_size = 1e-6;
+  spec.origin.x = std::nan("");
+  EXPECT_THROW(io::write_vdb(path, spec, {{"density", 1, d.data()}}), InvalidArgument);
+  EXPECT_FALSE(std::filesystem::exists(path));
 }
 
 }  // namespace

@@ -29,11 +29,18 @@ class RegionGuard {
  public:
   explicit RegionGuard(Interrupter* interrupter) : interrupter_(interrupter) {}
 
-  // Call from the calling (master) thread only.
-  void poll(double fraction) {
-    if (interrupter_ && !stop_.load(std::memory_order_relaxed) && interrupter_->poll(fraction)) {
-      cancelled_ = true;
-      stop_.store(true, std::memory_order_relaxed);
+  // Call from the calling (master) thread only, inside the region or out of it: an exception the
+  // interrupter throws (a progress callback that raised, or returned something that is not a bool)
+  // is kept like one from run(), never let out, since poll() is often called outside run().
+  void poll(double fraction) noexcept {
+    if (!interrupter_ || stop_.load(std::memory_order_relaxed)) return;
+    try {
+      if (interrupter_->poll(fraction)) {
+        cancelled_ = true;
+        stop_.store(true, std::memory_order_relaxed);
+      }
+    } catch (...) {
+      keep(std::current_exception());
     }
   }
   bool stopped() const { return stop_.load(std::memory_order_relaxed); }
@@ -45,9 +52,7 @@ class RegionGuard {
     try {
       f();
     } catch (...) {
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (!error_) error_ = std::current_exception();
-      stop_.store(true, std::memory_order_relaxed);
+      keep(std::current_exception());
     }
   }
 
@@ -58,6 +63,12 @@ class RegionGuard {
   }
 
  private:
+  void keep(std::exception_ptr e) noexcept {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!error_) error_ = std::move(e);
+    stop_.store(true, std::memory_order_relaxed);
+  }
+
   Interrupter* interrupter_;
   std::atomic<bool> stop_{false};
   bool cancelled_ = false;

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "lucent/grid.h"
+#include "lucent/interrupt.h"
 
 namespace lucent::io {
 
@@ -25,8 +26,16 @@ struct VdbGridInfo {
   std::string value_type;  // OpenVDB's name: "float", "vec3s", ...
   int channels = 0;        // 1 or 3 for a grid read_vdb_grid accepts, 0 otherwise
 };
-// The grids in a .vdb file, in file order. Throws IoError.
-std::vector<VdbGridInfo> list_vdb_grids(const std::string& path);
+// The grids in a .vdb file, in file order. Throws IoError (unreadable or damaged file, or the
+// deadline passed), BudgetExceeded (reading needed more memory than the reader may take), Cancelled.
+//
+// Reading is isolated (vdb_read.cpp): OpenVDB runs in a short-lived child process with an address
+// space limit (512 MiB + 2 * max_bytes over what the process has mapped) and a deadline of timeout_s
+// (0: 5 s + 1 s per 20 MB of file + 1 s per 200 MB of max_bytes), so a hostile file cannot corrupt
+// the caller's memory (Blender's), hold it for minutes or take its memory. The interrupter is polled
+// every 50 ms while the child works; cancelling kills the child.
+std::vector<VdbGridInfo> list_vdb_grids(const std::string& path, Interrupter* interrupter = nullptr,
+                                        double timeout_s = 0);
 
 // One grid's active bounding box as a dense channels-last array (grid.h storage order).
 struct VdbDense {
@@ -39,9 +48,10 @@ struct VdbDense {
 };
 // Reads grid `name` (the first float/vector grid when empty). Throws IoError (unreadable file),
 // InvalidArgument (no such grid, wrong value type, frustum transform, no active voxels, NaN/Inf),
-// BudgetExceeded (dense copy over max_bytes; nothing allocated).
+// BudgetExceeded (dense copy over max_bytes; nothing allocated), Cancelled. Isolated as above.
 VdbDense read_vdb_grid(const std::string& path, const std::string& name = "",
-                       std::size_t max_bytes = std::size_t(1) << 30);
+                       std::size_t max_bytes = std::size_t(1) << 30, Interrupter* interrupter = nullptr,
+                       double timeout_s = 0);
 
 // Writes a width x height RGBA float32 image (row 0 at the bottom, as Blender stores pixels).
 void write_exr(const std::string& path, int width, int height, const float* rgba);

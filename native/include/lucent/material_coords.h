@@ -2,6 +2,7 @@
 // a deforming surface because every voxel reads its medium at the rest-pose point it came from.
 #pragma once
 
+#include <cstddef>
 #include <vector>
 
 #include "lucent/grid.h"
@@ -26,8 +27,10 @@ namespace lucent {
 // 3 rest-pose positions (same topology; usually object space of the undeformed mesh).
 // Returns spec.count()*3 floats; (0,0,0) where map.triangle is -1. A degenerate deformed or rest
 // triangle falls back to the rest position of the closest vertex plus the offset p - a.
-// Throws InvalidArgument for NaN/Inf rest positions.
+// Throws InvalidArgument for NaN/Inf rest positions or a bad grid placement (NaN/Inf origin),
+// BudgetExceeded for an output over memory_budget (0: the machine's available memory), Cancelled.
 std::vector<float> material_coords(const MeshView& deformed, const float* rest_vertices, const SurfaceMap& map,
-                                   const GridSpec& spec);
+                                   const GridSpec& spec, Interrupter* interrupter = nullptr,
+                                   std::size_t memory_budget = 0);
 
 }  // namespace lucent

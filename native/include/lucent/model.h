@@ -62,6 +62,7 @@ int auto_resolution(double extent, const std::vector<Medium>& media, double mean
 // Mean chord length of a closed mesh, 4 V / A (Cauchy's formula for convex bodies; for a slab of
 // thickness T it is about 2T, for a sphere of radius R 4R/3). Metres; 0 for an empty or flat mesh.
 // Open or inconsistently oriented meshes give |V| from the signed divergence sum, an estimate.
+// Throws InvalidArgument (validate_mesh) for NaN/Inf vertices or out-of-range indices.
 double mean_chord_length(const MeshView& mesh);
 
 // Cutoff tau_max from display precision: the brightest seed is n_min = -ln(N Ft(1) E_max) (normal

@@ -5,6 +5,7 @@
 // |offset| in {1, sqrt2, sqrt3}. Solved exactly per channel, with no explicit graph.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 
@@ -18,7 +19,9 @@ struct PathParams {
   // Propagation stops past this path value: voxels beyond it stay +inf. exp(-cutoff) is the
   // smallest transmittance anyone can see; +inf disables it.
   float cutoff = std::numeric_limits<float>::infinity();
-  int threads = 0;  // 0: OpenMP default. Results never depend on it.
+  int threads = 0;  // 0: OpenMP default; more than the hardware has are clamped to it. Results never depend on it.
+  // Bytes the solver's scratch may take (0: the machine's available memory; never more than that).
+  std::size_t memory_budget = 0;
 };
 
 // dims: nx,ny,nz. channels: C >= 1. Arrays are C order [x][y][z][c] (see grid.h):
@@ -26,7 +29,9 @@ struct PathParams {
 //   seeds  count*C initial values, finite or +inf (no source); may be negative
 //   mask   count flags or nullptr (all voxels); voxels outside it are never entered and get +inf
 //   out    count*C results; +inf where unreachable (or beyond the cutoff)
-// Throws InvalidArgument for bad settings or values, Cancelled if interrupted.
+// Throws InvalidArgument for bad settings or values, BudgetExceeded when the scratch is over
+// memory_budget (checked before anything is allocated), Cancelled if interrupted. Re-entrant:
+// the interrupter may call shortest_paths again on the same thread.
 // The contract checks of shortest_paths, shared by every backend (each adds its own size limit):
 // dims and channels >= 1, connectivity 6/18/26, finite voxel_size > 0, no NaN cutoff, sigma finite
 // and >= 0, seeds finite or +inf. Throws InvalidArgument naming the first bad element.

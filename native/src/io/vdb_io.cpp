@@ -2,10 +2,12 @@
 #include <openvdb/openvdb.h>
 
 #include <cmath>
+#include <cstdio>
 #include <mutex>
 
 #include "lucent/errors.h"
 #include "lucent/io.h"
+#include "lucent/resources.h"
 
 namespace lucent::io {
 namespace {
@@ -40,6 +42,18 @@ typename GridT::Ptr make_grid(const GridSpec& spec, const std::string& name, Val
 void write_vdb(const std::string& path, const GridSpec& spec, const std::vector<VdbGrid>& grids, float background) {
   static std::once_flag init;
   std::call_once(init, [] { openvdb::initialize(); });
+  validate_grid_spec(spec, "write_vdb");
+  // OpenVDB refuses a transform whose scale matrix is nearly singular (determinant voxel_size^3
+  // under about 1e-30: voxel_size 1e-30 raised its ArithmeticError as a RuntimeError, issue 17),
+  // and one that does not round-trip through float. Checked here so the error says what to change.
+  if (spec.voxel_size < 1e-9 || spec.voxel_size > 1e9) {
+    char msg[160];
+    std::snprintf(msg, sizeof msg,
+                  "write_vdb: voxel_size must be in [1e-9, 1e9] metres for an OpenVDB transform, got %g",
+                  spec.voxel_size);
+    throw InvalidArgument(msg);
+  }
+  if (!std::isfinite(background)) throw InvalidArgument("write_vdb: the background must be finite");
   openvdb::GridPtrVec out;
   for (const VdbGrid& g : grids) {
     if (!g.data || (g.channels != 1 && g.channels != 3))
