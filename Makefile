@@ -18,7 +18,7 @@ DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybi
 
 RUFF_WASM   := @astral-sh/ruff-wasm-nodejs@0.17.4
 
-.PHONY: deps build native addon lint test test-native test-python test-blender demo bench clean
+.PHONY: deps build native addon lint test test-native test-python test-blender test-asan asan fuzz demo bench clean
 
 deps:
 	@missing=$$(dpkg-query -W -f='$${Package} $${Status}\n' $(DEB_PACKAGES) 2>/dev/null | \
@@ -63,6 +63,36 @@ test-python:
 
 test-blender:
 	@$(BLENDER_RUN) --python tests/blender/run.py -- -q tests/blender
+
+# Sanitizer tier (issue 17): the module and the C++ tests built with ASan+UBSan in build/asan, the C++
+# tests, then a fixed-seed fuzz pass (tests/fuzz). The uninstrumented Python loads the instrumented
+# module with libasan preloaded; leak checking is off (CPython keeps its arenas to exit).
+ASAN_BUILD  := $(BUILD)/asan
+ASAN_FLAGS  := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+ASAN_ENV    := LD_PRELOAD="$$($(CXX) -print-file-name=libasan.so) $$($(CXX) -print-file-name=libstdc++.so)" \
+  ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:allocator_may_return_null=1:handle_segv=1 \
+  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+ASAN_FUZZ_N ?= 10000
+N           ?= 100000
+
+asan:
+	@cmake -S native -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=Asan -DPython3_EXECUTABLE=$(PYTHON) \
+	  -DCMAKE_CXX_FLAGS="-O1 -g $(ASAN_FLAGS)" -DCMAKE_C_FLAGS="-O1 -g $(ASAN_FLAGS)" \
+	  -DCMAKE_EXE_LINKER_FLAGS="$(ASAN_FLAGS)" -DCMAKE_SHARED_LINKER_FLAGS="$(ASAN_FLAGS)" \
+	  -DCMAKE_MODULE_LINKER_FLAGS="$(ASAN_FLAGS)" \
+	  $(if $(CCACHE),-DCMAKE_CXX_COMPILER_LAUNCHER=$(CCACHE) -DCMAKE_C_COMPILER_LAUNCHER=$(CCACHE)) >/dev/null
+	@cmake --build $(ASAN_BUILD) -j $(JOBS)
+
+test-asan: asan
+	@cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	  ctest --output-on-failure -j $(JOBS) --timeout 600
+	@$(ASAN_ENV) LUCENT_NATIVE_DIR=$(abspath $(ASAN_BUILD)) $(PYTHON) tests/fuzz/fuzz.py \
+	  --seed 1 -n $(ASAN_FUZZ_N) --sanitized --out $(ASAN_BUILD)/fuzz
+
+# The long campaign on the release build (make fuzz N=...); add SANITIZED=1 to run it on build/asan.
+fuzz: $(if $(SANITIZED),asan,native)
+	@$(if $(SANITIZED),$(ASAN_ENV) LUCENT_NATIVE_DIR=$(abspath $(ASAN_BUILD)),LUCENT_NATIVE_DIR=$(abspath $(NATIVE))) \
+	  $(PYTHON) tests/fuzz/fuzz.py --seed $${SEED:-1} -n $(N) $(if $(SANITIZED),--sanitized) --out $(BUILD)/fuzz
 
 demo: deps build
 	@$(BLENDER_RUN) --python $(BUILD)/addon/lucent/cli.py -- --demo --frames 1-24 --out $(BUILD)/demo --render --sheet docs/images/demo_contact_sheet.png
