@@ -220,7 +220,9 @@ inclusions: list of (vertices (N,3) world metres, triangles (M,3), ratio (3,)): 
 
         py::dict out;
         py::array_t<float> rad({static_cast<py::ssize_t>(np), static_cast<py::ssize_t>(r.channels)});
-        std::memcpy(rad.mutable_data(), r.point_radiance.data(), r.point_radiance.size() * sizeof(float));
+        // No points (points=np.zeros((0,3))): an empty vector's data() may be null, not for memcpy.
+        if (!r.point_radiance.empty())
+          std::memcpy(rad.mutable_data(), r.point_radiance.data(), r.point_radiance.size() * sizeof(float));
         out["radiance"] = rad;
         out["times"] = times_dict(r.times);
         if (params.return_volume) {

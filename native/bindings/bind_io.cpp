@@ -17,12 +17,9 @@ namespace lucent::bindings {
 void bind_io(py::module_& m) {
   m.def(
       "list_vdb_grids",
-      [](const std::string& path) {
-        std::vector<io::VdbGridInfo> l;
-        {
-          py::gil_scoped_release release;
-          l = io::list_vdb_grids(path);
-        }
+      [](const std::string& path, py::object progress) {
+        PyInterrupter intr(progress);
+        std::vector<io::VdbGridInfo> l = run_released(intr, [&] { return io::list_vdb_grids(path, &intr); });
         py::list out;
         for (auto& g : l) {
           py::dict d;
@@ -33,21 +30,19 @@ void bind_io(py::module_& m) {
         }
         return out;
       },
-      py::arg("path"), "The grids of a .vdb file: list of {'name', 'value_type', 'channels' (0: unsupported)}.");
+      py::arg("path"), py::arg("progress") = py::none(),
+      "The grids of a .vdb file: list of {'name', 'value_type', 'channels' (0: unsupported)}. Read in a child\n"
+      "process with limits (docs/reliability.md): OSError for a damaged file; progress may cancel.");
 
   m.def(
       "read_vdb",
-      [](const std::string& path, const std::string& name, std::optional<double> max_bytes) {
+      [](const std::string& path, const std::string& name, std::optional<double> max_bytes, py::object progress) {
         std::size_t budget = std::size_t(1) << 30;
         if (max_bytes) {
-          require(std::isfinite(*max_bytes) && *max_bytes > 0, "max_bytes must be > 0");
-          budget = static_cast<std::size_t>(*max_bytes);
+          budget = bytes_from_double(*max_bytes, "max_bytes");
         }
-        io::VdbDense g;
-        {
-          py::gil_scoped_release release;
-          g = io::read_vdb_grid(path, name, budget);
-        }
+        PyInterrupter intr(progress);
+        io::VdbDense g = run_released(intr, [&] { return io::read_vdb_grid(path, name, budget, &intr); });
         py::dict out;
         out["name"] = g.name;
         out["data"] = make_field(g.data, g.dims, g.channels);
@@ -55,11 +50,14 @@ void bind_io(py::module_& m) {
         out["background"] = g.background;
         return out;
       },
-      py::arg("path"), py::arg("name") = "", py::arg("max_bytes") = py::none(),
+      py::arg("path"), py::arg("name") = "", py::arg("max_bytes") = py::none(), py::arg("progress") = py::none(),
       R"doc(Read one float/double/vec3 grid of a .vdb file (the first one when name is '') as a dense
 array over its active bounding box: {'name', 'data' float32 (nx,ny,nz[,3]), 'index_to_local' (4,4)
 row-major (dense index = voxel centre -> grid space), 'background'}. OSError for an unreadable file,
-ValueError for a missing grid, wrong type, frustum transform or empty grid, MemoryError over max_bytes.)doc");
+ValueError for a missing grid, wrong type, frustum transform or empty grid, MemoryError over max_bytes.
+The file is read in a short-lived child process with a memory limit and a deadline, so a damaged or
+hostile file gives OSError and cannot harm this process (docs/reliability.md); progress(fraction)
+-> True cancels.)doc");
 
   m.def(
       "write_vdb",

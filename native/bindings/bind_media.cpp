@@ -23,7 +23,7 @@ void bind_media(py::module_& m) {
   m.def(
       "material_coords",
       [](py::handle vertices, py::handle triangles, py::handle rest_vertices, py::handle origin, double voxel_size,
-         py::handle mask_obj) {
+         py::handle mask_obj, py::object progress) {
         auto v = as_float(vertices, "vertices");
         auto t = as_index(triangles, "triangles");
         MeshView mesh = mesh_view(v, t);
@@ -34,12 +34,13 @@ void bind_media(py::module_& m) {
         auto mask = mask_from(mask_obj, spec.dims, "mask");
         std::vector<float> coords;
         std::vector<std::int32_t> tri;
-        {
-          py::gil_scoped_release release;
-          SurfaceMap map = map_to_surface(mesh, spec, mask.data());
-          coords = material_coords(mesh, r.data(), map, spec);
+        PyInterrupter intr(progress);
+        run_released(intr, [&] {
+          SurfaceMap map = map_to_surface(mesh, spec, mask.data(), &intr);
+          coords = material_coords(mesh, r.data(), map, spec, &intr);
           tri = std::move(map.triangle);
-        }
+          return 0;
+        });
         py::dict out;
         out["coords"] = make_field(coords, spec.dims, 3);
         py::array_t<std::int32_t> ta({spec.dims.x, spec.dims.y, spec.dims.z});
@@ -48,19 +49,20 @@ void bind_media(py::module_& m) {
         return out;
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("rest_vertices"), py::arg("origin"), py::arg("voxel_size"),
-      py::arg("mask"),
+      py::arg("mask"), py::arg("progress") = py::none(),
       R"doc(Rest-pose material coordinates of every voxel of a grid (issue 5; material_coords.h).
 
 vertices: float (V,3) deformed positions (the bake's space). triangles: int (T,3).
 rest_vertices: float (V,3) rest-pose positions (same topology). origin (3,), voxel_size, mask
 (nx,ny,nz) bool: the grid (usually a Grid from voxelize(): solid | surface).
 Returns {'coords': float32 (nx,ny,nz,3) rest-space point per voxel (0 outside mask),
-'triangle': int32 (nx,ny,nz) the surface triangle each voxel maps through (-1 outside)}.)doc");
+'triangle': int32 (nx,ny,nz) the surface triangle each voxel maps through (-1 outside)}.
+progress: optional callable(fraction) -> bool; True cancels (Cancelled). MemoryError past the machine's memory.)doc");
 
   m.def(
       "carry_vertex_field",
       [](py::handle vertices, py::handle triangles, py::handle values_obj, py::handle origin, double voxel_size,
-         py::handle mask_obj, float outside) {
+         py::handle mask_obj, float outside, py::object progress) {
         auto v = as_float(vertices, "vertices");
         auto t = as_index(triangles, "triangles");
         MeshView mesh = mesh_view(v, t);
@@ -72,18 +74,20 @@ Returns {'coords': float32 (nx,ny,nz,3) rest-space point per voxel (0 outside ma
         GridSpec spec = spec_from(origin, voxel_size, mask_dims(mask_obj));
         auto mask = mask_from(mask_obj, spec.dims, "mask");
         std::vector<float> out;
-        {
-          py::gil_scoped_release release;
-          SurfaceMap map = map_to_surface(mesh, spec, mask.data());
-          out = carry_vertex_field(mesh, map, spec, vals.data(), C, outside);
-        }
+        PyInterrupter intr(progress);
+        run_released(intr, [&] {
+          SurfaceMap map = map_to_surface(mesh, spec, mask.data(), &intr);
+          out = carry_vertex_field(mesh, map, spec, vals.data(), C, outside, &intr);
+          return 0;
+        });
         return make_field(out, spec.dims, C);
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("values"), py::arg("origin"), py::arg("voxel_size"),
-      py::arg("mask"), py::arg("outside") = 0.f,
+      py::arg("mask"), py::arg("outside") = 0.f, py::arg("progress") = py::none(),
       R"doc(Carry a per-vertex attribute (V,) or (V,C) into the mask voxels (surface_field.h): surface
 voxels take the barycentric value at the closest point of their nearest triangle, interior voxels the
-value of their nearest surface voxel. Returns float32 (nx,ny,nz[,C]); `outside` off the mask.)doc");
+value of their nearest surface voxel. Returns float32 (nx,ny,nz[,C]); `outside` off the mask.
+progress: optional callable(fraction) -> bool; True cancels (Cancelled).)doc");
 
   m.def(
       "sample_grid",
@@ -98,6 +102,7 @@ value of their nearest surface voxel. Returns float32 (nx,ny,nz[,C]); `outside` 
         std::size_t n = std::size_t(p.shape(0));
         std::vector<py::ssize_t> shape{py::ssize_t(n)};
         if (g.channels > 1) shape.push_back(g.channels);
+        check_budget(double(n) * g.channels * sizeof(float), 0, "sample_grid");
         py::array_t<float> out(shape);
         float* o = out.mutable_data();
         {

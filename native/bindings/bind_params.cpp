@@ -47,12 +47,10 @@ void set_params_key(BakeParams& p, const std::string& key, py::handle v) {
   } else if (key == "return_volume") {
     p.return_volume = to_bool(v, k);
   } else if (key == "threads") {
-    p.threads = to_int(v, k);
+    p.threads = threads_from(to_int(v, k), k);
   } else if (key == "memory_budget") {
     // Bytes do not fit a size_t unless finite and > 0: that much is conversion, not a range check.
-    double b = to_number(v, k);
-    require(std::isfinite(b) && b > 0 && b < 1.8e19, k + " must be a number of bytes > 0");
-    p.voxelize.memory_budget = static_cast<std::size_t>(b);
+    p.voxelize.memory_budget = bytes_from_double(to_number(v, k), k.c_str());
   } else {
     throw InvalidArgument("unknown BakeParams key '" + key + "'");
   }

@@ -33,7 +33,7 @@ void bind_paths(py::module_& m) {
         PathParams p;
         p.connectivity = connectivity;
         p.cutoff = cutoff;
-        p.threads = threads;
+        p.threads = threads_from(threads, "threads");
         Backend b = to_backend(py::str(backend), "backend");
         std::vector<py::ssize_t> shape(sigma.shape(), sigma.shape() + sigma.ndim());
         py::array_t<float> out(shape);

@@ -66,8 +66,7 @@ void bind_voxelize(py::module_& m) {
         p.margin = margin;
         p.inside = parse_inside(inside);
         if (memory_budget) {
-          require(std::isfinite(*memory_budget) && *memory_budget > 0, "memory_budget must be > 0 bytes");
-          p.memory_budget = static_cast<std::size_t>(*memory_budget);
+          p.memory_budget = bytes_from_double(*memory_budget, "memory_budget");
         }
         PyInterrupter intr(progress);
         return run_released(intr, [&] { return voxelize(mesh, p, &intr); });

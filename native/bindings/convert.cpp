@@ -19,9 +19,20 @@ bool PyInterrupter::poll(double fraction) {
   if (!callback_.is_none()) {
     try {
       py::object r = callback_(fraction);
-      if (!r.is_none() && r.cast<bool>()) return true;
-    } catch (py::error_already_set&) {
+      if (r.is_none()) return false;
+      // True/False (or numpy's bool_) only: anything else is a mistake worth naming, not a
+      // pybind11 cast error ("Unable to cast Python instance...") nor a truthiness guess.
+      if (PyBool_Check(r.ptr())) return r.ptr() == Py_True;
+      py::array a = py::array::ensure(r);
+      if (a && a.ndim() == 0 && a.dtype().kind() == 'b') return a.cast<bool>();
+      PyErr_SetString(PyExc_ValueError,
+                      ("the progress callback must return None or a bool, got " + type_name(r)).c_str());
       pending_ = std::make_unique<py::error_already_set>();
+      return true;
+    } catch (py::error_already_set& e) {
+      // The callback's own exception, kept as it is. A new error_already_set here would find the
+      // indicator already fetched by e ("called while Python error indicator not set", issue 17).
+      pending_ = std::make_unique<py::error_already_set>(std::move(e));
       return true;
     }
   }
@@ -97,7 +108,8 @@ py::array_t<float> make_field(const std::vector<float>& data, const glm::ivec3& 
   std::vector<py::ssize_t> shape{dims.x, dims.y, dims.z};
   if (channels > 1) shape.push_back(channels);
   py::array_t<float> out(shape);
-  std::memcpy(out.mutable_data(), data.data(), data.size() * sizeof(float));
+  require(data.size() == std::size_t(out.size()), "internal: a result has the wrong size");
+  if (!data.empty()) std::memcpy(out.mutable_data(), data.data(), data.size() * sizeof(float));
   return out;
 }
 
@@ -113,9 +125,15 @@ std::vector<std::uint8_t> mask_from(py::handle obj, const glm::ivec3& dims, cons
   require(static_cast<bool>(a), std::string(name) + " must be array-like");
   require(a.ndim() == 3 && a.shape(0) == dims.x && a.shape(1) == dims.y && a.shape(2) == dims.z,
           std::string(name) + " must have shape (nx,ny,nz) matching sigma");
-  auto b = ByteArray::ensure(a);
-  std::vector<std::uint8_t> m(b.data(), b.data() + b.size());
-  for (auto& x : m) x = x != 0;
+  const char kind = a.dtype().kind();
+  require(kind == 'b' || kind == 'i' || kind == 'u' || kind == 'f',
+          std::string(name) + " must hold bools or numbers, got dtype " + std::string(py::str(a.dtype())));
+  // As bool first: a float mask of 0.5 is True, not the byte 0 a cast to uint8 would make it.
+  py::array_t<bool, py::array::c_style | py::array::forcecast> b = a.attr("astype")("bool");
+  require(static_cast<bool>(b), std::string(name) + " cannot be read as bools");
+  std::vector<std::uint8_t> m(std::size_t(b.size()));
+  const bool* p = b.data();
+  for (std::size_t i = 0; i < m.size(); ++i) m[i] = p[i] ? 1 : 0;
   return m;
 }
 
@@ -146,11 +164,13 @@ GridSpec spec_from(py::handle origin, double voxel_size, const glm::ivec3& dims)
 }
 
 glm::ivec3 dims_from(py::handle shape) {
-  py::tuple t = py::tuple(py::reinterpret_borrow<py::object>(shape));
+  require(py::isinstance<py::sequence>(shape) && !PyUnicode_Check(shape.ptr()),
+          "shape must be (nx, ny, nz), got " + type_name(shape));
+  py::sequence t = py::reinterpret_borrow<py::sequence>(shape);
   require(t.size() == 3, "shape must be (nx, ny, nz)");
   glm::ivec3 d;
   for (int i = 0; i < 3; ++i) {
-    d[i] = t[i].cast<int>();
+    d[i] = to_int(t[i], "shape[" + std::to_string(i) + "]");
     require(d[i] >= 1 && d[i] <= 4096, "shape entries must be in [1, 4096]");
   }
   return d;
@@ -354,6 +374,16 @@ Medium medium_from(py::handle obj, const std::string& what) {
     if (key != "name") set_medium_key(m, key, item.second);
   }
   return m;
+}
+
+int threads_from(int requested, const std::string& key) {
+  const int clamped = clamp_threads(requested);
+  if (clamped != requested) {
+    const std::string msg = key + "=" + std::to_string(requested) + " is more than this machine's " +
+                            std::to_string(hardware_threads()) + " hardware threads; using " + std::to_string(clamped);
+    if (PyErr_WarnEx(PyExc_RuntimeWarning, msg.c_str(), 1) != 0) throw py::error_already_set();
+  }
+  return clamped;
 }
 
 py::dict times_dict(const StageTimes& t) {

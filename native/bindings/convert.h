@@ -20,6 +20,7 @@
 #include "lucent/lights.h"
 #include "lucent/medium.h"
 #include "lucent/mesh.h"
+#include "lucent/resources.h"
 #include "lucent/voxelize.h"
 
 namespace lucent::bindings {
@@ -105,5 +106,9 @@ Light light_from(py::handle obj, const std::string& what);
 Medium medium_from(py::handle obj, const std::string& what);
 
 py::dict times_dict(const StageTimes& t);
+
+// A thread count for the core: negative is a ValueError; more than the hardware has is clamped to
+// it (libgomp exits the process when it cannot create 40,000 threads) with a RuntimeWarning.
+int threads_from(int requested, const std::string& key);
 
 }  // namespace lucent::bindings

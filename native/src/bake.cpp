@@ -17,6 +17,7 @@
 #include "lucent/model.h"
 #include "lucent/plan.h"
 #include "lucent/radiance.h"
+#include "lucent/resources.h"
 #include "lucent/rsm.h"
 #include "lucent/shortest_paths.h"
 
@@ -31,7 +32,9 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 // exceptions included (so params.threads never leaks into the caller's later parallel work).
 class ThreadScope {
  public:
+  // Clamped to the hardware: 40,000 made libgomp fail to create threads and exit the process.
   explicit ThreadScope(int threads) : previous_(omp_get_max_threads()) {
+    threads = clamp_threads(threads);
     if (threads > 0) omp_set_num_threads(threads);
   }
   ~ThreadScope() { omp_set_num_threads(previous_); }

@@ -8,6 +8,7 @@
 #include "lucent/errors.h"
 #include "lucent/medium_source.h"
 #include "lucent/model.h"
+#include "lucent/resources.h"
 #include "lucent/voxelize.h"
 
 namespace lucent {
@@ -101,11 +102,15 @@ BakePlan plan_bake(const MeshView& mesh_in, const std::vector<Light>& lights, co
   const double density = medium ? 4.0 * density_channels(*medium) : 0.0;
   plan.bytes =
       double(plan.spec.count()) * (3 + 4 + Ci * (4.0 * 4 + 8) + density + (params.return_volume ? 8.0 * C : 0.0));
-  if (plan.bytes > double(params.voxelize.memory_budget))
+  // The budget is never more than the machine has free (resources.h: one budget for everything).
+  const std::size_t budget = effective_budget(params.voxelize.memory_budget);
+  if (plan.bytes > double(budget))
     throw BudgetExceeded("the bake needs about " + std::to_string(static_cast<long long>(plan.bytes / (1 << 20))) +
                          " MiB for a " + std::to_string(plan.spec.dims.x) + "x" + std::to_string(plan.spec.dims.y) +
-                         "x" + std::to_string(plan.spec.dims.z) +
-                         " grid, over the memory budget; lower the resolution");
+                         "x" + std::to_string(plan.spec.dims.z) + " grid, over the memory budget of " +
+                         std::to_string(budget >> 20) +
+                         " MiB (the smaller of the one asked for and the machine's available memory); lower the "
+                         "resolution");
   return plan;
 }
 

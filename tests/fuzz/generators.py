@@ -437,6 +437,8 @@ def g_bake(rng, ctx):
         settings['model'] = ['paper', 'calibrated', 'CALIBRATED', 'diffusion'][rng.integers(4)]
     progress = callback(rng, ctx, lambda: ln.voxelize(np.eye(3, dtype=np.float32), [[0, 1, 2]], resolution=4))
     if hasattr(ln, 'BakeParams'):  # the typed contract (docs/contract.md)
+        if rng.random() < 0.25:
+            kw['medium'] = medium_source(rng, ln, len(v) if hasattr(v, '__len__') else 8)
         return Call('bake', _bake_typed(ln), (v, t, lights, media, settings),
                     dict(kw, progress=progress), note='typed')
     if 'model' in settings:
@@ -444,13 +446,88 @@ def g_bake(rng, ctx):
     return Call('bake', ln.bake, (v, t, lights), dict(kw, media=media, progress=progress, **settings))
 
 
+def medium_source_kwargs(rng, n_vertices):
+    kind = ['NONE', 'WORLD_GRID', 'REST_FIELD', 'VERTEX_FIELD', 'world_grid', 7][
+        rng.integers(6) if rng.random() < 0.15 else rng.integers(4)]
+    kw = {'kind': kind}
+    d = dims(rng, (1, 8))
+    if rng.random() < 0.9 and all(1 <= x <= 64 for x in d):
+        kw['data'] = field(rng, d, int(rng.choice([1, 3])))
+    m = np.eye(4) * np.array([positive(rng, 0.2)] * 3 + [1.0])
+    m[:3, 3] = rng.uniform(-1, 0, 3)
+    if rng.random() < 0.15:
+        m.ravel()[rng.integers(16)] = number(rng)
+    if rng.random() < 0.9:
+        kw['index_to_world'] = mangle(rng, m)
+    if rng.random() < 0.5:
+        kw['background'] = number(rng, 0, 1)
+    if kind == 'REST_FIELD' or rng.random() < 0.1:
+        kw['rest_vertices'] = mangle(rng, rng.uniform(0, 1, (n_vertices, 3)).astype(np.float32))
+    if kind == 'VERTEX_FIELD' or rng.random() < 0.1:
+        c = int(rng.choice([1, 3]))
+        kw['values'] = mangle(rng, rng.uniform(0, 2, (n_vertices, c) if c > 1 else (n_vertices,)).astype(np.float32))
+    if rng.random() < 0.3:
+        kw['strength'] = number(rng, 0, 3)
+    if rng.random() < 0.25:
+        iv, it = mesh(rng)
+        kw['inclusions'] = [(iv, it, [float(x) for x in rng.uniform(0, 3, 3)])] if rng.random() < 0.9 else \
+            any_value(rng)
+    if rng.random() < 0.03:
+        kw['bogus'] = 1
+    return kw
+
+
+def medium_source(rng, ln, n_vertices):
+    kw = medium_source_kwargs(rng, n_vertices)
+    try:
+        return ln.MediumSource(**kw)
+    except Exception:  # a bad source is the constructor's test (g_types); here keep going with none
+        return None
+
+
+def g_types(rng, ctx):
+    """The bound contract types' keyword constructors, with hostile keys and values."""
+    ln = ctx.ln
+    if not hasattr(ln, 'BakeParams'):
+        return Call('calibrated_params', ln.calibrated_params)
+    k = rng.integers(4)
+    if k == 0:
+        d = light(rng)
+        return Call('Light', ln.Light, (), d if isinstance(d, dict) else {'type': d})
+    if k == 1:
+        d = medium(rng)
+        return Call('Medium', ln.Medium, (), d if isinstance(d, dict) else {'sigma_t': d})
+    if k == 2:
+        keys = {'resolution': lambda: integer(rng, (4, 64)), 'voxel_size': lambda: number(rng, 0, 1),
+                'margin': lambda: number(rng, 0, 3), 'rsm_factor': lambda: integer(rng, (1, 17)),
+                'connectivity': lambda: [6, 18, 26, 5][rng.integers(4)], 'cutoff': lambda: number(rng, 0, 9),
+                'channels': lambda: [1, 3, 2][rng.integers(3)], 'model': lambda: ['paper', 'CALIBRATED', 'x'][
+                    rng.integers(3)], 'backend': lambda: ['cpu', 'GPU', 'tpu'][rng.integers(3)],
+                'return_volume': lambda: bool(rng.random() < 0.5), 'threads': lambda: integer(rng, (0, 3)),
+                'memory_budget': lambda: [1e30, 1e9, 0.0, -1.0, np.nan, 2.0**64][rng.integers(6)]}
+        kw = {}
+        for name, make in keys.items():
+            if rng.random() < 0.3:
+                kw[name] = make() if rng.random() < 0.85 else any_value(rng)
+        if rng.random() < 0.05:
+            kw['resolutoin'] = 64
+        return Call('BakeParams', ln.BakeParams, (), kw)
+    return Call('MediumSource', ln.MediumSource, (), medium_source_kwargs(rng, int(rng.integers(1, 20))))
+
+
 def _bake_typed(ln):
     def bake(v, t, lights, media, settings, **kw):
         params = ln.BakeParams(**settings)
+        # Dicts become the bound types (their 'name' is the add-on's, not a Light keyword); one time
+        # in ten a dict is passed as it is, which the typed signature must refuse by name.
+        def typed(cls, x):
+            if isinstance(x, dict) and (sum(len(str(k)) for k in x) + len(x)) % 10:
+                return cls(**{k: v for k, v in x.items() if k != 'name'})
+            return x
         if isinstance(lights, list):
-            lights = [ln.Light(**x) if isinstance(x, dict) else x for x in lights]
+            lights = [typed(ln.Light, x) for x in lights]
         if isinstance(media, list):
-            media = [ln.Medium(**x) if isinstance(x, dict) else x for x in media]
+            media = [typed(ln.Medium, x) for x in media]
         return ln.bake(v, t, lights, media, params, **kw)
     bake.__name__ = 'bake'
     return bake
@@ -617,6 +694,7 @@ GENERATORS = {
     'model': g_model,
     'gpu_info': g_gpu_info,
     'cache.lookup': g_cache_lookup,
+    'types': g_types,
 }
 
 # How often each generator runs relative to the others (cheap ones more, the GPU context rarely).
@@ -626,4 +704,5 @@ WEIGHTS = {'gpu_info': 0.02, 'bake': 1.5, 'read_vdb': 1.5, 'list_vdb_grids': 1.0
 COVERED = {'voxelize', 'shortest_paths', 'fresnel_transmittance', 'diffuse_transmittance', 'sample_points',
            'render_rsm', 'bake', 'material_coords', 'carry_vertex_field', 'sample_grid', 'list_vdb_grids',
            'read_vdb', 'voxelize_on', 'write_vdb', 'write_exr', 'calibrated_edge_sigma', 'calibrated_normalization',
-           'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff', 'gpu_info'}
+           'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff', 'gpu_info',
+           'Light', 'Medium', 'BakeParams', 'MediumSource'}

@@ -29,7 +29,9 @@ def test_threads_beyond_the_hardware_are_clamped(ln):
     sigma = np.ones((8, 8, 8), np.float32)
     ref = ln.shortest_paths(sigma, one_seed(8), 0.1)
     for threads in (40000, 100000):
-        np.testing.assert_array_equal(ln.shortest_paths(sigma, one_seed(8), 0.1, threads=threads), ref)
+        with pytest.warns(RuntimeWarning, match="hardware threads"):
+            got = ln.shortest_paths(sigma, one_seed(8), 0.1, threads=threads)
+        np.testing.assert_array_equal(got, ref)
 
 
 def test_shortest_paths_reentered_from_its_callback(ln):
@@ -137,3 +139,105 @@ def test_hostile_compressed_size_is_contained(ln, tmp_path):
             pass
     assert ln.read_vdb(path)["data"].shape == (32, 32, 32)
     os.remove(bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# The bindings (native/bindings): errors that came back untyped, lost, or as a crash.
+class CallbackError(Exception):
+    pass
+
+
+def test_a_raising_callback_comes_back_as_itself(ln):
+    # inside='winding' polls inside its parallel region: this was std::terminate (SIGABRT), then
+    # "error_already_set called while Python error indicator not set" instead of the error.
+    v, t = box(drop_top=True)
+    calls = []
+
+    def progress(f):
+        calls.append(f)
+        if len(calls) > 1:
+            raise CallbackError("stop here")
+        return False
+
+    with pytest.raises(CallbackError, match="stop here"):
+        ln.voxelize(v, t, resolution=48, inside="winding", progress=progress)
+
+
+def test_a_callback_returning_a_non_bool_is_a_value_error(ln):
+    v, t = box(drop_top=True)
+    with pytest.raises(ValueError, match="progress callback must return None or a bool, got str"):
+        ln.voxelize(v, t, resolution=48, inside="vote", progress=lambda f: "yes")
+    assert ln.voxelize(v, t, resolution=8, progress=lambda f: np.bool_(False)).shape
+
+
+def test_memory_budgets_saturate_instead_of_wrapping(ln):
+    # 1e30 bytes became 0 after the cast, which read as a refusal.
+    v, t = box()
+    assert ln.voxelize(v, t, resolution=8, memory_budget=1e30).shape == (10, 10, 10)
+    assert ln.BakeParams(memory_budget=1e30).memory_budget > 2**60
+    for bad in (0.0, -1.0, np.nan, np.inf):
+        with pytest.raises(ValueError, match="memory_budget"):
+            ln.voxelize(v, t, resolution=8, memory_budget=bad)
+
+
+def test_threads_over_the_hardware_warn_and_clamp(ln):
+    sigma = np.ones((6, 6, 6), np.float32)
+    with pytest.warns(RuntimeWarning, match="hardware threads"):
+        ln.shortest_paths(sigma, one_seed(6), 0.1, threads=40000)
+    with pytest.warns(RuntimeWarning, match="hardware threads"):
+        p = ln.BakeParams(threads=100000)
+    assert 1 <= p.threads <= os.cpu_count()
+    with pytest.raises(ValueError, match="threads"):
+        ln.BakeParams(threads=-1)
+
+
+def test_bake_with_no_points(ln):
+    # points of shape (0, 3): memcpy was handed a null pointer.
+    v, t = box(0.0, 0.02)
+    sun = ln.Light(type="SUN", direction=(0, 0, -1), strength=5.0)
+    r = ln.bake(v, t, [sun], [ln.Medium()], ln.BakeParams(resolution=8), points=np.zeros((0, 3), np.float32))
+    assert r["radiance"].shape[0] == 0
+
+
+def test_write_vdb_refuses_a_voxel_size_openvdb_cannot_hold(ln, tmp_path):
+    g = np.ones((2, 2, 2), np.float32)
+    for h in (1e-30, 1e30):
+        with pytest.raises(ValueError, match="voxel_size"):
+            ln.write_vdb(str(tmp_path / "x.vdb"), {"density": g}, (0.0, 0.0, 0.0), h)
+
+
+def test_wrong_typed_keys_are_named(ln):
+    with pytest.raises(ValueError, match="strength must be a number, got str"):
+        ln.Light(type="SUN", strength="bright")
+    with pytest.raises(ValueError, match="ior must be a number, got list"):
+        ln.Medium(ior=[1.4, 1.5])
+
+
+def test_masks_must_hold_bools_or_numbers(ln):
+    # A mask of strings made pybind11's cast return nothing, and the copy read from null (SIGSEGV).
+    field = np.ones((7, 1, 5), np.float32)
+    with pytest.raises(ValueError, match="valid must hold bools or numbers"):
+        ln.sample_points(field, np.full((7, 1, 5), "Tru"), (0.0, 0.0, 0.0), 0.1, np.zeros((3, 3), np.float32))
+    v, t = box()
+    with pytest.raises(ValueError, match="shape\\[1\\] must be an integer"):
+        ln.voxelize_on(v, t, (0.0, 0.0, 0.0), 0.1, (4, "x", 4))
+
+
+def test_vdb_reads_can_be_cancelled(ln, tmp_path):
+    path = str(tmp_path / "c.vdb")
+    write_zip_vdb(ln, path)
+    with pytest.raises(ln.Cancelled):
+        ln.read_vdb(path, progress=lambda f: True)
+    with pytest.raises(ln.Cancelled):
+        ln.list_vdb_grids(path, progress=lambda f: True)
+
+
+def test_material_coords_can_be_cancelled(ln):
+    tri = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], np.float32)
+    v = np.concatenate([tri + [0, 0, 0.0005 + 1e-7 * i] for i in range(300)]).astype(np.float32)
+    t = np.arange(900, dtype=np.int32).reshape(300, 3)
+    mask = np.ones((4, 4, 4), bool)
+    with pytest.raises(ln.Cancelled):
+        ln.material_coords(v, t, v, (0.0, 0.0, 0.0), 0.00025, mask, progress=lambda f: True)
+    with pytest.raises(ln.Cancelled):
+        ln.carry_vertex_field(v, t, np.ones(900, np.float32), (0.0, 0.0, 0.0), 0.00025, mask, progress=lambda f: True)
