@@ -225,8 +225,13 @@ int to_int(py::handle obj, const std::string& key) {
   // Integers only (Python int, numpy integer, bool): 7.5 would be silently truncated.
   if (obj.is_none() || is_text(obj) || PyFloat_Check(obj.ptr()) || !PyIndex_Check(obj.ptr()))
     wrong_type(key, "an integer", obj);
-  long long v = py::int_(py::reinterpret_borrow<py::object>(obj)).cast<long long>();
-  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+  // PyNumber_Index then the overflow-reporting conversion: 2**70 is out of range, not a cast error.
+  py::object index = py::reinterpret_steal<py::object>(PyNumber_Index(obj.ptr()));
+  if (!index) throw py::error_already_set();
+  int overflow = 0;
+  long long v = PyLong_AsLongLongAndOverflow(index.ptr(), &overflow);
+  if (v == -1 && PyErr_Occurred()) throw py::error_already_set();
+  if (overflow != 0 || v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
     throw InvalidArgument(key + " is out of the int range");
   return static_cast<int>(v);
 }

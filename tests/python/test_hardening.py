@@ -201,8 +201,8 @@ def test_bake_with_no_points(ln):
 
 def test_write_vdb_refuses_a_voxel_size_openvdb_cannot_hold(ln, tmp_path):
     g = np.ones((2, 2, 2), np.float32)
-    for h in (1e-30, 1e30):
-        with pytest.raises(ValueError, match="voxel_size"):
+    for h in (1e-30, 1e-5, 1e30):  # OpenVDB's own limit is near 1.2e-5 m
+        with pytest.raises(ValueError, match="voxel"):
             ln.write_vdb(str(tmp_path / "x.vdb"), {"density": g}, (0.0, 0.0, 0.0), h)
 
 
@@ -241,3 +241,9 @@ def test_material_coords_can_be_cancelled(ln):
         ln.material_coords(v, t, v, (0.0, 0.0, 0.0), 0.00025, mask, progress=lambda f: True)
     with pytest.raises(ln.Cancelled):
         ln.carry_vertex_field(v, t, np.ones(900, np.float32), (0.0, 0.0, 0.0), 0.00025, mask, progress=lambda f: True)
+
+
+def test_huge_integers_are_range_errors(ln):
+    # area_samples=2**70 overflowed pybind11's cast: "Unable to cast Python instance" (RuntimeError).
+    with pytest.raises(ValueError, match="area_samples is out of the int range"):
+        ln.Light(type="AREA", area_samples=2**70)

@@ -54,6 +54,17 @@ void write_vdb(const std::string& path, const GridSpec& spec, const std::vector<
     throw InvalidArgument(msg);
   }
   if (!std::isfinite(background)) throw InvalidArgument("write_vdb: the background must be finite");
+  // OpenVDB's own test is tighter than the range above (measured: 2e-5 m passes, 1.1e-5 m raises
+  // "Non-zero scale values required"), so ask it, once, before any grid is built.
+  try {
+    transform_of(spec);
+  } catch (const openvdb::Exception& e) {
+    char msg[256];
+    std::snprintf(msg, sizeof msg,
+                  "write_vdb: OpenVDB cannot place voxels of %g m (%s); use a voxel_size of 2e-5 m or more",
+                  spec.voxel_size, e.what());
+    throw InvalidArgument(msg);
+  }
   openvdb::GridPtrVec out;
   for (const VdbGrid& g : grids) {
     if (!g.data || (g.channels != 1 && g.channels != 3))
