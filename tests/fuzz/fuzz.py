@@ -23,6 +23,7 @@ import collections
 import json
 import os
 import select
+import signal
 import subprocess
 import sys
 import tempfile
@@ -164,6 +165,39 @@ def campaign(args):
     i = args.start
     end = args.start + args.n
     status_every = max(1, args.n // 20)
+    interrupted = False
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, stop)  # a timeout still gets the summary of what ran
+    workers = []
+    try:
+        run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, status_every, t0, workers)
+    except KeyboardInterrupt:
+        interrupted = True
+        for p in workers:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    elapsed = time.time() - t0
+    done = sum(sum(c.values()) for c in counts.values())
+    summary = {'seed': args.seed, 'start': args.start, 'n': done, 'asked': args.n, 'interrupted': interrupted,
+               'sanitized': args.sanitized, 'seconds': round(elapsed, 1), 'module': native_dir(),
+               'counts': {k: dict(v) for k, v in sorted(counts.items())},
+               'errors': {k: dict(v.most_common(12)) for k, v in sorted(errors.items())},
+               'call_seconds': {k: round(v, 2) for k, v in sorted(seconds.items())},
+               'slowest_call_seconds': {k: round(v, 3) for k, v in sorted(slowest.items())},
+               'findings': bad}
+    with open(os.path.join(out_dir, 'summary.json'), 'w') as f:
+        json.dump(summary, f, indent=1, sort_keys=True)
+    print(table(summary))
+    print(f'{done} inputs in {elapsed:.0f} s{" (interrupted)" if interrupted else ""}; {len(bad)} findings '
+          f'(details in {out_dir})')
+    return 1 if bad or interrupted else 0
+
+
+def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, status_every, t0, workers):
+    """Runs workers from input i until end, restarting after each crash or hang; returns where it stopped."""
     while i < end:
         log = tempfile.TemporaryFile(mode='w+b')
         cmd = [sys.executable, os.path.abspath(__file__), '--worker', '--seed', str(args.seed),
@@ -171,6 +205,7 @@ def campaign(args):
         if args.only:
             cmd += ['--only', args.only]
         p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, bufsize=0)
+        workers.append(p)
         current, name, buf = None, None, b''
         last = time.time()
         while True:
@@ -227,19 +262,7 @@ def campaign(args):
                               else 'crash')] += 1
             bad.append(record(findings, args, i, 'worker', 'crash', f'exit status {p.returncode}', err))
             i += 1
-    elapsed = time.time() - t0
-    summary = {'seed': args.seed, 'start': args.start, 'n': args.n, 'sanitized': args.sanitized,
-               'seconds': round(elapsed, 1), 'module': native_dir(),
-               'counts': {k: dict(v) for k, v in sorted(counts.items())},
-               'errors': {k: dict(v.most_common(12)) for k, v in sorted(errors.items())},
-               'call_seconds': {k: round(v, 2) for k, v in sorted(seconds.items())},
-               'slowest_call_seconds': {k: round(v, 3) for k, v in sorted(slowest.items())},
-               'findings': bad}
-    with open(os.path.join(out_dir, 'summary.json'), 'w') as f:
-        json.dump(summary, f, indent=1, sort_keys=True)
-    print(table(summary))
-    print(f'{args.n} inputs in {elapsed:.0f} s; {len(bad)} findings (details in {out_dir})')
-    return 1 if bad else 0
+    return i
 
 
 def record(findings, args, index, name, cls, detail, stderr):
