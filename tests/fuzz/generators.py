@@ -230,18 +230,18 @@ def callback(rng, ctx, reenter=None):
             return False
         return ok
     if k == 5:
-        n = int(rng.integers(0, 4))
+        left = [int(rng.integers(0, 4))]  # calls before it cancels
 
-        def cancel(f, _n=[n]):
-            _n[0] -= 1
-            return _n[0] < 0
+        def cancel(f):
+            left[0] -= 1
+            return left[0] < 0
         return cancel
     if k == 6:
-        n = int(rng.integers(0, 3))
+        left = [int(rng.integers(0, 3))]  # calls before it raises
 
-        def raises(f, _n=[n]):
-            _n[0] -= 1
-            if _n[0] < 0:
+        def raises(f):
+            left[0] -= 1
+            if left[0] < 0:
                 raise FuzzCallbackError('hostile callback raised')
             return False
         return raises

@@ -69,7 +69,7 @@ SolidGrid voxelize(const MeshView& mesh, const VoxelizeParams& params, Interrupt
 // Validates the mesh and voxelizes it on a given grid (the mesh need not fit inside it, but every
 // vertex must lie within 2^18 voxels of it). Auto is resolved as in voxelize. BudgetExceeded when
 // the grid is over memory_budget (0: the machine's available memory), before anything is allocated.
-SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside,
-                      Interrupter* interrupter = nullptr, std::size_t memory_budget = 0);
+SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside, Interrupter* interrupter = nullptr,
+                      std::size_t memory_budget = 0);
 
 }  // namespace lucent
