@@ -206,7 +206,7 @@ def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, s
             cmd += ['--only', args.only]
         p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, bufsize=0)
         workers.append(p)
-        current, name, buf = None, None, b''
+        current, name, buf, hung = None, None, b'', False
         last = time.time()
         while True:
             r, _, _ = select.select([p.stdout], [], [], 0.5)
@@ -236,13 +236,15 @@ def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, s
                         i = idx + 1
                         if i % status_every == 0 and not args.quiet:
                             print(f'  {i - args.start}/{args.n} inputs, {time.time() - t0:.0f} s', flush=True)
-            elif current is not None and time.time() - last > HANG_S:
+            elif current is not None and time.time() - last > args.hang_seconds:
                 p.kill()
                 p.wait()
                 counts[name]['hang'] += 1
-                bad.append(record(findings, args, current, name, 'hang', f'no answer in {HANG_S:.0f} s', b''))
+                bad.append(record(findings, args, current, name, 'hang', f'no answer in {args.hang_seconds:.0f} s',
+                                  b''))
                 i = current + 1
                 current = None
+                hung = True
                 break
             if p.poll() is not None and not r:
                 break
@@ -256,7 +258,7 @@ def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, s
             counts[name][cls] += 1
             bad.append(record(findings, args, current, name, cls, f'exit status {p.returncode}', err))
             i = current + 1
-        elif p.returncode not in (0, None) and i < end:
+        elif p.returncode not in (0, None) and i < end and not hung:
             # Died between inputs (interpreter teardown, say): count it against no function but report it.
             counts['worker'][('sanitizer' if any(m in err.decode(errors='replace') for m in SANITIZER_MARKS)
                               else 'crash')] += 1
@@ -300,10 +302,15 @@ def main():
     ap.add_argument('--only', help='comma-separated generator names (generators.GENERATORS)')
     ap.add_argument('--sanitized', action='store_true', help='the module is the ASan/UBSan build (recorded only)')
     ap.add_argument('--quiet', action='store_true')
+    ap.add_argument('--hang-seconds', type=float, default=0.0,
+                    help=f'no answer this long is a hang (default {HANG_S:.0f} s; 30 s with --sanitized, where '
+                    'instrumented code runs about 3 times slower and the VDB reader\'s deadline is tripled)')
     ap.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     ap.add_argument('--replay', type=int)
     ap.add_argument('--describe', type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if not args.hang_seconds:
+        args.hang_seconds = 30.0 if args.sanitized else HANG_S
     if args.worker:
         worker(args)
         return 0
