@@ -31,7 +31,7 @@ struct VdbGridInfo {
 //
 // Reading is isolated (vdb_read.cpp): OpenVDB runs in a short-lived child process with an address
 // space limit (512 MiB + 2 * max_bytes over what the process has mapped) and a deadline of timeout_s
-// (0: 5 s + 1 s per 20 MB of file + 1 s per 200 MB of max_bytes), so a hostile file cannot corrupt
+// (0: 4 s + 1 s per 20 MB of file + 1 s per 250 MB of max_bytes up to 1 GB), so a hostile file cannot corrupt
 // the caller's memory (Blender's), hold it for minutes or take its memory. The interrupter is polled
 // every 50 ms while the child works; cancelling kills the child.
 std::vector<VdbGridInfo> list_vdb_grids(const std::string& path, Interrupter* interrupter = nullptr,

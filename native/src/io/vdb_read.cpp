@@ -380,8 +380,10 @@ class ChildReader {
 double default_seconds(const std::string& path, std::size_t max_bytes) {
   struct stat sb;
   double size = ::stat(path.c_str(), &sb) == 0 ? double(sb.st_size) : 0.0;
-  // 5 s, plus 1 s per 20 MB of file and per 200 MB of dense output (a 1 GiB read: about 10 s).
-  double s = 5.0 + size / 20e6 + std::min(double(max_bytes), 64e9) / 200e6;
+  // 4 s, plus 1 s per 20 MB of file and per 250 MB of dense output up to 1 GB (a 1 GiB read:
+  // about 8 s). The dense term is capped: max_bytes=1e30 (no limit of the caller's) once gave a
+  // damaged file 320 s to loop in.
+  double s = 4.0 + size / 20e6 + std::min(double(max_bytes), 1e9) / 250e6;
 #ifdef LUCENT_ASAN
   s *= 3.0;  // instrumented code is slower
 #endif
