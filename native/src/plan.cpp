@@ -8,6 +8,7 @@
 #include "lucent/errors.h"
 #include "lucent/medium_source.h"
 #include "lucent/model.h"
+#include "lucent/resources.h"
 #include "lucent/voxelize.h"
 
 namespace lucent {
@@ -107,11 +108,15 @@ BakePlan plan_bake(const MeshView& mesh_in, const std::vector<Light>& lights, co
   // grid, 8/7 of it with the coarse levels: about 23 Ci) and the solver's scratch (7 floats and 3
   // doubles: 52).
   if (params.model == Model::Diffusion) plan.bytes += double(plan.spec.count()) * (4.0 * (4 * Ci + 1) + 23.0 * Ci + 52);
-  if (plan.bytes > double(params.voxelize.memory_budget))
+  // The budget is never more than the machine has free (resources.h: one budget for everything).
+  const std::size_t budget = effective_budget(params.voxelize.memory_budget);
+  if (plan.bytes > double(budget))
     throw BudgetExceeded("the bake needs about " + std::to_string(static_cast<long long>(plan.bytes / (1 << 20))) +
                          " MiB for a " + std::to_string(plan.spec.dims.x) + "x" + std::to_string(plan.spec.dims.y) +
-                         "x" + std::to_string(plan.spec.dims.z) +
-                         " grid, over the memory budget; lower the resolution");
+                         "x" + std::to_string(plan.spec.dims.z) + " grid, over the memory budget of " +
+                         std::to_string(budget >> 20) +
+                         " MiB (the smaller of the one asked for and the machine's available memory); lower the "
+                         "resolution");
   return plan;
 }
 

@@ -5,6 +5,7 @@
 // |offset| in {1, sqrt2, sqrt3}. Solved exactly per channel, with no explicit graph.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 
@@ -18,7 +19,9 @@ struct PathParams {
   // Propagation stops past this path value: voxels beyond it stay +inf. exp(-cutoff) is the
   // smallest transmittance anyone can see; +inf disables it.
   float cutoff = std::numeric_limits<float>::infinity();
-  int threads = 0;  // 0: OpenMP default. Results never depend on it.
+  int threads = 0;  // 0: OpenMP default; more than the hardware has are clamped to it. Results never depend on it.
+  // Bytes the solver's scratch may take (0: the machine's available memory; never more than that).
+  std::size_t memory_budget = 0;
 };
 
 // Throws InvalidArgument unless connectivity is 6, 18 or 26: the one check of it, for the solver's
@@ -36,8 +39,10 @@ void validate_path_inputs(const glm::ivec3& dims, int channels, const float* sig
 //   seeds  count*C initial values, finite or +inf (no source); may be negative
 //   mask   count flags or nullptr (all voxels); voxels outside it are never entered and get +inf
 //   out    count*C results; +inf where unreachable (or beyond the cutoff)
-// Throws InvalidArgument for bad settings or values (validate_path_inputs), BudgetExceeded past
-// 2^31 padded voxels, Cancelled if interrupted.
+// Throws InvalidArgument for bad settings or values (validate_path_inputs), BudgetExceeded when the
+// scratch is over memory_budget (checked before anything is allocated) or past 2^31 padded voxels,
+// Cancelled if interrupted. Re-entrant: the interrupter may call shortest_paths again on the same
+// thread.
 void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                     const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
                     Interrupter* interrupter = nullptr);
