@@ -198,8 +198,16 @@ void gather(const MeshView& mesh, const RsmView& view, const std::vector<std::ui
           glm::dvec3 flux = weight(rd, a, b);
           if (!(flux.x > 0 || flux.y > 0 || flux.z > 0)) continue;
           double t = glm::dot(n, v0 - ro) / dn;  // exact plane hit, not the float key
+          const glm::dvec3 hit = ro + t * rd;
+          // Texels are float32: a flux or a position past its range (a scene a trillion times too
+          // large, an absurd power) is refused here rather than turned into inf, then NaN.
+          const double largest = std::max({std::abs(hit.x), std::abs(hit.y), std::abs(hit.z), flux.x, flux.y, flux.z});
+          if (!(largest <= double(std::numeric_limits<float>::max())))
+            throw InvalidArgument(
+                "a shadow-map texel's flux or position does not fit float32: the scene's scale "
+                "or the light's power is out of range");
           RsmTexel tx;
-          tx.position = glm::vec3(ro + t * rd);
+          tx.position = glm::vec3(hit);
           tx.normal = glm::vec3(n);
           tx.flux = glm::vec3(flux);
           tx.cos_theta = static_cast<float>(-dn);

@@ -6,6 +6,7 @@ The UI's property defaults and ranges and the CLI's options are checked against 
 contract inside Blender (tests/blender/test_defaults.py)."""
 
 import dataclasses
+import os
 import math
 
 import numpy as np
@@ -87,7 +88,9 @@ def test_validation_refuses_what_the_engine_refuses(ln, contract, bridge, name, 
 @pytest.mark.parametrize('name,value', EDGES)
 def test_the_ranges_edges_are_accepted_by_both(ln, contract, bridge, name, value):
     s = dataclasses.replace(contract.DEFAULTS, **{name: value}).validate()
-    assert _engine_value(getattr(bridge.params(s), name)) == value
+    # More threads than the machine has are accepted and clamped to it, with a warning (issue 17).
+    expected = min(value, os.cpu_count()) if name == 'threads' else value
+    assert _engine_value(getattr(bridge.params(s), name)) == expected
 
 
 def test_replace_spells_as_the_contract(contract):

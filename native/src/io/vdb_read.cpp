@@ -25,6 +25,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <mutex>
@@ -173,7 +174,11 @@ void child_read(const std::string& path, const std::string& name, std::size_t ma
     throw BudgetExceeded("grid '" + gname + "' needs " + std::to_string(bytes / 1048576.0) + " MiB dense (" +
                          std::to_string(dim[0]) + " x " + std::to_string(dim[1]) + " x " + std::to_string(dim[2]) +
                          " voxels), over the limit of " + std::to_string(max_bytes / 1048576.0) + " MiB");
-  const glm::ivec3 dims{static_cast<int>(dim[0]), static_cast<int>(dim[1]), static_cast<int>(dim[2])};
+  // Through int64, which holds any Coord span: the compiler may convert before the check above has
+  // refused a huge box, and a double -> int32 conversion out of range raises FE_INVALID.
+  const glm::ivec3 dims{static_cast<int>(static_cast<std::int64_t>(dim[0])),
+                        static_cast<int>(static_cast<std::int64_t>(dim[1])),
+                        static_cast<int>(static_cast<std::int64_t>(dim[2]))};
   // OpenVDB maps row vectors, world = [i j k 1] * M, so glm's column-major m[c][r] = M(c, r); then
   // shift so that dense index (0,0,0) is VDB index box.min().
   openvdb::math::Mat4d M = grid->transform().baseMap()->getAffineMap()->getMat4();
