@@ -27,6 +27,11 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+if __package__:
+    from . import frames as frame_ranges
+else:  # run as a script (python3 farm.py ...): the add-on's bpy-free modules lie beside it
+    sys.path.insert(0, HERE)
+    import frames as frame_ranges  # noqa: E402
 FARM_DIR = "farm"   # DIR/farm: the job's scripts, task records, logs and the final manifest
 JOB_FILE = "job.json"
 FORMAT = 1
@@ -51,24 +56,11 @@ class FarmError(Exception):
 # The chunk plan: the same frames and parts as the CLI (sequence.parse_frames, chunk_frames).
 
 def parse_frames(text):
-    """'1-24', '5', '1-10,20-24' -> sorted unique frames, as sequence.parse_frames. Raises FarmError."""
-    frames = set()
-    for part in str(text).split(","):
-        part = part.strip()
-        try:
-            if "-" in part[1:]:
-                i = part.index("-", 1)
-                a, b = int(part[:i]), int(part[i + 1:])
-                if b < a:
-                    raise ValueError
-                frames.update(range(a, b + 1))
-            else:
-                frames.add(int(part))
-        except ValueError:
-            raise FarmError(f"bad frame range '{part}' (use A-B, A or A-B,C-D)") from None
-    if not frames or len(frames) > 1_000_000:
-        raise FarmError(f"bad frame range '{text}'")
-    return sorted(frames)
+    """'1-24', '5', '1-10,20-24' -> sorted unique frames (frames.parse_frames). Raises FarmError."""
+    try:
+        return frame_ranges.parse_frames(text)
+    except frame_ranges.FrameRangeError as e:
+        raise FarmError(str(e)) from None
 
 
 def chunk_plan(frames, n):
@@ -80,7 +72,7 @@ def chunk_plan(frames, n):
     m = len(frames)
     if not 1 <= n <= m:
         raise FarmError(f"--chunks must be in [1, {m}] for {m} frames, got {n}")
-    return [frames[(k - 1) * m // n:k * m // n] for k in range(1, n + 1)]
+    return [frame_ranges.part(frames, k, n) for k in range(1, n + 1)]
 
 
 def ranges(frames):

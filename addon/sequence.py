@@ -17,7 +17,8 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
-from . import bridge, cache, contract, export, gather, pipeline, playback, preferences, volume_texture, writeback
+from . import (bridge, cache, contract, export, frames, gather, pipeline, playback, preferences, volume_texture,
+               writeback)
 
 
 class JobError(Exception):
@@ -99,36 +100,20 @@ class _LivePreviewOff:
 # The job.
 
 def parse_frames(text):
-    """'1-24', '5', '1-10,20-24' -> sorted unique frames. Raises JobError(EXIT_USAGE)."""
-    frames = set()
-    for part in str(text).split(","):
-        part = part.strip()
-        try:
-            if "-" in part[1:]:
-                i = part.index("-", 1)
-                a, b = int(part[:i]), int(part[i + 1:])
-                if b < a:
-                    raise ValueError
-                frames.update(range(a, b + 1))
-            else:
-                frames.add(int(part))
-        except ValueError:
-            raise JobError(EXIT_USAGE, f"bad frame range '{part}' (use A-B, A or A-B,C-D)") from None
-    if not frames or len(frames) > 1_000_000:
-        raise JobError(EXIT_USAGE, f"bad frame range '{text}'")
-    return sorted(frames)
-
-
-def chunk_frames(frames, chunk):
-    """The k-th of n contiguous, near-equal parts of frames ('2/4': the second quarter)."""
+    """frames.parse_frames; raises JobError(EXIT_USAGE)."""
     try:
-        k, n = (int(x) for x in str(chunk).split("/"))
-    except ValueError:
-        raise JobError(EXIT_USAGE, f"bad chunk '{chunk}' (use K/N, 1 <= K <= N)") from None
-    if not 1 <= k <= n:
-        raise JobError(EXIT_USAGE, f"bad chunk '{chunk}' (use K/N, 1 <= K <= N)")
-    m = len(frames)
-    return frames[(k - 1) * m // n:k * m // n]
+        return frames.parse_frames(text)
+    except frames.FrameRangeError as e:
+        raise JobError(EXIT_USAGE, str(e)) from None
+
+
+def chunk_frames(frame_list, chunk):
+    """The k-th of n contiguous, near-equal parts of frame_list ('2/4': the second quarter)."""
+    try:
+        k, n = frames.parse_chunk(chunk)
+    except frames.FrameRangeError as e:
+        raise JobError(EXIT_USAGE, str(e)) from None
+    return frames.part(frame_list, k, n)
 
 
 class SequenceJob:
