@@ -187,15 +187,8 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   check_interrupt(interrupter, 1.0);
 
   if (params.return_volume) {
-    auto widen = [&](std::vector<float>& x) {
-      if (Ci == C) return std::move(x);
-      std::vector<float> w(count * C);
-      for (std::size_t v = 0; v < count; ++v)
-        for (int c = 0; c < C; ++c) w[v * C + c] = x[v];
-      return w;
-    };
-    r.volume = widen(volume);
-    r.paths = widen(paths);
+    r.volume = widen_channels(std::move(volume), count, Ci, C);
+    r.paths = widen_channels(std::move(paths), count, Ci, C);
     r.density = std::move(density);
     r.density_channels = medium ? density_field.channels : 0;
   }

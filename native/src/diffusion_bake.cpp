@@ -1,4 +1,5 @@
 #include "lucent/diffusion_bake.h"
+#include "lucent/plan.h"
 
 #include <chrono>
 
@@ -58,15 +59,8 @@ void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& light
   r.times.sample_ms = std::chrono::duration<double, std::milli>(Clock::now() - t).count();
   check_interrupt(interrupter, 1.0);
   if (params.return_volume) {
-    auto widen = [&](std::vector<float>& x) {
-      if (Ci == C) return std::move(x);
-      std::vector<float> w(count * C);
-      for (std::size_t v = 0; v < count; ++v)
-        for (int c = 0; c < C; ++c) w[v * C + c] = x[v];
-      return w;
-    };
-    r.volume = widen(volume);
-    r.paths = widen(phi);
+    r.volume = widen_channels(std::move(volume), count, Ci, C);
+    r.paths = widen_channels(std::move(phi), count, Ci, C);
   }
 }
 

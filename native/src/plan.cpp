@@ -137,4 +137,12 @@ bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& li
   return grey;
 }
 
+std::vector<float> widen_channels(std::vector<float>&& x, std::size_t count, int computed, int channels) {
+  if (computed == channels) return std::move(x);
+  std::vector<float> w(count * channels);
+  for (std::size_t v = 0; v < count; ++v)
+    for (int c = 0; c < channels; ++c) w[v * channels + c] = x[v];
+  return w;
+}
+
 }  // namespace lucent

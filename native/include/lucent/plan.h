@@ -65,4 +65,8 @@ BakePlan plan_bake(const MeshView& mesh, const std::vector<Light>& lights, const
 bool channels_are_one_problem(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                               const std::int32_t* triangle_media, const MediumSource* medium, const BakeParams& params);
 
+// A field of `count` values computed on `computed` channels (1 where channels_are_one_problem) as
+// `channels` channels: x itself when they agree, else each value repeated per channel.
+std::vector<float> widen_channels(std::vector<float>&& x, std::size_t count, int computed, int channels);
+
 }  // namespace lucent

@@ -2,6 +2,7 @@
 // thread, channel after channel. The level coefficients come from the host (diffusion_operator,
 // mg::build_hierarchy), so both backends solve exactly the same discrete system.
 #include "lucent/gpu_diffusion.h"
+#include "lucent/plan.h"
 
 #include <algorithm>
 #include <chrono>
@@ -408,15 +409,8 @@ BakeResult bake_diffusion(const BakePlan& plan, const std::vector<Light>& lights
   r.times.sample_ms = since(t);
   check_interrupt(interrupter, 1.0);
   if (params.return_volume) {
-    auto widen = [&](std::vector<float>& x) {
-      if (Ci == C) return std::move(x);
-      std::vector<float> w(count * C);
-      for (std::size_t v = 0; v < count; ++v)
-        for (int c = 0; c < C; ++c) w[v * C + c] = x[v];
-      return w;
-    };
-    r.volume = widen(volume);
-    r.paths = widen(phi);
+    r.volume = widen_channels(std::move(volume), count, Ci, C);
+    r.paths = widen_channels(std::move(phi), count, Ci, C);
     r.density = std::move(density);
     r.density_channels = medium ? density_field.channels : 0;
   }
