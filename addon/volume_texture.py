@@ -320,7 +320,8 @@ def _alive(ob):
 # ---------------------------------------------------------------------------------------------
 # The node group
 
-def _new_socket(tree, in_out, socket_type, name):
+def new_socket(tree, in_out, socket_type, name):
+    """A group socket: Blender 4.0 replaced tree.inputs/outputs with tree.interface."""
     if hasattr(tree, 'interface'):  # Blender 4.0+
         return tree.interface.new_socket(name=name, in_out=in_out, socket_type=socket_type)
     coll = tree.inputs if in_out == 'INPUT' else tree.outputs
@@ -409,11 +410,11 @@ def preview_group(image=None):
                 n.image = image
         return g
     g = bpy.data.node_groups.new(GROUP, 'ShaderNodeTree')
-    _new_socket(g, 'INPUT', 'NodeSocketShader', 'Shader')
-    s = _new_socket(g, 'INPUT', 'NodeSocketFloat', 'Strength')
+    new_socket(g, 'INPUT', 'NodeSocketShader', 'Shader')
+    s = new_socket(g, 'INPUT', 'NodeSocketFloat', 'Strength')
     s.default_value = 1.0
     s.min_value = 0.0
-    _new_socket(g, 'OUTPUT', 'NodeSocketShader', 'Shader')
+    new_socket(g, 'OUTPUT', 'NodeSocketShader', 'Shader')
     b = _Builder(g)
     gi = b.node('NodeGroupInput', -2)
     # World position of the evaluated surface (Object coordinates of whatever the modifiers made).

@@ -68,25 +68,17 @@ def remove_radiance(mesh):
 # ---------------------------------------------------------------------------------------------
 # Preview node group
 
-def _new_socket(tree, in_out, socket_type, name):
-    # Blender 4.0 replaced tree.inputs/outputs with tree.interface.
-    if hasattr(tree, 'interface'):
-        return tree.interface.new_socket(name=name, in_out=in_out, socket_type=socket_type)
-    coll = tree.inputs if in_out == 'INPUT' else tree.outputs
-    return coll.new(socket_type, name)
-
-
 def preview_group():
     """The shared 'Lucent Preview' node group: Shader in -> Shader + Emission(attribute * Strength)."""
     g = bpy.data.node_groups.get(GROUP)
     if g is not None and g.bl_idname == 'ShaderNodeTree':
         return g
     g = bpy.data.node_groups.new(GROUP, 'ShaderNodeTree')
-    _new_socket(g, 'INPUT', 'NodeSocketShader', 'Shader')
-    s = _new_socket(g, 'INPUT', 'NodeSocketFloat', 'Strength')
+    volume_texture.new_socket(g, 'INPUT', 'NodeSocketShader', 'Shader')
+    s = volume_texture.new_socket(g, 'INPUT', 'NodeSocketFloat', 'Strength')
     s.default_value = 1.0
     s.min_value = 0.0
-    _new_socket(g, 'OUTPUT', 'NodeSocketShader', 'Shader')
+    volume_texture.new_socket(g, 'OUTPUT', 'NodeSocketShader', 'Shader')
     n = g.nodes
     gi = n.new('NodeGroupInput')
     gi.location = (-500, 0)
