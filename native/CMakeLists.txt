@@ -110,10 +110,14 @@ if(LUCENT_TESTS)
                              $<$<BOOL:${LUCENT_FPE_TESTS}>:LUCENT_FPE_TESTS>)
   include(GoogleTest)
   gtest_discover_tests(lucent_tests DISCOVERY_TIMEOUT 60)
+
+  # Timing of the diffusion solver (bench/bench_diffusion.cpp): build/native/lucent_bench_diffusion,
+  # on the repository's meshes (tests/data).
+  add_executable(lucent_bench_diffusion ${LUCENT_ROOT}/bench/bench_diffusion.cpp)
+  target_link_libraries(lucent_bench_diffusion PRIVATE lucent_core lucent_gpu)
+  target_include_directories(lucent_bench_diffusion PRIVATE ${LUCENT_ROOT}/tests/native)
+  target_compile_definitions(lucent_bench_diffusion PRIVATE LUCENT_MESH_DIR="${LUCENT_TEST_MESH_DIR}")
+  add_dependencies(lucent_bench_diffusion lucent_test_meshes)
 endif()
 
-# Timing of the diffusion solver (bench/bench_diffusion.cpp): build/native/lucent_bench_diffusion.
-add_executable(lucent_bench_diffusion ${LUCENT_ROOT}/bench/bench_diffusion.cpp)
-target_link_libraries(lucent_bench_diffusion PRIVATE lucent_core lucent_gpu)
-target_include_directories(lucent_bench_diffusion PRIVATE ${LUCENT_ROOT}/tests/native)
-target_compile_definitions(lucent_bench_diffusion PRIVATE LUCENT_MESH_DIR="${LUCENT_ROOT}/../shared/meshes")
+
