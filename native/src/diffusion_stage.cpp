@@ -12,27 +12,38 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 }  // namespace
 
+StageMedium stage_medium(const DiffusionStageInput& in) {
+  if (!in.mesh || !in.lights || !in.media || !in.mask) throw InvalidArgument("diffusion_stage: missing input");
+  const std::size_t count = in.spec.count();
+  const int C = in.channels;
+  StageMedium s;
+  s.sigma_a.resize(count * C);
+  s.sigma_s.resize(count * C);
+  s.eta.resize(count);
+  diffusion_coefficients(*in.media, in.voxel_media, in.density, in.spec, in.mask, C, in.absorption_floor,
+                         s.sigma_a.data(), s.sigma_s.data(), s.eta.data());
+  DiffusionMedium& m = s.medium;
+  m.spec = in.spec;
+  m.channels = C;
+  m.mask = in.mask;
+  m.sigma_a = s.sigma_a.data();
+  m.sigma_s = s.sigma_s.data();
+  m.eta = in.voxel_media ? s.eta.data() : nullptr;  // one medium: one IOR
+  m.eta_uniform = (*in.media)[0].ior;
+  return s;  // moved: the vectors keep their buffers, so the view stays valid
+}
+
 DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionParams& params, DiffusionSolver* solver,
                                float* phi, bool warm_start, float* radiance, Interrupter* interrupter,
                                DiffusionStageTimes* times) {
-  if (!in.mesh || !in.lights || !in.media || !in.mask || !phi || !radiance)
-    throw InvalidArgument("diffusion_stage: missing input");
+  if (!phi || !radiance) throw InvalidArgument("diffusion_stage: missing input");
   const std::size_t count = in.spec.count();
   const int C = in.channels;
   DiffusionStageTimes t_local;
   DiffusionStageTimes& T = times ? *times : t_local;
   auto t = Clock::now();
-  std::vector<float> sigma_a(count * C), sigma_s(count * C), eta(count);
-  diffusion_coefficients(*in.media, in.voxel_media, in.density, in.spec, in.mask, C, in.absorption_floor,
-                         sigma_a.data(), sigma_s.data(), eta.data());
-  DiffusionMedium m;
-  m.spec = in.spec;
-  m.channels = C;
-  m.mask = in.mask;
-  m.sigma_a = sigma_a.data();
-  m.sigma_s = sigma_s.data();
-  m.eta = in.voxel_media ? eta.data() : nullptr;  // one medium: one IOR
-  m.eta_uniform = (*in.media)[0].ior;
+  const StageMedium sm = stage_medium(in);
+  const DiffusionMedium& m = sm.medium;
   T.medium_ms += ms_since(t);
   std::vector<float> q(count * C, 0.f);
   RsmParams rp;

@@ -27,6 +27,15 @@ struct DiffusionStageInput {
   double absorption_floor = 0.0;               // b of diffusion_coefficients
 };
 
+// A stage's per-voxel coefficients (diffusion_coefficients of its media and density) and the
+// DiffusionMedium that views them; both backends' stages start from it. Move it, never copy it:
+// the view points into the vectors. Throws InvalidArgument for a missing input.
+struct StageMedium {
+  std::vector<float> sigma_a, sigma_s, eta;
+  DiffusionMedium medium;
+};
+StageMedium stage_medium(const DiffusionStageInput& in);
+
 struct DiffusionStageTimes {
   double medium_ms = 0, rsm_ms = 0, sources_ms = 0, solve_ms = 0, radiance_ms = 0;
 };

@@ -307,24 +307,14 @@ DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionPar
                                bool warm_start, float* radiance, Interrupter* interrupter, DiffusionStageTimes* times) {
   using Clock = std::chrono::steady_clock;
   auto since = [](Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); };
-  if (!in.mesh || !in.lights || !in.media || !in.mask || !phi || !radiance)
-    throw InvalidArgument("diffusion_stage: missing input");
+  if (!phi || !radiance) throw InvalidArgument("diffusion_stage: missing input");
   const std::size_t count = in.spec.count();
   const int C = in.channels;
   DiffusionStageTimes t_local;
   DiffusionStageTimes& T = times ? *times : t_local;
   auto t = Clock::now();
-  std::vector<float> sigma_a(count * C), sigma_s(count * C), eta(count);
-  diffusion_coefficients(*in.media, in.voxel_media, in.density, in.spec, in.mask, C, in.absorption_floor,
-                         sigma_a.data(), sigma_s.data(), eta.data());
-  DiffusionMedium m;
-  m.spec = in.spec;
-  m.channels = C;
-  m.mask = in.mask;
-  m.sigma_a = sigma_a.data();
-  m.sigma_s = sigma_s.data();
-  m.eta = in.voxel_media ? eta.data() : nullptr;
-  m.eta_uniform = (*in.media)[0].ior;
+  const StageMedium sm = lucent::stage_medium(in);
+  const DiffusionMedium& m = sm.medium;
   T.medium_ms += since(t);
   t = Clock::now();
   std::vector<float> q(count * C, 0.f);
