@@ -23,6 +23,11 @@ import tempfile
 
 import numpy as np
 
+if __package__:
+    from . import files
+else:  # imported from the add-on folder by farm.py's finalize, outside the package
+    import files
+
 FORMAT_VERSION = 1
 MANIFEST_DIR = "frames"
 OBJECTS_DIR = "objects"
@@ -98,25 +103,6 @@ def manifest_path(root, frame):
     return os.path.join(root, MANIFEST_DIR, f"{int(frame):06d}.json")
 
 
-def _atomic_write(path, write):
-    """Calls write(file) on a temporary file beside path, fsyncs it and renames it onto path."""
-    folder = os.path.dirname(path)
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".part", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def check_writable(root):
     """Creates root if needed and proves it writable with a probe file. Raises CacheError."""
     try:
@@ -148,7 +134,7 @@ def write_object(root, obj_name, frame, radiance, key, extra=None):
     def write(f):
         np.savez(f, radiance=rad, meta=np.frombuffer(meta.encode(), np.uint8))
 
-    _atomic_write(path, write)
+    files.atomic_write(path, write)
     entry = {"file": os.path.relpath(path, root), "hash": key, "num_points": int(rad.shape[0]),
              "channels": int(rad.shape[1])}
     if extra:
@@ -173,7 +159,7 @@ def write_manifest(root, frame, entries, info=None):
     if info:
         doc["info"] = _canonical(info)
     data = json.dumps(doc, indent=1, sort_keys=True).encode()
-    _atomic_write(manifest_path(root, frame), lambda f: f.write(data))
+    files.atomic_write(manifest_path(root, frame), lambda f: f.write(data))
 
 
 def read_manifest(root, frame):

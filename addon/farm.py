@@ -28,9 +28,11 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 if __package__:
+    from . import files
     from . import frames as frame_ranges
 else:  # run as a script (python3 farm.py ...): the add-on's bpy-free modules lie beside it
     sys.path.insert(0, HERE)
+    import files  # noqa: E402
     import frames as frame_ranges  # noqa: E402
 FARM_DIR = "farm"   # DIR/farm: the job's scripts, task records, logs and the final manifest
 JOB_FILE = "job.json"
@@ -106,21 +108,8 @@ def task_memory(resolution=None, vdb=False, budget=DEFAULT_BUDGET_BYTES):
 # Files in DIR/farm, each written whole or not at all.
 
 def _atomic_write_text(path, text):
-    """Writes text to a temporary name beside path, fsyncs it and renames it onto path."""
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    try:
-        with open(tmp, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    """Writes text whole or not at all (files.atomic_write)."""
+    files.atomic_write(path, lambda f: f.write(text.encode()))
 
 
 def farm_dir(out):
@@ -337,7 +326,7 @@ def _frames_of(job, k):
 
 def sweep_temporaries(out):
     """Removes the temporary files of writes that a killed task never renamed (cache.py's
-    .tmp-*.part, this module's *.tmp-<pid>, a task's .chunk_K.<job> files). Only call it when no
+    .tmp-*.part, a task's .chunk_K.<job> files). Only call it when no
     task of the job runs: a live task's temporary file is about to become a frame."""
     removed = 0
     for top in ("frames", "objects", FARM_DIR):

@@ -38,7 +38,7 @@ def test_write_is_atomic_when_the_writer_fails(cache, tmp_path):
     with pytest.raises(ValueError):
         cache.write_object(root, "Obj", 1, np.array([[np.nan, 0, 0]], np.float32), "k")
     with pytest.raises(ZeroDivisionError):
-        cache._atomic_write(os.path.join(root, "x.bin"), lambda f: (f.write(b"half"), 1 / 0))
+        cache.files.atomic_write(os.path.join(root, "x.bin"), lambda f: (f.write(b"half"), 1 / 0))
     assert [n for _, _, fs in os.walk(root) for n in fs] == []
 
 
