@@ -1,6 +1,7 @@
 #include "lucent/mesh_topology.h"
 
 #include <algorithm>
+#include <cstring>
 #include <vector>
 
 #include <omp.h>
@@ -14,7 +15,8 @@ EdgeCounts count_edges(const MeshView& mesh) {
   // thread count.
   const std::int64_t nv = mesh.num_vertices;
   std::int64_t edges = 0, boundary = 0, non_manifold = 0, odd = 0;
-#pragma omp parallel reduction(+ : edges, boundary, non_manifold, odd)
+  // Every thread scans all triangles, so two threads only pay off on large meshes.
+#pragma omp parallel reduction(+ : edges, boundary, non_manifold, odd) if (mesh.num_triangles > (1 << 18))
   {
     const int t = omp_get_thread_num(), n = omp_get_num_threads();
     const std::int64_t lo = nv * t / n, hi = nv * (t + 1) / n;
@@ -65,6 +67,22 @@ EdgeCounts count_edges(const MeshView& mesh) {
   out.non_manifold = non_manifold;
   out.odd = odd;
   return out;
+}
+
+EdgeCounts EdgeCountCache::operator()(const MeshView& mesh) {
+  const std::size_t n = static_cast<std::size_t>(3 * mesh.num_triangles);
+  if (num_vertices_ == mesh.num_vertices && triangles_.size() == n &&
+      std::memcmp(triangles_.data(), mesh.triangles, n * sizeof(std::int32_t)) == 0)
+    return counts_;
+  counts_ = count_edges(mesh);
+  triangles_.assign(mesh.triangles, mesh.triangles + n);
+  num_vertices_ = mesh.num_vertices;
+  return counts_;
+}
+
+void EdgeCountCache::clear() {
+  std::vector<std::int32_t>().swap(triangles_);
+  num_vertices_ = -1;
 }
 
 }  // namespace lucent

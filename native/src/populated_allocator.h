@@ -1,7 +1,10 @@
-// An allocator for large scratch arrays that maps their pages in one system call (MAP_POPULATE)
-// instead of taking one page fault per 4 KiB page on first touch. On the virtual machines this
-// project runs on, a fault costs microseconds (paravirtualized interrupts), which made first-touch
-// faults a fifth of a 64^3 shortest-path solve. Small requests use operator new.
+// Large scratch arrays whose pages are mapped up front, in huge pages where the kernel gives them.
+// On the virtual machines this project runs on a page fault costs 5-45 us (paravirtualized
+// interrupts): first-touch faults were a fifth of a 64^3 shortest-path solve and about a third of
+// a warm dragon @256 bake (issue 16). map_pages asks for transparent huge pages (MADV_HUGEPAGE:
+// one fault per 2 MiB where THP is "madvise" or "always") and then maps every page in one call
+// (MADV_POPULATE_WRITE, Linux 5.14; older kernels fault on first touch, nothing else changes).
+// Small requests use operator new.
 #pragma once
 
 #include <sys/mman.h>
@@ -9,7 +12,33 @@
 #include <cstddef>
 #include <new>
 
+#ifndef MADV_POPULATE_WRITE
+#define MADV_POPULATE_WRITE 23  // Linux 5.14 uapi value; an older kernel answers EINVAL, which is ignored
+#endif
+
 namespace lucent {
+
+// Bytes rounded up to whole 2 MiB huge pages, the size map_pages maps.
+inline std::size_t mapped_size(std::size_t bytes) {
+  constexpr std::size_t kHuge = std::size_t(2) << 20;
+  return (bytes + kHuge - 1) / kHuge * kHuge;
+}
+
+// Anonymous zeroed memory of mapped_size(bytes), its pages mapped; nullptr when the system refuses.
+inline void* map_pages(std::size_t bytes) {
+  const std::size_t size = mapped_size(bytes);
+  void* p = mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED) return nullptr;
+#ifdef MADV_HUGEPAGE
+  madvise(p, size, MADV_HUGEPAGE);  // advice only: refused where THP is off
+#endif
+  madvise(p, size, MADV_POPULATE_WRITE);
+  return p;
+}
+
+inline void unmap_pages(void* p, std::size_t bytes) {
+  if (p) munmap(p, mapped_size(bytes));
+}
 
 template <class T>
 struct PopulatedAllocator {
@@ -23,8 +52,8 @@ struct PopulatedAllocator {
   T* allocate(std::size_t n) {
     const std::size_t bytes = n * sizeof(T);
     if (bytes < kMapAbove) return static_cast<T*>(::operator new(bytes));
-    void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
-    if (p == MAP_FAILED) throw std::bad_alloc();
+    void* p = map_pages(bytes);
+    if (!p) throw std::bad_alloc();
     return static_cast<T*>(p);
   }
   void deallocate(T* p, std::size_t n) {
@@ -32,7 +61,7 @@ struct PopulatedAllocator {
     if (bytes < kMapAbove)
       ::operator delete(p);
     else
-      munmap(p, bytes);
+      unmap_pages(p, bytes);
   }
   template <class U>
   bool operator==(const PopulatedAllocator<U>&) const {

@@ -54,6 +54,12 @@ constexpr int kHardMaxDim = 65536;
 
 constexpr std::uint8_t kBitZ = 1, kBitY = 2, kBitX = 4;
 
+// Parallel regions only where the work pays for them: an empty two-thread region costs about 8 ms
+// when another process holds the second core (libgomp's spin-wait, issue 16), while a serial pass
+// over 2^17 vertices or triangles, or a memory-bound pass over 2^21 voxels, takes about a millisecond.
+constexpr std::int64_t kParallelElements = std::int64_t(1) << 17;
+constexpr std::size_t kParallelVoxels = std::size_t(1) << 21;
+
 inline std::int64_t floor_div(std::int64_t a, std::int64_t b) {  // b > 0
   std::int64_t q = a / b;
   return (a % b != 0 && a < 0) ? q - 1 : q;
@@ -233,7 +239,8 @@ GridSpec fit_grid_validated(const MeshView& mesh, const VoxelizeParams& p) {
   return spec;
 }
 
-SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideTest inside, Interrupter* interrupter) {
+SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideTest inside, Interrupter* interrupter,
+                             EdgeCountCache* edge_cache = nullptr) {
   VOX_START;
   check_spec(spec);
   SolidGrid out;
@@ -242,7 +249,7 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   const std::size_t count = spec.count();
   const std::size_t plane = static_cast<std::size_t>(ny) * nz;
 
-  const EdgeCounts edges = count_edges(mesh);
+  const EdgeCounts edges = edge_cache ? (*edge_cache)(mesh) : count_edges(mesh);
   out.closed = edges.closed();
   InsideTest mode = inside;
   // Parity is exact whenever every edge is used an even number of times (mod-2 cycle), which
@@ -259,7 +266,7 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   std::vector<std::int64_t> q(static_cast<std::size_t>(3 * nv));
   const double inv_h = 1.0 / spec.voxel_size;
   bool far = false;
-#pragma omp parallel for schedule(static) reduction(|| : far)
+#pragma omp parallel for schedule(static) reduction(|| : far) if (nv > kParallelElements)
   for (std::int64_t v = 0; v < nv; ++v) {
     glm::dvec3 p = (mesh.vertex(v) - spec.origin) * inv_h - 0.5;
     g[v] = p;
@@ -295,7 +302,7 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   const int chunk = std::max(1, (nx + 4 * threads - 1) / (4 * threads));
   const int chunks = (nx + chunk - 1) / chunk;
   std::vector<std::int32_t> c0(static_cast<std::size_t>(nt)), c1(static_cast<std::size_t>(nt));
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (nt > kParallelElements)
   for (std::int64_t s = 0; s < nt; ++s) {
     const std::int32_t* f = mesh.triangles + 3 * tris[s];
     double x0 = std::min({g[f[0]].x, g[f[1]].x, g[f[2]].x}), x1 = std::max({g[f[0]].x, g[f[1]].x, g[f[2]].x});
@@ -320,7 +327,8 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   VOX_MARK("alloc");
 
   // Stage 1: per chunk of x slabs, the z, y and x columns, and the surface.
-#pragma omp parallel for schedule(dynamic, 1)
+  const bool big = count > kParallelVoxels || nt > kParallelElements;
+#pragma omp parallel for schedule(dynamic, 1) if (big)
   for (int c = 0; c < chunks; ++c) {
     const int i0 = c * chunk, i1 = std::min(nx, i0 + chunk);
     for (std::int32_t it = bins.start[c]; it < bins.start[c + 1]; ++it) {
@@ -386,7 +394,7 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
 
   // Stage 3: prefix XOR along z and y (per x slab), then along x (per range of the yz plane).
   if (columns_z) {
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (count > kParallelVoxels)
     for (int i = 0; i < nx; ++i) {
       for (int j = 0; j < ny; ++j) {
         std::uint8_t* row = bits.data() + spec.index(i, j, 0);
@@ -401,7 +409,7 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   if (vote) {
     const std::size_t block = 4096;
     const std::int64_t blocks = static_cast<std::int64_t>((plane + block - 1) / block);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (count > kParallelVoxels)
     for (std::int64_t b = 0; b < blocks; ++b) {
       std::size_t s0 = b * block, s1 = std::min(plane, s0 + block);
       for (int i = 1; i < nx; ++i) {
@@ -428,7 +436,7 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
     // Majority of the columns whose crossing count is even; a column with an odd count passed
     // through a hole and its parity is wrong past the hole, so it does not vote.
     std::vector<std::vector<std::size_t>> tied(static_cast<std::size_t>(nx));
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (count > kParallelVoxels)
     for (int i = 0; i < nx; ++i) {
       for (int j = 0; j < ny; ++j) {
         std::size_t base = spec.index(i, j, 0);
@@ -452,22 +460,19 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
     out.ambiguous = all.size();
     if (!all.empty()) {
       check_interrupt(interrupter, 0.7);
-      WindingNumberTree tree(mesh);
-      RegionGuard guard(interrupter);
-      const std::int64_t n = static_cast<std::int64_t>(all.size());
-      const std::int64_t step = 256;
-#pragma omp parallel for schedule(dynamic, 1)
-      for (std::int64_t s = 0; s < n; s += step) {
-        guard.run([&] {
-          for (std::int64_t t = s; t < std::min(n, s + step); ++t) {
-            std::size_t v = all[t];
-            int k = static_cast<int>(v % nz), j = static_cast<int>((v / nz) % ny), i = static_cast<int>(v / plane);
-            bits[v] = tree(spec.centre(i, j, k)) >= 0.5;
-          }
-        });
-        if (omp_get_thread_num() == 0) guard.poll(0.7 + 0.3 * double(s) / double(n));
+      // A few ties (the dragon after Blender's validate() drops its duplicate triangles: one to a
+      // handful a frame) are summed exactly, with no tree to build (winding_inside).
+      std::vector<glm::dvec3> centres(all.size());
+      for (std::size_t t = 0; t < all.size(); ++t) {
+        const std::size_t v = all[t];
+        centres[t] =
+            spec.centre(static_cast<int>(v / plane), static_cast<int>((v / nz) % ny), static_cast<int>(v % nz));
       }
+      std::vector<std::uint8_t> in(all.size());
+      RegionGuard guard(interrupter);
+      winding_inside(mesh, centres, in.data(), guard, 0.7, 1.0);
       guard.rethrow();
+      for (std::size_t t = 0; t < all.size(); ++t) bits[all[t]] = in[t];
     }
   } else {  // WindingNumber at every centre
     check_interrupt(interrupter, 0.4);
@@ -502,11 +507,11 @@ SolidGrid voxelize(const MeshView& mesh, const VoxelizeParams& params, Interrupt
 }
 
 SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside, Interrupter* interrupter,
-                      std::size_t memory_budget) {
+                      std::size_t memory_budget, EdgeCountCache* edges) {
   validate_mesh(mesh);
   check_spec(spec);
   check_budget(double(spec.dims.x) * spec.dims.y * spec.dims.z * kVoxelizeBytesPerVoxel, memory_budget, "voxelize_on");
-  return voxelize_validated(mesh, spec, inside, interrupter);
+  return voxelize_validated(mesh, spec, inside, interrupter, edges);
 }
 
 }  // namespace lucent

@@ -1,7 +1,10 @@
 #include "lucent/winding_number.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 #include "lucent/errors.h"
 
@@ -133,6 +136,24 @@ double WindingNumberTree::operator()(const glm::dvec3& q) const {
     }
   }
   return sum * kInv4Pi;
+}
+
+void winding_inside(const MeshView& mesh, const std::vector<glm::dvec3>& points, std::uint8_t* inside,
+                    RegionGuard& guard, double progress_from, double progress_to) {
+  const std::int64_t n = static_cast<std::int64_t>(points.size());
+  if (n == 0) return;
+  const bool exact = double(n) * double(mesh.num_triangles) <= kExactWindingWork;
+  std::unique_ptr<WindingNumberTree> tree;
+  if (!exact) tree = std::make_unique<WindingNumberTree>(mesh);
+  const std::int64_t step = exact ? 1 : 256;
+#pragma omp parallel for schedule(dynamic, 1) if (n > step)
+  for (std::int64_t s = 0; s < n; s += step) {
+    guard.run([&] {
+      for (std::int64_t t = s; t < std::min(n, s + step); ++t)
+        inside[t] = (exact ? winding_number_exact(mesh, points[t]) : (*tree)(points[t])) >= 0.5;
+    });
+    if (omp_get_thread_num() == 0) guard.poll(progress_from + (progress_to - progress_from) * double(s) / double(n));
+  }
 }
 
 }  // namespace lucent

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
+
 #include "voxel_test_meshes.h"
 
 namespace lucent {
@@ -86,4 +88,31 @@ TEST(MeshTopology, ProjectMeshesAndThreadCounts) {
 }
 
 }  // namespace
+}  // namespace lucent
+
+namespace lucent {
+
+TEST(EdgeCountCache, KeepsTheCountsOfOneTopologyAndRecountsAnother) {
+  const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  testing::TestMesh closed = testing::box_mesh(lo, hi);
+  testing::TestMesh open = closed;
+  // The same number of triangles and vertices, triangle 0 replaced by a copy of triangle 1: the
+  // cache must compare the indices themselves, not their count.
+  std::copy(open.triangles.begin() + 3, open.triangles.begin() + 6, open.triangles.begin());
+  EdgeCountCache cache;
+  const EdgeCounts a = cache(closed.view());
+  EXPECT_TRUE(a.closed());
+  EXPECT_GT(cache.bytes(), 0u);
+  for (const testing::TestMesh* m : {&closed, &open, &open, &closed}) {
+    const EdgeCounts kept = cache(m->view()), fresh = count_edges(m->view());
+    EXPECT_EQ(kept.edges, fresh.edges);
+    EXPECT_EQ(kept.boundary, fresh.boundary);
+    EXPECT_EQ(kept.non_manifold, fresh.non_manifold);
+    EXPECT_EQ(kept.odd, fresh.odd);
+  }
+  EXPECT_NE(count_edges(open.view()).odd, 0);
+  cache.clear();
+  EXPECT_EQ(cache.bytes(), 0u);
+}
+
 }  // namespace lucent

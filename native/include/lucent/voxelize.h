@@ -16,6 +16,7 @@
 #include "lucent/grid.h"
 #include "lucent/interrupt.h"
 #include "lucent/mesh.h"
+#include "lucent/mesh_topology.h"
 
 namespace lucent {
 
@@ -69,7 +70,8 @@ SolidGrid voxelize(const MeshView& mesh, const VoxelizeParams& params, Interrupt
 // Validates the mesh and voxelizes it on a given grid (the mesh need not fit inside it, but every
 // vertex must lie within 2^18 voxels of it). Auto is resolved as in voxelize. BudgetExceeded when
 // the grid is over memory_budget (0: the machine's available memory), before anything is allocated.
+// edges: the caller's kept edge counts (the bake workspace's), or nullptr to count them afresh.
 SolidGrid voxelize_on(const MeshView& mesh, const GridSpec& spec, InsideTest inside, Interrupter* interrupter = nullptr,
-                      std::size_t memory_budget = 0);
+                      std::size_t memory_budget = 0, EdgeCountCache* edges = nullptr);
 
 }  // namespace lucent

@@ -13,6 +13,7 @@
 
 #include <glm/glm.hpp>
 
+#include "lucent/interrupt.h"
 #include "lucent/mesh.h"
 
 namespace lucent {
@@ -58,5 +59,15 @@ class WindingNumberTree {
   std::vector<Node> nodes_;
   std::vector<glm::dvec3> a_, b_, c_;  // triangle corners in leaf order
 };
+
+// inside[i] = w(points[i]) >= 0.5 for the n points (the voxelizers' tie-break, CPU and GPU alike).
+// Few points are summed exactly (winding_number_exact, O(T) each: no tree to build, about 250 ms on
+// the dragon's 200k triangles); once n * T passes kExactWindingWork the tree pays for its build and
+// decides them. Each point is one serial evaluation, so the result does not depend on the threads.
+// Parallel over the points; guard polls from the calling thread, between progress_from and
+// progress_to. The mesh must be validated.
+constexpr double kExactWindingWork = double(1 << 23);
+void winding_inside(const MeshView& mesh, const std::vector<glm::dvec3>& points, std::uint8_t* inside,
+                    RegionGuard& guard, double progress_from = 0.0, double progress_to = 1.0);
 
 }  // namespace lucent

@@ -116,7 +116,7 @@ void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const 
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
   gl.check_gl("voxelize_vote");
   // Ties: the generalized winding number at the centre decides (voxelize.cpp stage 4), on the host
-  // (the BVH of winding_number.h), then the solid words go back up.
+  // (winding_inside, the same call as the CPU's), then the solid words go back up.
   std::vector<std::uint32_t> tied(words);
   vote_bits.download(tied.data(), words * 4);
   std::vector<std::size_t> list;  // word index * 32 + bit
@@ -127,20 +127,16 @@ void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const 
   state.check();
   std::vector<std::uint32_t> solid(words);
   bits.solid.download(solid.data(), words * 4);
-  WindingNumberTree tree(view);
+  std::vector<glm::dvec3> centres(list.size());
+  for (std::size_t s = 0; s < list.size(); ++s) {
+    const std::size_t w = list[s] / 32, b = list[s] % 32;
+    const std::size_t col = w / p.wz;
+    const int k = static_cast<int>((w % p.wz) * 32 + b);
+    centres[s] = spec.centre(static_cast<int>(col / p.ny), static_cast<int>(col % p.ny), k);
+  }
   std::vector<std::uint8_t> in(list.size());
   RegionGuard guard(nullptr);
-  const std::int64_t n = static_cast<std::int64_t>(list.size());
-#pragma omp parallel for schedule(dynamic, 256)
-  for (std::int64_t s = 0; s < n; ++s) {
-    guard.run([&] {
-      const std::size_t w = list[s] / 32, b = list[s] % 32;
-      const std::size_t col = w / p.wz;
-      const int k = static_cast<int>((w % p.wz) * 32 + b);
-      const int i = static_cast<int>(col / p.ny), j = static_cast<int>(col % p.ny);
-      in[s] = tree(spec.centre(i, j, k)) >= 0.5;
-    });
-  }
+  winding_inside(view, centres, in.data(), guard);
   guard.rethrow();
   for (std::size_t s = 0; s < list.size(); ++s)
     if (in[s]) solid[list[s] / 32] |= 1u << (list[s] % 32);
