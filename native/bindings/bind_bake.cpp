@@ -176,7 +176,7 @@ inclusions: list of (vertices (N,3) world metres, triangles (M,3), ratio (3,)): 
       "bake",
       [](py::handle vertices, py::handle triangles, py::handle lights_obj, py::handle media_obj,
          const BakeParams& params, py::object points_obj, py::object triangle_media_obj, py::object medium_obj,
-         py::object progress) {
+         py::object progress, py::object workspace_obj) {
         auto v = as_float(vertices, "vertices");
         auto t = as_index(triangles, "triangles");
         MeshView mesh = mesh_view(v, t);
@@ -211,12 +211,18 @@ inclusions: list of (vertices (N,3) world metres, triangles (M,3), ratio (3,)): 
           source = source_view(medium_obj.cast<const PyMediumSource&>(), mesh.num_vertices);
         }
 
+        BakeWorkspace* workspace = nullptr;
+        if (!workspace_obj.is_none()) {
+          require(py::isinstance<BakeWorkspace>(workspace_obj),
+                  "workspace must be a lucent_native.BakeWorkspace, got " + type_name(workspace_obj));
+          workspace = &workspace_obj.cast<BakeWorkspace&>();
+        }
         PyInterrupter intr(progress);
         const float* pp = pts.data();
         std::size_t np = static_cast<std::size_t>(pts.shape(0));
         const MediumSource* src = source ? &*source : nullptr;
-        BakeResult r =
-            run_released(intr, [&] { return engine::bake(mesh, lights, media, tm, src, pp, np, params, &intr); });
+        BakeResult r = run_released(
+            intr, [&] { return engine::bake(mesh, lights, media, tm, src, pp, np, params, &intr, workspace); });
 
         py::dict out;
         py::array_t<float> rad({static_cast<py::ssize_t>(np), static_cast<py::ssize_t>(r.channels)});
@@ -235,7 +241,7 @@ inclusions: list of (vertices (N,3) world metres, triangles (M,3), ratio (3,)): 
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("lights"), py::arg("media"), py::arg("params") = BakeParams(),
       py::arg("points") = py::none(), py::arg("triangle_media") = py::none(), py::arg("medium") = py::none(),
-      py::arg("progress") = py::none(),
+      py::arg("progress") = py::none(), py::arg("workspace") = py::none(),
       R"doc(Bake one frame: voxelize, evaluate the medium, render an RSM per light, seed (Eqs. 2-3), solve,
 emit (Eq. 1), sample.
 
@@ -247,6 +253,7 @@ points: float (P,3) sample positions (default: the vertices).
 triangle_media: int (T,) ids into media (default: media[0] everywhere).
 medium: an optional MediumSource (the density of a heterogeneous medium and its inclusions).
 progress: optional callable(fraction) -> bool; True cancels (raises Cancelled).
+workspace: an optional BakeWorkspace kept by the caller between bakes of one object (CPU backend).
 Returns a dict: 'radiance' float32 (P,C) in emission-shader units, 'grid', 'times' (ms per stage),
 and with return_volume 'volume' and 'paths' of shape (nx,ny,nz[,C]) (and 'density', the medium's
 density on the grid, when a medium source was given).)doc");

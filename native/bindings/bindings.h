@@ -18,5 +18,7 @@ void bind_io(pybind11::module_& m);        // bind_io.cpp
 void bind_model(pybind11::module_& m);     // bind_model.cpp
 void bind_gpu(pybind11::module_& m);       // bind_gpu.cpp
 void bind_texture(pybind11::module_& m);   // bind_texture.cpp: pad_grid, slice_atlas, pack_slices, write_exr_half
+// bind_workspace.cpp: BakeWorkspace
+void bind_workspace(pybind11::module_& m);
 
 }  // namespace lucent::bindings

@@ -21,6 +21,7 @@
 #include "lucent/resources.h"
 #include "lucent/rsm.h"
 #include "lucent/shortest_paths.h"
+#include "lucent/workspace.h"
 
 namespace lucent {
 
@@ -46,18 +47,36 @@ class ThreadScope {
   int previous_;
 };
 
+// plan_bake, with the workspace given back first when the plan is over the budget while it holds
+// memory (held pages are no longer in the machine's available memory): they never fail a bake.
+BakePlan plan_in(BakeWorkspace& ws, const MeshView& mesh, const std::vector<Light>& lights,
+                 const std::vector<Medium>& media, const std::int32_t* triangle_media, const MediumSource* medium,
+                 const float* points, std::size_t num_points, const BakeParams& params) {
+  try {
+    return plan_bake(mesh, lights, media, triangle_media, medium, points, num_points, params);
+  } catch (const BudgetExceeded&) {
+    if (ws.bytes() == 0) throw;
+  }
+  ws.release();
+  return plan_bake(mesh, lights, media, triangle_media, medium, points, num_points, params);
+}
+
 }  // namespace
 
 namespace cpu {
 
 BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter, BakeWorkspace* workspace) {
   const auto t_total = Clock::now();
-  const BakePlan plan = plan_bake(mesh_in, lights, media_in, triangle_media, medium, points, num_points, params);
+  // The thread setting applies from here, so the plan's scans of the mesh run on it too.
+  ThreadScope threads(params.threads);
+  BakeWorkspace own(0);
+  BakeWorkspace& ws = workspace ? *workspace : own;
+  const BakePlan plan = plan_in(ws, mesh_in, lights, media_in, triangle_media, medium, points, num_points, params);
+  ws.begin(params.voxelize.voxel_size > 0 ? -params.voxelize.voxel_size : double(params.voxelize.resolution));
   const MeshView& mesh = plan.mesh;
   const std::vector<Medium>& media = plan.media;
-  ThreadScope threads(params.threads);
   const int C = plan.channels;
   const int Ci = plan.solve_channels;  // channels computed internally (1 for a grey scene, copied at the end)
   const bool several = plan.several;
@@ -67,7 +86,7 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
 
   // 1. Voxelize.
   auto t = Clock::now();
-  r.grid = voxelize_on(mesh, plan.spec, params.voxelize.inside, interrupter);
+  r.grid = voxelize_on(mesh, plan.spec, params.voxelize.inside, interrupter, 0, &ws.edge_counts());
   r.times.voxelize_ms = ms_since(t);
   const GridSpec& spec = r.grid.spec;
   const std::size_t count = spec.count();
@@ -76,14 +95,14 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   // 2. Medium: the bake's medium is solid | surface (a voxel the surface passes through is part of
   //    the object even when its centre is just outside), with sigma per voxel and channel.
   t = Clock::now();
-  std::vector<std::uint8_t> mask(count);
+  std::uint8_t* mask = ws.take<std::uint8_t>(WorkspaceSlot::Mask, count);
   for (std::size_t v = 0; v < count; ++v) mask[v] = (r.grid.solid[v] | r.grid.surface[v]) ? 1 : 0;
   std::vector<std::int32_t> voxel_media;
-  if (several) voxel_media = assign_media(mesh, triangle_media, int(media.size()), spec, mask.data(), interrupter);
+  if (several) voxel_media = assign_media(mesh, triangle_media, int(media.size()), spec, mask, interrupter);
   DensityField density_field;
   std::vector<float> density;
   if (medium) {
-    density = evaluate_density(mesh, *medium, spec, mask.data(), interrupter);
+    density = evaluate_density(mesh, *medium, spec, mask, interrupter);
     density_field = {spec, density_channels(*medium), density.data()};
   }
   const DensityField* density_ptr = medium ? &density_field : nullptr;
@@ -92,15 +111,18 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
     finish_diffusion_bake(plan, lights, triangle_media, mask, voxel_media, density_ptr, points, num_points, params,
                           interrupter, r);
     if (params.return_volume) r.density = std::move(density), r.density_channels = medium ? density_field.channels : 0;
+    ws.end(params.voxelize.memory_budget);
     r.times.total_ms = ms_since(t_total);
     return r;
   }
-  std::vector<float> sigma(count * Ci);
+  // sigma, seeds and paths: workspace buffers that build_sigma, seeds_from_irradiance and the
+  // solver each overwrite whole (no zero-fill).
+  float* sigma = ws.take<float>(WorkspaceSlot::Sigma, count * Ci);
   if (several) {
-    build_sigma(media, voxel_media.data(), density_ptr, spec, mask.data(), Ci, sigma.data());
+    build_sigma(media, voxel_media.data(), density_ptr, spec, mask, Ci, sigma);
   } else {
     std::vector<Medium> one{media[uniform_medium]};
-    build_sigma(one, nullptr, density_ptr, spec, mask.data(), Ci, sigma.data());
+    build_sigma(one, nullptr, density_ptr, spec, mask, Ci, sigma);
   }
   r.times.medium_ms = ms_since(t);
   check_interrupt(interrupter, 0.3);
@@ -122,7 +144,7 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
     std::vector<RsmTexel> texels = render_rsm(mesh, lights[li], spec, rp, interrupter);
     r.times.rsm_ms += ms_since(t);
     t = Clock::now();
-    collect_irradiance(texels, spec, mask.data(), params.rsm_factor, eta, several ? triangle_eta.data() : nullptr,
+    collect_irradiance(texels, spec, mask, params.rsm_factor, eta, several ? triangle_eta.data() : nullptr,
                        triangle_eta.size(), Ci, P);
     r.times.inject_ms += ms_since(t);
     check_interrupt(interrupter, 0.3 + 0.2 * double(li + 1) / lights.size());
@@ -137,16 +159,16 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
       e.value *= plan.seed_factor(several && voxel_media[v] >= 0 ? voxel_media[v] : uniform_medium, int(e.index % Ci));
     }
   }
-  std::vector<float> seeds(count * Ci);
-  seeds_from_irradiance(P, seeds.size(), seeds.data());
+  float* seeds = ws.take<float>(WorkspaceSlot::Seeds, count * Ci);
+  seeds_from_irradiance(P, count * Ci, seeds);
   std::vector<IrradianceEntry>().swap(P);
   r.times.inject_ms += ms_since(t);
 
   // 4. Shortest optical paths, per channel.
   t = Clock::now();
-  std::vector<float> paths(count * Ci);
-  solve_shortest_paths(spec.dims, Ci, sigma.data(), seeds.data(), mask.data(), spec.voxel_size, plan.paths,
-                       paths.data(), interrupter);
+  float* paths = ws.take<float>(WorkspaceSlot::Paths, count * Ci);
+  solve_shortest_paths(spec.dims, Ci, sigma, seeds, mask, spec.voxel_size, plan.paths, paths, interrupter,
+                       &ws.path_scratch());
   r.times.solve_ms = ms_since(t);
   check_interrupt(interrupter, 0.9);
 
@@ -154,12 +176,11 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   //    surface in every direction, so Ft is the hemispherical average 1 - F_dr(eta) of the voxel's
   //    medium (docs/model.md).
   t = Clock::now();
-  std::vector<float> volume = std::move(sigma);  // same size, no longer needed: no fresh pages
-  volume.resize(count * Ci);
+  float* volume = sigma;  // same size, no longer needed: no fresh pages
   if (!several) {
-    emit_radiance(paths.data(), paths.size(), diffuse_transmittance(eta), volume.data());
+    emit_radiance(paths, count * Ci, diffuse_transmittance(eta), volume);
   } else {
-    emit_radiance(paths.data(), paths.size(), 1.0, volume.data());
+    emit_radiance(paths, count * Ci, 1.0, volume);
     std::vector<double> ft(media.size());
     for (std::size_t m = 0; m < media.size(); ++m) ft[m] = diffuse_transmittance(media[m].ior);
     for (std::size_t v = 0; v < count; ++v) {
@@ -176,10 +197,10 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   t = Clock::now();
   r.point_radiance.resize(num_points * C);
   if (Ci == C) {
-    sample_points(spec, C, volume.data(), mask.data(), points, num_points, r.point_radiance.data());
+    sample_points(spec, C, volume, mask, points, num_points, r.point_radiance.data());
   } else {
     std::vector<float> one(num_points);
-    sample_points(spec, 1, volume.data(), mask.data(), points, num_points, one.data());
+    sample_points(spec, 1, volume, mask, points, num_points, one.data());
     for (std::size_t q = 0; q < num_points; ++q)
       for (int c = 0; c < C; ++c) r.point_radiance[q * C + c] = one[q];
   }
@@ -187,11 +208,13 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   check_interrupt(interrupter, 1.0);
 
   if (params.return_volume) {
-    r.volume = widen_channels(std::move(volume), count, Ci, C);
-    r.paths = widen_channels(std::move(paths), count, Ci, C);
+    // Copied out: the workspace keeps its buffers for the next frame.
+    r.volume = widen_channels(std::vector<float>(volume, volume + count * Ci), count, Ci, C);
+    r.paths = widen_channels(std::vector<float>(paths, paths + count * Ci), count, Ci, C);
     r.density = std::move(density);
     r.density_channels = medium ? density_field.channels : 0;
   }
+  ws.end(params.voxelize.memory_budget);
   r.times.total_ms = ms_since(t_total);
   return r;
 }

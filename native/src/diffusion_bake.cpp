@@ -9,7 +9,7 @@
 namespace lucent {
 
 void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& lights, const std::int32_t* triangle_media,
-                           const std::vector<std::uint8_t>& mask, const std::vector<std::int32_t>& voxel_media,
+                           const std::uint8_t* mask, const std::vector<std::int32_t>& voxel_media,
                            const DensityField* density, const float* points, std::size_t num_points,
                            const BakeParams& params, Interrupter* interrupter, BakeResult& r) {
   using Clock = std::chrono::steady_clock;
@@ -30,7 +30,7 @@ void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& light
   in.triangle_eta = plan.several ? triangle_eta.data() : nullptr;
   in.density = density;
   in.spec = spec;
-  in.mask = mask.data();
+  in.mask = mask;
   in.channels = Ci;
   in.rsm_factor = params.rsm_factor;
   DiffusionParams dp;
@@ -49,10 +49,10 @@ void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& light
   const auto t = Clock::now();
   r.point_radiance.resize(num_points * C);
   if (Ci == C) {
-    sample_points(spec, C, volume.data(), mask.data(), points, num_points, r.point_radiance.data());
+    sample_points(spec, C, volume.data(), mask, points, num_points, r.point_radiance.data());
   } else {
     std::vector<float> single(num_points);
-    sample_points(spec, 1, volume.data(), mask.data(), points, num_points, single.data());
+    sample_points(spec, 1, volume.data(), mask, points, num_points, single.data());
     for (std::size_t q = 0; q < num_points; ++q)
       for (int c = 0; c < C; ++c) r.point_radiance[q * C + c] = single[q];
   }

@@ -18,6 +18,7 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <memory>
 #include <queue>
 #include <string>
 #include <utility>
@@ -75,6 +76,29 @@ void make_stencil(PaddedGrid& g, int connectivity) {
       g.excluded[r][3] = 1.f;
     }
 }
+
+}  // namespace
+
+// Scratch arrays of one channel's solve, reused by every channel of a call and, through a
+// PathScratch, by the caller's later calls. Only a cache of memory, never of results (every array
+// is reset before use).
+struct PathScratch::Impl {
+  PaddedGrid g;
+  Scratch<float> dist;
+  Scratch<std::uint32_t> tag;
+  std::size_t bytes() const {
+    return g.half_cost.capacity() * sizeof(float) + dist.capacity() * sizeof(float) +
+           tag.capacity() * sizeof(std::uint32_t);
+  }
+};
+
+PathScratch::PathScratch() : impl_(std::make_unique<Impl>()) {}
+PathScratch::~PathScratch() = default;
+PathScratch::PathScratch(PathScratch&&) noexcept = default;
+PathScratch& PathScratch::operator=(PathScratch&&) noexcept = default;
+std::size_t PathScratch::bytes() const { return impl_ ? impl_->bytes() : 0; }
+
+namespace {
 
 // Distance storage (float32: the path values the caller gets): plain for one thread, a lock-free
 // atomic minimum for several.
@@ -309,26 +333,15 @@ void solve_buckets(const PaddedGrid& g, Scratch<float>& dist, Scratch<std::uint3
 // improves on it lies within the cutoff.
 float cutoff_bound(float cutoff) { return std::isinf(cutoff) ? kInfF : std::nextafter(cutoff, kInfF); }
 
-// Scratch arrays, reused by every channel of a call and kept by the thread for its next call when
-// small: a fresh page costs a fault of about 5 us on this project's VMs, a fifth of a 64^3 solve.
-// Only a cache of memory, never of results (every array is reset before use).
-struct Workspace {
-  PaddedGrid g;
-  Scratch<float> dist;
-  Scratch<std::uint32_t> tag;
-  std::size_t bytes() const {
-    return g.half_cost.capacity() * sizeof(float) + dist.capacity() * sizeof(float) +
-           tag.capacity() * sizeof(std::uint32_t);
-  }
-};
 constexpr std::size_t kKeepWorkspaceBytes = std::size_t(32) << 20;
 
-// The calling thread's kept workspace (each OpenMP worker keeps its own), lent to one solve at a
-// time. A solve started while the thread's workspace is lent out (shortest_paths called again from
-// its own progress callback, on the same thread) gets a fresh one of its own: sharing it would
-// resize the outer solve's arrays under it (a use-after-free, issue 17).
+// The calling thread's kept scratch (each OpenMP worker keeps its own), for solves without a
+// caller's PathScratch, lent to one solve at a time and dropped past kKeepWorkspaceBytes. A solve
+// started while the thread's scratch is lent out (shortest_paths called again from its own progress
+// callback, on the same thread) gets a fresh one of its own: sharing it would resize the outer
+// solve's arrays under it (a use-after-free, issue 17).
 struct KeptWorkspace {
-  Workspace ws;
+  PathScratch::Impl ws;
   bool lent = false;
 };
 class WorkspaceLease {
@@ -342,21 +355,21 @@ class WorkspaceLease {
   }
   ~WorkspaceLease() {
     if (!kept_) return;
-    if (kept_->ws.bytes() > kKeepWorkspaceBytes) kept_->ws = Workspace();
+    if (kept_->ws.bytes() > kKeepWorkspaceBytes) kept_->ws = PathScratch::Impl();
     kept_->lent = false;
   }
   WorkspaceLease(const WorkspaceLease&) = delete;
   WorkspaceLease& operator=(const WorkspaceLease&) = delete;
-  Workspace& get() { return kept_ ? kept_->ws : own_; }
+  PathScratch::Impl& get() { return kept_ ? kept_->ws : own_; }
 
  private:
   KeptWorkspace* kept_ = nullptr;
-  Workspace own_;
+  PathScratch::Impl own_;
 };
 
-void solve_channel(Workspace& ws, const glm::ivec3& dims, int channels, int c, const float* sigma, const float* seeds,
-                   const std::uint8_t* mask, double voxel_size, const PathParams& params, int threads, float* out,
-                   Poller& poll) {
+void solve_channel(PathScratch::Impl& ws, const glm::ivec3& dims, int channels, int c, const float* sigma,
+                   const float* seeds, const std::uint8_t* mask, double voxel_size, const PathParams& params,
+                   int threads, float* out, Poller& poll) {
   PaddedGrid& g = ws.g;
   g.dims = dims + 2;
   const std::size_t padded = static_cast<std::size_t>(g.dims.x) * g.dims.y * g.dims.z;
@@ -453,7 +466,7 @@ void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, co
 
 void solve_shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                           const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
-                          Interrupter* interrupter) {
+                          Interrupter* interrupter, std::vector<PathScratch>* scratch) {
   if (double(dims.x + 2) * double(dims.y + 2) * double(dims.z + 2) >= 2147483647.0)
     throw BudgetExceeded("grid too large for the solver: over 2^31 voxels");
   const std::size_t count = static_cast<std::size_t>(dims.x) * dims.y * dims.z;
@@ -472,14 +485,20 @@ void solve_shortest_paths(const glm::ivec3& dims, int channels, const float* sig
   const int available = std::max(1, requested > 0 ? requested : omp_get_max_threads());
   const int across = std::min(available, channels);
   const int within = channels == 1 && requested >= 2 ? requested : 1;
+  if (scratch && static_cast<int>(scratch->size()) < across) scratch->resize(static_cast<std::size_t>(across));
 #pragma omp parallel for num_threads(across) schedule(dynamic, 1)
   for (int c = 0; c < channels; ++c) {
     const int t = omp_get_thread_num();
     guard.run([&] {
       Poller poll{&guard, count * static_cast<std::size_t>(channels)};
       poll.is_caller = t == 0;  // thread 0 of the team is the calling thread
-      WorkspaceLease lease;
-      solve_channel(lease.get(), dims, channels, c, sigma, seeds, mask, voxel_size, params, within, out, poll);
+      if (scratch) {
+        solve_channel((*scratch)[t].impl(), dims, channels, c, sigma, seeds, mask, voxel_size, params, within, out,
+                      poll);
+      } else {
+        WorkspaceLease lease;
+        solve_channel(lease.get(), dims, channels, c, sigma, seeds, mask, voxel_size, params, within, out, poll);
+      }
     });
   }
   guard.rethrow();

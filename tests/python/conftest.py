@@ -99,7 +99,7 @@ def density_source(ln, density, origin, voxel_size, **kw):
 
 
 def bake_kw(ln, vertices, triangles, lights, media=None, *, points=None, triangle_media=None, density=None,
-            density_origin=None, density_voxel_size=None, medium=None, progress=None, **settings):
+            density_origin=None, density_voxel_size=None, medium=None, progress=None, workspace=None, **settings):
     def typed(cls, x):
         return x if isinstance(x, cls) else cls(**{k: v for k, v in x.items() if k != 'name'})
 
@@ -115,4 +115,4 @@ def bake_kw(ln, vertices, triangles, lights, media=None, *, points=None, triangl
     if density is not None:
         medium = density_source(ln, density, density_origin, density_voxel_size)
     return ln.bake(vertices, triangles, lights, media, params, points=points, triangle_media=triangle_media,
-                   medium=medium, progress=progress)
+                   medium=medium, progress=progress, workspace=workspace)

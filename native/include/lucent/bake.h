@@ -16,6 +16,7 @@
 #include "lucent/medium.h"
 #include "lucent/mesh.h"
 #include "lucent/voxelize.h"
+#include "lucent/workspace.h"
 
 namespace lucent {
 
@@ -41,11 +42,14 @@ struct BakeResult {
 // points: num_points by 3 world-space sample positions (usually the mesh vertices).
 // The inputs are checked once by plan_bake (plan.h). Throws InvalidArgument, BudgetExceeded or
 // Cancelled (gpu::bake also BackendUnavailable); returns nothing partial.
+// workspace: memory kept between bakes of one object (workspace.h), or nullptr for a one-off bake.
+// Results are bit-identical with and without one.
 namespace cpu {
 // The CPU backend. Callers that let params.backend choose use engine::bake (engine.h).
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr,
+                BakeWorkspace* workspace = nullptr);
 }  // namespace cpu
 
 }  // namespace lucent

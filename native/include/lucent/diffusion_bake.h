@@ -16,7 +16,7 @@ namespace lucent {
 // the stage times, and with params.return_volume r.volume (the radiance L = J / pi) and r.paths
 // (the fluence phi, W/m^2, which this model has in place of the optical path).
 void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& lights, const std::int32_t* triangle_media,
-                           const std::vector<std::uint8_t>& mask, const std::vector<std::int32_t>& voxel_media,
+                           const std::uint8_t* mask, const std::vector<std::int32_t>& voxel_media,
                            const DensityField* density, const float* points, std::size_t num_points,
                            const BakeParams& params, Interrupter* interrupter, BakeResult& r);
 

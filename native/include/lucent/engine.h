@@ -12,10 +12,12 @@
 
 namespace lucent::engine {
 
-// lucent::cpu::bake or lucent::gpu::bake, by params.backend (same contract: bake.h).
+// lucent::cpu::bake or lucent::gpu::bake, by params.backend (same contract: bake.h). The workspace
+// serves the CPU backend; the GPU backend keeps its memory on the device and does not use it.
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr,
+                BakeWorkspace* workspace = nullptr);
 
 // lucent::shortest_paths or lucent::gpu::shortest_paths, by backend (same contract: shortest_paths.h).
 void shortest_paths(Backend backend, const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,

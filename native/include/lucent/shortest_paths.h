@@ -8,6 +8,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <memory>
+#include <vector>
 
 #include "lucent/grid.h"
 #include "lucent/interrupt.h"
@@ -47,10 +49,29 @@ void shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, co
                     const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
                     Interrupter* interrupter = nullptr);
 
+// The solver's scratch memory for one channel solved at a time (padded costs, distances and queue
+// tags, 12 bytes a padded voxel), kept by a caller between solves (the bake workspace,
+// workspace.h) so that repeated solves of one size reuse pages that are already mapped.
+class PathScratch {
+ public:
+  PathScratch();
+  ~PathScratch();
+  PathScratch(PathScratch&&) noexcept;
+  PathScratch& operator=(PathScratch&&) noexcept;
+  std::size_t bytes() const;  // held now
+  struct Impl;                // shortest_paths.cpp
+  Impl& impl() { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
 // shortest_paths without validate_path_inputs, for the bake: its plan checked the settings and it
 // built sigma (finite, >= 0) and the seeds (finite or +inf) itself. The size limit still applies.
+// scratch: the caller's kept scratch, grown to one per channel solved at once; nullptr: each thread's
+// own, kept up to 32 MiB.
 void solve_shortest_paths(const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,
                           const std::uint8_t* mask, double voxel_size, const PathParams& params, float* out,
-                          Interrupter* interrupter = nullptr);
+                          Interrupter* interrupter = nullptr, std::vector<PathScratch>* scratch = nullptr);
 
 }  // namespace lucent

@@ -8,10 +8,10 @@ namespace lucent::engine {
 
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter, BakeWorkspace* workspace) {
   switch (params.backend) {
     case Backend::Cpu:
-      return cpu::bake(mesh, lights, media, triangle_media, medium, points, num_points, params, interrupter);
+      return cpu::bake(mesh, lights, media, triangle_media, medium, points, num_points, params, interrupter, workspace);
     case Backend::Gpu:
       return gpu::bake(mesh, lights, media, triangle_media, medium, points, num_points, params, interrupter);
   }
