@@ -8,8 +8,13 @@ import importlib
 import os
 import re
 import sys
+import threading
 
 _MODULE = None
+# object name -> (ln.BakeWorkspace, its lock): the engine's memory kept between one object's bakes
+# (issue 16), so a live preview or a sequence reuses its pages frame to frame.
+_WORKSPACES = {}
+_WORKSPACES_LOCK = threading.Lock()
 
 # Light and medium dict keys that are the add-on's own (for messages), not the engine's.
 _LIGHT_EXTRA = ('name',)
@@ -29,6 +34,12 @@ def _load():
     if _MODULE is not None:
         return _MODULE
     here = os.path.dirname(os.path.abspath(__file__))
+    # libgomp's default spin-wait makes each parallel region cost milliseconds when another process
+    # holds the second core (issue 16); a passive wait costs microseconds. libgomp reads this once,
+    # when it is loaded, so it takes effect where the engine is the first to load it (a plain Python
+    # process); Blender links libgomp itself and has read its own environment already
+    # (OMP_WAIT_POLICY=PASSIVE blender ... sets it there).
+    os.environ.setdefault('OMP_WAIT_POLICY', 'PASSIVE')
     try:
         if __package__:
             _MODULE = importlib.import_module('.lucent_native', __package__)
@@ -118,6 +129,35 @@ def _name_inclusions(message, names):
     return re.sub(r"inclusion (\d+)", sub, message)
 
 
+def _workspace(m, name):
+    """(workspace, lock) of the object `name`, made on first use."""
+    with _WORKSPACES_LOCK:
+        entry = _WORKSPACES.get(name)
+        if entry is None:
+            entry = _WORKSPACES[name] = (m.BakeWorkspace(), threading.Lock())
+        return entry
+
+
+def release_workspaces():
+    """Gives back the memory every object's workspace keeps (a new file, the preview turned off,
+    unregister). A workspace in use by a running bake is left to it and dropped from the table."""
+    with _WORKSPACES_LOCK:
+        entries = list(_WORKSPACES.values())
+        _WORKSPACES.clear()
+    for ws, lock in entries:
+        if lock.acquire(blocking=False):
+            try:
+                ws.release()
+            finally:
+                lock.release()
+
+
+def workspace_bytes():
+    """Bytes the kept workspaces hold now (for the panel and the tests)."""
+    with _WORKSPACES_LOCK:
+        return sum(ws.bytes for ws, _ in _WORKSPACES.values())
+
+
 def bake(job, settings, progress=None):
     """One engine bake of one gathered object: ln.bake(...) once.
 
@@ -129,10 +169,14 @@ def bake(job, settings, progress=None):
     Raises Cancelled, or BridgeError with the engine's message."""
     m = _load()
     names = job.medium.inclusion_names if job.medium is not None else []
+    # The object's kept workspace, unless another bake of the same object holds it (then this one
+    # bakes with fresh memory rather than wait).
+    ws, lock = _workspace(m, job.object) if hasattr(m, 'BakeWorkspace') else (None, None)
+    held = lock is not None and lock.acquire(blocking=False)
     try:
         return m.bake(job.vertices, job.triangles, _lights(m, job.lights), _media(m, job.media), params(settings),
                       points=job.points, triangle_media=job.triangle_media, medium=medium_source(job.medium),
-                      progress=progress)
+                      progress=progress, workspace=ws if held else None)
     except m.Cancelled as e:
         raise Cancelled(str(e)) from e
     except KeyboardInterrupt as e:
@@ -142,4 +186,7 @@ def bake(job, settings, progress=None):
                           f"budget in the add-on preferences") from e
     except (ValueError, TypeError, OSError, RuntimeError) as e:
         raise BridgeError(_name_inclusions(str(e), names)) from e
+    finally:
+        if held:
+            lock.release()
 

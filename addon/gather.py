@@ -1,8 +1,10 @@
 """Blender scene -> plain arrays and dicts for one engine bake per object (no engine calls here).
 
 Per enabled mesh object, each frame:
-  * geometry: the evaluated mesh (modifiers, armature, shape keys) through the depsgraph, read with
-    foreach_get into float32/int32 numpy, moved to world space with the evaluated object's
+  * geometry: the evaluated mesh (modifiers, armature, shape keys) through the depsgraph, read in
+    place (no to_mesh copy) with foreach_get into buffers of each field's own type (uint32 for the
+    unsigned vertex indices: a mismatched type takes Blender's per-item path, 5x slower), its loop
+    triangles kept per topology (_loop_triangles), moved to world space with the evaluated object's
     matrix_world and to metres with the scene's unit scale. A negative determinant mirrors the
     mesh, which flips its triangles' winding; we reverse the winding back so that the engine sees
     outward-facing triangles.
@@ -63,23 +65,65 @@ def _transform(co, matrix, scale):
     return (world * scale).astype(np.float32), float(np.linalg.det(m[:3, :3]))
 
 
-def mesh_arrays(ob_eval, scale):
+# object name -> (polygon sizes, loop vertex indices, triangles (T,3) int32, polygon of each triangle
+# (T,) int64): the loop triangles of the last topology seen. Only meshes of triangles and quads are
+# kept: their loop triangles follow from the loops alone, an n-gon's also from its vertex positions.
+_TOPOLOGY = {}
+_TOPOLOGY_KEEP = 64  # objects
+
+
+def forget_topology():
+    """Drops the kept loop triangles (a new file)."""
+    _TOPOLOGY.clear()
+
+
+def _loop_triangles(me, key):
+    """(triangles (T,3) int32, polygon index per triangle (T,) int64) of mesh me, reused from the
+    last call with the same key while the polygons and loops are the same."""
+    sizes = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get('loop_total', sizes)
+    loops = np.empty(len(me.loops), np.uint32)
+    me.loops.foreach_get('vertex_index', loops)
+    kept = _TOPOLOGY.get(key)
+    if kept is not None and np.array_equal(kept[0], sizes) and np.array_equal(kept[1], loops):
+        return kept[2], kept[3]
+    me.calc_loop_triangles()
+    nt = len(me.loop_triangles)
+    tri = np.empty(nt * 3, np.uint32)
+    me.loop_triangles.foreach_get('vertices', tri)
+    poly = np.empty(nt, np.uint32)
+    me.loop_triangles.foreach_get('polygon_index', poly)
+    tri, poly = tri.view(np.int32).reshape(-1, 3), poly.astype(np.int64)
+    tri.flags.writeable = False  # kept for later frames: shared, never changed in place
+    if key is not None and (sizes.size == 0 or int(sizes.max()) <= 4):
+        if key not in _TOPOLOGY and len(_TOPOLOGY) >= _TOPOLOGY_KEEP:
+            _TOPOLOGY.pop(next(iter(_TOPOLOGY)))
+        _TOPOLOGY[key] = (sizes, loops, tri, poly)
+    return tri, poly
+
+
+def _read_mesh(me, key):
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get('co', co)
+    tri, poly = _loop_triangles(me, key)
+    poly_mat = np.empty(len(me.polygons), np.int32)
+    me.polygons.foreach_get('material_index', poly_mat)
+    return co.reshape(-1, 3), tri, poly_mat[poly] if len(poly_mat) else np.zeros(len(tri), np.int32)
+
+
+def mesh_arrays(ob_eval, scale, topology_key=None):
     """(vertices (V,3) float32 world metres, triangles (T,3) int32, material_index (T,) int32)
-    of an evaluated mesh object, winding fixed for mirrored transforms."""
-    me = ob_eval.to_mesh()
-    try:
-        me.calc_loop_triangles()
-        nv, nt = len(me.vertices), len(me.loop_triangles)
-        co = np.empty(nv * 3, np.float32)
-        me.vertices.foreach_get('co', co)
-        tri = np.empty(nt * 3, np.int32)
-        me.loop_triangles.foreach_get('vertices', tri)
-        mat = np.empty(nt, np.int32)
-        me.loop_triangles.foreach_get('material_index', mat)
-    finally:
-        ob_eval.to_mesh_clear()
-    verts, det = _transform(co.reshape(-1, 3), ob_eval.matrix_world, scale)
-    tri = tri.reshape(-1, 3)
+    of an evaluated mesh object, winding fixed for mirrored transforms. The evaluated mesh is read
+    where it is (ob_eval.data) outside Edit Mode, else through a temporary to_mesh copy.
+    topology_key: a name under which the loop triangles are kept for the next call (_loop_triangles)."""
+    if ob_eval.type == 'MESH' and ob_eval.mode != 'EDIT':
+        co, tri, mat = _read_mesh(ob_eval.data, topology_key)
+    else:
+        try:
+            co, tri, mat = _read_mesh(ob_eval.to_mesh(), None)
+        finally:
+            ob_eval.to_mesh_clear()
+    verts, det = _transform(co, ob_eval.matrix_world, scale)
     if det < 0.0:
         tri = np.ascontiguousarray(tri[:, ::-1])
     return verts, tri, mat
@@ -394,7 +438,7 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         lights, ln = scene_lights(scene, depsgraph, for_render)
         notes.extend(ln)
     ob_eval = ob.evaluated_get(depsgraph)
-    verts, tris, mat_index = mesh_arrays(ob_eval, scale)
+    verts, tris, mat_index = mesh_arrays(ob_eval, scale, topology_key=ob.name)
     if len(tris) == 0:
         raise GatherError(f"'{ob.name}' has no faces after its modifiers")
     n_orig = len(ob.data.vertices)

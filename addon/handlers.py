@@ -132,6 +132,12 @@ def on_frame_change_post(scene, depsgraph=None):
 
 
 @persistent
+def on_load_pre(*_args):
+    # The engine's kept memory (bridge.release_workspaces) belongs to the file being closed.
+    bridge.release_workspaces()
+
+
+@persistent
 def on_depsgraph_update_post(scene, depsgraph=None):
     if state.busy or not scene.lucent.live_preview:
         return
@@ -141,6 +147,7 @@ def on_depsgraph_update_post(scene, depsgraph=None):
 HANDLERS = (
     (bpy.app.handlers.frame_change_post, on_frame_change_post),
     (bpy.app.handlers.depsgraph_update_post, on_depsgraph_update_post),
+    (bpy.app.handlers.load_pre, on_load_pre),
 )
 
 
@@ -158,6 +165,7 @@ def live_preview_changed(scene, on):
         for ob in gather.enabled_objects(scene):
             writeback.preview_disable(ob)
         writeback.remove_preview_group()
+        bridge.release_workspaces()
 
 
 def register():
@@ -177,3 +185,4 @@ def unregister():
                   and getattr(h, '__module__', '') == fn.__module__]:
             handlers.remove(h)
     reset()
+    bridge.release_workspaces()
