@@ -182,9 +182,8 @@ class BakeJob:
     back unchanged); triangle_media: (T,) int32 ids into media, or None for one medium; media:
     medium dicts (sigma_t 1/m, albedo, anisotropy, ior); lights: light dicts (units.py); medium:
     a MediumSpec or None; medium_key: the JSON-able description of the medium's inputs that the
-    hash covers; mapping: 'evaluated' or 'deform-only' (how points map onto the original mesh);
-    num_points: the original mesh's vertex count; hash: gather.input_hash of the inputs;
-    unchanged: the inputs hash to the result the object already holds (nothing else gathered);
+    hash covers; num_points: the evaluated mesh's vertex count (the points); hash:
+    gather.input_hash of the inputs; unchanged: the inputs hash to the result the object already holds (nothing else gathered);
     settings: the BakeSettings this object bakes with."""
     object: str
     mesh: str
@@ -197,7 +196,6 @@ class BakeJob:
     medium: MediumSpec = None
     medium_key: object = None
     notes: list = field(default_factory=list)
-    mapping: str = 'evaluated'
     num_points: int = 0
     unit_scale: float = 1.0
     hash: str = None

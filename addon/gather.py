@@ -6,12 +6,10 @@ Per enabled mesh object, each frame:
     matrix_world and to metres with the scene's unit scale. A negative determinant mirrors the
     mesh, which flips its triangles' winding; we reverse the winding back so that the engine sees
     outward-facing triangles.
-  * sample points: where the result is written, i.e. the vertices of the original mesh. When the
-    modifiers keep the vertex count (deform-only stacks) these are the evaluated vertices. When they
-    change it (Subsurf, Mirror, Remesh, Geometry Nodes...), the points are the original vertices
-    after the deforming modifiers only (the others are switched off for one evaluation), the volume
-    is still built from the full evaluated mesh, and Blender interpolates the written attribute
-    through the topology-changing modifiers (docs/materials.md, "Modifiers").
+  * sample points: the evaluated vertices, whatever the modifiers do to the topology (Subsurf,
+    Mirror, Remesh, Geometry Nodes...). Per vertex the result is written onto that evaluated
+    geometry (vertex_proxy.py), per pixel it is read from the grid (volume_texture.py): nothing is
+    sampled at, or written to, the original mesh.
   * media: one per material slot, converted by materials.py; triangle_media from the loop
     triangles' material_index.
   * the medium source (media.py) and its inclusions, as a contract.MediumSpec of plain arrays.
@@ -28,15 +26,6 @@ import bpy
 import numpy as np
 
 from . import contract, emitters, materials, media, units, world
-
-# Modifiers that move vertices but keep their number and order: the attribute written on the
-# original mesh maps one to one onto their result.
-DEFORM_MODIFIERS = {
-    'ARMATURE', 'CAST', 'CURVE', 'DISPLACE', 'HOOK', 'LAPLACIANDEFORM', 'LATTICE', 'MESH_DEFORM',
-    'SHRINKWRAP', 'SIMPLE_DEFORM', 'SMOOTH', 'CORRECTIVE_SMOOTH', 'LAPLACIANSMOOTH', 'SURFACE_DEFORM',
-    'WARP', 'WAVE', 'MESH_CACHE', 'VERTEX_WEIGHT_EDIT', 'VERTEX_WEIGHT_MIX', 'VERTEX_WEIGHT_PROXIMITY',
-    'UV_PROJECT', 'UV_WARP', 'NORMAL_EDIT', 'WEIGHTED_NORMAL', 'DATA_TRANSFER',
-}
 
 # The preview groups (writeback.GROUP per vertex, volume_texture.GROUP per pixel): the medium is
 # found through them. Named here so that gather does not import the write-back side.
@@ -83,23 +72,6 @@ def mesh_arrays(ob_eval, scale):
     if det < 0.0:
         tri = np.ascontiguousarray(tri[:, ::-1])
     return verts, tri, mat
-
-
-def deform_only_points(ob, depsgraph, scale):
-    """World-space (metres) positions of the original mesh's vertices after only the deforming
-    modifiers, or None if even that evaluation does not keep the vertex count."""
-    switched = [m for m in ob.modifiers if m.show_viewport and m.type not in DEFORM_MODIFIERS]
-    try:
-        for m in switched:
-            m.show_viewport = False
-        depsgraph.update()
-        ob_eval = ob.evaluated_get(depsgraph)
-        verts, _, _ = mesh_arrays(ob_eval, scale)
-    finally:
-        for m in switched:
-            m.show_viewport = True
-        depsgraph.update()
-    return verts if len(verts) == len(ob.data.vertices) else None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -332,12 +304,10 @@ def bake_settings(scene, ob=None, prefs=None, overrides=None):
 def input_hash(job, settings):
     """A digest of everything the bake depends on (for skip-when-unchanged and cache keys): the
     evaluated geometry, materials, lights, the medium source's inputs (media.source_key), the
-    settings, and how results map to the original vertices. The sample points are not hashed: they
-    are the evaluated vertices, or the deform-only evaluation of the same object, both functions of
-    what is hashed. That lets the live preview decide "unchanged" before paying for the deform-only
-    evaluation or the medium."""
+    settings. The sample points are not hashed: they are the evaluated vertices, which are. That
+    lets the live preview decide "unchanged" before paying for the medium."""
     h = hashlib.blake2b(digest_size=16)
-    h.update(f"{job.mapping}:{job.num_points}".encode())
+    h.update(f"points:{job.num_points}".encode())
     for key in ('vertices', 'triangles', 'triangle_media'):
         a = getattr(job, key)
         if a is not None:
@@ -375,14 +345,12 @@ def _medium(job, ob, depsgraph, settings, version):
 
 
 def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None, for_render=False,
-                  known_hash=None, hash_only=False, per_pixel=False):
+                  known_hash=None, hash_only=False):
     """Everything one bake of ob needs, as a contract.BakeJob. settings: ob's BakeSettings
     (default: bake_settings(scene, ob)). lights: the scene's light dicts (gathered once per frame by the caller, or
     here). known_hash: the input hash of the result ob already holds; if the inputs still hash to
     it, the job comes back unchanged=True with no points and no medium (the costly parts are
     skipped); hash_only does the same whatever the hash (cache playback needs only the key).
-    per_pixel: the result is shown from the radiance grid (volume_texture.py), so the points are the
-    evaluated vertices whatever the modifiers do to the topology: nothing maps back to the original mesh.
     Raises GatherError when there is nothing to bake or a medium source cannot be used."""
     if ob.type != 'MESH':
         raise GatherError(f"'{ob.name}' is not a mesh")
@@ -397,7 +365,6 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     verts, tris, mat_index = mesh_arrays(ob_eval, scale)
     if len(tris) == 0:
         raise GatherError(f"'{ob.name}' has no faces after its modifiers")
-    n_orig = len(ob.data.vertices)
     media_list, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
     notes.extend(mn)
     tri_media = None
@@ -405,8 +372,8 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         tri_media = np.clip(mat_index, 0, len(media_list) - 1).astype(np.int32)
     job = contract.BakeJob(
         object=ob.name, mesh=ob.data.name, vertices=verts, triangles=tris, triangle_media=tri_media,
-        media=media_list, lights=lights, notes=notes, mapping='evaluated' if len(verts) == n_orig else 'deform-only',
-        num_points=n_orig, unit_scale=scale, settings=settings, medium_key=media.source_key(ob, depsgraph))
+        media=media_list, lights=lights, notes=notes, num_points=len(verts), unit_scale=scale, settings=settings,
+        medium_key=media.source_key(ob, depsgraph))
     job.hash = input_hash(job, settings)
     if hash_only or (known_hash is not None and job.hash == known_hash):
         job.unchanged = True
@@ -415,15 +382,5 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         _medium(job, ob, depsgraph, settings, version)
     except media.MediaError as e:
         raise GatherError(str(e)) from e
-    if job.mapping == 'evaluated' or per_pixel:
-        job.points = verts
-    else:
-        points = deform_only_points(ob, depsgraph, scale)
-        if points is None:
-            raise GatherError(
-                f"'{ob.name}': its modifiers change the vertex count ({n_orig} -> {len(verts)}) and even the "
-                f"deform-only evaluation does not keep it; apply the modifiers or bake a mesh without them")
-        job.points = points
-        notes.append(f"'{ob.name}': modifiers change the topology ({n_orig} -> {len(verts)} vertices); baked at the "
-                     f"original vertices, the modifiers interpolate the result")
+    job.points = verts
     return job

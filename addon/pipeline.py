@@ -9,8 +9,8 @@ write_back() without running the engine.
   gather_frame  bpy: the scene's lights once, then one contract.BakeJob per object (gather.py)
   run_engine    no bpy: one bridge.bake per job (one ln.bake call each), errors kept per object
   write_back    bpy: the radiance into the scene's grid atlas and each object's placement (surface
-                'PIXEL', volume_texture.py) or onto each object's mesh (surface 'VERTEX',
-                writeback.py), only once all baked
+                'PIXEL', volume_texture.py) or onto each object's evaluated geometry (surface
+                'VERTEX', writeback.py and vertex_proxy.py), only once all baked
 """
 
 import time
@@ -19,10 +19,10 @@ from . import bridge, contract, gather, volume_texture, writeback
 
 
 class FrameResult:
-    """What one frame did: per object 'baked' / 'reused' / 'shared' / 'failed' (+ message)."""
+    """What one frame did: per object 'baked' / 'reused' / 'failed' (+ message)."""
 
     def __init__(self):
-        self.status = {}      # object name -> 'baked' | 'reused' | 'shared' | 'failed'
+        self.status = {}      # object name -> 'baked' | 'reused' | 'failed'
         self.messages = []    # user-facing notes and warnings
         self.times = {k: 0.0 for k in contract.STAGES}  # engine ms per stage, summed over objects
         self.gather_ms = 0.0
@@ -45,8 +45,8 @@ class FrameResult:
 
 
 def shared_mesh_owners(objects):
-    """{object name: name of the object whose result the shared mesh holds} for linked duplicates:
-    the attribute lives on the mesh, so only one user per mesh (the first by name) is baked."""
+    """{object name: name of the first object by name that uses the same mesh} for linked
+    duplicates (Bake Frame's Make Single User). Each object holds its own result either way."""
     first, shared = {}, {}
     for ob in objects:
         owner = first.setdefault(ob.data.name, ob.name)
@@ -58,34 +58,29 @@ def shared_mesh_owners(objects):
 def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, overrides=None, settings=None,
                  known_hashes=None, hash_only=False, writing=True):
     """(jobs, FrameResult): one contract.BakeJob per object that can be baked; the others are in
-    the FrameResult as 'shared' or 'failed' with a message. Reads Blender data only.
+    the FrameResult as 'failed' with a message. Reads Blender data only.
 
     objects: default every enabled mesh. prefs: the add-on preferences dict (threads, memory).
     overrides: settings that replace the scene's (e.g. the Draft preset during playback), or
     settings: {object name: BakeSettings} made already (the sequence bake checks them up front).
     known_hashes: {object name: input hash of its current result}; such jobs come back unchanged.
     hash_only: every job comes back unchanged (only the input hash; cache playback).
-    writing: the results go onto the meshes, so linked duplicates, library meshes and meshes in
-    Edit Mode are left out (the sequence bake writes caches instead, one per object).
+    writing: the results go onto the objects (a modifier per vertex, placement properties per
+    pixel), so library objects and objects in Edit Mode are left out (the sequence bake writes
+    caches instead, one per object).
     Raises gather.NoLightsError when there is something to bake and no light."""
     t0 = time.perf_counter()
     fr = FrameResult()
     objects = gather.enabled_objects(scene) if objects is None else list(objects)
-    # Per pixel, each object's grid goes to its own properties: linked duplicates bake apart.
+    # Each object's result goes to its own properties (per pixel) or proxy (per vertex): linked
+    # duplicates bake apart.
     pixel = per_pixel(scene)
-    shared = shared_mesh_owners(objects) if writing and not pixel else {}
     lights, notes = gather.scene_lights(scene, depsgraph, for_render)
     fr.messages.extend(notes)
     jobs = []
     for ob in objects:
-        if ob.name in shared:
-            fr.status[ob.name] = 'shared'
-            fr.messages.append(f"'{ob.name}' shares its mesh with '{shared[ob.name]}', which holds the result; "
-                               f"make it single user (Object > Relation > Make Single User) to bake it apart")
-            continue
-        if writing and ob.data.library is not None:
-            fr.fail(ob.name, f"'{ob.name}': its mesh is linked from a library and cannot hold the result; "
-                             f"make it local")
+        if writing and ob.library is not None:
+            fr.fail(ob.name, f"'{ob.name}' is linked from a library and cannot hold the result; make it local")
             continue
         if writing and ob.mode == 'EDIT':
             fr.fail(ob.name, f"'{ob.name}' is in Edit Mode: skipped")
@@ -95,8 +90,7 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
             if pixel and not s.return_volume:
                 s = s.replace(return_volume=True)
             job = gather.gather_object(ob, scene, depsgraph, lights=lights, settings=s, for_render=for_render,
-                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only,
-                                       per_pixel=pixel)
+                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only)
         except (gather.GatherError, contract.ContractError) as e:
             fr.fail(ob.name, str(e))
             continue
@@ -174,8 +168,8 @@ def preview_surface(scene):
 
 def write_back(scene, fr):
     """Writes every result: per pixel (results with a 'volume') into the scene's grid atlas and
-    the object's placement properties, else the radiance onto the object's mesh, where an object
-    whose vertex count changed since gathering is reported, not written. Engine results also set
+    the object's placement properties, else the radiance onto the object's evaluated geometry,
+    where an object whose evaluated vertex count changed since gathering is reported, not written. Engine results also set
     the object's status line (cache playback passes results without 'times' and leaves it)."""
     t0 = time.perf_counter()
     grids = []
@@ -191,7 +185,7 @@ def write_back(scene, fr):
                                           f"{res['times'].get('total_ms', 0):.0f} ms")
             continue
         try:
-            writeback.write_radiance(ob.data, res['radiance'])
+            writeback.write_radiance(ob, res['radiance'])
         except writeback.WritebackError as e:
             fr.fail(name, str(e))
             continue

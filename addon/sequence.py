@@ -39,16 +39,12 @@ EXIT_CANCELLED = 7      # cancelled (Esc, Ctrl-C)
 EXIT_INTERNAL = 10      # anything else
 
 
-def attach_uvs(mapping, ob, depsgraph):
+def attach_uvs(ob, depsgraph):
     """(uv (T,3,2) float32 per corner of uv_triangles, uv_triangles (T,3) vertex ids into a job's
-    points), or (None, None) when the mesh has no UV map: from the mesh whose vertices are the
-    points, the evaluated mesh (mapping 'evaluated'), or the original one where gather baked at the
-    deform-only points."""
-    if mapping == "evaluated":
-        owner = ob.evaluated_get(depsgraph)
-        me = owner.to_mesh()
-    else:
-        owner, me = None, ob.data
+    points), or (None, None) when the mesh has no UV map: from the evaluated mesh, whose vertices
+    are the points."""
+    owner = ob.evaluated_get(depsgraph)
+    me = owner.to_mesh()
     try:
         me.calc_loop_triangles()
         nt = len(me.loop_triangles)
@@ -63,8 +59,7 @@ def attach_uvs(mapping, ob, depsgraph):
         me.loop_triangles.foreach_get("vertices", verts)
         return uv.reshape(-1, 2)[loops.reshape(-1, 3)], verts.reshape(-1, 3)
     finally:
-        if owner is not None:
-            owner.to_mesh_clear()
+        owner.to_mesh_clear()
 
 
 def bake_settings(context, ob, overrides=None):
@@ -168,14 +163,6 @@ class SequenceJob:
             if not obs:
                 raise JobError(EXIT_NO_OBJECTS, "no object has Lucent enabled (Object > Lucent > Enabled)")
         self.objects = obs
-        owners = {}
-        for o in obs:
-            owners.setdefault(o.data.name, []).append(o.name)
-        for mesh, names in owners.items():
-            if len(names) > 1 and not self.pixel:
-                # Each object gets its own cache entry; the shared mesh can show only one of them.
-                self.warnings.append(f"objects {', '.join(names)} share the mesh '{mesh}': each is cached, but "
-                                     f"playback shows '{names[-1]}' on all (make them single user)")
         lights, notes = gather.scene_lights(scene, self.context.evaluated_depsgraph_get(), for_render=True)
         if not lights:
             raise JobError(EXIT_NO_LIGHTS, f"scene '{scene.name}' has no usable light for the render"
@@ -284,7 +271,7 @@ class SequenceJob:
                     export.write_vdb_frame(self.export_dir, job.object, frame, res["volume"], g.origin, g.voxel_size,
                                            solid=g.solid), self.cache_root)
             if self.exr:
-                uv, uv_triangles = attach_uvs(job.mapping, ob, depsgraph)
+                uv, uv_triangles = attach_uvs(ob, depsgraph)
                 if uv is None:
                     self.warnings.append(f"'{job.object}' has no UV map; no EXR written")
                 else:

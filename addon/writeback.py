@@ -1,8 +1,10 @@
 """Engine results -> Blender data: the point attribute and the preview node group.
 
-  * write_radiance: POINT-domain FLOAT_COLOR attribute 'lucent_radiance' on the object's mesh,
-    linear, in the units of an Emission shader of strength 1. Called only after every object of
-    the frame baked, so a failed or cancelled bake writes nothing.
+  * write_radiance: the POINT-domain FLOAT_COLOR attribute 'lucent_radiance' on the object's
+    evaluated geometry (a Geometry Nodes modifier copies it from a per-object proxy:
+    vertex_proxy.py), linear, in the units of an Emission shader of strength 1. The user's mesh is
+    never written. Called only after every object of the frame baked, so a failed or cancelled
+    bake writes nothing.
   * preview_enable / preview_disable: put a 'Lucent Preview' group node between the active output's
     Surface and whatever fed it, adding Lucent's light as emission: per pixel from the radiance grid
     (surface 'PIXEL', volume_texture.py's group) or from the attribute (surface 'VERTEX'). Disabling
@@ -12,9 +14,9 @@
 import bpy
 import numpy as np
 
-from . import volume_texture
+from . import vertex_proxy, volume_texture
 
-ATTRIBUTE = 'lucent_radiance'
+ATTRIBUTE = vertex_proxy.ATTRIBUTE
 GROUP = 'Lucent Preview'
 NODE_NAME = 'Lucent Preview'
 # Custom properties that remember how the material was wired before the preview was inserted.
@@ -25,44 +27,43 @@ KEY_ADDED_MATERIAL = 'lucent_added_material'
 
 
 class WritebackError(ValueError):
-    """The result does not fit the mesh (a changed vertex count): nothing was written."""
+    """The result does not fit the evaluated mesh (a changed vertex count): nothing was written."""
 
 
-def write_radiance(mesh, radiance):
-    """radiance: (N,3) or (N,4) float, N == len(mesh.vertices). Replaces the attribute."""
+def evaluated_positions(ob, depsgraph=None):
+    """(V,3) float32 local positions (scene units) of ob's evaluated vertices."""
+    ob_eval = ob.evaluated_get(depsgraph or bpy.context.evaluated_depsgraph_get())
+    me = ob_eval.to_mesh()
+    try:
+        co = np.empty(len(me.vertices) * 3, np.float32)
+        me.vertices.foreach_get('co', co)
+    finally:
+        ob_eval.to_mesh_clear()
+    return co.reshape(-1, 3)
+
+
+def write_radiance(ob, radiance, depsgraph=None):
+    """radiance: (N,3) or (N,4) float at ob's N evaluated vertices (what gather samples). Replaces
+    ob's proxy (vertex_proxy.py); ob's mesh is not touched. Raises WritebackError, writing nothing,
+    when N is not the evaluated vertex count or a value is not finite."""
     r = np.asarray(radiance, dtype=np.float32)
-    n = len(mesh.vertices)
+    points = evaluated_positions(ob, depsgraph)
+    n = len(points)
     if r.ndim != 2 or r.shape[0] != n or r.shape[1] not in (3, 4):
-        raise WritebackError(f"mesh '{mesh.name}' has {n} vertices but the bake returned {r.shape}; not written")
+        raise WritebackError(f"'{ob.name}' evaluates to {n} vertices but the result has shape {r.shape}; "
+                             f"not written")
     if not np.isfinite(r).all():
-        raise WritebackError(f"the bake of mesh '{mesh.name}' returned non-finite values; not written")
-    rgba = np.ones((n, 4), np.float32)
-    rgba[:, :3] = np.maximum(r[:, :3], 0.0)
-    attr = mesh.attributes.get(ATTRIBUTE)
-    if attr is not None and (attr.domain != 'POINT' or attr.data_type != 'FLOAT_COLOR'):
-        mesh.attributes.remove(attr)
-        attr = None
-    if attr is None:
-        attr = mesh.attributes.new(ATTRIBUTE, 'FLOAT_COLOR', 'POINT')
-    attr.data.foreach_set('color', rgba.ravel())
-    mesh.update()
-    return attr
+        raise WritebackError(f"the bake of '{ob.name}' returned non-finite values; not written")
+    return vertex_proxy.write(ob, np.maximum(r[:, :3], 0.0), points)
 
 
-def read_radiance(mesh):
-    """(N,3) float32 of the attribute, or None."""
-    attr = mesh.attributes.get(ATTRIBUTE)
-    if attr is None or attr.domain != 'POINT':
-        return None
-    buf = np.empty(len(mesh.vertices) * 4, np.float32)
-    attr.data.foreach_get('color', buf)
-    return buf.reshape(-1, 4)[:, :3].copy()
+def read_radiance(ob):
+    """(N,3) float32 of what ob's proxy holds, or None."""
+    return vertex_proxy.read(ob)
 
 
-def remove_radiance(mesh):
-    attr = mesh.attributes.get(ATTRIBUTE)
-    if attr is not None:
-        mesh.attributes.remove(attr)
+def remove_radiance(ob):
+    vertex_proxy.remove(ob)
 
 
 # ---------------------------------------------------------------------------------------------

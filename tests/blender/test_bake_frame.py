@@ -22,7 +22,7 @@ def lit_sphere(scene):
 def test_bake_frame_writes_attribute(lit_sphere):
     from lucent import writeback
     assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
-    L = writeback.read_radiance(lit_sphere.data)
+    L = writeback.read_radiance(lit_sphere)
     assert L is not None and L.shape == (len(lit_sphere.data.vertices), 3)
     assert np.isfinite(L).all() and (L >= 0).all()
     lit = (L.max(1) > 1e-4).mean()
@@ -49,7 +49,7 @@ def test_attribute_equals_engine_called_directly(lit_sphere):
     direct = ln.bake(job.vertices, job.triangles, lights, [ln.Medium(**d) for d in job.media],
                      ln.BakeParams(resolution=s.resolution, rsm_factor=s.rsm_factor, connectivity=s.connectivity,
                                    backend='CPU', model=s.model), points=job.points)
-    got = writeback.read_radiance(lit_sphere.data)
+    got = writeback.read_radiance(lit_sphere)
     assert np.allclose(got, np.maximum(direct['radiance'], 0), rtol=1e-6, atol=0), \
         np.abs(got - direct['radiance']).max()
 
@@ -58,7 +58,7 @@ def test_cancel_leaves_data_untouched(lit_sphere):
     from lucent import bridge, pipeline, writeback
     sc = bpy.context.scene
     before = np.full((len(lit_sphere.data.vertices), 3), 0.125, np.float32)
-    writeback.write_radiance(lit_sphere.data, before)
+    writeback.write_radiance(lit_sphere, before)
     calls = []
 
     def cancel(f):
@@ -67,13 +67,13 @@ def test_cancel_leaves_data_untouched(lit_sphere):
     with pytest.raises(bridge.Cancelled):
         pipeline.bake_frame(sc, bpy.context.evaluated_depsgraph_get(), progress=cancel)
     assert calls, "the engine never called progress"
-    assert np.array_equal(writeback.read_radiance(lit_sphere.data), before)
+    assert np.array_equal(writeback.read_radiance(lit_sphere), before)
 
 
 def test_failed_bake_leaves_data_untouched(lit_sphere):
     from lucent import writeback
     before = np.full((len(lit_sphere.data.vertices), 3), 0.25, np.float32)
-    writeback.write_radiance(lit_sphere.data, before)
+    writeback.write_radiance(lit_sphere, before)
     prefs = bpy.context.preferences.addons['lucent'].preferences
     old = prefs.memory_budget_mb
     lit_sphere.lucent.use_scene_quality = False
@@ -85,24 +85,25 @@ def test_failed_bake_leaves_data_untouched(lit_sphere):
             bpy.ops.lucent.bake_frame()
     finally:
         prefs.memory_budget_mb = old
-    assert np.array_equal(writeback.read_radiance(lit_sphere.data), before)
+    assert np.array_equal(writeback.read_radiance(lit_sphere), before)
     assert 'failed' in bpy.context.scene.lucent.last_message
     assert 'memory' in lit_sphere.lucent.last_message.lower(), lit_sphere.lucent.last_message
 
 
-def test_subsurf_bakes_original_vertices(lit_sphere):
+def test_subsurf_bakes_evaluated_vertices(lit_sphere):
     from lucent import writeback
     sub = lit_sphere.modifiers.new('sub', 'SUBSURF')
     sub.levels = 1
     assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
-    L = writeback.read_radiance(lit_sphere.data)
-    assert L.shape == (len(lit_sphere.data.vertices), 3) and np.isfinite(L).all()
+    L = writeback.read_radiance(lit_sphere)
     me = lit_sphere.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
     assert len(me.vertices) > len(lit_sphere.data.vertices)
-    a = me.attributes['lucent_radiance']  # interpolated by Subsurf onto the evaluated mesh
+    assert L.shape == (len(me.vertices), 3) and np.isfinite(L).all()
+    assert 'lucent_radiance' not in lit_sphere.data.attributes
+    a = me.attributes['lucent_radiance']  # the modifier's copy of the result on the evaluated mesh
     buf = np.empty(len(me.vertices) * 4, np.float32)
     a.data.foreach_get('color', buf)
-    assert np.isfinite(buf).all() and buf.reshape(-1, 4)[:, :3].max() > 1e-4
+    assert np.allclose(buf.reshape(-1, 4)[:, :3], L) and L.max() > 1e-4
 
 
 def test_topology_changing_per_frame(lit_sphere):
@@ -118,8 +119,8 @@ def test_topology_changing_per_frame(lit_sphere):
         sc.frame_set(f)
         counts.add(len(lit_sphere.evaluated_get(bpy.context.evaluated_depsgraph_get()).data.vertices))
         assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
-        L = writeback.read_radiance(lit_sphere.data)
-        assert L.shape == (len(lit_sphere.data.vertices), 3) and np.isfinite(L).all()
+        L = writeback.read_radiance(lit_sphere)
+        assert L.shape == (len(writeback.evaluated_positions(lit_sphere)), 3) and np.isfinite(L).all()
     assert len(counts) > 1  # the evaluated topology really changed
 
 
@@ -130,7 +131,7 @@ def test_several_materials(lit_sphere):
     mi[::2] = 1
     lit_sphere.data.polygons.foreach_set('material_index', mi)
     assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
-    assert np.isfinite(writeback.read_radiance(lit_sphere.data)).all()
+    assert np.isfinite(writeback.read_radiance(lit_sphere)).all()
 
 
 def test_no_enabled_object(scene):
@@ -138,18 +139,18 @@ def test_no_enabled_object(scene):
     assert bpy.ops.lucent.bake_frame() == {'CANCELLED'}
 
 
-def test_linked_duplicates_made_single_user(lit_sphere):
+def test_linked_duplicates_bake_apart(lit_sphere):
     from lucent import writeback
     dup = bpy.data.objects.new('dup', lit_sphere.data)
     bpy.context.scene.collection.objects.link(dup)
     dup.location.x = 0.5
     dup.lucent.enabled = True
-    bpy.ops.lucent.bake_frame()  # shared: one result, the other reported
+    assert bpy.ops.lucent.bake_frame() == {'FINISHED'}  # each object has its own proxy
     assert dup.data == lit_sphere.data
+    a, b = writeback.read_radiance(lit_sphere), writeback.read_radiance(dup)
+    assert a is not None and b is not None and a.shape == b.shape
     assert bpy.ops.lucent.bake_frame(make_single_user=True) == {'FINISHED'}
     assert dup.data != lit_sphere.data
-    a, b = writeback.read_radiance(lit_sphere.data), writeback.read_radiance(dup.data)
-    assert a is not None and b is not None and a.shape == b.shape
 
 
 def test_cancel_from_another_thread_as_esc_does(lit_sphere):
@@ -159,7 +160,7 @@ def test_cancel_from_another_thread_as_esc_does(lit_sphere):
     from lucent import bridge, pipeline, writeback
     sc = bpy.context.scene
     before = np.full((len(lit_sphere.data.vertices), 3), 0.5, np.float32)
-    writeback.write_radiance(lit_sphere.data, before)
+    writeback.write_radiance(lit_sphere, before)
     jobs, fr = pipeline.gather_frame(sc, bpy.context.evaluated_depsgraph_get())
     flag = threading.Event()
     seen, errors = [], []
@@ -181,7 +182,7 @@ def test_cancel_from_another_thread_as_esc_does(lit_sphere):
     assert not t.is_alive()
     assert len(errors) == 1 and isinstance(errors[0], bridge.Cancelled), errors
     assert fr.results == {}
-    assert np.array_equal(writeback.read_radiance(lit_sphere.data), before)
+    assert np.array_equal(writeback.read_radiance(lit_sphere), before)
 
 
 def test_engine_stage_on_a_worker_thread_as_invoke_does(lit_sphere):
@@ -191,15 +192,15 @@ def test_engine_stage_on_a_worker_thread_as_invoke_does(lit_sphere):
     from lucent import pipeline, writeback
     sc = bpy.context.scene
     assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
-    want = writeback.read_radiance(lit_sphere.data).copy()
-    writeback.write_radiance(lit_sphere.data, np.zeros_like(want))
+    want = writeback.read_radiance(lit_sphere).copy()
+    writeback.write_radiance(lit_sphere, np.zeros_like(want))
     steps = pipeline.frame(sc, bpy.context.evaluated_depsgraph_get())
     stage = next(steps)
     assert [j.object for j in stage.jobs] == [lit_sphere.name]
     t = threading.Thread(target=stage)
     t.start()
     t.join(60.0)
-    assert not t.is_alive() and not np.any(writeback.read_radiance(lit_sphere.data))  # nothing written yet
+    assert not t.is_alive() and not np.any(writeback.read_radiance(lit_sphere))  # nothing written yet
     fr = pipeline.finish(steps)
     assert fr.baked == [lit_sphere.name] and sc.lucent.last_message.startswith('1 baked')
-    np.testing.assert_array_equal(writeback.read_radiance(lit_sphere.data), want)
+    np.testing.assert_array_equal(writeback.read_radiance(lit_sphere), want)

@@ -34,7 +34,7 @@ def test_world_space_dtypes_and_units(scene):
     assert v.shape == (8, 3) and t.shape == (12, 3)
     assert np.allclose(v.mean(0), (1, 2, 3), atol=1e-5)
     assert math.isclose(_signed_volume(v, t), 8.0, rel_tol=1e-5)  # outward winding
-    assert job.points is v and job.mapping == 'evaluated'
+    assert job.points is v and job.num_points == 8
     # Scene in centimetres: the engine gets metres.
     scene.unit_settings.scale_length = 0.01
     job2 = _gather(ob)
@@ -98,27 +98,22 @@ def test_armature_deformation(scene):
     job = _gather(ob)
     d = job.vertices - base
     assert np.allclose(d, (0.0, 0.0, 0.5), atol=1e-5), d[:3]
-    assert job.mapping == 'evaluated'
+    assert job.points is job.vertices
 
 
-def test_topology_changing_modifier_bakes_original_vertices(scene):
+def test_topology_changing_modifier_bakes_evaluated_vertices(scene):
     bpy.ops.mesh.primitive_cube_add(size=2.0)
     ob = bpy.context.active_object
     add_sun()
-    wave = ob.modifiers.new('disp', 'DISPLACE')  # deform: moves every vertex along its normal
+    wave = ob.modifiers.new('disp', 'DISPLACE')
     wave.strength = 0.5
     sub = ob.modifiers.new('sub', 'SUBSURF')
     sub.levels = 2
     job = _gather(ob)
-    assert len(job.vertices) > 8 and len(job.points) == 8
-    assert job.mapping == 'deform-only' and any('topology' in n for n in job.notes)
-    # points: the displaced cube corners, moved (1 - midlevel) * strength = 0.25 along the corner
-    # normal (1,1,1)/sqrt(3); Subsurf would have pulled them inwards instead
-    assert np.allclose(np.abs(job.points), 1.0 + 0.25 / math.sqrt(3.0), atol=1e-4)
-    # the modifiers are back on, and the evaluated mesh is subdivided again
-    assert sub.show_viewport and wave.show_viewport
+    # Nothing is sampled at the original 8 vertices: the points are the evaluated mesh's.
     dg = bpy.context.evaluated_depsgraph_get()
-    assert len(ob.evaluated_get(dg).data.vertices) == len(job.vertices)
+    assert len(job.vertices) == len(ob.evaluated_get(dg).data.vertices) > 8
+    assert job.points is job.vertices and job.num_points == len(job.vertices)
 
 
 def test_mirror_modifier_geometry_and_points(scene):
@@ -128,7 +123,7 @@ def test_mirror_modifier_geometry_and_points(scene):
     add_sun()
     ob.modifiers.new('mir', 'MIRROR')
     job = _gather(ob)
-    assert len(job.points) == 8 and len(job.vertices) == 16
+    assert len(job.points) == len(job.vertices) == 16
     assert job.vertices[:, 0].min() < -1.0  # the mirrored half is in the voxelized geometry
 
 
@@ -201,7 +196,7 @@ def test_lights_gathered_and_hidden_ones_skipped(scene):
     assert math.isclose(lights[0]['strength'], 40.0 / (4 * math.pi) * 0.25, rel_tol=1e-6)
 
 
-def test_linked_duplicates_are_reported(scene):
+def test_linked_duplicates_bake_apart(scene):
     from lucent import pipeline
     a = add_sphere(material=translucent_material())
     b = bpy.data.objects.new('dup', a.data)
@@ -209,9 +204,7 @@ def test_linked_duplicates_are_reported(scene):
     a.lucent.enabled = b.lucent.enabled = True
     add_sun()
     jobs, fr = pipeline.gather_frame(scene, bpy.context.evaluated_depsgraph_get())
-    assert [j.object for j in jobs] == [sorted([a.name, b.name])[0]]
-    assert fr.status[sorted([a.name, b.name])[1]] == 'shared'
-    assert any('shares its mesh' in m for m in fr.messages)
+    assert sorted(j.object for j in jobs) == sorted([a.name, b.name]) and not fr.errors
 
 
 def test_no_lights_is_an_error(scene):

@@ -37,7 +37,7 @@ def _bake(backend, recorder=None):
     sc.lucent.backend = backend
     assert bpy.ops.lucent.bake_frame() == {'FINISHED'}, sc.lucent.last_message
     ob = next(o for o in sc.objects if o.type == 'MESH')
-    return writeback.read_radiance(ob.data).copy()
+    return writeback.read_radiance(ob).copy()
 
 
 def _render_eevee(scene):

@@ -57,7 +57,7 @@ def test_step_skips_when_nothing_changed(live, fake_engine):
     sc.lucent["live_preview"] = False  # drive step() by hand only
     dg = bpy.context.evaluated_depsgraph_get()
     assert handlers.step(sc, dg, force=True) == 'baked'
-    assert writeback.read_radiance(live.data) is not None
+    assert writeback.read_radiance(live) is not None
     assert handlers.step(sc, dg) == 'skipped'
     assert fake_engine == [live.name]
     live.location.z += 1.0  # moves the world-space vertices: inputs changed
@@ -127,7 +127,7 @@ def test_frame_change_rebakes_animated_object(live, fake_engine):
     assert len(fake_engine) > n
     assert ('frame', 'baked') in handlers.state.log
     # stand-in radiance is relative height: same shape at both frames, written for each
-    assert writeback.read_radiance(live.data).shape == (len(live.data.vertices), 3)
+    assert writeback.read_radiance(live).shape == (len(live.data.vertices), 3)
     n = len(fake_engine)
     sc.frame_set(5)  # same frame again: nothing changed
     assert len(fake_engine) == n

@@ -272,7 +272,7 @@ def test_cache_timing_and_bake_frame(scene):
     dg = bpy.context.evaluated_depsgraph_get()
     fr = pipeline.bake_frame(sc, dg)
     assert fr.baked == [ob.name], fr.messages
-    homogeneous = writeback.read_radiance(ob.data).copy()
+    homogeneous = writeback.read_radiance(ob).copy()
     tree = _linear_x_group(a=0.2, b=40.0)
     ob.lucent.medium_source = 'FIELD'
     ob.lucent.medium_field = tree
@@ -281,7 +281,7 @@ def test_cache_timing_and_bake_frame(scene):
     job = fr.jobs[ob.name]
     assert job.medium is not None and not job.medium_cached
     first_ms = job.medium_source_ms
-    het = writeback.read_radiance(ob.data)
+    het = writeback.read_radiance(ob)
     assert np.abs(het - homogeneous).max() > 1e-3
     assert sc.lucent.time_medium_source == pytest.approx(first_ms, rel=1e-3)
     # unchanged: the field lattice cache answers (gather_object runs media.describe)

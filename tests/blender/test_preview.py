@@ -16,28 +16,57 @@ def _links(tree):
                   for l in tree.links)
 
 
-def test_write_radiance_attribute(scene):
-    from lucent import writeback
+def _mesh_digest(me):
+    """The user's mesh (counts and every attribute's values), hashed: write_radiance must leave it
+    as it was."""
+    import hashlib
+    h = hashlib.sha1(f"{len(me.vertices)} {len(me.edges)} {len(me.polygons)} {len(me.loops)}".encode())
+    for a in sorted(me.attributes, key=lambda a: a.name):
+        key = {'FLOAT_COLOR': 'color', 'BYTE_COLOR': 'color', 'FLOAT_VECTOR': 'vector', 'FLOAT2': 'vector'}.get(
+            a.data_type, 'value')
+        values = [tuple(getattr(d, key)) if key != 'value' else getattr(d, key) for d in a.data]
+        h.update(f"{a.name}:{a.domain}:{a.data_type}:{values!r}".encode())
+    return h.hexdigest()
+
+
+def test_write_radiance_on_the_evaluated_geometry(scene):
+    from lucent import vertex_proxy, writeback
     bpy.ops.mesh.primitive_cube_add()
-    me = bpy.context.active_object.data
-    vals = np.arange(24, dtype=np.float32).reshape(8, 3) / 10.0
-    writeback.write_radiance(me, vals)
-    a = me.attributes['lucent_radiance']
+    ob = bpy.context.active_object
+    sub = ob.modifiers.new('sub', 'SUBSURF')
+    sub.levels = 1
+    me = ob.data
+    before = _mesh_digest(me)
+    n = len(writeback.evaluated_positions(ob))
+    assert n == 26 and len(me.vertices) == 8
+    vals = np.arange(n * 3, dtype=np.float32).reshape(n, 3) / 100.0
+    writeback.write_radiance(ob, vals)
+    assert 'lucent_radiance' not in me.attributes and _mesh_digest(me) == before
+    assert ob.modifiers[-1].name == vertex_proxy.MODIFIER
+    assert np.array_equal(writeback.read_radiance(ob), vals)
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = ob.evaluated_get(dg).to_mesh()
+    a = ev.attributes['lucent_radiance']
     assert (a.domain, a.data_type) == ('POINT', 'FLOAT_COLOR')
-    assert np.array_equal(writeback.read_radiance(me), vals)
-    # wrong sizes and non-finite values are refused and leave the old values
+    got = np.empty(n * 4, np.float32)
+    a.data.foreach_get('color', got)
+    ob.evaluated_get(dg).to_mesh_clear()
+    assert np.allclose(got.reshape(n, 4)[:, :3], vals)  # copied by index, in order
+    # wrong sizes (the original vertex count) and non-finite values are refused, old values kept
     with pytest.raises(writeback.WritebackError):
-        writeback.write_radiance(me, np.zeros((9, 3)))
+        writeback.write_radiance(ob, np.zeros((8, 3)))
     bad = vals.copy()
     bad[0, 0] = np.nan
     with pytest.raises(writeback.WritebackError):
-        writeback.write_radiance(me, bad)
-    assert np.array_equal(writeback.read_radiance(me), vals)
-    # an attribute of the same name but another type is replaced
-    me.attributes.remove(me.attributes['lucent_radiance'])
-    me.attributes.new('lucent_radiance', 'FLOAT', 'FACE')
-    writeback.write_radiance(me, vals)
-    assert me.attributes['lucent_radiance'].domain == 'POINT'
+        writeback.write_radiance(ob, bad)
+    assert np.array_equal(writeback.read_radiance(ob), vals)
+    # a modifier added after ours is moved above it at the next write
+    ob.modifiers.new('bevel', 'BEVEL')
+    writeback.write_radiance(ob, np.ones((len(writeback.evaluated_positions(ob)), 3)))
+    assert ob.modifiers[-1].name == vertex_proxy.MODIFIER
+    writeback.remove_radiance(ob)
+    assert vertex_proxy.MODIFIER not in ob.modifiers and _mesh_digest(me) == before
+    assert not [o for o in bpy.data.objects if o.name.startswith(vertex_proxy.PROXY_PREFIX)]
 
 
 def test_preview_toggle_restores_links(scene):
@@ -121,7 +150,7 @@ def _emission_scene(scene, engine):
     x = co.reshape(-1, 3)[:, 0]
     vals = np.zeros((len(x), 3), np.float32)
     vals[x > 0.01] = (0.5, 0.25, 1.0)
-    writeback.write_radiance(ob.data, vals)
+    writeback.write_radiance(ob, vals)
     writeback.preview_enable(ob, strength=1.0)
     cam = bpy.data.objects.new('cam', bpy.data.cameras.new('cam'))
     scene.collection.objects.link(cam)

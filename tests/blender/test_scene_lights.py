@@ -53,7 +53,7 @@ def bake_sides(scene, ob):
     from lucent import pipeline, writeback
     fr = pipeline.bake_frame(scene, bpy.context.evaluated_depsgraph_get())
     assert fr.status.get(ob.name) == 'baked', fr.messages
-    L = writeback.read_radiance(ob.data).sum(1)
+    L = writeback.read_radiance(ob).sum(1)
     x = np.array([v.co.x for v in ob.data.vertices])
     return L[x > 0.5 * x.max()].mean(), L[x < 0.5 * x.min()].mean()
 
