@@ -11,6 +11,7 @@ import bmesh
 import numpy as np
 import pytest
 import _grid_reference as reference
+from test_preview import _mesh_digest
 
 bpy = pytest.importorskip("bpy")
 
@@ -203,11 +204,19 @@ def _sphere(name, location=(0.0, 0.0, 0.0)):
     return ob
 
 
-def test_topology_per_frame_shows_light_on_every_frame(pixel):
+def _baked_message(surface):
+    """What Bake Frame writes into Object.lucent.last_message per surface."""
+    return 'grid' if surface == 'PIXEL' else 'points'
+
+
+@pytest.mark.parametrize('surface', ['PIXEL', 'VERTEX'])
+def test_topology_per_frame_shows_light_on_every_frame(pixel, surface):
     """A Remesh modifier with an animated voxel size and a Geometry Nodes split both show light on
     every frame (Cycles), and it is the light of the same shape baked without modifiers (the frame's
-    evaluated mesh as a plain object)."""
+    evaluated mesh as a plain object). Per vertex too: the attribute is written on the evaluated
+    geometry, and the user's mesh stays as it was."""
     scene = pixel
+    scene.lucent.surface = surface
     ld = bpy.data.lights.new('sun', 'SUN')
     ld.energy = 5.0
     sun = bpy.data.objects.new('sun', ld)
@@ -221,6 +230,7 @@ def test_topology_per_frame_shows_light_on_every_frame(pixel):
         remesh.voxel_size = size
         remesh.keyframe_insert('voxel_size', frame=f)
     split = _split_edges_modifier(ob)
+    mesh_before = _mesh_digest(ob.data)
     counts = []
     for frame in (1, 2, 3):
         scene.frame_set(frame)
@@ -233,9 +243,10 @@ def test_topology_per_frame_shows_light_on_every_frame(pixel):
         plain.matrix_world = ob.matrix_world
         plain.lucent.enabled = True
         _restore_wax(ob)
-        _bake(ob)  # bakes both: each object has its own grid
-        assert 'grid' in ob.lucent.last_message and 'grid' in plain.lucent.last_message, ob.lucent.last_message
-        _black_and_preview(ob)
+        _bake(ob)  # bakes both: each object has its own grid or proxy
+        done = _baked_message(surface)
+        assert done in ob.lucent.last_message and done in plain.lucent.last_message, ob.lucent.last_message
+        _black_and_preview(ob, surface)
         images = {}
         for shown, hidden in ((ob, plain), (plain, ob)):
             shown.hide_render, hidden.hide_render = False, True
@@ -243,18 +254,21 @@ def test_topology_per_frame_shows_light_on_every_frame(pixel):
         ob.hide_render = False
         px, ref = images[ob.name], images['plain']
         rel, lit = _rel_l1_lit(px, ref)
-        print(f'RESULT topology frame {frame}: {counts[-1]} evaluated vertices, mean {px.mean():.4g} '
+        print(f'RESULT topology {surface} frame {frame}: {counts[-1]} evaluated vertices, mean {px.mean():.4g} '
               f'(modifiers applied {ref.mean():.4g}), rel-L1 {rel:.4f} over {lit} px')
         assert lit > 300 and px.mean() > 1e-3
         assert rel < 0.10
         bpy.data.objects.remove(plain)
     assert len(set(counts)) == 3 and len(ob.data.vertices) not in counts  # the topology really changed
+    assert _mesh_digest(ob.data) == mesh_before  # nothing was written into the user's mesh
 
 
-def test_linked_duplicates_lit_differently_look_different(pixel):
+@pytest.mark.parametrize('surface', ['PIXEL', 'VERTEX'])
+def test_linked_duplicates_lit_differently_look_different(pixel, surface):
     """Two linked duplicates (one mesh, one material), a point light behind one of them: each shows
-    its own light (EEVEE)."""
+    its own light (EEVEE), per pixel (placement properties) and per vertex (a proxy each)."""
     scene = pixel
+    scene.lucent.surface = surface
     a = _sphere('A', (-0.06, 0.0, 0.0))
     b = bpy.data.objects.new('B', a.data)
     scene.collection.objects.link(b)
@@ -271,11 +285,12 @@ def test_linked_duplicates_lit_differently_look_different(pixel):
     spot.rotation_euler = (math.radians(-90), 0, 0)  # shines along -y
     _side_camera(scene, 0.24)
     _bake(a)
-    assert 'grid' in a.lucent.last_message and 'grid' in b.lucent.last_message
-    _black_and_preview(a)
+    done = _baked_message(surface)
+    assert done in a.lucent.last_message and done in b.lucent.last_message
+    _black_and_preview(a, surface)
     px = _render(scene, 'BLENDER_EEVEE', 'duplicates')
     left, right = px[24:40, 10:28].mean(), px[24:40, 36:54].mean()
-    print(f'RESULT duplicates A (lit from behind) {left:.4g}, B {right:.4g}')
+    print(f'RESULT duplicates {surface} A (lit from behind) {left:.4g}, B {right:.4g}')
     assert left > 1e-3 and left > 3.0 * right
 
 
