@@ -3,8 +3,10 @@
 File names end in the frame number (<name>_0001.vdb), which is how Blender's Volume and Image
 sequences find the frame. Every file is written to a temporary name and renamed into place.
 
-The file side of the exports: no bpy. The UV rasterizer (rasterize_uv) is plain numpy; the VDB and
-EXR writers are the engine's (through bridge.py).
+The file side of the exports: no bpy. The UV rasterizer (ln.rasterize_uv, uv_raster.h), the grid
+sampler, and the VDB and EXR writers are the engine's (through bridge.py). The UV-space texture
+samples the radiance grid at each texel's surface point (grid_texture), the value the per-pixel
+preview shows at that point, not an interpolation between vertices.
 """
 
 import os
@@ -25,6 +27,21 @@ def exr_path(folder, obj_name, frame):
     return os.path.join(folder, "exr", s, f"{s}_{int(frame):04d}.exr")
 
 
+def _write_replacing(path, write):
+    """write(temporary path) beside path (same suffix, so the writer picks the format), then renamed
+    onto it: a reader never sees half a file; the temporary file is removed if write fails."""
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1], dir=os.path.dirname(path))
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def check_vdb_writer():
     """Writes a one-voxel VDB to a temporary folder so a missing writer fails before any bake;
     raises whatever the writer raises."""
@@ -41,102 +58,62 @@ def write_vdb_frame(folder, obj_name, frame, volume, origin, voxel_size, solid=N
     Principled Volume as is. origin: (3,) world corner of voxel (0,0,0), metres; voxel_size: metres.
     """
     path = vdb_path(folder, obj_name, frame)
-    os.makedirs(os.path.dirname(path), exist_ok=True)
     grids = {"radiance": np.ascontiguousarray(volume, np.float32)}
     if solid is not None:
         grids["density"] = np.ascontiguousarray(solid, np.float32)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".vdb", dir=os.path.dirname(path))
-    os.close(fd)
-    try:
-        bridge.native().write_vdb(tmp, grids, [float(x) for x in origin], float(voxel_size))
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    _write_replacing(path, lambda tmp: bridge.native().write_vdb(tmp, grids, [float(x) for x in origin],
+                                                                 float(voxel_size)))
     return path
 
 
-def rasterize_uv(uv, triangles, values, size, pad=2):
-    """Rasterizes per-vertex values over the UV layout.
+def uv_texture(uv, corner_values, size, seam_rings=2):
+    """Per-corner values rasterized over the UV layout by the engine (ln.rasterize_uv): float32
+    (size, size, 4), row 0 at the bottom as Blender stores images. uv: (T,3,2) UV of each
+    loop-triangle corner; corner_values: (T,3,C), C 1 or 3. Texel (row y, column x) samples uv
+    ((x+0.5)/size, (y+0.5)/size); seam_rings rings of uncovered texels take their covered
+    neighbours' mean (so bilinear lookups at UV seams do not pull in black); alpha is 1 on covered
+    texels, else 0."""
+    values, covered = bridge.native().rasterize_uv(uv, corner_values, int(size), int(seam_rings))
+    return _rgba(values, covered)
 
-    uv: float (T,3,2) UV of each loop-triangle corner; triangles: int (T,3) vertex ids into values;
-    values: float (V,C). size: image width = height, pixels. Pixel (row y, column x) samples
-    uv ((x+0.5)/size, (y+0.5)/size), row 0 at the bottom as Blender stores images, and takes the
-    barycentric interpolation of the three corners' values of the triangle that covers it.
-    Uncovered pixels within pad pixels of a covered one take their covered neighbours' mean
-    (so bilinear lookups at UV seams do not pull in black); alpha is 1 on covered pixels, else 0.
-    Returns float32 (size, size, 4).
-    """
-    uv = np.asarray(uv, np.float64)
-    tris = np.asarray(triangles, np.int64)
-    vals = np.asarray(values, np.float32)
-    C = vals.shape[1]
-    img = np.zeros((size, size, 4), np.float32)
-    covered = np.zeros((size, size), bool)
-    p = uv * size - 0.5  # pixel-centre coordinates: centre of pixel x sits at x
-    for t in range(len(tris)):
-        a, b, c = p[t]
-        x0, y0 = np.floor(np.minimum(np.minimum(a, b), c)).astype(int)
-        x1, y1 = np.ceil(np.maximum(np.maximum(a, b), c)).astype(int)
-        x0, y0 = max(x0, 0), max(y0, 0)
-        x1, y1 = min(x1, size - 1), min(y1, size - 1)
-        if x1 < x0 or y1 < y0:
-            continue
-        det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])
-        if abs(det) < 1e-12:
-            continue
-        xs, ys = np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1))
-        w1 = ((xs - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (ys - a[1])) / det
-        w2 = ((b[0] - a[0]) * (ys - a[1]) - (xs - a[0]) * (b[1] - a[1])) / det
-        w0 = 1.0 - w1 - w2
-        eps = -1e-9
-        inside = (w0 >= eps) & (w1 >= eps) & (w2 >= eps)
-        if not inside.any():
-            continue
-        yy, xx = ys[inside], xs[inside]
-        v = (w0[inside, None] * vals[tris[t, 0]] + w1[inside, None] * vals[tris[t, 1]]
-             + w2[inside, None] * vals[tris[t, 2]])
-        img[yy, xx, :C] = v
-        covered[yy, xx] = True
-    if C == 1:
-        img[..., 1] = img[..., 0]
-        img[..., 2] = img[..., 0]
+
+def grid_texture(uv, corner_points, sample, size, seam_rings=2):
+    """The radiance grid in UV space: each covered texel's surface point (corner_points (T,3,3),
+    world metres, interpolated as uv_texture does) sampled by sample(points (P,3)) -> (P,C), then
+    seam_rings rings of seam padding. Returns float32 (size, size, 4) as uv_texture."""
+    ln = bridge.native()
+    points, covered = ln.rasterize_uv(uv, corner_points, int(size))
+    at_surface = points[covered]
+    v = np.asarray(sample(at_surface), np.float32).reshape(len(at_surface), -1)
+    values = np.zeros(covered.shape + (v.shape[1],), np.float32)
+    values[covered] = v
+    return _rgba(ln.fill_seams(values, covered, int(seam_rings)), covered)
+
+
+def grid_sampler(volume, mask, origin, voxel_size):
+    """sample(points (P,3) world metres) -> (P,C): trilinear in the radiance volume (nx,ny,nz[,C])
+    padded outward from mask as the per-pixel preview pads it (ln.pad_grid), voxel centres at
+    origin + (i + 1/2) voxel_size (ln.sample_grid), so a texel holds what the preview shows there."""
+    ln = bridge.native()
+    padded = bridge.pad_grid(np.asarray(volume, np.float32), mask)
+    h = float(voxel_size)
+    index_to_world = np.eye(4)
+    index_to_world[:3, :3] *= h
+    index_to_world[:3, 3] = np.asarray(origin, np.float64) + 0.5 * h
+    return lambda points: ln.sample_grid(padded, index_to_world, np.asarray(points, np.float32))
+
+
+def _rgba(values, covered):
+    """(size, size, C) values and (size, size) coverage -> (size, size, 4): grey repeated into RGB."""
+    img = np.zeros(covered.shape + (4,), np.float32)
+    img[..., :3] = values[..., :3] if values.shape[-1] >= 3 else values[..., :1]
     img[..., 3] = covered
-    # Seam padding: a few rings of the mean of covered 4-neighbours.
-    filled = covered.copy()
-    for _ in range(pad):
-        acc = np.zeros((size, size, 3), np.float32)
-        cnt = np.zeros((size, size), np.float32)
-        for dy, dx in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            src = np.roll(np.roll(filled, dy, 0), dx, 1)
-            col = np.roll(np.roll(img[..., :3], dy, 0), dx, 1)
-            # np.roll wraps around: the row or column that wrapped has no neighbour.
-            if dy:
-                src[0 if dy == 1 else -1, :] = False
-            if dx:
-                src[:, 0 if dx == 1 else -1] = False
-            acc += col * src[..., None]
-            cnt += src
-        ring = (~filled) & (cnt > 0)
-        img[ring, :3] = acc[ring] / cnt[ring, None]
-        filled |= ring
     return img
 
 
-def write_exr_frame(folder, obj_name, frame, uv, triangles, radiance, size=256):
-    """Rasterizes the radiance into UV space (rasterize_uv) and writes it as a float RGBA OpenEXR
-    with the engine's writer (row 0 at the bottom, as Blender loads it); returns the path."""
+def write_exr_frame(folder, obj_name, frame, rgba):
+    """Writes one frame's UV-space texture (uv_texture, grid_texture) as a float RGBA OpenEXR with
+    the engine's writer (row 0 at the bottom, as Blender loads it); returns the path."""
     path = exr_path(folder, obj_name, frame)
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    rgba = rasterize_uv(uv, triangles, radiance, size)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".exr", dir=os.path.dirname(path))
-    os.close(fd)
-    try:
-        bridge.native().write_exr(tmp, rgba)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    _write_replacing(path, lambda tmp: bridge.native().write_exr(tmp, np.ascontiguousarray(rgba, np.float32)))
     return path

@@ -167,8 +167,10 @@ class SequenceJob:
         if not lights:
             raise JobError(EXIT_NO_LIGHTS, f"scene '{scene.name}' has no usable light for the render"
                                            f"{': ' + '; '.join(notes) if notes else ''}")
-        # return_volume: the VDB export needs the radiance volume (it does not change the cache key).
-        self.settings = {o.name: bake_settings(self.context, o, dict(self.overrides, return_volume=self.vdb))
+        # return_volume: the VDB and UV-space exports need the radiance volume (it does not change
+        # the cache key).
+        self.settings = {o.name: bake_settings(self.context, o, dict(self.overrides,
+                                                                     return_volume=self.vdb or self.exr))
                          for o in obs}
         if self.cache_root is None:
             self.cache_root = playback.cache_dir(self.context)
@@ -275,9 +277,11 @@ class SequenceJob:
                 if uv is None:
                     self.warnings.append(f"'{job.object}' has no UV map; no EXR written")
                 else:
-                    entry["exr"] = os.path.relpath(
-                        export.write_exr_frame(self.export_dir, job.object, frame, uv, uv_triangles, rad,
-                                               size=self.exr_size), self.cache_root)
+                    e = volume_texture.grid_entry(ob, res)
+                    sample = export.grid_sampler(e["volume"], e["mask"], e["origin"], e["voxel_size"])
+                    rgba = export.grid_texture(uv, job.vertices[uv_triangles], sample, self.exr_size)
+                    entry["exr"] = os.path.relpath(export.write_exr_frame(self.export_dir, job.object, frame, rgba),
+                                                   self.cache_root)
             if self.vdb or self.exr:
                 add("export_ms", (time.perf_counter() - t) * 1e3)
             entries[job.object] = entry

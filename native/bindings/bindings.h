@@ -18,5 +18,6 @@ void bind_io(pybind11::module_& m);        // bind_io.cpp
 void bind_model(pybind11::module_& m);     // bind_model.cpp
 void bind_gpu(pybind11::module_& m);       // bind_gpu.cpp
 void bind_texture(pybind11::module_& m);   // bind_texture.cpp: pad_grid, slice_atlas, pack_slices, write_exr_half
+void bind_uv_raster(pybind11::module_& m);  // bind_uv_raster.cpp: rasterize_uv, fill_seams
 
 }  // namespace lucent::bindings

@@ -23,4 +23,5 @@ PYBIND11_MODULE(lucent_native, m) {
   bind_model(m);
   bind_gpu(m);
   bind_texture(m);
+  bind_uv_raster(m);
 }

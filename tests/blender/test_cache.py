@@ -13,10 +13,12 @@ from lucent import bridge, cache, playback, sequence  # noqa: E402
 
 
 def attribute(ob):
-    a = ob.data.attributes.get("lucent_radiance")
+    """The radiance on ob's evaluated geometry (where per vertex writes it), or None."""
+    me = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    a = me.attributes.get("lucent_radiance")
     if a is None:
         return None
-    buf = np.empty(len(ob.data.vertices) * 4, np.float32)
+    buf = np.empty(len(me.vertices) * 4, np.float32)
     a.data.foreach_get("color", buf)
     return buf.reshape(-1, 4)[:, :3]
 

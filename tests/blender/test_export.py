@@ -28,12 +28,12 @@ def test_exr_of_a_linear_field_loads_back_exactly(scene, tmp_path):
         bpy.data.objects.remove(o)
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=6, y_subdivisions=6, size=2.0, calc_uvs=True)
     ob = bpy.context.active_object
-    uv, tris = sequence.attach_uvs("evaluated", ob, bpy.context.evaluated_depsgraph_get())
+    uv, tris = sequence.attach_uvs(ob, bpy.context.evaluated_depsgraph_get())
     vuv = np.zeros((len(ob.data.vertices), 2))
     vuv[tris.ravel()] = uv.reshape(-1, 2)
     field = np.c_[2.0 * vuv[:, 0], 0.5 + vuv[:, 1], vuv[:, 0] * 0.25 + vuv[:, 1] * 3.0].astype(np.float32)
     size = 64
-    path = export.write_exr_frame(str(tmp_path), ob.name, 3, uv, tris, field, size=size)
+    path = export.write_exr_frame(str(tmp_path), ob.name, 3, export.uv_texture(uv, field[tris], size))
     assert path.endswith("_0003.exr") and os.path.isfile(path)
     px = load_pixels(path)
     assert px.shape == (size, size, 4)
@@ -47,24 +47,67 @@ def test_exr_of_a_linear_field_loads_back_exactly(scene, tmp_path):
     np.testing.assert_allclose(px[cov][:, :3], want[cov], atol=2e-6)
 
 
-def test_sequence_bake_exports_exr_that_loads_with_the_cached_values(scene, tmp_path):
+def _surface_points(uv, points, texels, size):
+    """The surface point of each texel (row y, column x), found apart from the engine's rasterizer:
+    the barycentric point of the first UV triangle that holds the texel centre (numpy, all triangles
+    at once per texel). uv (T,3,2), points (T,3,3); texels (K,2) of (y, x). Returns (K,3), NaN where
+    no triangle holds it."""
+    out = np.full((len(texels), 3), np.nan)
+    a, b, c = uv[:, 0], uv[:, 1], uv[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+    ok = np.abs(det) > 1e-12
+    for n, (y, x) in enumerate(texels):
+        q = np.array([(x + 0.5) / size, (y + 0.5) / size])
+        with np.errstate(divide='ignore', invalid='ignore'):
+            w1 = ((q[0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (q[1] - a[:, 1])) / det
+            w2 = ((b[:, 0] - a[:, 0]) * (q[1] - a[:, 1]) - (q[0] - a[:, 0]) * (b[:, 1] - a[:, 1])) / det
+        w0 = 1 - w1 - w2
+        hit = np.flatnonzero(ok & (w0 > 1e-6) & (w1 > 1e-6) & (w2 > 1e-6))
+        if len(hit):
+            t = hit[-1]  # the rasterizer's rule: the last triangle in order wins
+            out[n] = w0[t] * points[t, 0] + w1[t] * points[t, 1] + w2[t] * points[t, 2]
+    return out
+
+
+def test_sequence_bake_exports_the_grid_at_each_texel_surface_point(scene, tmp_path):
+    """The UV-space EXR of a sequence frame holds the radiance grid sampled at each texel's surface
+    point: checked on texels of Suzanne against the engine's grid sampler at points found apart
+    from the rasterizer."""
+    from lucent import bridge, gather, volume_texture
     C.demo_scene()
     out = str(tmp_path)
-    job = sequence.SequenceJob(bpy.context, [1, 2, 3], cache_root=out, exr=True, exr_size=64).prepare()
+    results = {}
+
+    def keep(job, settings, progress=None):
+        res = bridge.bake(job, settings, progress)
+        results[(bpy.context.scene.frame_current, job.object)] = (job, res)
+        return res
+
+    job = sequence.SequenceJob(bpy.context, [1, 2, 3], cache_root=out, exr=True, exr_size=64, baker=keep).prepare()
     job.run()
     ob = bpy.data.objects["Suzanne"]
     assert all(os.path.isfile(export.exr_path(out, "Suzanne", f)) for f in (1, 2, 3))
-
-    # EXR: the file holds the cached radiance rasterized over Suzanne's UVs.
     scene.frame_set(2)
-    dg = bpy.context.evaluated_depsgraph_get()
-    uv, uv_triangles = sequence.attach_uvs("evaluated", ob, dg)
-    rad, status = cache.lookup(out, "Suzanne", 2)
-    assert status == "hit"
+    bjob, res = results[(2, "Suzanne")]
+    uv, uv_triangles = sequence.attach_uvs(ob, bpy.context.evaluated_depsgraph_get())
     px = load_pixels(export.exr_path(out, "Suzanne", 2))
-    want = export.rasterize_uv(uv, uv_triangles, rad, 64)
-    np.testing.assert_allclose(px, want, atol=1e-6)
-    assert px[..., 3].mean() > 0.2 and px[..., :3].max() > 0
+    covered = np.argwhere(px[..., 3] == 1.0)
+    assert len(covered) > 0.2 * 64 * 64 and px[..., :3].max() > 0
+    texels = covered[np.random.default_rng(0).choice(len(covered), 200, replace=False)]
+    points = _surface_points(uv, bjob.vertices[uv_triangles], texels, 64)
+    found = ~np.isnan(points[:, 0])
+    assert found.sum() > 150  # texels on a triangle edge may belong to a neighbour: skipped
+    e = volume_texture.grid_entry(ob, res)
+    g = res["grid"]
+    padded = bridge.pad_grid(np.asarray(e["volume"], np.float32), e["mask"])
+    M = np.eye(4)
+    M[:3, :3] *= g.voxel_size
+    M[:3, 3] = np.asarray(g.origin) + 0.5 * g.voxel_size
+    want = bridge.native().sample_grid(padded, M, points[found].astype(np.float32))
+    got = px[texels[found, 0], texels[found, 1], :3]
+    print(f"RESULT exr texels vs grid at the surface point: max |diff| {np.abs(got - want).max():.3g}, "
+          f"max value {want.max():.3g}, {found.sum()} texels, unit scale {gather.unit_scale(scene)}")
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6 * max(want.max(), 1e-6))
 
 
 def test_sequence_bake_exports_a_vdb_sequence_that_loads_as_a_volume(scene, tmp_path):

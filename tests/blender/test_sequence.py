@@ -54,9 +54,11 @@ def test_operator_bakes_the_range_and_shows_the_current_frame(demo, tmp_path):
     assert cache.cached_frames(str(tmp_path)) == [1, 2, 3]
     assert scene.frame_current == 2
     ob = bpy.data.objects["Suzanne"]
-    attr = ob.data.attributes.get("lucent_radiance")
+    assert "lucent_radiance" not in ob.data.attributes  # written on the evaluated geometry
+    me = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    attr = me.attributes.get("lucent_radiance")
     assert attr is not None
-    got = np.empty(len(ob.data.vertices) * 4, np.float32)
+    got = np.empty(len(me.vertices) * 4, np.float32)
     attr.data.foreach_get("color", got)
     want, status = cache.lookup(str(tmp_path), "Suzanne", 2)
     assert status == "hit"
