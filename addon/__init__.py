@@ -24,7 +24,8 @@ bl_info = {
 if "bpy" in locals():  # F8 / script reload: re-import the submodules, dependencies first
     import importlib
     for _name in ("contract", "materials", "units", "signatures", "emitters", "environment", "bridge", "cache",
-                  "export", "fields", "media", "world", "gather", "writeback", "preferences", "pipeline", "playback",
+                  "export", "fields", "media", "world", "gather", "vertex_proxy", "writeback", "preferences",
+                  "preview_sequence", "pipeline", "playback",
                   "handlers", "properties", "operators", "sequence", "panels"):
         if _name in locals():
             importlib.reload(locals()[_name])

@@ -183,8 +183,8 @@ class BakeJob:
     medium dicts (sigma_t 1/m, albedo, anisotropy, ior); lights: light dicts (units.py); medium:
     a MediumSpec or None; medium_key: the JSON-able description of the medium's inputs that the
     hash covers; num_points: the evaluated mesh's vertex count (the points); hash:
-    gather.input_hash of the inputs; unchanged: the inputs hash to the result the object already holds (nothing else gathered);
-    settings: the BakeSettings this object bakes with."""
+    gather.input_hash of the inputs; unchanged: the inputs hash to the result the object already
+    holds (nothing else gathered); settings: the BakeSettings this object bakes with."""
     object: str
     mesh: str
     vertices: object

@@ -15,7 +15,7 @@ write_back() without running the engine.
 
 import time
 
-from . import bridge, contract, gather, volume_texture, writeback
+from . import bridge, contract, gather, preview_sequence, volume_texture, writeback
 
 
 class FrameResult:
@@ -146,9 +146,14 @@ def per_pixel(scene):
 
 
 def _write_grids(scene, fr, grids, frame, exr_path):
+    # The live preview next to a baked sequence uploads into an image of its own and shows it,
+    # leaving the sequence for playback (preview_sequence.py).
+    live = preview_sequence.upload_image() if exr_path is None else None
     fr.texture_ms = volume_texture.write_grids(
         grids, bridge.pad_grid, bridge.pack_slices, unit_scale=gather.unit_scale(scene), frame=frame,
-        exr_path=exr_path, write_exr=bridge.write_exr_half, keep=exr_path is None)
+        exr_path=exr_path, write_exr=bridge.write_exr_half, image=live, keep=exr_path is None)
+    if live is not None:
+        preview_sequence.show_live(scene)
 
 
 def write_grid_frame(scene, fr, frame, exr_path):
@@ -169,8 +174,9 @@ def preview_surface(scene):
 def write_back(scene, fr):
     """Writes every result: per pixel (results with a 'volume') into the scene's grid atlas and
     the object's placement properties, else the radiance onto the object's evaluated geometry,
-    where an object whose evaluated vertex count changed since gathering is reported, not written. Engine results also set
-    the object's status line (cache playback passes results without 'times' and leaves it)."""
+    where an object whose evaluated vertex count changed since gathering is reported, not
+    written. Engine results also set the object's status line (cache playback passes results
+    without 'times' and leaves it)."""
     t0 = time.perf_counter()
     grids = []
     for name, res in fr.results.items():
@@ -241,6 +247,10 @@ def frame(scene, depsgraph, objects=None, for_render=False, prefs=None, override
     finish). A caller that drops the generator after the engine was cancelled writes nothing. A
     frame where every job came back unchanged (known_hashes) writes and records nothing:
     fr.changed is 0. The arguments are those of the three stages. Raises gather.NoLightsError."""
+    if write and per_pixel(scene) and preview_sequence.sequence_shown():
+        # The first live atlas next to a sequence must hold every object: the unchanged ones'
+        # blocks are in the sequence's files, not in the live preview's kept blocks.
+        known_hashes = None
     jobs, fr = gather_frame(scene, depsgraph, objects, for_render, prefs, overrides, settings, known_hashes,
                             writing=write)
     yield EngineStage(jobs, fr, reuse, on_result, baker)

@@ -10,14 +10,14 @@ import tempfile
 import bpy
 import numpy as np
 
-from . import bridge, cache, gather, pipeline, preferences, volume_texture
+from . import bridge, cache, gather, pipeline, preferences, preview_sequence, volume_texture
 
 DEFAULT_FOLDER = "//lucent_cache/"
 SCENE_KEY = "lucent_cache_dir"
 OVERRIDES_KEY = "lucent_cache_overrides"
 
 # Set by the sequence bake while it moves the frame; frame_change_post reads it.
-_state = {"busy": False, "last_report": {}, "frame": None}
+_state = {"busy": False, "last_report": {}, "frame": None, "checked": None}
 
 
 def cache_dir(context, override=None):
@@ -95,6 +95,34 @@ def apply_cache(context, scene, depsgraph, root, frame, objects=None):
     return report
 
 
+def sequence_check(context, scene, depsgraph, root, frame):
+    """Per pixel: {object name: 'hit' | cache.lookup's status | 'missing'}, 'hit' where the frame's
+    atlas file exists, the object has its placement and its cache entry matches its inputs. Shows
+    the image sequence (preview_sequence.show_sequence) when every object hits, or when the frame
+    moved with the live preview off (nothing else would update the view, and a live atlas shown
+    is another frame's); otherwise the live preview bakes, or a live atlas of this frame stays."""
+    report = volume_texture.sequence_report(gather.enabled_objects(scene), frame)
+    if not report:
+        return {}
+    try:
+        jobs, fr = pipeline.gather_frame(scene, depsgraph, [scene.objects[n] for n in report], for_render=True,
+                                         prefs=preferences.get(context), overrides=scene_overrides(scene),
+                                         hash_only=True, writing=False)
+    except gather.NoLightsError as e:  # e.g. lights hidden for a render: no key to check against
+        jobs, fr = [], pipeline.FrameResult()
+        fr.errors = dict.fromkeys(report, str(e))
+    report.update({name: f"error: {err}" for name, err in fr.errors.items()})
+    for job in jobs:
+        if report[job.object] == "hit":
+            _, status = cache.lookup(root, job.object, frame, key=cache_key(job), num_points=job.num_points)
+            report[job.object] = status
+    moved = _state["checked"] != frame
+    _state["checked"] = frame
+    if all(v == "hit" for v in report.values()) or (moved and not scene.lucent.live_preview):
+        preview_sequence.show_sequence(scene)
+    return report
+
+
 def playback_enabled(scene):
     settings = getattr(scene, "lucent", None)
     return bool(getattr(settings, "use_cache", True))
@@ -117,25 +145,25 @@ def lucent_cache_playback(scene, depsgraph=None):
     evaluated inputs the bake hashed: a stale entry (edited mesh, light or settings) is not used.
     Nothing is recomputed; objects whose cache misses are left to the live preview. Per pixel the
     baked grid plays as an image sequence by itself (volume_texture.use_sequence): nothing is
-    written, and the report says which objects the sequence shows at this frame."""
+    written; the sequence is shown where every object's cache entry still matches its inputs (or
+    the live preview is off), and the report says which objects it shows (sequence_check)."""
     if _state["busy"] or not playback_enabled(scene):
-        return
-    if pipeline.per_pixel(scene):
-        _state["frame"] = scene.frame_current
-        _state["last_report"] = volume_texture.sequence_report(gather.enabled_objects(scene), scene.frame_current)
         return
     try:
         root = scene_cache_dir(scene, bpy.context)
     except Exception:  # noqa: BLE001 - a handler must never raise into Blender's frame change
         return
     frame = scene.frame_current
-    if cache.read_manifest(root, frame) is None:
+    if cache.read_manifest(root, frame) is None and not pipeline.per_pixel(scene):
         return
     _state["busy"] = True
     _state["frame"] = frame
     try:
         depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
-        _state["last_report"] = apply_cache(bpy.context, scene, depsgraph, root, frame)
+        if pipeline.per_pixel(scene):
+            _state["last_report"] = sequence_check(bpy.context, scene, depsgraph, root, frame)
+        else:
+            _state["last_report"] = apply_cache(bpy.context, scene, depsgraph, root, frame)
     except Exception as e:  # noqa: BLE001 - a handler must never raise into Blender's frame change
         _state["last_report"] = {"error": str(e)}
         print(f"lucent: cache playback failed at frame {frame}: {e}")
@@ -144,6 +172,7 @@ def lucent_cache_playback(scene, depsgraph=None):
 
 
 def register():
+    preview_sequence.register()
     handlers = bpy.app.handlers.frame_change_post
     for h in [h for h in handlers if getattr(h, "__name__", "") == lucent_cache_playback.__name__]:
         handlers.remove(h)  # a stale copy from a reload
@@ -154,3 +183,4 @@ def unregister():
     handlers = bpy.app.handlers.frame_change_post
     for h in [h for h in handlers if getattr(h, "__name__", "") == lucent_cache_playback.__name__]:
         handlers.remove(h)
+    preview_sequence.unregister()

@@ -17,8 +17,8 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
-from . import (bridge, cache, contract, export, frames, gather, pipeline, playback, preferences, volume_texture,
-               writeback)
+from . import (bridge, cache, contract, export, frames, gather, pipeline, playback, preferences, preview_sequence,
+               volume_texture, writeback)
 
 
 class JobError(Exception):
@@ -381,6 +381,7 @@ class SequenceJob:
             except ValueError:  # another drive
                 pass
         volume_texture.use_sequence(path, first, done[-1] - first + 1)
+        preview_sequence.show_sequence(self.scene)  # a live view of an earlier edit gives way to the bake
         for ob in self.objects:
             writeback.preview_enable(ob, self.scene.lucent.intensity, "PIXEL")
 

@@ -50,12 +50,9 @@ def group():
     radiance = n.new('GeometryNodeInputNamedAttribute')
     radiance.data_type = 'FLOAT_COLOR'
     radiance.inputs['Name'].default_value = ATTRIBUTE
-    by_index = n.new('GeometryNodeSampleIndex')
-    by_index.data_type, by_index.domain = 'FLOAT_COLOR', 'POINT'
+    by_index, at_nearest = n.new('GeometryNodeSampleIndex'), n.new('GeometryNodeSampleIndex')
     nearest = n.new('GeometryNodeSampleNearest')
     nearest.domain = 'POINT'
-    at_nearest = n.new('GeometryNodeSampleIndex')
-    at_nearest.data_type, at_nearest.domain = 'FLOAT_COLOR', 'POINT'
     proxy_size, own_size = n.new('GeometryNodeAttributeDomainSize'), n.new('GeometryNodeAttributeDomainSize')
     same = n.new('FunctionNodeCompare')
     same.data_type, same.operation = 'INT', 'EQUAL'
@@ -67,6 +64,7 @@ def group():
     link(gi.outputs['Proxy'], info.inputs['Object'])
     proxy = info.outputs['Geometry']
     for s in (by_index, at_nearest):
+        s.data_type, s.domain = 'FLOAT_COLOR', 'POINT'
         link(proxy, s.inputs['Geometry'])
         link(_socket(radiance.outputs, 'Attribute_Color'), _socket(s.inputs, 'Value_Color'))
     link(n.new('GeometryNodeInputIndex').outputs['Index'], by_index.inputs['Index'])

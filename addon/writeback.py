@@ -14,7 +14,7 @@
 import bpy
 import numpy as np
 
-from . import vertex_proxy, volume_texture
+from . import preview_sequence, vertex_proxy, volume_texture
 
 ATTRIBUTE = vertex_proxy.ATTRIBUTE
 GROUP = 'Lucent Preview'
@@ -114,7 +114,9 @@ def material_has_preview(material):
 
 
 def _group(surface):
-    return volume_texture.preview_group() if surface == 'PIXEL' else preview_group()
+    if surface == 'PIXEL':  # keeps reading the live image where the live preview shows it
+        return volume_texture.preview_group(preview_sequence.group_image())
+    return preview_group()
 
 
 def preview_enable_material(material, strength=1.0, surface='VERTEX'):

@@ -14,7 +14,8 @@ UvImage rasterize_uv(const float* uv, const float* corner_values, std::size_t nu
   if (channels < 1) throw InvalidArgument("rasterize_uv: channels must be >= 1");
   if (num_triangles > 0 && (!uv || !corner_values)) throw InvalidArgument("rasterize_uv: null array");
   for (std::size_t i = 0; i < num_triangles * 6; ++i)
-    if (!std::isfinite(uv[i])) throw InvalidArgument("rasterize_uv: non-finite UV at triangle " + std::to_string(i / 6));
+    if (!std::isfinite(uv[i]))
+      throw InvalidArgument("rasterize_uv: non-finite UV at triangle " + std::to_string(i / 6));
   const std::size_t C = std::size_t(channels), S = std::size_t(size);
   UvImage img;
   img.size = size;

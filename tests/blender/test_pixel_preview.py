@@ -116,6 +116,15 @@ def _point_light(scene, location, energy):
     return lo
 
 
+def _keyed_point_light(scene, frames):
+    """A point light beside the origin whose energy is keyed to the frame number at frames."""
+    light = _point_light(scene, (0.0, -0.08, 0.03), 1.0)
+    for f in frames:
+        light.data.energy = float(f)
+        light.data.keyframe_insert('energy', frame=f)
+    return light
+
+
 def _side_camera(scene, scale):
     cam = bpy.data.objects.new('cam', bpy.data.cameras.new('cam'))
     scene.collection.objects.link(cam)
@@ -313,10 +322,7 @@ def test_sequence_plays_without_the_addon(pixel):
     from lucent import sequence
     scene = pixel
     ob = _sphere('seq')
-    light = _point_light(scene, (0.0, -0.08, 0.03), 1.0)
-    for f in (1, 6):
-        light.data.energy = float(f)
-        light.data.keyframe_insert('energy', frame=f)
+    light = _keyed_point_light(scene, (1, 6))
     for fc in light.data.animation_data.action.fcurves:
         for kp in fc.keyframe_points:
             kp.interpolation = 'LINEAR'

@@ -35,7 +35,7 @@ TEST(UvRaster, HalfSquareCoversOneSideAndSeamsFill) {
   EXPECT_EQ(img.covered[3 * 4 + 0], 0);  // (x 0, y 3): above it
   EXPECT_EQ(img.values[3 * 4 + 0], 0.f);
   fill_seams(img, 1);
-  EXPECT_EQ(img.covered[3 * 4 + 0], 0);        // coverage is what the triangles covered
+  EXPECT_EQ(img.covered[3 * 4 + 0], 0);         // coverage is what the triangles covered
   EXPECT_FLOAT_EQ(img.values[2 * 4 + 1], 2.f);  // (1, 2): next to the diagonal, filled
   EXPECT_EQ(img.values[3 * 4 + 0], 0.f);        // three steps away: not within one ring
   fill_seams(img, 3);                           // from the coverage again, three rings
