@@ -1,9 +1,11 @@
 """Blender side of the fidelity harness: build a scene from its description (scenes.py), render
-it with Cycles (random-walk reference), EEVEE (its own subsurface + translucency) or Lucent (the
-baked per-vertex radiance as emission through the same camera), and cache the pixels.
+it with Cycles (random-walk reference), EEVEE (its own subsurface + translucency) or Lucent through
+the same camera: 'lucent' (the baked radiance per vertex, the point attribute as emission) or
+'lucent_pixel' (the radiance grid per pixel, through the add-on's 'Lucent Preview Grid' node group,
+read back from its AOV 'lucent'), and cache the pixels.
 
 Run: blender -b --factory-startup -noaudio --python-exit-code 1 --python blender_driver.py -- JOBS.json
-JOBS.json is a list of {'scene': {...}, 'renderer': 'cycles'|'eevee'|'lucent', 'samples': int,
+JOBS.json is a list of {'scene': {...}, 'renderer': 'cycles'|'eevee'|'lucent'|'lucent_pixel', 'samples': int,
 'bake': {...lucent_native.bake keyword arguments...}, 'key': cache key}. One process renders a whole
 batch; a job whose cache files exist is skipped. Each job writes CACHE/<key>.npy (H, W, 4 float32,
 linear, row 0 at the top) and CACHE/<key>.json (timings and notes)."""
@@ -27,6 +29,7 @@ import engine_calls  # noqa: E402  (bake_kw, read_ply)
 sys.path.insert(0, os.path.join(ROOT, 'addon'))  # materials.py and units.py are bpy-free
 import materials  # noqa: E402
 import units  # noqa: E402
+import volume_texture  # noqa: E402  (bpy and numpy only: no other add-on module)
 
 
 def _import_native():
@@ -273,21 +276,49 @@ def lucent_inputs(ob, lo, desc):
 
 
 def lucent_bake(ln, ob, lo, desc, bake_kw):
-    """Bake the object with lucent_native and store the radiance as the point attribute lucent_radiance."""
-    me = ob.data
+    """The engine's bake of the object (lucent_native.bake with the add-on's conversions)."""
     co, tris, mi, media, light = lucent_inputs(ob, lo, desc)
-    n = len(co)
-    kw = dict(bake_kw)
-    res = engine_calls.bake_kw(ln, co, tris, [light], media=media,
-                                         triangle_media=mi if len(media) > 1 else None, **kw)
+    return engine_calls.bake_kw(ln, co, tris, [light], media=media, triangle_media=mi if len(media) > 1 else None,
+                                **dict(bake_kw))
+
+
+def show_per_vertex(ob, res):
+    """The radiance as the point attribute lucent_radiance, seen as Emission (strength 1)."""
+    me = ob.data
     rad = np.asarray(res['radiance'], np.float32)
     if rad.shape[1] == 1:
         rad = np.repeat(rad, 3, axis=1)
     attr = me.attributes.get('lucent_radiance') or me.attributes.new('lucent_radiance', 'FLOAT_COLOR', 'POINT')
-    rgba = np.concatenate([rad, np.ones((n, 1), np.float32)], axis=1)
+    rgba = np.concatenate([rad, np.ones((len(rad), 1), np.float32)], axis=1)
     attr.data.foreach_set('color', rgba.ravel())
     me.update()
-    return dict(res['times']), list(res['grid'].spec_dims) if hasattr(res['grid'], 'spec_dims') else None
+    me.materials.clear()
+    me.materials.append(emission_material())
+
+
+def show_per_pixel(ln, sc, ob, res):
+    """The radiance grid per pixel as the add-on shows it: padded and packed by the engine into the
+    scene atlas, the object's placement properties, a material that is the 'Lucent Preview Grid'
+    group alone (no shader below it), and the compositor showing the group's AOV 'lucent'."""
+    volume_texture.write_grids([volume_texture.grid_entry(ob, res)], ln.pad_grid, ln.pack_slices, keep=False)
+    m = bpy.data.materials.new('lucent_pixel')
+    m.use_nodes = True
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new('ShaderNodeOutputMaterial')
+    group = nt.nodes.new('ShaderNodeGroup')
+    group.node_tree = volume_texture.preview_group()
+    group.inputs['Strength'].default_value = 1.0
+    nt.links.new(group.outputs['Shader'], out.inputs['Surface'])
+    ob.data.materials.clear()
+    ob.data.materials.append(m)
+    volume_texture.ensure_aov(sc.view_layers[0])
+    sc.use_nodes = True
+    ct = sc.node_tree
+    ct.nodes.clear()
+    layers, comp = ct.nodes.new('CompositorNodeRLayers'), ct.nodes.new('CompositorNodeComposite')
+    ct.links.new(layers.outputs[volume_texture.AOV], comp.inputs['Image'])
+    ct.links.new(layers.outputs['Alpha'], comp.inputs['Alpha'])
 
 
 def run_job(job, ln_holder):
@@ -312,15 +343,18 @@ def run_job(job, ln_holder):
         with open(out_json, 'w') as f:
             json.dump(dict(info, media=media, light=light), f)
         return
-    elif job['renderer'] == 'lucent':
+    elif job['renderer'] in ('lucent', 'lucent_pixel'):
         if 'ln' not in ln_holder:
             ln_holder['ln'] = _import_native()
-        times, _ = lucent_bake(ln_holder['ln'], ob, lo, desc, job['bake'])
+        ln = ln_holder['ln']
+        pixel = job['renderer'] == 'lucent_pixel'
+        res = lucent_bake(ln, ob, lo, desc, dict(job['bake'], return_volume=True) if pixel else job['bake'])
         info['bake'] = job['bake']
-        info['times'] = times
-        em = emission_material()
-        ob.data.materials.clear()
-        ob.data.materials.append(em)
+        info['times'] = dict(res['times'])
+        if pixel:
+            show_per_pixel(ln, sc, ob, res)
+        else:
+            show_per_vertex(ob, res)
         setup_cycles(sc, job['samples'])
         sc.cycles.max_bounces = 0  # emission seen directly: no lighting needed
     else:

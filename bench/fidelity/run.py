@@ -1,5 +1,5 @@
 """The whole fidelity pipeline, in order; every render is cached (cache/), so a rerun only does
-what changed. /usr/bin/python3 run.py [stage ...]; stages: fit refs sweep timing report (default all).
+what changed. /usr/bin/python3 run.py [stage ...]; stages: fit refs sweep timing pixel report (default all).
 Needs the module built in build/fid (or LUCENT_BUILD) and Blender 3.4 on PATH."""
 import subprocess
 import sys
@@ -11,6 +11,7 @@ STAGES = {
     'refs': [['refs.py', 'conv4', 'eevee', 'conv', 'ref']],
     'sweep': [['sweep.py']],
     'timing': [['timing.py']],
+    'pixel': [['pixel.py']],
     'report': [['report.py']],
 }
 
