@@ -1,7 +1,9 @@
-"""Per-frame cost of the per-pixel write-back (issue 10) at 64^3 and 128^3, inside Blender:
+"""Per-frame cost of the write-back (issue 10), inside Blender. Per pixel at 64^3 and 128^3:
 padding and packing (the engine's pad_grid / pack_slices), composing the scene atlas, the texture
 upload (Image.pixels.foreach_set) and the placement properties, plus the node group's one-time
-set-up and its reuse. Median of 5 frames after one warm-up.
+set-up and its reuse. Per vertex: the proxy and its Geometry Nodes modifier (vertex_proxy.py),
+written and evaluated. The UV-space export (export.py through ln.rasterize_uv) on Suzanne.
+Median of 5 frames after one warm-up. Prints the tables of bench/results.md, "Per-pixel write-back".
 
   env -u DISPLAY EGL_PLATFORM=surfaceless blender -b --factory-startup -noaudio \\
       --python bench/bench_texture.py -- [--addon build/addon]
@@ -21,7 +23,7 @@ addon = args[args.index('--addon') + 1] if '--addon' in args else os.path.join(R
 sys.path.insert(0, addon)
 sys.path.insert(0, os.path.join(ROOT, 'tests', 'blender'))
 
-from lucent import bridge  # noqa: E402
+from lucent import bridge, export, sequence, writeback  # noqa: E402
 from lucent import volume_texture as vt  # noqa: E402
 
 ln = bridge.native()
@@ -83,3 +85,50 @@ def row(n):
 
 for n in (64, 128):
     row(n)
+
+
+def per_vertex(subdivisions):
+    """The per-vertex write-back of an ico sphere: the proxy written, then the object evaluated
+    (the modifier copies the attribute) and the attribute read back from the evaluated mesh."""
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=subdivisions)
+    o = bpy.context.active_object
+    n = len(o.data.vertices)
+    rad = np.random.default_rng(0).random((n, 3), dtype=np.float32)
+
+    def write_and_evaluate():
+        writeback.write_radiance(o, rad)
+        me = o.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+        assert len(me.attributes[writeback.ATTRIBUTE].data) == n
+    print(f'| {n} | {median_ms(write_and_evaluate):.1f} |')
+    bpy.data.objects.remove(o)
+
+
+print()
+print('| vertices | per-vertex write-back + evaluation ms |')
+print('|---|---|')
+for s in (5, 7):
+    per_vertex(s)
+
+
+def uv_export(size):
+    """The UV-space texture of Suzanne (Subdivision 2) sampled from a 64^3 grid around it."""
+    vol, mask = sphere_grid(64)
+    sample = export.grid_sampler(vol, mask, (-1.5, -1.5, -1.5), 3.0 / 64)
+    corner = np.ascontiguousarray(points[uv_tris], np.float32)
+    tex_ms = median_ms(lambda: export.uv_texture(uv, rad_v[uv_tris], size))
+    grid_ms = median_ms(lambda: export.grid_texture(uv, corner, sample, size))
+    print(f'| {len(uv_tris)} | {size}^2 | {tex_ms:.1f} | {grid_ms:.1f} |')
+
+
+bpy.ops.mesh.primitive_monkey_add()
+monkey = bpy.context.active_object
+monkey.modifiers.new('sub', 'SUBSURF').levels = 2
+dg = bpy.context.evaluated_depsgraph_get()
+uv, uv_tris = sequence.attach_uvs(monkey, dg)
+points = writeback.evaluated_positions(monkey, dg)
+rad_v = np.abs(points)
+print()
+print('| triangles | texture | per-vertex values ms | grid at texel surface points ms |')
+print('|---|---|---|---|')
+for size in (256, 1024):
+    uv_export(size)
