@@ -7,6 +7,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import time
 import traceback
@@ -14,7 +15,7 @@ import traceback
 import bpy
 import numpy as np
 
-from . import cache, contract, demo, playback, sequence
+from . import cache, contract, demo, files, playback, sequence
 
 
 class UsageError(Exception):
@@ -60,6 +61,35 @@ def fail(code, message, summary):
     sys.exit(code)
 
 
+class _Interrupts:
+    """SIGINT (Ctrl-C) and SIGTERM (a farm's kill) cancel the bake: the job stops at the next
+    progress callback or frame boundary, the frames already written stay cached, and the exit
+    status is EXIT_CANCELLED. Blender's own SIGINT handler only flags a break that a bake never
+    reads, so these replace it while the command runs. SIGXFSZ is ignored so that a file-size
+    limit makes the write fail with EFBIG (exit 5) instead of killing Blender."""
+
+    def __init__(self):
+        self.job = None
+        self.signal = None
+
+    def __enter__(self):
+        self.saved = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        self.saved[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self.saved.items():
+            if h is not None:  # None: a handler installed from C (Blender's), which Python cannot put back
+                signal.signal(s, h)
+        return False
+
+    def _handle(self, signum, frame):
+        self.signal = signal.Signals(signum).name
+        if self.job is None:  # nothing baked yet: stop where it is
+            raise KeyboardInterrupt
+        self.job.cancel_requested = True
+
+
 def main(argv=None):
     t_start = time.perf_counter()
     summary = {"ok": False, "tool": "lucent-cli"}
@@ -67,15 +97,29 @@ def main(argv=None):
         args = make_parser().parse_args(_argv() if argv is None else argv)
     except UsageError as e:
         fail(sequence.EXIT_USAGE, f"bad arguments: {e}", summary)
-    try:
-        return _run(args, summary, t_start)
-    except SystemExit:
-        raise
-    except sequence.JobError as e:
-        fail(e.code, str(e), summary)
-    except BaseException as e:  # noqa: BLE001 - anything left is a bug; say so and exit non-zero
-        traceback.print_exc()
-        fail(sequence.EXIT_INTERNAL, f"{type(e).__name__}: {e}", summary)
+    with _Interrupts() as interrupts:
+        try:
+            return _run(args, summary, t_start, interrupts)
+        except SystemExit:
+            raise
+        except (sequence.JobError, KeyboardInterrupt, OSError) as e:
+            if interrupts.job is not None:  # what was done before the failure: those frames are cached
+                summary.update(interrupts.job.summary())
+            code, message = _failure(e, interrupts)
+            fail(code, message, summary)
+        except BaseException as e:  # noqa: BLE001 - anything left is a bug; say so and exit non-zero
+            traceback.print_exc()
+            fail(sequence.EXIT_INTERNAL, f"{type(e).__name__}: {e}", summary)
+
+
+def _failure(e, interrupts):
+    """(exit code, message) of an expected failure: the job's, an interrupt's or a write's."""
+    if interrupts.signal is not None or isinstance(e, KeyboardInterrupt):
+        done = len(interrupts.job.records) if interrupts.job is not None else 0
+        return sequence.EXIT_CANCELLED, f"cancelled by {interrupts.signal or 'an interrupt'}; {done} frames are cached"
+    if isinstance(e, OSError):  # a write outside the frames (the summary, the renders)
+        return sequence.EXIT_UNWRITABLE, f"cannot write: {e.strerror or e}{f' ({e.filename})' if e.filename else ''}"
+    return e.code, str(e)
 
 
 def _settings_json(settings):
@@ -84,7 +128,7 @@ def _settings_json(settings):
             for name, s in settings.items()}
 
 
-def _run(args, summary, t_start):
+def _run(args, summary, t_start, interrupts):
     scene = bpy.context.scene
     if args.demo:
         scene = demo.build_scene(bpy.context)
@@ -113,11 +157,14 @@ def _run(args, summary, t_start):
                                exr=args.exr, exr_size=args.exr_size, overrides=overrides, reuse=not args.no_reuse,
                                write_current=False)
     job.prepare()
+    interrupts.job = job
     if args.render:
         _check_render_out(out)
     t = time.perf_counter()
     job.run()
     bake_s = time.perf_counter() - t
+    if interrupts.signal is not None:  # between the last frame and here: the job is done, the command is not
+        raise sequence.JobError(sequence.EXIT_CANCELLED, "cancelled")
     summary.update(job.summary())
     summary["bake_s"] = round(bake_s, 3)
     summary["settings"] = _settings_json(job.settings)
@@ -129,8 +176,8 @@ def _run(args, summary, t_start):
     summary["wall_s"] = round(time.perf_counter() - t_start, 3)
     # Per-job summary file named by its frames, so chunks of one range never overwrite each other.
     name = f"summary_{frames[0]:04d}-{frames[-1]:04d}.json"
-    with open(os.path.join(out, name), "w") as f:
-        json.dump(summary, f, indent=1)
+    text = json.dumps(summary, indent=1)
+    files.atomic_write(os.path.join(out, name), lambda f: f.write(text.encode()))
     print(_human(summary), file=sys.stderr)
     print(json.dumps(summary, separators=(",", ":")))
     sys.stdout.flush()

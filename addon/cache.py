@@ -2,14 +2,19 @@
 
 Layout of a cache folder (docs/caching.md):
 
-    <root>/objects/<safe object name>/<frame:06d>.npz   one file per object per frame
-    <root>/frames/<frame:06d>.json                      the frame's manifest, written LAST
+    <root>/objects/<safe object name>/<frame:06d>-<key tag>.npz   one file per object, frame and key
+    <root>/frames/<frame:06d>.json                                the frame's manifest, written LAST
 
 A frame counts as cached only when its manifest exists and names the object with the same input
 hash and point count as the object file holds. Every file is written to a temporary name and
 renamed into place (os.replace is atomic on POSIX), and a frame's manifest is written after all of
 its object files: a bake that is cancelled, crashes or runs out of disk never leaves a frame that
-looks complete. Chunked farm jobs write disjoint frames, so they never write the same manifest.
+looks complete. An object file is named by its key, so a rebake writes beside the file the
+manifest names and a failed rebake never touches it (issue 17). Chunked farm jobs write disjoint
+frames, so they never write the same manifest.
+
+A manifest is read as untrusted: any damage (wrong shape, wrong types, a path that leaves the
+cache folder, a file too big) makes it 'corrupt', never an exception.
 
 This module is the file format and does not import bpy; playback.py finds the cache folder and
 plays the caches back inside Blender.
@@ -19,6 +24,7 @@ import hashlib
 import json
 import os
 import re
+import stat
 import tempfile
 
 import numpy as np
@@ -31,6 +37,9 @@ else:  # imported from the add-on folder by farm.py's finalize, outside the pack
 FORMAT_VERSION = 1
 MANIFEST_DIR = "frames"
 OBJECTS_DIR = "objects"
+# A manifest holds a few hundred bytes per object; anything bigger is not one (and a link to an
+# endless file such as /dev/zero must not be read whole).
+MAX_MANIFEST_BYTES = 16 << 20
 
 
 class CacheError(Exception):
@@ -95,8 +104,28 @@ def input_hash(vertices, triangles, params=None):
 # ---------------------------------------------------------------------------------------------
 # Files.
 
-def object_path(root, obj_name, frame):
-    return os.path.join(root, OBJECTS_DIR, safe_name(obj_name), f"{int(frame):06d}.npz")
+def _key_tag(key):
+    """A short file-name-safe tag of a cache key (keys are hex digests; tests pass any string)."""
+    return hashlib.blake2b(str(key).encode("utf-8"), digest_size=8).hexdigest()
+
+
+def object_path(root, obj_name, frame, key):
+    return os.path.join(root, OBJECTS_DIR, safe_name(obj_name), f"{int(frame):06d}-{_key_tag(key)}.npz")
+
+
+def _frame_file(name, frame):
+    """True when name is an object file of frame (of any key, or the key-less name of older caches)."""
+    return re.fullmatch(rf"{int(frame):06d}(-[0-9a-f]{{16}})?\.npz", name) is not None
+
+
+def object_files(root, obj_name, frame):
+    """The object files of obj_name on frame, relative to root, sorted (normally one)."""
+    sub = os.path.join(OBJECTS_DIR, safe_name(obj_name))
+    try:
+        names = os.listdir(os.path.join(root, sub))
+    except OSError:
+        return []
+    return sorted(os.path.join(sub, n) for n in names if _frame_file(n, frame))
 
 
 def manifest_path(root, frame):
@@ -128,7 +157,7 @@ def write_object(root, obj_name, frame, radiance, key, extra=None):
     rad = np.ascontiguousarray(radiance, dtype=np.float32)
     if rad.ndim != 2 or not np.isfinite(rad).all():
         raise ValueError(f"radiance of '{obj_name}' must be a finite (P,C) array")
-    path = object_path(root, obj_name, frame)
+    path = object_path(root, obj_name, frame, key)
     meta = json.dumps({"version": FORMAT_VERSION, "object": obj_name, "frame": int(frame), "hash": key})
 
     def write(f):
@@ -162,16 +191,87 @@ def write_manifest(root, frame, entries, info=None):
     files.atomic_write(manifest_path(root, frame), lambda f: f.write(data))
 
 
-def read_manifest(root, frame):
-    """The frame's manifest as a dict, or None when the frame is not (completely) cached."""
+def _inside(root, sub, rel):
+    """True when rel is a relative path that stays inside root/sub, links resolved."""
+    if not isinstance(rel, str) or not rel or os.path.isabs(rel) or ".." in rel.replace("\\", "/").split("/"):
+        return False
+    base = os.path.realpath(os.path.join(root, sub))
+    return os.path.realpath(os.path.join(root, rel)).startswith(base + os.sep)
+
+
+def _count(value):
+    return type(value) is int and value >= 0  # not bool, not float (json reads NaN as a float)
+
+
+def entry_problem(root, entry):
+    """Why a manifest entry cannot be used, or None. Checks its shape and that its file stays inside
+    root/objects (not absolute, no '..', no link out); does not read the file."""
+    if not isinstance(entry, dict):
+        return "the entry is not a JSON object"
+    if not _inside(root, OBJECTS_DIR, entry.get("file")):
+        return f"its file {entry.get('file')!r} is not a path inside the cache's {OBJECTS_DIR}/ folder"
+    if not isinstance(entry.get("hash"), str):
+        return "its hash is not a string"
+    if not _count(entry.get("num_points")):
+        return "its num_points is not a count"
+    if entry.get("channels") not in (1, 3) or type(entry.get("channels")) is not int:
+        return "its channels is not 1 or 3"
+    return None
+
+
+def _read_json(path, limit):
+    """The JSON document in path: a regular file of at most limit bytes, inside the folder it is
+    named in (no link out). Raises ValueError for anything else, OSError when it cannot be read."""
+    if not os.path.realpath(path).startswith(os.path.realpath(os.path.dirname(path)) + os.sep):
+        raise ValueError("it is a link out of its folder")
+    with open(path, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode) or st.st_size > limit:
+            raise ValueError(f"it is not a regular file of at most {limit} bytes")
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"it is over {limit} bytes")
     try:
-        with open(manifest_path(root, frame), "rb") as f:
-            doc = json.loads(f.read().decode())
-    except (OSError, ValueError):
-        return None
-    if not isinstance(doc, dict) or doc.get("version") != FORMAT_VERSION or "objects" not in doc:
-        return None
-    return doc
+        return json.loads(data.decode("utf-8"))
+    except RecursionError:  # nested deeper than the decoder's stack
+        raise ValueError("it is nested too deeply") from None
+
+
+def load_manifest(root, frame):
+    """(manifest dict or None, problem): (doc, None) for a manifest of the right shape, (None, None)
+    when the frame has none, and (None, why) when it is damaged. Never raises for a damaged file.
+    The entries' own shape is entry_problem's."""
+    path = manifest_path(root, frame)
+    if not os.path.lexists(path):
+        return None, None
+    try:
+        doc = _read_json(path, MAX_MANIFEST_BYTES)
+    except (OSError, ValueError) as e:  # UnicodeDecodeError and json's errors are ValueErrors
+        return None, f"unreadable: {e}"
+    if not isinstance(doc, dict):
+        return None, "not a JSON object"
+    if type(doc.get("version")) is not int or doc["version"] != FORMAT_VERSION:
+        return None, f"format version {doc.get('version')!r}, not {FORMAT_VERSION}"
+    if type(doc.get("frame")) is not int or doc["frame"] != int(frame):
+        return None, f"it is the manifest of frame {doc.get('frame')!r}"
+    if not isinstance(doc.get("objects"), dict):
+        return None, "its objects are not a JSON object"
+    return doc, None
+
+
+def read_manifest(root, frame):
+    """The frame's manifest as a dict, or None when the frame is not (completely) cached or its
+    manifest is damaged (load_manifest says why)."""
+    return load_manifest(root, frame)[0]
+
+
+def valid_entries(root, frame):
+    """{object name: entry} of the frame's manifest entries that entry_problem accepts ({} without
+    a usable manifest): what a rebake of some of the frame's objects keeps of the others."""
+    doc = read_manifest(root, frame)
+    if doc is None:
+        return {}
+    return {k: v for k, v in doc["objects"].items() if entry_problem(root, v) is None}
 
 
 def cached_frames(root):
@@ -191,24 +291,72 @@ def lookup(root, obj_name, frame, key=None, num_points=None):
     entry), 'stale' (the input hash differs), 'topology' (the point count differs from num_points)
     or 'corrupt' (the file is unreadable or disagrees with its manifest entry).
     """
-    doc = read_manifest(root, frame)
+    doc, problem = load_manifest(root, frame)
+    if problem is not None:
+        return None, "corrupt"
     if doc is None or obj_name not in doc["objects"]:
         return None, "missing"
     entry = doc["objects"][obj_name]
-    if num_points is not None and entry.get("num_points") != int(num_points):
+    if entry_problem(root, entry) is not None:
+        return None, "corrupt"
+    if num_points is not None and entry["num_points"] != int(num_points):
         return None, "topology"
-    if key is not None and entry.get("hash") != key:
+    if key is not None and entry["hash"] != key:
         return None, "stale"
     try:
         with np.load(os.path.join(root, entry["file"]), allow_pickle=False) as z:
             rad = np.array(z["radiance"], dtype=np.float32)
             meta = json.loads(bytes(z["meta"]).decode())
-    except Exception:  # OSError, ValueError, zipfile.BadZipFile, KeyError: any damage is 'corrupt'
+    except Exception:  # OSError, ValueError, zipfile.BadZipFile, KeyError, MemoryError: any damage is 'corrupt'
         return None, "corrupt"
-    if (meta.get("hash") != entry.get("hash") or rad.ndim != 2 or rad.shape[0] != entry.get("num_points")
-            or not np.isfinite(rad).all()):
+    if (not isinstance(meta, dict) or meta.get("hash") != entry["hash"] or rad.ndim != 2
+            or rad.shape != (entry["num_points"], entry["channels"]) or not np.isfinite(rad).all()):
         return None, "corrupt"
     return rad, "hit"
+
+
+def _named_files(root, frame):
+    """The object files the frame's manifest names (relative, normalised); empty without one."""
+    return {os.path.normpath(e["file"]) for e in valid_entries(root, frame).values()}
+
+
+def discard(root, frame, written):
+    """Removes the object files a failed bake of frame wrote (written: paths relative to root),
+    except those the frame's manifest still names: a cache hit stays a hit."""
+    keep = _named_files(root, frame)
+    for rel in written:
+        if os.path.normpath(rel) not in keep:
+            try:
+                os.unlink(os.path.join(root, rel))
+            except OSError:
+                pass
+
+
+def prune(root, frame, objects=None):
+    """After a manifest is written: removes the frame's files of objects (default: those the
+    manifest names) that the manifest no longer names (the files of an earlier key)."""
+    doc = read_manifest(root, frame)
+    if doc is None:
+        return
+    keep = _named_files(root, frame)
+    for name in doc["objects"] if objects is None else objects:
+        for rel in object_files(root, name, frame):
+            if os.path.normpath(rel) not in keep:
+                try:
+                    os.unlink(os.path.join(root, rel))
+                except OSError:
+                    pass
+
+
+def clean_temporaries(root, max_age_s=files.STALE_AGE_S):
+    """Removes the temporary files that killed jobs left in the cache (files.remove_stale_temporaries,
+    in frames/ and each object folder). Returns the removed paths."""
+    objects = os.path.join(root, OBJECTS_DIR)
+    try:
+        subs = [os.path.join(objects, n) for n in sorted(os.listdir(objects))]
+    except OSError:
+        subs = []
+    return files.remove_stale_temporaries([os.path.join(root, MANIFEST_DIR)] + subs, max_age_s)
 
 
 def clear(root, frames=None):
@@ -221,10 +369,14 @@ def clear(root, frames=None):
             pass
     objects = os.path.join(root, OBJECTS_DIR)
     if os.path.isdir(objects):
-        names = {f"{int(f):06d}.npz" for f in frames}
         for sub in os.listdir(objects):
+            try:
+                names = os.listdir(os.path.join(objects, sub))
+            except OSError:
+                continue
             for n in names:
-                try:
-                    os.unlink(os.path.join(objects, sub, n))
-                except OSError:
-                    pass
+                if any(_frame_file(n, f) for f in frames):
+                    try:
+                        os.unlink(os.path.join(objects, sub, n))
+                    except OSError:
+                        pass

@@ -113,6 +113,15 @@ class BakeSettings:
     def as_dict(self):
         return dataclasses.asdict(self)
 
+    # How the engine runs, not what it computes: the radiance is the same for any thread count (the
+    # engine is deterministic; tests/python/test_bake.py bakes with 1 and 2 threads) and under any
+    # budget that lets it run; return_volume only adds outputs. So they stay out of cache keys (issue 17).
+    NOT_IN_RESULT = ('threads', 'memory_budget', 'return_volume')
+
+    def result_dict(self):
+        """as_dict() without the fields that do not change the result (NOT_IN_RESULT): what a cache key holds."""
+        return {k: v for k, v in self.as_dict().items() if k not in self.NOT_IN_RESULT}
+
 
 def _number(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v)

@@ -47,6 +47,10 @@ class GatherError(ValueError):
     """The scene cannot be baked as it is (no lights, an empty mesh...): a message for the user."""
 
 
+class GatherMemoryError(GatherError, MemoryError):
+    """An object whose medium source would not fit the memory budget; refused before it was built."""
+
+
 class NoLightsError(GatherError):
     """Nothing lights the objects to bake (the command line exits with its own code for it)."""
 
@@ -332,7 +336,7 @@ def bake_settings(scene, ob=None, prefs=None, overrides=None):
 def input_hash(job, settings):
     """A digest of everything the bake depends on (for skip-when-unchanged and cache keys): the
     evaluated geometry, materials, lights, the medium source's inputs (media.source_key), the
-    settings, and how results map to the original vertices. The sample points are not hashed: they
+    settings that change the result (not threads or the memory budget), and how results map to the original vertices. The sample points are not hashed: they
     are the evaluated vertices, or the deform-only evaluation of the same object, both functions of
     what is hashed. That lets the live preview decide "unchanged" before paying for the deform-only
     evaluation or the medium."""
@@ -344,7 +348,7 @@ def input_hash(job, settings):
             h.update(key.encode())
             h.update(str(a.shape).encode())
             h.update(np.ascontiguousarray(a).tobytes())
-    h.update(json.dumps([job.lights, job.media, settings.as_dict()], sort_keys=True, default=str).encode())
+    h.update(json.dumps([job.lights, job.media, settings.result_dict()], sort_keys=True, default=str).encode())
     if job.medium_key is not None:
         h.update(json.dumps(job.medium_key, sort_keys=True, default=str).encode())
     return h.hexdigest()
@@ -358,7 +362,8 @@ def _medium(job, ob, depsgraph, settings, version):
     """job.medium: ob's medium source and inclusions as a MediumSpec (None when homogeneous)."""
     t0 = time.perf_counter()
     inclusions = media.inclusion_objects(ob)
-    spec, notes, cached = media.describe(ob, depsgraph, job.vertices, job.unit_scale, settings.resolution)
+    spec, notes, cached = media.describe(ob, depsgraph, job.vertices, job.unit_scale, settings.resolution,
+                                         budget=settings.memory_budget)
     host = _host_sigma(job.media)
     for o in inclusions:
         Vi, Ti, _ = mesh_arrays(o.evaluated_get(depsgraph), job.unit_scale)
@@ -413,6 +418,8 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         return job
     try:
         _medium(job, ob, depsgraph, settings, version)
+    except media.MediumBudgetError as e:
+        raise GatherMemoryError(str(e)) from e
     except media.MediaError as e:
         raise GatherError(str(e)) from e
     if job.mapping == 'evaluated' or per_pixel:

@@ -38,8 +38,13 @@ from collections import OrderedDict
 import bpy
 import numpy as np
 
-from . import bridge, contract, fields, signatures
+from . import bridge, contract, fields, memory, signatures
 from .fields import MediaError
+
+
+class MediumBudgetError(MediaError, MemoryError):
+    """A medium source over the bake's memory budget, refused before it was built (issue 17)."""
+
 
 _CACHE_SIZE = 8
 _cache = OrderedDict()  # digest -> a source's data (field lattice, VDB grid), in its own space
@@ -154,7 +159,7 @@ def attribute_values(ob, depsgraph, name, num_vertices):
         oe.to_mesh_clear()
 
 
-def volume_grid(vol, depsgraph, grid_name):
+def volume_grid(vol, depsgraph, grid_name, budget=None):
     """read_vdb() of a Volume object's grid: the dict from lucent_native.read_vdb. The file
     is read directly when the object has no modifiers and its data is an unpacked single file;
     otherwise the evaluated grids are saved to a temporary file first."""
@@ -179,7 +184,11 @@ def volume_grid(vol, depsgraph, grid_name):
                 raise MediaError(f"Volume '{vol.name}': saving its evaluated grids failed ({grids.error_message})")
             path = tmp
         try:
-            return ln.read_vdb(path, grid_name or '')
+            # The engine refuses a grid over max_bytes before it allocates (its own budget check).
+            max_bytes = None if budget is None else float(memory.effective_budget(budget))
+            return ln.read_vdb(path, grid_name or '', max_bytes=max_bytes)
+        except MemoryError as e:
+            raise MediumBudgetError(f"Volume '{vol.name}': {e}") from e
         except (ValueError, OSError) as e:
             raise MediaError(f"Volume '{vol.name}': {e}") from e
     finally:
@@ -198,10 +207,19 @@ def _cached(key, make):
     return value, False
 
 
-def field_lattice(user_group, rest, resolution):
+# Peak bytes per lattice point while the field is evaluated, counted from field_lattice and
+# fields.evaluate_field: the float64 meshgrid and its stack (48), the float32 points (12), Blender's
+# point mesh, its Geometry Nodes evaluation and the to_mesh copy (positions and the field attribute,
+# about 64), the values read back and the grid (24); rounded up for Blender's own bookkeeping.
+LATTICE_BYTES_PER_POINT = 160
+
+
+def field_lattice(user_group, rest, resolution, budget=None):
     """((data (nx,ny,nz[,3]) float32, index_to_object (4,4)), cached): the field on a lattice of
     points over the rest mesh's bounds (two samples of margin), cached by the group's signature,
-    the rest pose and the resolution (the lattice spacing is the rest extent / resolution)."""
+    the rest pose and the resolution (the lattice spacing is the rest extent / resolution).
+    budget: bytes; a lattice whose evaluation would need more (memory.check) raises
+    memory.BudgetError before anything is built."""
     def make():
         lo, hi = rest.min(0).astype(np.float64), rest.max(0).astype(np.float64)
         h = float((hi - lo).max()) / max(int(resolution), 4)
@@ -211,6 +229,9 @@ def field_lattice(user_group, rest, resolution):
         # map to rest points up to about a voxel and a half outside the rest bounds.
         lo -= 2 * h
         dims = np.maximum(np.floor((hi + 2 * h - lo) / h + 1e-6).astype(int) + 1, 2)
+        if budget is not None:
+            memory.check(float(np.prod(dims.astype(np.float64))) * LATTICE_BYTES_PER_POINT, budget,
+                         f"the field lattice of {' x '.join(map(str, dims))} points")
         axes = [lo[a] + np.arange(dims[a]) * h for a in range(3)]  # lattice points = sample positions
         P = np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, 3)
         vals, ch = fields.evaluate_field(user_group, P)
@@ -234,20 +255,24 @@ def _scale_matrix(scale):
     return np.diag([scale, scale, scale, 1.0])
 
 
-def describe(ob, depsgraph, vertices, unit_scale, resolution):
+def describe(ob, depsgraph, vertices, unit_scale, resolution, budget=None):
     """(MediumSpec, notes, cached) of ob's medium source for a bake of the evaluated mesh
     vertices (V,3) float32 world metres; kind 'NONE' for a homogeneous object (gather.py adds
-    the inclusions). resolution: the bake's, which sets a FIELD lattice's spacing. Raises
-    MediaError for a source that cannot be used."""
+    the inclusions). resolution: the bake's, which sets a FIELD lattice's spacing. budget: the
+    bake's memory budget in bytes, which the lattice and the VDB read are checked against before
+    they allocate. Raises MediaError for a source that cannot be used, MediumBudgetError (a
+    MediaError and a MemoryError) for one over the budget."""
     try:
-        return _describe(ob, depsgraph, vertices, unit_scale, resolution)
+        return _describe(ob, depsgraph, vertices, unit_scale, resolution, budget)
     except MediaError:
         raise
+    except memory.BudgetError as e:
+        raise MediumBudgetError(f"'{ob.name}': {e}") from e
     except (bridge.BridgeError, OSError, ValueError) as e:
         raise MediaError(f"'{ob.name}': {e}") from e
 
 
-def _describe(ob, depsgraph, V, scale, resolution):
+def _describe(ob, depsgraph, V, scale, resolution, budget):
     s = ob.lucent
     notes = []
     spec = contract.MediumSpec(strength=float(s.medium_strength))
@@ -275,7 +300,7 @@ def _describe(ob, depsgraph, V, scale, resolution):
             if vol is None or vol.type != 'VOLUME':
                 raise MediaError(f"'{ob.name}': choose a Volume object for the Volume source")
             grid, cached = _cached(_volume_key(vol, depsgraph, s.medium_grid),
-                                   lambda: volume_grid(vol, depsgraph, s.medium_grid))
+                                   lambda: volume_grid(vol, depsgraph, s.medium_grid, budget))
             spec.data = grid['data']
             # Grid index -> the Volume's object space -> world -> metres. The rest world space is
             # the mesh's current placement, so a Volume parented to the mesh moves with it.
@@ -283,7 +308,7 @@ def _describe(ob, depsgraph, V, scale, resolution):
                                    @ np.asarray(grid['index_to_local'], np.float64))
             spec.background = float(grid['background'])
         else:
-            (data, lattice), cached = field_lattice(s.medium_field, rest, resolution)
+            (data, lattice), cached = field_lattice(s.medium_field, rest, resolution, budget)
             spec.data = data
             spec.index_to_world = _scale_matrix(scale) @ M @ lattice
             spec.background = 0.0

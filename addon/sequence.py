@@ -10,6 +10,7 @@ between frames or inside the engine via its progress callback); execute(), which
 directly.
 """
 
+import contextlib
 import os
 import time
 
@@ -73,6 +74,17 @@ def bake_settings(context, ob, overrides=None):
         return gather.bake_settings(context.scene, ob, preferences.get(context), overrides)
     except contract.ContractError as e:
         raise JobError(EXIT_USAGE, f"bad settings: {e}") from None
+
+
+@contextlib.contextmanager
+def _writing(frame, what):
+    """A write of the frame's files: a full disk, a file-size limit or a read-only folder is
+    JobError(EXIT_UNWRITABLE) naming the file, not an internal error."""
+    try:
+        yield
+    except OSError as e:
+        raise JobError(EXIT_UNWRITABLE, f"frame {frame}: cannot write {what}: {e.strerror or e}"
+                                        f"{f' ({e.filename})' if e.filename else ''}") from None
 
 
 class _LivePreviewOff:
@@ -149,6 +161,7 @@ class SequenceJob:
         self.settings = {}
         self._frame_saved = None
         self._live = None
+        self.temporaries_removed = 0  # files that killed jobs left (cache.clean_temporaries)
 
     # -- before anything is baked: every check that can fail ----------------------------------
     def prepare(self):
@@ -187,11 +200,14 @@ class SequenceJob:
             self.cache_root = playback.cache_dir(self.context)
         if self.export_dir is None:
             self.export_dir = self.cache_root
-        for folder in {self.cache_root, self.export_dir}:
+        # The folders the frames go to, too: a read-only frames/ would fail only at the first manifest.
+        for folder in {self.cache_root, self.export_dir, os.path.join(self.cache_root, cache.MANIFEST_DIR),
+                       os.path.join(self.cache_root, cache.OBJECTS_DIR)}:
             try:
                 cache.check_writable(folder)
             except cache.CacheError as e:
                 raise JobError(EXIT_UNWRITABLE, str(e)) from None
+        self.temporaries_removed = len(cache.clean_temporaries(self.cache_root))
         if self.vdb:
             try:
                 export.check_vdb_writer()
@@ -260,6 +276,8 @@ class SequenceJob:
                 return False
             _, status = cache.lookup(self.cache_root, job.object, frame, key=playback.cache_key(job),
                                      num_points=job.num_points)
+            if status == "corrupt":
+                self.warnings.append(f"frame {frame}: the cache of '{job.object}' was damaged; rebaked")
             if status != "hit":
                 return False
             entries[job.object] = cache.read_manifest(self.cache_root, frame)["objects"][job.object]
@@ -270,10 +288,17 @@ class SequenceJob:
             for k, v in res.get("times", {}).items():
                 add(k, float(v))
             rad = np.asarray(res["radiance"], np.float32)
-            t = time.perf_counter()
-            entry = cache.write_object(self.cache_root, job.object, frame, rad, playback.cache_key(job))
-            written.append(entry["file"])
-            add("cache_write_ms", (time.perf_counter() - t) * 1e3)
+            with _writing(frame, f"the cache of '{job.object}'"):
+                t = time.perf_counter()
+                entry = cache.write_object(self.cache_root, job.object, frame, rad, playback.cache_key(job))
+                written.append(entry["file"])
+                add("cache_write_ms", (time.perf_counter() - t) * 1e3)
+                export_files(job, res, rad, entry)
+            entries[job.object] = entry
+            rec["objects"][job.object] = {"status": "baked", "points": job.num_points,
+                                          "max": float(rad.max()) if rad.size else 0.0}
+
+        def export_files(job, res, rad, entry):
             t = time.perf_counter()
             ob = self.scene.objects[job.object]
             if self.vdb:
@@ -293,9 +318,6 @@ class SequenceJob:
                                                size=self.exr_size), self.cache_root)
             if self.vdb or self.exr:
                 add("export_ms", (time.perf_counter() - t) * 1e3)
-            entries[job.object] = entry
-            rec["objects"][job.object] = {"status": "baked", "points": job.num_points,
-                                          "max": float(rad.max()) if rad.size else 0.0}
 
         try:
             try:
@@ -306,33 +328,35 @@ class SequenceJob:
                 raise JobError(EXIT_NO_LIGHTS, f"frame {frame}: {e}") from None
             except bridge.Cancelled:
                 raise JobError(EXIT_CANCELLED, f"cancelled at frame {frame}") from None
-            if fr.errors:
-                raise JobError(EXIT_BAKE, f"frame {frame}: {next(iter(fr.errors.values()))}")
-        except BaseException:
-            # No manifest for this frame: its object files are not a cache. Remove them.
-            for rel in written:
+            if fr.errors:  # every object's own message, not only the first
+                raise JobError(EXIT_BAKE, f"frame {frame}: " + "; ".join(fr.errors.values()))
+            if self.pixel:
+                t = time.perf_counter()
                 try:
-                    os.unlink(os.path.join(self.cache_root, rel))
-                except OSError:
-                    pass
+                    os.makedirs(os.path.dirname(self.grid_file(frame)), exist_ok=True)
+                    pipeline.write_grid_frame(self.scene, fr, frame, self.grid_file(frame))
+                except (OSError, bridge.BridgeError) as e:
+                    raise JobError(EXIT_UNWRITABLE, f"frame {frame}: the grid texture: {e}") from None
+                add("grid_texture_ms", (time.perf_counter() - t) * 1e3)
+            with _writing(frame, "its manifest"):
+                # The frame's other objects (a rebake of some of them) keep their entries.
+                kept = {k: v for k, v in cache.valid_entries(self.cache_root, frame).items()
+                        if k not in {o.name for o in self.objects}}
+                t = time.perf_counter()
+                cache.write_manifest(self.cache_root, frame, dict(kept, **entries),
+                                     info={"scene": self.scene.name, "stages_ms": stages})
+                add("manifest_ms", (time.perf_counter() - t) * 1e3)
+        except BaseException:
+            # The frame's manifest is unchanged, so what this step wrote is not a cache: remove it,
+            # but never a file the manifest names (the same key baked again): that one stays a hit.
+            cache.discard(self.cache_root, frame, written)
             raise
-        if self.pixel:
-            t = time.perf_counter()
-            try:
-                os.makedirs(os.path.dirname(self.grid_file(frame)), exist_ok=True)
-                pipeline.write_grid_frame(self.scene, fr, frame, self.grid_file(frame))
-            except (OSError, bridge.BridgeError) as e:
-                raise JobError(EXIT_UNWRITABLE, f"frame {frame}: the grid texture: {e}") from None
-            add("grid_texture_ms", (time.perf_counter() - t) * 1e3)
+        cache.prune(self.cache_root, frame, objects=list(entries))  # the files of earlier keys
         add("gather_ms", fr.gather_ms)
         add("medium_source_ms", fr.medium_source_ms)
         for note in fr.messages:
             if note not in self.warnings:
                 self.warnings.append(note)
-        t = time.perf_counter()
-        cache.write_manifest(self.cache_root, frame, entries,
-                             info={"scene": self.scene.name, "stages_ms": stages})
-        add("manifest_ms", (time.perf_counter() - t) * 1e3)
         rec["total_ms"] = (time.perf_counter() - t0) * 1e3
         self.records.append(rec)
         self.index += 1
@@ -417,7 +441,8 @@ class SequenceJob:
                 totals[k] = totals.get(k, 0.0) + v
         return {"frames": [r["frame"] for r in self.records], "objects": [o.name for o in self.objects],
                 "cache": self.cache_root, "per_frame": self.records,
-                "stage_totals_ms": {k: round(v, 3) for k, v in totals.items()}, "warnings": self.warnings}
+                "stage_totals_ms": {k: round(v, 3) for k, v in totals.items()}, "warnings": self.warnings,
+                "temporaries_removed": self.temporaries_removed}
 
 
 # ---------------------------------------------------------------------------------------------

@@ -80,7 +80,7 @@ def test_cancel_inside_the_engine_leaves_earlier_frames_and_no_partial_frame(dem
     assert e.value.code == sequence.EXIT_CANCELLED
     job.cancel()
     assert cache.cached_frames(str(tmp_path)) == [1]
-    assert not os.path.exists(cache.object_path(str(tmp_path), "Suzanne", 2))
+    assert cache.object_files(str(tmp_path), "Suzanne", 2) == []
     assert scene.frame_current == 3
     assert scene.lucent.live_preview is False  # restored as it was
 
