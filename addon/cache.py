@@ -21,6 +21,7 @@ plays the caches back inside Blender.
 """
 
 import hashlib
+import io
 import json
 import os
 import re
@@ -160,10 +161,12 @@ def write_object(root, obj_name, frame, radiance, key, extra=None):
     path = object_path(root, obj_name, frame, key)
     meta = json.dumps({"version": FORMAT_VERSION, "object": obj_name, "frame": int(frame), "hash": key})
 
-    def write(f):
-        np.savez(f, radiance=rad, meta=np.frombuffer(meta.encode(), np.uint8))
-
-    files.atomic_write(path, write)
+    # Zipped in memory (P x C float32, megabytes), then written in one go: a write that fails (a full
+    # disk, a file-size limit) then fails in atomic_write, not inside a half-closed zip file whose
+    # destructor would print a second error.
+    buf = io.BytesIO()
+    np.savez(buf, radiance=rad, meta=np.frombuffer(meta.encode(), np.uint8))
+    files.atomic_write(path, lambda f: f.write(buf.getbuffer()))
     entry = {"file": os.path.relpath(path, root), "hash": key, "num_points": int(rad.shape[0]),
              "channels": int(rad.shape[1])}
     if extra:

@@ -272,13 +272,12 @@ class SequenceJob:
         written = []
 
         def reuse(job):
-            if not self.reuse or self.vdb or self.exr or self.pixel:  # per pixel: every frame's atlas is whole
-                return False
             _, status = cache.lookup(self.cache_root, job.object, frame, key=playback.cache_key(job),
                                      num_points=job.num_points)
             if status == "corrupt":
                 self.warnings.append(f"frame {frame}: the cache of '{job.object}' was damaged; rebaked")
-            if status != "hit":
+            # Per pixel every frame's atlas is baked whole; exports need the engine's volume.
+            if status != "hit" or not self.reuse or self.vdb or self.exr or self.pixel:
                 return False
             entries[job.object] = cache.read_manifest(self.cache_root, frame)["objects"][job.object]
             rec["objects"][job.object] = {"status": "reused", "points": job.num_points}

@@ -43,15 +43,25 @@ def blender_env():
     return env
 
 
-def run_cli(args, blend=None, timeout=240):
-    """Runs cli.py in a fresh headless Blender. Returns (exit code, the JSON summary or None, stderr)."""
+def cli_command(args, blend=None):
     cmd = [os.environ.get("BLENDER", "blender"), "-b"]
     if blend:
         cmd.append(blend)
-    cmd += ["--factory-startup", "-noaudio", "--python-exit-code", "1", "-P", CLI, "--"] + list(args)
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=blender_env())
+    return cmd + ["--factory-startup", "-noaudio", "--python-exit-code", "1", "-P", CLI, "--"] + list(args)
+
+
+def summary_of(stdout):
+    """The CLI's JSON summary line in its stdout, or None."""
     summary = None
-    for line in p.stdout.splitlines():
+    for line in stdout.splitlines():
         if line.startswith("{") and '"tool":"lucent-cli"' in line:
             summary = json.loads(line)
-    return p.returncode, summary, p.stderr
+    return summary
+
+
+def run_cli(args, blend=None, timeout=240, preexec_fn=None):
+    """Runs cli.py in a fresh headless Blender. Returns (exit code, the JSON summary or None, stderr).
+    preexec_fn: run in the child before Blender starts (resource limits)."""
+    p = subprocess.run(cli_command(args, blend), capture_output=True, text=True, timeout=timeout, env=blender_env(),
+                       preexec_fn=preexec_fn)
+    return p.returncode, summary_of(p.stdout), p.stderr
