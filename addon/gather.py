@@ -402,6 +402,13 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     verts, tris, mat_index = mesh_arrays(ob_eval, scale)
     if len(tris) == 0:
         raise GatherError(f"'{ob.name}' has no faces after its modifiers")
+    bad = ~np.isfinite(verts).all(axis=1)
+    if bad.any():
+        raise GatherError(f"'{ob.name}': {int(bad.sum())} of its {len(verts)} vertices are NaN or infinite after its "
+                          f"modifiers (the first is vertex {int(np.argmax(bad))})")
+    if len(tris) < 4:  # a tetrahedron is the smallest closed mesh
+        notes.append(f"'{ob.name}' has only {len(tris)} triangle(s), which enclose no volume: its result is the "
+                     f"light through a thin sheet")
     n_orig = len(ob.data.vertices)
     media_list, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
     notes.extend(mn)

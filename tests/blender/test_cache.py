@@ -1,7 +1,9 @@
 """Per-frame caches in Blender: the round trip through a saved and reloaded .blend, playback without
-recomputing, stale and topology checks (issue 3). The file format alone (files that never look
+recomputing, stale and topology checks (issue 3); a failed rebake that keeps the other objects' files, a key without
+threads or budget, the clamped budget preference (issue 17). The file format alone (files that never look
 complete, atomic writes) is tests/python/test_addon_cache.py's."""
 import numpy as np
+import pytest
 
 import _seq_common as C
 
@@ -34,8 +36,9 @@ def refuse_engine(monkeypatch):
 
 
 def test_round_trip_through_a_reloaded_blend_without_recomputing(lucent, tmp_path, monkeypatch):
-    # Not on conftest's `scene`: reloading replaces the scene that fixture holds.
-    C.demo_scene()
+    # Not on conftest's `scene`: reloading replaces the scene that fixture holds. Per vertex: the
+    # demo shows its result per pixel, which writes no attribute.
+    C.demo_scene().lucent.surface = "VERTEX"
     blend = str(tmp_path / "demo.blend")
     bpy.ops.wm.save_as_mainfile(filepath=blend)
     assert bpy.ops.lucent.bake_sequence(frame_start=1, frame_end=4) == {"FINISHED"}
@@ -113,3 +116,92 @@ def test_topology_change_is_detected_and_rebaked(scene, tmp_path):
     assert [r["objects"]["Suzanne"]["status"] for r in job.records] == ["baked", "baked"]
     r, status = cache.lookup(root, "Suzanne", 2, num_points=len(ob.data.vertices))
     assert status == "hit" and r.shape[0] == len(ob.data.vertices)
+
+
+def _two_objects():
+    """The demo with the result per vertex (a rebake reuses what it can) and a second, single-user
+    Suzanne beside the first; names sort 'Suzanne', 'Suzanne.B', so B bakes second."""
+    scene = C.demo_scene()
+    scene.lucent.surface = "VERTEX"
+    src = bpy.data.objects["Suzanne"]
+    ob = src.copy()
+    ob.data = src.data.copy()
+    ob.name = "Suzanne.B"
+    ob.location.x += 3.0
+    scene.collection.objects.link(ob)
+    return scene
+
+
+@pytest.mark.parametrize("how", ["inputs changed", "no reuse"])
+def test_a_rebake_that_fails_on_its_second_object_keeps_the_first_objects_cache(scene, tmp_path, how):
+    # Issue 17: the failed rebake removed Suzanne's file for the frame, so her cache hit became 'corrupt'.
+    _two_objects()
+    root = str(tmp_path)
+    sequence.SequenceJob(bpy.context, [1], cache_root=root).prepare().run()
+    before = {n: cache.lookup(root, n, 1) for n in ("Suzanne", "Suzanne.B")}
+    assert {n: s for n, (_, s) in before.items()} == {"Suzanne": "hit", "Suzanne.B": "hit"}
+    if how == "inputs changed":
+        bpy.data.objects["Back Sun"].data.energy *= 2.0
+
+    def baker(job, settings, progress=None):
+        if job.object == "Suzanne.B":
+            raise bridge.BridgeError("disk on fire")
+        return bridge.bake(job, settings, progress=progress)
+
+    job = sequence.SequenceJob(bpy.context, [1], cache_root=root, baker=baker, reuse=(how != "no reuse")).prepare()
+    with pytest.raises(sequence.JobError) as e:
+        job.run()
+    assert e.value.code == sequence.EXIT_BAKE and "Suzanne.B" in str(e.value)
+    for name, (rad, _) in before.items():
+        got, status = cache.lookup(root, name, 1)  # under the manifest's own keys: still the old bake
+        assert status == "hit", (name, status)
+        np.testing.assert_array_equal(got, rad)
+        assert len(cache.object_files(root, name, 1)) == 1  # the new bake's file is gone, the old one kept
+
+
+def test_a_rebake_of_one_object_keeps_the_others_entries(scene, tmp_path):
+    _two_objects()
+    root = str(tmp_path)
+    sequence.SequenceJob(bpy.context, [1], cache_root=root).prepare().run()
+    sequence.SequenceJob(bpy.context, [1], objects=["Suzanne"], cache_root=root, reuse=False).prepare().run()
+    assert {n: cache.lookup(root, n, 1)[1] for n in ("Suzanne", "Suzanne.B")} == {"Suzanne": "hit", "Suzanne.B": "hit"}
+
+
+def _prefs():
+    return bpy.context.preferences.addons["lucent"].preferences
+
+
+def test_threads_and_the_memory_budget_keep_cache_hits(scene, tmp_path):
+    # Issue 17: the key held the thread count and the budget, so changing either invalidated every cache.
+    C.demo_scene().lucent.surface = "VERTEX"
+    root = str(tmp_path)
+    p = _prefs()
+    saved = (p.threads, p.memory_budget_mb)
+    try:
+        p.threads, p.memory_budget_mb = 0, 2048
+        sequence.SequenceJob(bpy.context, [1, 2], cache_root=root).prepare().run()
+        p.threads, p.memory_budget_mb = 1, 1024
+        job = sequence.SequenceJob(bpy.context, [1, 2], cache_root=root).prepare()
+        job.run()
+        assert [r["objects"]["Suzanne"]["status"] for r in job.records] == ["reused", "reused"]
+        bpy.context.scene.frame_set(2)
+        dg = bpy.context.evaluated_depsgraph_get()
+        assert playback.apply_cache(bpy.context, bpy.context.scene, dg, root, 2) == {"Suzanne": "hit"}
+    finally:
+        p.threads, p.memory_budget_mb = saved
+
+
+def test_the_budget_preference_is_clamped_to_the_machines_memory(lucent):
+    from lucent import memory, preferences
+
+    p = _prefs()
+    saved = p.memory_budget_mb
+    try:
+        p.memory_budget_mb = 1 << 20  # 1 TiB, the property's maximum
+        total = memory.total_bytes() >> 20
+        assert preferences.BUDGET_MIN_MB <= p.memory_budget_mb <= total, (p.memory_budget_mb, total)
+        assert preferences.get()["memory_budget_mb"] <= total
+        p.memory_budget_mb = 100  # a value the machine has stays as it is
+        assert p.memory_budget_mb == 100 and preferences.get()["memory_budget_mb"] == 100
+    finally:
+        p.memory_budget_mb = saved
