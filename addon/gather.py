@@ -336,9 +336,10 @@ def bake_settings(scene, ob=None, prefs=None, overrides=None):
 def input_hash(job, settings):
     """A digest of everything the bake depends on (for skip-when-unchanged and cache keys): the
     evaluated geometry, materials, lights, the medium source's inputs (media.source_key), the
-    settings that change the result (not threads or the memory budget), and how results map to the original vertices. The sample points are not hashed: they
-    are the evaluated vertices, or the deform-only evaluation of the same object, both functions of
-    what is hashed. That lets the live preview decide "unchanged" before paying for the deform-only
+    settings that change the result (BakeSettings.result_dict: not threads or the memory budget),
+    and how results map to the original vertices. The sample points are not hashed: they are the
+    evaluated vertices, or the deform-only evaluation of the same object, both functions of what is
+    hashed. That lets the live preview decide "unchanged" before paying for the deform-only
     evaluation or the medium."""
     h = hashlib.blake2b(digest_size=16)
     h.update(f"{job.mapping}:{job.num_points}".encode())
