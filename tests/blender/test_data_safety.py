@@ -67,37 +67,24 @@ def _snapshot(sc, blend, root):
         return blend_data(sc), cache_files(root), hashlib.blake2b(f.read()).hexdigest()
 
 
-def test_a_failed_bake_leaves_the_blend_and_the_cache_as_they_were(baked):
-    sc, blend, root = baked
-    before = _snapshot(sc, blend, root)
-
-    def baker(job, settings, progress=None):
-        if sc.frame_current == 3:
-            raise bridge.BridgeError("the engine failed")
-        return bridge.bake(job, settings, progress=progress)
-
-    job = sequence.SequenceJob(bpy.context, [1, 2, 3], cache_root=root, baker=baker, reuse=False).prepare()
-    with pytest.raises(sequence.JobError) as e:
-        job.run()
-    assert e.value.code == sequence.EXIT_BAKE
-    # Frames 1 and 2 were rebaked to the same bits, frame 3 left nothing: all as it was.
-    assert _snapshot(sc, blend, root) == before
-
-
-def test_a_cancelled_bake_leaves_the_blend_and_the_cache_as_they_were(baked):
+@pytest.mark.parametrize("how, code", [("failed", sequence.EXIT_BAKE), ("cancelled", sequence.EXIT_CANCELLED)])
+def test_a_failed_or_cancelled_bake_leaves_the_blend_and_the_cache_as_they_were(baked, how, code):
     sc, blend, root = baked
     before = _snapshot(sc, blend, root)
     job = sequence.SequenceJob(bpy.context, [1, 2, 3], cache_root=root, reuse=False).prepare()
 
     def baker(j, settings, progress=None):
         if sc.frame_current == 3:
+            if how == "failed":
+                raise bridge.BridgeError("the engine failed")
             job.cancel_requested = True  # as Esc or Ctrl-C does, inside the engine's call
         return bridge.bake(j, settings, progress=progress)
 
     job.baker = baker
     with pytest.raises(sequence.JobError) as e:
         job.run()
-    assert e.value.code == sequence.EXIT_CANCELLED
+    assert e.value.code == code
+    # Frames 1 and 2 were rebaked to the same bits, frame 3 left nothing: all as it was.
     assert _snapshot(sc, blend, root) == before
 
 
