@@ -32,8 +32,14 @@ import numpy as np
 
 if __package__:
     from . import files
-else:  # imported from the add-on folder by farm.py's finalize, outside the package
-    import files
+else:
+    # Loaded outside the package: by farm.py's finalize from the add-on folder, or by its path alone
+    # (tests/fuzz's cache.lookup generator). files.py sits beside this file either way.
+    import importlib.util
+
+    _spec = importlib.util.spec_from_file_location("files", os.path.join(os.path.dirname(__file__), "files.py"))
+    files = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(files)
 
 FORMAT_VERSION = 1
 MANIFEST_DIR = "frames"
@@ -110,7 +116,14 @@ def _key_tag(key):
     return hashlib.blake2b(str(key).encode("utf-8"), digest_size=8).hexdigest()
 
 
-def object_path(root, obj_name, frame, key):
+def object_path(root, obj_name, frame, key=None):
+    """The object file of obj_name on frame baked with key. key None: the frame's file of that
+    object that is there (the only one outside a rebake), or the key-less name of older caches."""
+    if key is None:
+        there = object_files(root, obj_name, frame)
+        if there:
+            return os.path.join(root, there[-1])
+        return os.path.join(root, OBJECTS_DIR, safe_name(obj_name), f"{int(frame):06d}.npz")
     return os.path.join(root, OBJECTS_DIR, safe_name(obj_name), f"{int(frame):06d}-{_key_tag(key)}.npz")
 
 
