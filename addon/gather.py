@@ -36,6 +36,10 @@ class GatherError(ValueError):
     """The scene cannot be baked as it is (no lights, an empty mesh...): a message for the user."""
 
 
+class GatherMemoryError(GatherError, MemoryError):
+    """An object whose medium source would not fit the memory budget; refused before it was built."""
+
+
 class NoLightsError(GatherError):
     """Nothing lights the objects to bake (the command line exits with its own code for it)."""
 
@@ -304,8 +308,9 @@ def bake_settings(scene, ob=None, prefs=None, overrides=None):
 def input_hash(job, settings):
     """A digest of everything the bake depends on (for skip-when-unchanged and cache keys): the
     evaluated geometry, materials, lights, the medium source's inputs (media.source_key), the
-    settings. The sample points are not hashed: they are the evaluated vertices, which are. That
-    lets the live preview decide "unchanged" before paying for the medium."""
+    settings that change the result (BakeSettings.result_dict: not threads or the memory budget).
+    The sample points are not hashed: they are the evaluated vertices, which are. That lets the live
+    preview decide "unchanged" before paying for the medium."""
     h = hashlib.blake2b(digest_size=16)
     h.update(f"points:{job.num_points}".encode())
     for key in ('vertices', 'triangles', 'triangle_media'):
@@ -314,7 +319,7 @@ def input_hash(job, settings):
             h.update(key.encode())
             h.update(str(a.shape).encode())
             h.update(np.ascontiguousarray(a).tobytes())
-    h.update(json.dumps([job.lights, job.media, settings.as_dict()], sort_keys=True, default=str).encode())
+    h.update(json.dumps([job.lights, job.media, settings.result_dict()], sort_keys=True, default=str).encode())
     if job.medium_key is not None:
         h.update(json.dumps(job.medium_key, sort_keys=True, default=str).encode())
     return h.hexdigest()
@@ -328,7 +333,8 @@ def _medium(job, ob, depsgraph, settings, version):
     """job.medium: ob's medium source and inclusions as a MediumSpec (None when homogeneous)."""
     t0 = time.perf_counter()
     inclusions = media.inclusion_objects(ob)
-    spec, notes, cached = media.describe(ob, depsgraph, job.vertices, job.unit_scale, settings.resolution)
+    spec, notes, cached = media.describe(ob, depsgraph, job.vertices, job.unit_scale, settings.resolution,
+                                         budget=settings.memory_budget)
     host = _host_sigma(job.media)
     for o in inclusions:
         Vi, Ti, _ = mesh_arrays(o.evaluated_get(depsgraph), job.unit_scale)
@@ -365,6 +371,13 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     verts, tris, mat_index = mesh_arrays(ob_eval, scale)
     if len(tris) == 0:
         raise GatherError(f"'{ob.name}' has no faces after its modifiers")
+    bad = ~np.isfinite(verts).all(axis=1)
+    if bad.any():
+        raise GatherError(f"'{ob.name}': {int(bad.sum())} of its {len(verts)} vertices are NaN or infinite after its "
+                          f"modifiers (the first is vertex {int(np.argmax(bad))})")
+    if len(tris) < 4:  # a tetrahedron is the smallest closed mesh
+        notes.append(f"'{ob.name}' has only {len(tris)} triangle(s), which enclose no volume: its result is the "
+                     f"light through a thin sheet")
     media_list, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
     notes.extend(mn)
     tri_media = None
@@ -380,6 +393,8 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         return job
     try:
         _medium(job, ob, depsgraph, settings, version)
+    except media.MediumBudgetError as e:
+        raise GatherMemoryError(str(e)) from e
     except media.MediaError as e:
         raise GatherError(str(e)) from e
     job.points = verts
