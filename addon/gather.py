@@ -203,17 +203,33 @@ def object_media(ob_eval, version, scale, density_scale=1.0):
 # ---------------------------------------------------------------------------------------------
 # Lights
 
-def light_objects(scene, depsgraph, for_render=False):
+def skip_reason(ob, view_layer=None):
+    """Why ob (a light, an emissive mesh or a Lucent object) does not count, or None: the one
+    visibility rule of every entry point (Bake Frame, the live preview, Bake Sequence, the command
+    line; docs/lights.md). ob counts when it shows both in the viewport and in the render: not
+    hidden (the eye, the monitor icon, an excluded or hidden collection: Object.visible_get) and
+    not disabled in renders (the camera icon of ob or of a collection it is in). A bake in the
+    viewport and one on the farm then see the same lights and objects."""
+    if ob.hide_render or any(c.hide_render for c in ob.users_collection):
+        return "disabled in renders"
+    if not ob.visible_get(view_layer=view_layer):
+        return "hidden in the viewport"
+    return None
+
+
+def light_objects(scene, depsgraph, for_render=False, notes=None):
+    """The scene's light objects that count (skip_reason), in scene order; notes gets one line
+    per light left out. for_render is kept for the callers: the rule is the same."""
+    view_layer = getattr(depsgraph, 'view_layer', None)
     obs = []
     for ob in scene.objects:
         if ob.type != 'LIGHT':
             continue
-        if for_render:
-            if ob.hide_render:
-                continue
-        elif not ob.visible_get():
-            continue
-        obs.append(ob)
+        why = skip_reason(ob, view_layer)
+        if why is None:
+            obs.append(ob)
+        elif notes is not None:
+            notes.append(f"light '{ob.name}' is {why}: skipped")
     return obs
 
 
@@ -221,7 +237,7 @@ def scene_lights(scene, depsgraph, for_render=False):
     """(list of engine light dicts, notes)."""
     scale = unit_scale(scene)
     lights, notes = [], []
-    for ob in sorted(light_objects(scene, depsgraph, for_render), key=lambda o: o.name):
+    for ob in sorted(light_objects(scene, depsgraph, for_render, notes), key=lambda o: o.name):
         oe = ob.evaluated_get(depsgraph)
         ld = oe.data
         if ld.type not in units.ENERGY_TO_STRENGTH:
@@ -253,6 +269,14 @@ def scene_lights(scene, depsgraph, for_render=False):
         lights.extend(el)
         notes.extend(en)
     return lights, notes
+
+
+def no_lights_message(notes):
+    """The error when nothing lights the enabled objects: the lights' own notes (a zero-energy
+    light, one hidden or disabled in renders) say why, where there are any."""
+    if notes:
+        return "nothing lights the enabled objects: " + "; ".join(notes)
+    return "no visible lights in the scene: nothing lights the enabled objects"
 
 
 def material_emission(material):
@@ -291,7 +315,7 @@ def emitter_lights(scene, depsgraph, count, for_render=False):
     scale = unit_scale(scene)
     lights, notes = [], []
     for ob in sorted(scene.objects, key=lambda o: o.name):
-        if ob.type != 'MESH' or ob.lucent.enabled or (ob.hide_render if for_render else not ob.visible_get()):
+        if ob.type != 'MESH' or ob.lucent.enabled or skip_reason(ob, getattr(depsgraph, 'view_layer', None)):
             continue
         radiance = [material_emission(slot.material) for slot in ob.material_slots]
         if not any(r is not None for r in radiance):
@@ -306,9 +330,22 @@ def emitter_lights(scene, depsgraph, count, for_render=False):
 # ---------------------------------------------------------------------------------------------
 # Objects
 
-def enabled_objects(scene):
-    """Mesh objects with Lucent enabled, in name order."""
+def lucent_objects(scene):
+    """Mesh objects with Lucent enabled, in name order, shown or not (the preview's switches)."""
     return sorted((ob for ob in scene.objects if ob.type == 'MESH' and ob.lucent.enabled), key=lambda o: o.name)
+
+
+def enabled_objects(scene, notes=None, view_layer=None):
+    """The Lucent objects that are baked: lucent_objects that count (skip_reason). notes gets one
+    line per object left out."""
+    obs = []
+    for ob in lucent_objects(scene):
+        why = skip_reason(ob, view_layer)
+        if why is None:
+            obs.append(ob)
+        elif notes is not None:
+            notes.append(f"'{ob.name}' is {why}: skipped")
+    return obs
 
 
 def bake_settings(scene, ob=None, prefs=None, overrides=None):

@@ -1,14 +1,20 @@
-"""Operators: bake the current frame, switch the preview shader on and off.
+"""Operators: bake the current frame, switch the preview shader on and off, and the Cache panel's
+Bake, Bake All, Delete Bake and Check Cache (the sequence bake itself is sequence.py's).
 
 The frame's work is pipeline.py's (gather -> engine -> write-back); the classes here check the
-context, report, run the engine on a worker thread when invoked and handle Esc."""
+context, report, run the engine on a worker thread when invoked and handle Esc. A bake shows its
+result: the baked objects get the preview if they did not have it. Every operator that edits data
+has UNDO."""
+
+import os
 
 import threading
 
 import bpy
 from bpy.props import BoolProperty
 
-from . import bridge, contract, gather, pipeline, preferences, writeback
+from . import bridge, cache, cache_status, contract, gather, handlers, pipeline, playback, preferences, \
+    sequence, volume_texture, writeback
 
 
 def make_single_user(objects):
@@ -23,10 +29,12 @@ def make_single_user(objects):
     return changed
 
 
-def _report_frame(op, fr):
+def _report_frame(op, fr, scene):
     for m in fr.messages:
         op.report({'WARNING'}, m)
     failed = [k for k, v in fr.status.items() if v == 'failed']
+    for name in fr.baked:  # a bake shows its result
+        handlers.show_preview(scene, scene.objects[name])
     if fr.baked:
         op.report({'INFO'}, f"Lucent: baked {', '.join(fr.baked)} ({fr.times['total']:.0f} ms)")
     if failed and not fr.baked:
@@ -75,7 +83,7 @@ class LUCENT_OT_bake_frame(bpy.types.Operator):
         if not fr.status:
             self.report({'WARNING'}, "Lucent: no mesh has Lucent enabled (Object properties > Lucent)")
             return {'CANCELLED'}
-        return _report_frame(self, fr)
+        return _report_frame(self, fr, scene)
 
     def invoke(self, context, event):
         # Interactive path: gather here, run the engine on a worker thread, poll for Esc in modal().
@@ -90,7 +98,7 @@ class LUCENT_OT_bake_frame(bpy.types.Operator):
             return {'CANCELLED'}
         if not self._engine.jobs:
             fr = self._engine.fr
-            return _report_frame(self, pipeline.finish(self._steps)) if fr.status else self.execute(context)
+            return _report_frame(self, pipeline.finish(self._steps), scene) if fr.status else self.execute(context)
         self._cancel = False
         self._progress = 0.0
         self._error = None
@@ -137,7 +145,7 @@ class LUCENT_OT_bake_frame(bpy.types.Operator):
         if self._error is not None:
             self.report({'ERROR'}, f"Lucent: {self._error}")
             return {'CANCELLED'}
-        return _report_frame(self, pipeline.finish(self._steps))
+        return _report_frame(self, pipeline.finish(self._steps), context.scene)
 
 
 def _preview_targets(context, all_enabled):
@@ -165,7 +173,7 @@ class LUCENT_OT_preview_enable(bpy.types.Operator):
             self.report({'WARNING'}, "Lucent: no mesh object")
             return {'CANCELLED'}
         for ob in obs:
-            writeback.preview_enable(ob, context.scene.lucent.intensity, pipeline.preview_surface(context.scene))
+            handlers.show_preview(context.scene, ob)
         return {'FINISHED'}
 
 
@@ -189,4 +197,85 @@ class LUCENT_OT_preview_disable(bpy.types.Operator):
         return {'FINISHED'}
 
 
-classes = (LUCENT_OT_bake_frame, LUCENT_OT_preview_enable, LUCENT_OT_preview_disable)
+class LUCENT_OT_cache_bake(bpy.types.Operator):
+    """Bake the Cache panel's frame range (frames whose cache still holds are reused)"""
+    bl_idname = "lucent.cache_bake"
+    bl_label = "Bake"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    rebake: BoolProperty(name="Bake All", description="Delete the range's cache first and bake every frame again",
+                         default=False)
+
+    @classmethod
+    def poll(cls, context):
+        return LUCENT_OT_cache_delete.poll(context) and context.mode == 'OBJECT'
+
+    def execute(self, context):
+        scene = context.scene
+        reason = cache_status.refusal(context, scene.get(playback.SCENE_KEY, ''))
+        if reason:
+            self.report({'ERROR'}, f"Lucent: {reason}")
+            return {'CANCELLED'}
+        a, b = cache_status.cache_range(scene)
+        if self.rebake:
+            delete_range(scene, context, range(a, b + 1))
+        # Start and End given: the sequence bake starts at once (no dialog), modal where there is a window.
+        return bpy.ops.lucent.bake_sequence('INVOKE_DEFAULT', frame_start=a, frame_end=b,
+                                            cache_folder=scene.get(playback.SCENE_KEY, ''))
+
+
+def delete_range(scene, context, frames):
+    """Removes the cache of frames (manifests first, cache.clear) and their grid textures; the
+    preview stops playing a grid sequence from the folder. Returns the frames that were cached."""
+    root = playback.scene_cache_dir(scene, context)
+    frames = [f for f in frames if f in set(cache.cached_frames(root))]
+    cache.clear(root, frames)
+    for f in frames:
+        try:
+            os.unlink(sequence.grid_file(root, f))
+        except OSError:
+            pass
+    img = bpy.data.images.get(volume_texture.IMAGE)
+    if img is not None and img.source == 'SEQUENCE' and bpy.path.abspath(img.filepath).startswith(root):
+        img.source = 'GENERATED'
+        img.filepath = ''
+    cache_status.forget(scene)
+    return frames
+
+
+class LUCENT_OT_cache_delete(bpy.types.Operator):
+    """Delete the cache of the Cache panel's frame range from the cache folder"""
+    bl_idname = "lucent.cache_delete"
+    bl_label = "Delete Bake"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and getattr(context.scene, 'lucent', None) is not None
+
+    def execute(self, context):
+        a, b = cache_status.cache_range(context.scene)
+        gone = delete_range(context.scene, context, range(a, b + 1))
+        self.report({'INFO'}, f"Lucent: deleted the cache of {len(gone)} frames")
+        return {'FINISHED'}
+
+
+class LUCENT_OT_cache_check(bpy.types.Operator):
+    """Visit every cached frame of the range and find which are stale (their inputs changed since the bake)"""
+    bl_idname = "lucent.cache_check"
+    bl_label = "Check Cache"
+    bl_options = {'REGISTER'}
+
+    poll = LUCENT_OT_cache_delete.poll
+
+    def execute(self, context):
+        scene = context.scene
+        s = cache_status.summary(scene, context)
+        s = cache_status.check_range(context, scene, s['cached'])
+        self.report({'WARNING' if s['stale'] else 'INFO'},
+                    f"Lucent: {len(s['cached'])} frames cached, {len(s['stale'])} stale")
+        return {'FINISHED'}
+
+
+classes = (LUCENT_OT_bake_frame, LUCENT_OT_preview_enable, LUCENT_OT_preview_disable, LUCENT_OT_cache_delete,
+           LUCENT_OT_cache_bake, LUCENT_OT_cache_check)

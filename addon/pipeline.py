@@ -70,7 +70,8 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
     Raises gather.NoLightsError when there is something to bake and no light."""
     t0 = time.perf_counter()
     fr = FrameResult()
-    objects = gather.enabled_objects(scene) if objects is None else list(objects)
+    view_layer = getattr(depsgraph, 'view_layer', None)
+    objects = gather.enabled_objects(scene, fr.messages, view_layer) if objects is None else list(objects)
     # Per pixel, each object's grid goes to its own properties: linked duplicates bake apart.
     pixel = per_pixel(scene)
     shared = shared_mesh_owners(objects) if writing and not pixel else {}
@@ -105,8 +106,7 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
             fr.messages.extend(job.notes)
         jobs.append(job)
     if jobs and not lights:
-        raise gather.NoLightsError("no visible lights in the scene: nothing lights the enabled objects"
-                                   + (f" ({'; '.join(notes)})" if notes else ""))
+        raise gather.NoLightsError(gather.no_lights_message(notes))
     fr.gather_ms = 1000.0 * (time.perf_counter() - t0)
     return jobs, fr
 

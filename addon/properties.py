@@ -1,8 +1,14 @@
 """Lucent's data on Blender IDs: Scene.lucent (frame settings, live preview, last timings) and
 Object.lucent (enable, quality). Registered by __init__.py; nothing here computes.
 
-The bake settings' defaults, ranges and presets are contract.py's, spelled as Blender enums spell
-them (lower-case identifiers, connectivity as a string); gather.bake_settings turns them back."""
+The bake settings' defaults, ranges and presets are contract.py's, with contract.py's upper-case
+identifiers (connectivity as a string, as enum identifiers must be); gather.bake_settings turns
+them back. Blender stores an enum in a .blend by its index, not its identifier, so renaming the
+identifiers (they were lower case before data version 1) keeps every saved choice; handlers.py's
+load_post stamps and migrates older files (handlers.DATA_VERSION).
+
+The preview's settings apply as they change: Object > Lucent's checkbox installs and removes the
+preview, Preview Intensity, Surface and Lucent in Cycles update every material that shows it."""
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
@@ -19,9 +25,6 @@ def _ui_values(values):
     out = dict(values)
     if 'connectivity' in out:
         out['connectivity'] = str(out['connectivity'])
-    for k in ('model', 'backend'):
-        if k in out:
-            out[k] = out[k].lower()
     return out
 
 
@@ -51,7 +54,15 @@ def _mark_custom(self, context):
 
 
 def _live_preview_update(self, context):
-    handlers.live_preview_changed(context.scene if context else None, self.live_preview)
+    handlers.live_preview_changed(self.id_data, self.live_preview)
+
+
+def _preview_update(self, context):
+    handlers.preview_settings_changed(self.id_data)
+
+
+def _enabled_update(self, context):
+    handlers.object_enabled_changed(self.id_data, context.scene if context else None)
 
 
 class LucentSceneSettings(bpy.types.PropertyGroup):
@@ -63,9 +74,9 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     backend: EnumProperty(
         name="Backend",
         description="Where the engine runs the bake: every stage (voxelize, RSM, seeds, solve, radiance, sampling)",
-        items=[('cpu', "CPU", "Multi-threaded C++ solver"),
-               ('gpu', "GPU", "GLSL compute in the engine's own GL context (falls back with an error if unavailable)")],
-        default=D.backend.lower())
+        items=[('CPU', "CPU", "Multi-threaded C++ solver"),
+               ('GPU', "GPU", "GLSL compute in the engine's own GL context (falls back with an error if unavailable)")],
+        default=D.backend)
     preset: EnumProperty(
         name="Quality",
         description="Trade speed for accuracy: grid resolution, RSM density and graph connectivity",
@@ -88,11 +99,11 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
         default=str(D.connectivity), update=_mark_custom)
     model: EnumProperty(
         name="Model", description="Radiance model of the engine",
-        items=[('paper', "Paper", "Ozawa et al. 2016 Eqs. 1-3 as published"),
-               ('calibrated', "Calibrated", "Edge cost and normalization fitted to Cycles (docs/model.md)"),
-               ('diffusion', "Diffusion", "Steady diffusion with the partial-current boundary, solved by multigrid: "
+        items=[('PAPER', "Paper", "Ozawa et al. 2016 Eqs. 1-3 as published"),
+               ('CALIBRATED', "Calibrated", "Edge cost and normalization fitted to Cycles (docs/model.md)"),
+               ('DIFFUSION', "Diffusion", "Steady diffusion with the partial-current boundary, solved by multigrid: "
                                           "light spreads sideways and leaks out at the surface (docs/model.md)")],
-        default=D.model.lower(), update=_mark_custom)
+        default=D.model, update=_mark_custom)
     use_world: BoolProperty(
         name="World Light", description="Light the objects with the world (colour, HDRI, sky) as suns sampled "
                                         "from it by median cut (docs/lights.md)",
@@ -113,7 +124,12 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
         default=True)
     intensity: FloatProperty(
         name="Preview Intensity", description="Multiplier of the baked radiance in the preview shader",
-        default=1.0, min=0.0, soft_max=10.0)
+        default=1.0, min=0.0, soft_max=10.0, update=_preview_update)
+    cycles: BoolProperty(
+        name="Lucent in Cycles", description="Cycles renders Lucent's light too, in place of the material's own "
+                                             "output (off: Cycles renders its own subsurface and EEVEE shows "
+                                             "Lucent, so neither counts the light twice)",
+        default=False, update=_preview_update)
     surface: EnumProperty(
         name="Surface", description="How the preview shows the radiance on the surface",
         items=[('PIXEL', "Per Pixel", "Sample the radiance grid at every shading point (a texture of z-slices "
@@ -121,7 +137,7 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
                                       "modifiers, and playable without the add-on after Bake Sequence"),
                ('VERTEX', "Per Vertex", "Write the radiance as a point attribute of the mesh (lucent_radiance) "
                                         "and interpolate it between vertices")],
-        default='PIXEL')
+        default='PIXEL', update=_preview_update)
     debounce: FloatProperty(
         name="Debounce", description="Seconds to wait after an edit before the live preview rebakes",
         default=0.2, min=0.0, max=5.0, subtype='TIME_ABSOLUTE', unit='TIME_ABSOLUTE')
@@ -129,6 +145,13 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
         name="Play Cache", description="On frame change, load radiance baked by Bake Sequence from the cache "
                                        "folder instead of recomputing it",
         default=True)
+    cache_use_scene_range: BoolProperty(
+        name="Scene Range", description="The cache covers the scene's frame range (off: Start and End below)",
+        default=True)
+    cache_frame_start: IntProperty(name="Start", description="First frame of the cache", default=1, min=0)
+    cache_frame_end: IntProperty(name="End", description="Last frame of the cache", default=250, min=0)
+    data_version: IntProperty(
+        name="Data Version", description="Layout of Lucent's data in this file (handlers.DATA_VERSION)", default=0)
     last_message: StringProperty(
         name="Last Result", description="What the last bake did, or why it failed", default="")
     last_frame: IntProperty(name="Last Frame", description="Frame of the last bake", default=0)
@@ -150,7 +173,9 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
 
 class LucentObjectSettings(bpy.types.PropertyGroup):
     enabled: BoolProperty(
-        name="Enable Lucent", description="Bake translucency for this mesh object", default=False)
+        name="Enable Lucent", description="Bake translucency for this mesh object and show it in its materials "
+                                          "(off: the preview is removed and the materials are as they were)",
+        default=False, update=_enabled_update)
     use_scene_quality: BoolProperty(
         name="Scene Quality", description="Use the scene's quality preset; off: use this object's resolution",
         default=True)

@@ -17,8 +17,8 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
-from . import (bridge, cache, contract, export, frames, gather, pipeline, playback, preferences, volume_texture,
-               writeback)
+from . import (bridge, cache, cache_status, contract, export, frames, gather, pipeline, playback, preferences,
+               volume_texture, writeback)
 
 
 class JobError(Exception):
@@ -114,6 +114,11 @@ def chunk_frames(frame_list, chunk):
     except frames.FrameRangeError as e:
         raise JobError(EXIT_USAGE, str(e)) from None
     return frames.part(frame_list, k, n)
+
+
+def grid_file(root, frame):
+    """The frame's radiance atlas (surface per pixel): an OpenEXR image sequence in the cache."""
+    return os.path.join(root, "grid", f"radiance_{frame:04d}.exr")
 
 
 class SequenceJob:
@@ -372,8 +377,7 @@ class SequenceJob:
         self._restore()
 
     def grid_file(self, frame):
-        """The frame's radiance atlas (surface per pixel): an OpenEXR image sequence in the cache."""
-        return os.path.join(self.cache_root, "grid", f"radiance_{frame:04d}.exr")
+        return grid_file(self.cache_root, frame)
 
     def _show_grid_sequence(self):
         """The preview reads the baked atlas as an image sequence, so any Blender (with the add-on
@@ -428,10 +432,14 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
 
     bl_idname = "lucent.bake_sequence"
     bl_label = "Bake Lucent Sequence"
-    bl_options = {"REGISTER"}
+    # UNDO: the bake writes the current frame's result onto the objects.
+    bl_options = {"REGISTER", "UNDO"}
 
-    frame_start: IntProperty(name="Start", description="First frame to bake", default=1)
-    frame_end: IntProperty(name="End", description="Last frame to bake (inclusive)", default=250)
+    # Start and End not given: the scene's frame range (_range).
+    frame_start: IntProperty(name="Start", description="First frame to bake (default: the scene's start)",
+                             default=1)
+    frame_end: IntProperty(name="End", description="Last frame to bake, inclusive (default: the scene's end)",
+                           default=250)
     use_scene_range: BoolProperty(name="Scene Range", description="Bake the scene's frame range instead of Start/End",
                                   default=False)
     export_vdb: BoolProperty(name="Export OpenVDB", description="Also write the radiance volume per frame as .vdb",
@@ -448,11 +456,18 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
     def poll(cls, context):
         return context.scene is not None and context.mode == "OBJECT"
 
-    def _make_job(self, context):
+    def _range(self, context):
+        scene, props = context.scene, self.properties
         if self.use_scene_range:
-            a, b = context.scene.frame_start, context.scene.frame_end
-        else:
-            a, b = self.frame_start, self.frame_end
+            return scene.frame_start, scene.frame_end
+        return (self.frame_start if props.is_property_set("frame_start") else scene.frame_start,
+                self.frame_end if props.is_property_set("frame_end") else scene.frame_end)
+
+    def _make_job(self, context):
+        a, b = self._range(context)
+        reason = cache_status.refusal(context, self.cache_folder)
+        if reason:
+            raise JobError(EXIT_USAGE, f"Lucent: {reason}")
         if b < a:
             raise JobError(EXIT_USAGE, f"frame_end ({b}) is before frame_start ({a})")
         root = bpy.path.abspath(self.cache_folder) if self.cache_folder else None
@@ -460,6 +475,8 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
                            vdb=self.export_vdb, exr=self.export_exr).prepare()
 
     def execute(self, context):
+        if context.window is not None and not bpy.app.background:
+            return self._start_modal(context)  # after the dialog, and from the redo panel
         try:
             job = self._make_job(context)
             wm = context.window_manager
@@ -483,6 +500,13 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
         return {"FINISHED"}
 
     def invoke(self, context, event):
+        # Start and End from the scene's range; a caller that set them (the Cache panel) starts at once.
+        if not self.properties.is_property_set("frame_start"):
+            self.frame_start, self.frame_end = self._range(context)
+            return context.window_manager.invoke_props_dialog(self)
+        return self._start_modal(context)
+
+    def _start_modal(self, context):
         try:
             self._job = self._make_job(context)
         except JobError as e:

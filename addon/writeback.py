@@ -3,24 +3,20 @@
   * write_radiance: POINT-domain FLOAT_COLOR attribute 'lucent_radiance' on the object's mesh,
     linear, in the units of an Emission shader of strength 1. Called only after every object of
     the frame baked, so a failed or cancelled bake writes nothing.
-  * preview_enable / preview_disable: put a 'Lucent Preview' group node between the active output's
-    Surface and whatever fed it, adding Lucent's light as emission: per pixel from the radiance grid
-    (surface 'PIXEL', volume_texture.py's group) or from the attribute (surface 'VERTEX'). Disabling
-    reconnects the original link and removes the node: the material is left as it was.
+  * preview_enable / preview_disable: a 'Lucent Preview' group node (the material's shader plus
+    Lucent's light as emission: per pixel from the radiance grid, surface 'PIXEL', volume_texture.py's
+    group, or from the attribute, surface 'VERTEX') on Lucent's own Material Outputs, one per engine
+    that shows it (material_outputs.py). Disabling removes them: the material is left as it was.
 """
 
 import bpy
 import numpy as np
 
-from . import volume_texture
+from . import material_outputs, volume_texture
 
 ATTRIBUTE = 'lucent_radiance'
 GROUP = 'Lucent Preview'
-NODE_NAME = 'Lucent Preview'
-# Custom properties that remember how the material was wired before the preview was inserted.
-KEY_FROM_NODE = 'lucent_from_node'
-KEY_FROM_SOCKET = 'lucent_from_socket'
-KEY_OUTPUT = 'lucent_output'
+NODE_NAME = material_outputs.NODE_NAME
 KEY_ADDED_MATERIAL = 'lucent_added_material'
 
 
@@ -100,14 +96,6 @@ def preview_group():
     return g
 
 
-def _output_node(tree):
-    outs = [n for n in tree.nodes if n.bl_idname == 'ShaderNodeOutputMaterial']
-    for n in outs:
-        if n.is_active_output:
-            return n
-    return outs[0] if outs else None
-
-
 def material_has_preview(material):
     return bool(material and material.node_tree and material.node_tree.nodes.get(NODE_NAME))
 
@@ -116,70 +104,31 @@ def _group(surface):
     return volume_texture.preview_group() if surface == 'PIXEL' else preview_group()
 
 
-def preview_enable_material(material, strength=1.0, surface='VERTEX'):
-    """Insert the group of surface ('PIXEL' or 'VERTEX') into one material (idempotent; switches
-    the group when the surface changed). Returns True if it changed the material."""
+def preview_enable_material(material, strength=1.0, surface='VERTEX', cycles=False):
+    """Install the group of surface ('PIXEL' or 'VERTEX') in one material, on Lucent's own outputs
+    (material_outputs.py; idempotent, switches the group when the surface changed). cycles: Cycles
+    shows Lucent too. Returns True if it changed the material."""
     if material is None:
         return False
-    if not material.use_nodes:
-        material.use_nodes = True
-    tree = material.node_tree
-    node = tree.nodes.get(NODE_NAME)
-    group = _group(surface)
-    if node is not None:
-        node.inputs['Strength'].default_value = strength
-        if node.node_tree != group:
-            node.node_tree = group
-            return True
-        return False
-    out = _output_node(tree)
-    if out is None:
-        out = tree.nodes.new('ShaderNodeOutputMaterial')
-    surface = out.inputs['Surface']
-    node = tree.nodes.new('ShaderNodeGroup')
-    node.node_tree = group
-    node.name = NODE_NAME
-    node.label = NODE_NAME
-    node.location = (out.location.x, out.location.y + 200)
-    node.inputs['Strength'].default_value = strength
-    node[KEY_OUTPUT] = out.name
-    if surface.is_linked:
-        link = surface.links[0]
-        node[KEY_FROM_NODE] = link.from_node.name
-        node[KEY_FROM_SOCKET] = link.from_socket.identifier
-        tree.links.new(link.from_socket, node.inputs['Shader'])
-    tree.links.new(node.outputs['Shader'], surface)
-    return True
+    return material_outputs.install(material, _group(surface), strength, cycles)
 
 
 def preview_disable_material(material):
-    """Remove the group and restore the original link. Returns True if it changed the material."""
-    if material is None or material.node_tree is None:
-        return False
-    tree = material.node_tree
-    node = tree.nodes.get(NODE_NAME)
-    if node is None:
-        return False
-    out = tree.nodes.get(node.get(KEY_OUTPUT, '')) or _output_node(tree)
-    from_node = tree.nodes.get(node.get(KEY_FROM_NODE, ''))
-    src = None
-    # Prefer the socket that feeds the group now (the user may have rewired it), else the stored one.
-    if node.inputs['Shader'].is_linked:
-        src = node.inputs['Shader'].links[0].from_socket
-    elif from_node is not None:
-        ident = node.get(KEY_FROM_SOCKET, '')
-        src = next((s for s in from_node.outputs if s.identifier == ident), None)
-    feeds_output = out is not None and any(l.to_node == out for l in node.outputs['Shader'].links)
-    tree.nodes.remove(node)
-    if out is not None and src is not None and feeds_output:
-        tree.links.new(src, out.inputs['Surface'])
-    return True
+    """Remove the group and Lucent's outputs. Returns True if it changed the material."""
+    return material_outputs.uninstall(material)
 
 
-def preview_enable(ob, strength=1.0, surface='VERTEX'):
+def _cycles(ob):
+    """Scene > Lucent > Lucent in Cycles of ob's scene (the first with the setting)."""
+    return any(getattr(getattr(sc, 'lucent', None), 'cycles', False) for sc in ob.users_scene[:1])
+
+
+def preview_enable(ob, strength=1.0, surface='VERTEX', cycles=None):
     """Insert the preview (surface 'PIXEL' or 'VERTEX') into every material of ob (adds one
-    material if it has none). PIXEL also adds the AOV 'lucent' to the view layers of ob's scenes."""
+    material if it has none). PIXEL also adds the AOV 'lucent' to the view layers of ob's scenes.
+    cycles: Cycles shows Lucent too (None: the scene's setting)."""
     changed = False
+    cycles = _cycles(ob) if cycles is None else cycles
     if not ob.material_slots or all(s.material is None for s in ob.material_slots):
         mat = bpy.data.materials.new(f"{ob.name} Lucent")
         mat.use_nodes = True
@@ -191,7 +140,7 @@ def preview_enable(ob, strength=1.0, surface='VERTEX'):
         ob[KEY_ADDED_MATERIAL] = mat.name
         changed = True
     for slot in ob.material_slots:
-        changed |= preview_enable_material(slot.material, strength, surface)
+        changed |= preview_enable_material(slot.material, strength, surface, cycles)
     if surface == 'PIXEL':
         for scene in ob.users_scene:
             for view_layer in scene.view_layers:

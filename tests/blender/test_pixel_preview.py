@@ -59,6 +59,7 @@ def _restore_wax(ob):
 
 
 def _setup_render(scene, engine):
+    scene.lucent.cycles = engine == 'CYCLES'  # these tests look at Lucent's emission in either engine
     w = bpy.data.worlds.get('lucent_black') or bpy.data.worlds.new('lucent_black')
     w.use_nodes = False
     w.color = (0, 0, 0)

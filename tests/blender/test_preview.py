@@ -51,8 +51,11 @@ def test_preview_toggle_restores_links(scene):
     assert writeback.preview_enable(ob, strength=2.0)
     node = m.node_tree.nodes[writeback.NODE_NAME]
     assert node.node_tree.name == writeback.GROUP and node.inputs['Strength'].default_value == 2.0
+    # The material's own output is untouched (Cycles renders it); Lucent's output targets EEVEE.
     out = m.node_tree.nodes['Material Output']
-    assert out.inputs['Surface'].links[0].from_node == node
+    assert out.target == 'ALL' and out.inputs['Surface'].links[0].from_node.name == 'Principled BSDF'
+    lucent_out = m.node_tree.nodes['Lucent Output']
+    assert lucent_out.target == 'EEVEE' and lucent_out.inputs['Surface'].links[0].from_node == node
     assert node.inputs['Shader'].links[0].from_node.name == 'Principled BSDF'
     assert not writeback.preview_enable(ob)  # idempotent
     assert len([n for n in m.node_tree.nodes if n.bl_idname == 'ShaderNodeGroup']) == 1
@@ -75,9 +78,10 @@ def test_preview_on_unlinked_output_and_no_material(scene):
         m.node_tree.links.remove(l)
     ob.data.materials.append(m)
     writeback.preview_enable(ob)
-    assert out.inputs['Surface'].is_linked
+    assert m.node_tree.nodes['Lucent Output'].inputs['Surface'].is_linked and not out.inputs['Surface'].is_linked
     writeback.preview_disable(ob)
     assert not out.inputs['Surface'].is_linked and writeback.NODE_NAME not in m.node_tree.nodes
+    assert 'Lucent Output' not in m.node_tree.nodes
     # No material at all: one is added for the preview, and removed again.
     bpy.ops.mesh.primitive_cube_add(location=(3, 0, 0))
     ob2 = bpy.context.active_object
@@ -94,14 +98,16 @@ def test_live_preview_toggle_inserts_and_removes(scene):
     ob = bpy.context.active_object
     m = translucent_material('wax')
     ob.data.materials.append(m)
-    ob.lucent.enabled = True
     before = _links(m.node_tree)
-    scene.render.use_lock_interface = False
-    scene.lucent.live_preview = True
-    assert scene.render.use_lock_interface
-    assert 'Lucent Preview' in m.node_tree.nodes
-    scene.lucent.live_preview = False
-    assert 'Lucent Preview' not in m.node_tree.nodes and _links(m.node_tree) == before
+    ob.lucent["enabled"] = True  # raw: without the checkbox's own preview
+    for lock in (False, True):
+        scene.render.use_lock_interface = lock
+        scene.lucent.live_preview = True
+        assert scene.render.use_lock_interface
+        assert 'Lucent Preview' in m.node_tree.nodes
+        scene.lucent.live_preview = False
+        assert 'Lucent Preview' not in m.node_tree.nodes and _links(m.node_tree) == before
+        assert scene.render.use_lock_interface == lock  # as it was before Live Preview
 
 
 def _emission_scene(scene, engine):
@@ -122,6 +128,7 @@ def _emission_scene(scene, engine):
     vals = np.zeros((len(x), 3), np.float32)
     vals[x > 0.01] = (0.5, 0.25, 1.0)
     writeback.write_radiance(ob.data, vals)
+    scene.lucent.cycles = engine == 'CYCLES'  # this test is about the emission, in either engine
     writeback.preview_enable(ob, strength=1.0)
     cam = bpy.data.objects.new('cam', bpy.data.cameras.new('cam'))
     scene.collection.objects.link(cam)
@@ -183,6 +190,7 @@ def test_baked_sphere_preview_lit_side_is_bright(scene):
     p.inputs['Subsurface'].default_value = 0.0
     p.inputs['Specular'].default_value = 0.0
     from lucent import writeback
+    scene.lucent.cycles = True  # rendered in Cycles: Lucent's emission alone
     writeback.preview_enable(ob)
     for o in list(scene.objects):
         if o.type == 'LIGHT':

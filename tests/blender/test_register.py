@@ -53,11 +53,11 @@ def test_every_property_has_name_and_description(lucent):
 def test_presets_set_quality(lucent):
     s = bpy.context.scene.lucent
     s.preset = 'FINAL'
-    assert (s.resolution, s.rsm_factor, s.connectivity, s.model) == (128, 2, '18', 'calibrated')
-    s.model = 'paper'  # the model is part of the preset too
+    assert (s.resolution, s.rsm_factor, s.connectivity, s.model) == (128, 2, '18', 'CALIBRATED')
+    s.model = 'PAPER'  # the model is part of the preset too
     assert s.preset == 'CUSTOM'
     s.preset = 'FINAL'
-    assert s.model == 'calibrated'
+    assert s.model == 'CALIBRATED'
     s.preset = 'DRAFT'
     assert (s.resolution, s.rsm_factor, s.connectivity) == (32, 1, '6')
     s.resolution = 40  # editing a value by hand makes the preset custom
@@ -118,6 +118,10 @@ class _Layout:
         mod, op = idname.split('.')
         assert hasattr(getattr(bpy.ops, mod), op), idname
         self.calls.append(idname)
+        return type('OperatorProperties', (), {})()
+
+    def box(self, **kw):
+        return self
 
     def label(self, **kw):
         pass
@@ -137,6 +141,7 @@ def test_panels_draw_existing_properties(lucent, scene):
     class Ctx:
         object = bpy.context.active_object
         scene = bpy.context.scene
+        preferences = bpy.context.preferences
 
     for cls in panels.classes:
         fake = type('P', (), {'layout': _Layout(calls)})()
