@@ -70,7 +70,9 @@ def test_stale_cache_is_not_used(scene, tmp_path, monkeypatch):
     bpy.data.objects["Back Sun"].data.energy *= 3.0
     scene.frame_set(2)
     assert playback._state["last_report"] == {"Suzanne": "stale"}
-    np.testing.assert_array_equal(attribute(ob), before)  # not overwritten by a stale entry
+    assert before is not None
+    # Neither the stale entry nor frame 1's light is shown as frame 2's; the object says why (issue 13).
+    assert attribute(ob) is None and "stale" in ob.lucent.last_message
     assert calls == []
 
 

@@ -96,7 +96,7 @@ def every_source(scene, tmp_path):
     scene.collection.children.link(coll)
     coll.objects.link(pit)
     host.lucent.medium_inclusions = coll
-    scene.lucent.backend = 'cpu'
+    scene.lucent.backend = 'CPU'
     scene.frame_set(1)  # evaluates the keyed bend at frame 1 (the last value set was frame 3's)
     yield [plain, field, volume, painted, array, host]
     media.set_array('array', None, None, None)

@@ -34,7 +34,7 @@ def lit(scene):
 def _bake(backend, recorder=None):
     from lucent import writeback
     sc = bpy.context.scene
-    sc.lucent.backend = backend
+    sc.lucent.backend = backend.upper()
     assert bpy.ops.lucent.bake_frame() == {'FINISHED'}, sc.lucent.last_message
     ob = next(o for o in sc.objects if o.type == 'MESH')
     return writeback.read_radiance(ob.data).copy()
@@ -97,7 +97,7 @@ def test_live_preview_step_uses_the_gpu_backend(lit, monkeypatch):
         return real(job, settings, progress=progress)
     monkeypatch.setattr(bridge, 'bake', spy)
     sc = bpy.context.scene
-    sc.lucent.backend = 'gpu'
+    sc.lucent.backend = 'GPU'
     sc.lucent.debounce = 0.0
     handlers.reset()
     assert handlers.step(sc, bpy.context.evaluated_depsgraph_get(), force=True) == 'baked', sc.lucent.last_message

@@ -268,7 +268,7 @@ def test_cache_timing_and_bake_frame(scene):
     ob.lucent.enabled = True
     add_sun(energy=10.0, rotation=(math.radians(30), 0, 0))
     sc = bpy.context.scene
-    sc.lucent.backend = 'cpu'   # this test is about the medium, not the backend an earlier test chose
+    sc.lucent.backend = 'CPU'   # this test is about the medium, not the backend an earlier test chose
     dg = bpy.context.evaluated_depsgraph_get()
     fr = pipeline.bake_frame(sc, dg)
     assert fr.baked == [ob.name], fr.messages
