@@ -107,7 +107,7 @@ fuzz: $(if $(SANITIZED),asan,native)
 	  $(PYTHON) tests/fuzz/fuzz.py --seed $${SEED:-1} -n $(N) $(if $(SANITIZED),--sanitized) --out $(BUILD)/fuzz
 
 demo: deps build
-	@$(BLENDER_RUN) --python $(BUILD)/addon/lucent/cli.py -- --demo --frames 1-24 --out $(BUILD)/demo --render --sheet docs/images/demo_contact_sheet.png
+	@$(BLENDER_RUN) --python $(BUILD)/addon/lucent/cli.py -- --demo --frames 1-24 --out $(BUILD)/demo --render --render-size 512 --sheet docs/images/demo_contact_sheet.png
 
 bench: build
 	@$(PYTHON) bench/bench_engine.py

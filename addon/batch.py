@@ -122,8 +122,12 @@ def _run(args, summary, t_start):
     summary["bake_s"] = round(bake_s, 3)
     summary["settings"] = _settings_json(job.settings)
     if args.render:
-        summary["render"] = render_frames(bpy.context, scene, job.frames, out, size=args.render_size,
-                                          sheet=args.sheet)
+        if args.demo:  # Lucent in EEVEE beside EEVEE's own translucency and a Cycles still (demo.py)
+            summary["render"] = demo.render_sheet(bpy.context, scene, job.frames, out, size=args.render_size,
+                                                  sheet=args.sheet, records=job.records, tile=contact_sheet)
+        else:
+            summary["render"] = render_frames(bpy.context, scene, job.frames, out, size=args.render_size,
+                                              sheet=args.sheet)
     summary["ok"] = True
     summary["code"] = 0
     summary["wall_s"] = round(time.perf_counter() - t_start, 3)

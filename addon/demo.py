@@ -5,14 +5,24 @@ larger in red as in marble's measured scattering), back-lit by a sun behind her 
 bending through an animated Simple Deform modifier over 24 frames, a camera in front, a dark world,
 and the add-on's preview node group (material + baked radiance as emission) on Suzanne.
 The deform modifier keeps the vertex count, so the baked per-vertex radiance maps one to one.
+
+render_sheet() is `make demo`'s picture (docs/images/demo_contact_sheet.png): a row of frames with
+Lucent in EEVEE, the same frames with EEVEE's own Subsurface Translucency (the preview off), and a
+Cycles still of the middle frame in the last row, each stamped with what it is and its render
+time (Blender's own stamp), the Lucent row also with the frame's bake time.
 """
 
 import math
+import os
+import time
 
 import bpy
 from mathutils import Vector
 
 from . import fields, writeback
+
+SHEET_COLUMNS = 6
+CYCLES_SAMPLES = 16  # the Cycles still: low samples, no denoising, so `make demo` stays short on 2 cores
 
 FRAMES = 24
 # Radius (m) times Subsurface: scattering distances of about 0.30, 0.17 and 0.09 m on a 2.7 m wide
@@ -122,3 +132,94 @@ def build_scene(context=None, frames=FRAMES, preview=True):
         writeback.preview_enable(suz)
     context.view_layer.objects.active = suz
     return scene
+
+
+def _stamp(scene, note):
+    """Blender's render stamp with a note and the render time only."""
+    r = scene.render
+    for name in dir(r):
+        if name.startswith('use_stamp_'):
+            setattr(r, name, False)
+    r.use_stamp = r.use_stamp_note = r.use_stamp_render_time = r.use_stamp_frame = True
+    r.stamp_note_text = note
+    r.stamp_font_size = 22
+
+
+def _render(scene, path):
+    t = time.perf_counter()
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    return round((time.perf_counter() - t) * 1e3, 1)
+
+
+def _pick(frames, n=SHEET_COLUMNS):
+    """Up to n frames spread evenly over frames (the first and the last included)."""
+    if len(frames) <= n:
+        return list(frames)
+    return [frames[round(i * (len(frames) - 1) / (n - 1))] for i in range(n)]
+
+
+def render_sheet(context, scene, frames, out, size=512, sheet=None, records=(), tile=None):
+    """Renders the comparison into out/render and tiles out/contact_sheet.png (and sheet, tiles
+    shrunk by 2). records: the sequence bake's per-frame records (their 'total_ms' is stamped on
+    the Lucent row). tile: batch.contact_sheet. Returns the timings, as batch.render_frames does,
+    plus the other rows' times."""
+    from . import playback
+    folder = os.path.join(out, "render")
+    os.makedirs(folder, exist_ok=True)
+    r = scene.render
+    r.resolution_x = r.resolution_y = size
+    r.resolution_percentage = 100
+    r.image_settings.file_format = "PNG"
+    r.image_settings.color_mode = "RGBA"
+    r.use_lock_interface = True  # handlers write mesh data while rendering (bpy.app.handlers docs)
+    bake_ms = {rec["frame"]: rec.get("total_ms", 0.0) for rec in records}
+    cols = _pick(list(frames))
+    still = cols[len(cols) // 2]
+    suz = scene.objects["Suzanne"]
+    mats = [slot.material for slot in suz.material_slots if slot.material is not None]
+    times = {"lucent_eevee_ms": [], "eevee_sss_ms": [], "cycles_ms": None}
+    rows = [[], [], []]
+    r.engine = "BLENDER_EEVEE"
+    for f in cols:
+        scene.frame_set(f)
+        _stamp(scene, f"Lucent in EEVEE, bake {bake_ms.get(f, 0.0):.0f} ms")
+        path = os.path.join(folder, f"frame_{f:04d}.png")
+        times["lucent_eevee_ms"].append(_render(scene, path))
+        rows[0].append(path)
+    playback_report = dict(playback._state["last_report"])
+    # Cycles with the preview on renders its own subsurface (material_outputs.py): the reference.
+    r.engine = "CYCLES"
+    scene.cycles.samples = CYCLES_SAMPLES
+    scene.cycles.use_denoising = False
+    scene.cycles.device = "CPU"
+    scene.frame_set(still)
+    _stamp(scene, f"Cycles subsurface, {CYCLES_SAMPLES} spp")
+    path = os.path.join(folder, f"cycles_{still:04d}.png")
+    times["cycles_ms"] = _render(scene, path)
+    rows[2] = [path]  # the sheet's last row: the still first, the rest black
+    # EEVEE's own translucency: the preview off, the material's Subsurface Translucency on.
+    writeback.preview_disable(suz)
+    for m in mats:
+        m.use_sss_translucency = True
+    r.engine = "BLENDER_EEVEE"
+    for f in cols:
+        scene.frame_set(f)
+        _stamp(scene, "EEVEE Subsurface Translucency")
+        path = os.path.join(folder, f"eevee_sss_{f:04d}.png")
+        times["eevee_sss_ms"].append(_render(scene, path))
+        rows[1].append(path)
+    for m in mats:
+        m.use_sss_translucency = False
+    writeback.preview_enable(suz, scene.lucent.intensity, scene.lucent.surface)
+    r.use_stamp = False
+    t = time.perf_counter()
+    paths = rows[0] + rows[1] + rows[2]
+    sheet_path = os.path.join(out, "contact_sheet.png")
+    tile(paths, sheet_path, columns=len(cols))
+    if sheet:
+        os.makedirs(os.path.dirname(os.path.abspath(sheet)), exist_ok=True)
+        tile(paths, sheet, columns=len(cols), scale=2)
+    return {"frames_ms": times["lucent_eevee_ms"], "sheet": sheet_path, "columns": cols, "cycles_frame": still,
+            "cycles_samples": CYCLES_SAMPLES, "size": size, "bake_ms": [bake_ms.get(f) for f in cols], **times,
+            "sheet_ms": round((time.perf_counter() - t) * 1e3, 1), "playback": playback_report}
