@@ -220,8 +220,13 @@ class LUCENT_OT_cache_bake(bpy.types.Operator):
         if self.rebake:
             delete_range(scene, context, range(a, b + 1))
         # Start and End given: the sequence bake starts at once (no dialog), modal where there is a window.
-        return bpy.ops.lucent.bake_sequence('INVOKE_DEFAULT', frame_start=a, frame_end=b,
-                                            cache_folder=scene.get(playback.SCENE_KEY, ''))
+        try:
+            r = bpy.ops.lucent.bake_sequence('INVOKE_DEFAULT', frame_start=a, frame_end=b,
+                                             cache_folder=scene.get(playback.SCENE_KEY, ''))
+        except RuntimeError as e:  # the sequence bake reported an error; say it here too
+            self.report({'ERROR'}, str(e).removeprefix("Error: "))
+            return {'CANCELLED'}
+        return {'CANCELLED'} if 'CANCELLED' in r else {'FINISHED'}
 
 
 def delete_range(scene, context, frames):

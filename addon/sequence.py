@@ -451,6 +451,7 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
 
     _job = None
     _timer = None
+    _dialog = False  # invoke showed the dialog: its OK runs execute(), which goes modal
 
     @classmethod
     def poll(cls, context):
@@ -475,8 +476,8 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
                            vdb=self.export_vdb, exr=self.export_exr).prepare()
 
     def execute(self, context):
-        if context.window is not None and not bpy.app.background:
-            return self._start_modal(context)  # after the dialog, and from the redo panel
+        if self._dialog:
+            return self._start_modal(context)  # OK in the dialog: bake in steps, Esc cancels
         try:
             job = self._make_job(context)
             wm = context.window_manager
@@ -503,6 +504,7 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
         # Start and End from the scene's range; a caller that set them (the Cache panel) starts at once.
         if not self.properties.is_property_set("frame_start"):
             self.frame_start, self.frame_end = self._range(context)
+            self._dialog = True
             return context.window_manager.invoke_props_dialog(self)
         return self._start_modal(context)
 
