@@ -18,8 +18,8 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
-from . import (bridge, cache, contract, export, frames, gather, pipeline, playback, preferences, preview_sequence,
-               volume_texture, writeback)
+from . import (bridge, cache, cache_status, contract, export, frames, gather, pipeline, playback, preferences,
+               preview_sequence, volume_texture, writeback)
 
 
 class JobError(Exception):
@@ -121,6 +121,11 @@ def chunk_frames(frame_list, chunk):
     except frames.FrameRangeError as e:
         raise JobError(EXIT_USAGE, str(e)) from None
     return frames.part(frame_list, k, n)
+
+
+def grid_file(root, frame):
+    """The frame's radiance atlas (surface per pixel): an OpenEXR image sequence in the cache."""
+    return os.path.join(root, "grid", f"radiance_{frame:04d}.exr")
 
 
 class SequenceJob:
@@ -386,8 +391,7 @@ class SequenceJob:
         self._restore()
 
     def grid_file(self, frame):
-        """The frame's radiance atlas (surface per pixel): an OpenEXR image sequence in the cache."""
-        return os.path.join(self.cache_root, "grid", f"radiance_{frame:04d}.exr")
+        return grid_file(self.cache_root, frame)
 
     def _show_grid_sequence(self):
         """The preview reads the baked atlas as an image sequence, so any Blender (with the add-on
@@ -444,10 +448,14 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
 
     bl_idname = "lucent.bake_sequence"
     bl_label = "Bake Lucent Sequence"
-    bl_options = {"REGISTER"}
+    # UNDO: the bake writes the current frame's result onto the objects.
+    bl_options = {"REGISTER", "UNDO"}
 
-    frame_start: IntProperty(name="Start", description="First frame to bake", default=1)
-    frame_end: IntProperty(name="End", description="Last frame to bake (inclusive)", default=250)
+    # Start and End not given: the scene's frame range (_range).
+    frame_start: IntProperty(name="Start", description="First frame to bake (default: the scene's start)",
+                             default=1)
+    frame_end: IntProperty(name="End", description="Last frame to bake, inclusive (default: the scene's end)",
+                           default=250)
     use_scene_range: BoolProperty(name="Scene Range", description="Bake the scene's frame range instead of Start/End",
                                   default=False)
     export_vdb: BoolProperty(name="Export OpenVDB", description="Also write the radiance volume per frame as .vdb",
@@ -459,16 +467,24 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
 
     _job = None
     _timer = None
+    _dialog = False  # invoke showed the dialog: its OK runs execute(), which goes modal
 
     @classmethod
     def poll(cls, context):
         return context.scene is not None and context.mode == "OBJECT"
 
-    def _make_job(self, context):
+    def _range(self, context):
+        scene, props = context.scene, self.properties
         if self.use_scene_range:
-            a, b = context.scene.frame_start, context.scene.frame_end
-        else:
-            a, b = self.frame_start, self.frame_end
+            return scene.frame_start, scene.frame_end
+        return (self.frame_start if props.is_property_set("frame_start") else scene.frame_start,
+                self.frame_end if props.is_property_set("frame_end") else scene.frame_end)
+
+    def _make_job(self, context):
+        a, b = self._range(context)
+        reason = cache_status.refusal(context, self.cache_folder)
+        if reason:
+            raise JobError(EXIT_USAGE, f"Lucent: {reason}")
         if b < a:
             raise JobError(EXIT_USAGE, f"frame_end ({b}) is before frame_start ({a})")
         root = bpy.path.abspath(self.cache_folder) if self.cache_folder else None
@@ -476,6 +492,8 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
                            vdb=self.export_vdb, exr=self.export_exr).prepare()
 
     def execute(self, context):
+        if self._dialog:
+            return self._start_modal(context)  # OK in the dialog: bake in steps, Esc cancels
         try:
             job = self._make_job(context)
             wm = context.window_manager
@@ -499,6 +517,14 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
         return {"FINISHED"}
 
     def invoke(self, context, event):
+        # Start and End from the scene's range; a caller that set them (the Cache panel) starts at once.
+        if not self.properties.is_property_set("frame_start"):
+            self.frame_start, self.frame_end = self._range(context)
+            self._dialog = True
+            return context.window_manager.invoke_props_dialog(self)
+        return self._start_modal(context)
+
+    def _start_modal(self, context):
         try:
             self._job = self._make_job(context)
         except JobError as e:
