@@ -113,6 +113,15 @@ class BakeSettings:
     def as_dict(self):
         return dataclasses.asdict(self)
 
+    # How the engine runs, not what it computes: the radiance is the same for any thread count (the
+    # engine is deterministic; tests/python/test_bake.py bakes with 1 and 2 threads) and under any
+    # budget that lets it run; return_volume only adds outputs. So they stay out of cache keys (issue 17).
+    NOT_IN_RESULT = ('threads', 'memory_budget', 'return_volume')
+
+    def result_dict(self):
+        """as_dict() without the fields that do not change the result (NOT_IN_RESULT): what a cache key holds."""
+        return {k: v for k, v in self.as_dict().items() if k not in self.NOT_IN_RESULT}
+
 
 def _number(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isnan(v)
@@ -182,10 +191,9 @@ class BakeJob:
     back unchanged); triangle_media: (T,) int32 ids into media, or None for one medium; media:
     medium dicts (sigma_t 1/m, albedo, anisotropy, ior); lights: light dicts (units.py); medium:
     a MediumSpec or None; medium_key: the JSON-able description of the medium's inputs that the
-    hash covers; mapping: 'evaluated' or 'deform-only' (how points map onto the original mesh);
-    num_points: the original mesh's vertex count; hash: gather.input_hash of the inputs;
-    unchanged: the inputs hash to the result the object already holds (nothing else gathered);
-    settings: the BakeSettings this object bakes with."""
+    hash covers; num_points: the evaluated mesh's vertex count (the points); hash:
+    gather.input_hash of the inputs; unchanged: the inputs hash to the result the object already
+    holds (nothing else gathered); settings: the BakeSettings this object bakes with."""
     object: str
     mesh: str
     vertices: object
@@ -197,7 +205,6 @@ class BakeJob:
     medium: MediumSpec = None
     medium_key: object = None
     notes: list = field(default_factory=list)
-    mapping: str = 'evaluated'
     num_points: int = 0
     unit_scale: float = 1.0
     hash: str = None

@@ -10,6 +10,7 @@ between frames or inside the engine via its progress callback); execute(), which
 directly.
 """
 
+import contextlib
 import os
 import time
 
@@ -17,8 +18,8 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 
-from . import (bridge, cache, contract, export, frames, gather, pipeline, playback, preferences, volume_texture,
-               writeback)
+from . import (bridge, cache, cache_status, contract, export, frames, gather, pipeline, playback, preferences,
+               preview_sequence, volume_texture, writeback)
 
 
 class JobError(Exception):
@@ -39,16 +40,12 @@ EXIT_CANCELLED = 7      # cancelled (Esc, Ctrl-C)
 EXIT_INTERNAL = 10      # anything else
 
 
-def attach_uvs(mapping, ob, depsgraph):
+def attach_uvs(ob, depsgraph):
     """(uv (T,3,2) float32 per corner of uv_triangles, uv_triangles (T,3) vertex ids into a job's
-    points), or (None, None) when the mesh has no UV map: from the mesh whose vertices are the
-    points, the evaluated mesh (mapping 'evaluated'), or the original one where gather baked at the
-    deform-only points."""
-    if mapping == "evaluated":
-        owner = ob.evaluated_get(depsgraph)
-        me = owner.to_mesh()
-    else:
-        owner, me = None, ob.data
+    points), or (None, None) when the mesh has no UV map: from the evaluated mesh, whose vertices
+    are the points."""
+    owner = ob.evaluated_get(depsgraph)
+    me = owner.to_mesh()
     try:
         me.calc_loop_triangles()
         nt = len(me.loop_triangles)
@@ -63,8 +60,7 @@ def attach_uvs(mapping, ob, depsgraph):
         me.loop_triangles.foreach_get("vertices", verts)
         return uv.reshape(-1, 2)[loops.reshape(-1, 3)], verts.reshape(-1, 3)
     finally:
-        if owner is not None:
-            owner.to_mesh_clear()
+        owner.to_mesh_clear()
 
 
 def bake_settings(context, ob, overrides=None):
@@ -73,6 +69,17 @@ def bake_settings(context, ob, overrides=None):
         return gather.bake_settings(context.scene, ob, preferences.get(context), overrides)
     except contract.ContractError as e:
         raise JobError(EXIT_USAGE, f"bad settings: {e}") from None
+
+
+@contextlib.contextmanager
+def _writing(frame, what):
+    """A write of the frame's files: a full disk, a file-size limit or a read-only folder is
+    JobError(EXIT_UNWRITABLE) naming the file, not an internal error."""
+    try:
+        yield
+    except OSError as e:
+        raise JobError(EXIT_UNWRITABLE, f"frame {frame}: cannot write {what}: {e.strerror or e}"
+                                        f"{f' ({e.filename})' if e.filename else ''}") from None
 
 
 class _LivePreviewOff:
@@ -116,6 +123,11 @@ def chunk_frames(frame_list, chunk):
     return frames.part(frame_list, k, n)
 
 
+def grid_file(root, frame):
+    """The frame's radiance atlas (surface per pixel): an OpenEXR image sequence in the cache."""
+    return os.path.join(root, "grid", f"radiance_{frame:04d}.exr")
+
+
 class SequenceJob:
     """Bakes frames into the cache folder, one frame per step().
 
@@ -149,6 +161,7 @@ class SequenceJob:
         self.settings = {}
         self._frame_saved = None
         self._live = None
+        self.temporaries_removed = 0  # files that killed jobs left (cache.clean_temporaries)
 
     # -- before anything is baked: every check that can fail ----------------------------------
     def prepare(self):
@@ -168,30 +181,27 @@ class SequenceJob:
             if not obs:
                 raise JobError(EXIT_NO_OBJECTS, "no object has Lucent enabled (Object > Lucent > Enabled)")
         self.objects = obs
-        owners = {}
-        for o in obs:
-            owners.setdefault(o.data.name, []).append(o.name)
-        for mesh, names in owners.items():
-            if len(names) > 1 and not self.pixel:
-                # Each object gets its own cache entry; the shared mesh can show only one of them.
-                self.warnings.append(f"objects {', '.join(names)} share the mesh '{mesh}': each is cached, but "
-                                     f"playback shows '{names[-1]}' on all (make them single user)")
         lights, notes = gather.scene_lights(scene, self.context.evaluated_depsgraph_get(), for_render=True)
         if not lights:
             raise JobError(EXIT_NO_LIGHTS, f"scene '{scene.name}' has no usable light for the render"
                                            f"{': ' + '; '.join(notes) if notes else ''}")
-        # return_volume: the VDB export needs the radiance volume (it does not change the cache key).
-        self.settings = {o.name: bake_settings(self.context, o, dict(self.overrides, return_volume=self.vdb))
+        # return_volume: the VDB and UV-space exports need the radiance volume (it does not change
+        # the cache key).
+        self.settings = {o.name: bake_settings(self.context, o, dict(self.overrides,
+                                                                     return_volume=self.vdb or self.exr))
                          for o in obs}
         if self.cache_root is None:
             self.cache_root = playback.cache_dir(self.context)
         if self.export_dir is None:
             self.export_dir = self.cache_root
-        for folder in {self.cache_root, self.export_dir}:
+        # The folders the frames go to, too: a read-only frames/ would fail only at the first manifest.
+        for folder in {self.cache_root, self.export_dir, os.path.join(self.cache_root, cache.MANIFEST_DIR),
+                       os.path.join(self.cache_root, cache.OBJECTS_DIR)}:
             try:
                 cache.check_writable(folder)
             except cache.CacheError as e:
                 raise JobError(EXIT_UNWRITABLE, str(e)) from None
+        self.temporaries_removed = len(cache.clean_temporaries(self.cache_root))
         if self.vdb:
             try:
                 export.check_vdb_writer()
@@ -256,11 +266,12 @@ class SequenceJob:
         written = []
 
         def reuse(job):
-            if not self.reuse or self.vdb or self.exr or self.pixel:  # per pixel: every frame's atlas is whole
-                return False
             _, status = cache.lookup(self.cache_root, job.object, frame, key=playback.cache_key(job),
                                      num_points=job.num_points)
-            if status != "hit":
+            if status == "corrupt":
+                self.warnings.append(f"frame {frame}: the cache of '{job.object}' was damaged; rebaked")
+            # Per pixel every frame's atlas is baked whole; exports need the engine's volume.
+            if status != "hit" or not self.reuse or self.vdb or self.exr or self.pixel:
                 return False
             entries[job.object] = cache.read_manifest(self.cache_root, frame)["objects"][job.object]
             rec["objects"][job.object] = {"status": "reused", "points": job.num_points}
@@ -270,10 +281,17 @@ class SequenceJob:
             for k, v in res.get("times", {}).items():
                 add(k, float(v))
             rad = np.asarray(res["radiance"], np.float32)
-            t = time.perf_counter()
-            entry = cache.write_object(self.cache_root, job.object, frame, rad, playback.cache_key(job))
-            written.append(entry["file"])
-            add("cache_write_ms", (time.perf_counter() - t) * 1e3)
+            with _writing(frame, f"the cache of '{job.object}'"):
+                t = time.perf_counter()
+                entry = cache.write_object(self.cache_root, job.object, frame, rad, playback.cache_key(job))
+                written.append(entry["file"])
+                add("cache_write_ms", (time.perf_counter() - t) * 1e3)
+                export_files(job, res, rad, entry)
+            entries[job.object] = entry
+            rec["objects"][job.object] = {"status": "baked", "points": job.num_points,
+                                          "max": float(rad.max()) if rad.size else 0.0}
+
+        def export_files(job, res, rad, entry):
             t = time.perf_counter()
             ob = self.scene.objects[job.object]
             if self.vdb:
@@ -284,18 +302,17 @@ class SequenceJob:
                     export.write_vdb_frame(self.export_dir, job.object, frame, res["volume"], g.origin, g.voxel_size,
                                            solid=g.solid), self.cache_root)
             if self.exr:
-                uv, uv_triangles = attach_uvs(job.mapping, ob, depsgraph)
+                uv, uv_triangles = attach_uvs(ob, depsgraph)
                 if uv is None:
                     self.warnings.append(f"'{job.object}' has no UV map; no EXR written")
                 else:
-                    entry["exr"] = os.path.relpath(
-                        export.write_exr_frame(self.export_dir, job.object, frame, uv, uv_triangles, rad,
-                                               size=self.exr_size), self.cache_root)
+                    e = volume_texture.grid_entry(ob, res)
+                    sample = export.grid_sampler(e["volume"], e["mask"], e["origin"], e["voxel_size"])
+                    rgba = export.grid_texture(uv, job.vertices[uv_triangles], sample, self.exr_size)
+                    entry["exr"] = os.path.relpath(export.write_exr_frame(self.export_dir, job.object, frame, rgba),
+                                                   self.cache_root)
             if self.vdb or self.exr:
                 add("export_ms", (time.perf_counter() - t) * 1e3)
-            entries[job.object] = entry
-            rec["objects"][job.object] = {"status": "baked", "points": job.num_points,
-                                          "max": float(rad.max()) if rad.size else 0.0}
 
         try:
             try:
@@ -306,33 +323,35 @@ class SequenceJob:
                 raise JobError(EXIT_NO_LIGHTS, f"frame {frame}: {e}") from None
             except bridge.Cancelled:
                 raise JobError(EXIT_CANCELLED, f"cancelled at frame {frame}") from None
-            if fr.errors:
-                raise JobError(EXIT_BAKE, f"frame {frame}: {next(iter(fr.errors.values()))}")
-        except BaseException:
-            # No manifest for this frame: its object files are not a cache. Remove them.
-            for rel in written:
+            if fr.errors:  # every object's own message, not only the first
+                raise JobError(EXIT_BAKE, f"frame {frame}: " + "; ".join(fr.errors.values()))
+            if self.pixel:
+                t = time.perf_counter()
                 try:
-                    os.unlink(os.path.join(self.cache_root, rel))
-                except OSError:
-                    pass
+                    os.makedirs(os.path.dirname(self.grid_file(frame)), exist_ok=True)
+                    pipeline.write_grid_frame(self.scene, fr, frame, self.grid_file(frame))
+                except (OSError, bridge.BridgeError) as e:
+                    raise JobError(EXIT_UNWRITABLE, f"frame {frame}: the grid texture: {e}") from None
+                add("grid_texture_ms", (time.perf_counter() - t) * 1e3)
+            with _writing(frame, "its manifest"):
+                # The frame's other objects (a rebake of some of them) keep their entries.
+                kept = {k: v for k, v in cache.valid_entries(self.cache_root, frame).items()
+                        if k not in {o.name for o in self.objects}}
+                t = time.perf_counter()
+                cache.write_manifest(self.cache_root, frame, dict(kept, **entries),
+                                     info={"scene": self.scene.name, "stages_ms": stages})
+                add("manifest_ms", (time.perf_counter() - t) * 1e3)
+        except BaseException:
+            # The frame's manifest is unchanged, so what this step wrote is not a cache: remove it,
+            # but never a file the manifest names (the same key baked again): that one stays a hit.
+            cache.discard(self.cache_root, frame, written)
             raise
-        if self.pixel:
-            t = time.perf_counter()
-            try:
-                os.makedirs(os.path.dirname(self.grid_file(frame)), exist_ok=True)
-                pipeline.write_grid_frame(self.scene, fr, frame, self.grid_file(frame))
-            except (OSError, bridge.BridgeError) as e:
-                raise JobError(EXIT_UNWRITABLE, f"frame {frame}: the grid texture: {e}") from None
-            add("grid_texture_ms", (time.perf_counter() - t) * 1e3)
+        cache.prune(self.cache_root, frame, objects=list(entries))  # the files of earlier keys
         add("gather_ms", fr.gather_ms)
         add("medium_source_ms", fr.medium_source_ms)
         for note in fr.messages:
             if note not in self.warnings:
                 self.warnings.append(note)
-        t = time.perf_counter()
-        cache.write_manifest(self.cache_root, frame, entries,
-                             info={"scene": self.scene.name, "stages_ms": stages})
-        add("manifest_ms", (time.perf_counter() - t) * 1e3)
         rec["total_ms"] = (time.perf_counter() - t0) * 1e3
         self.records.append(rec)
         self.index += 1
@@ -372,8 +391,7 @@ class SequenceJob:
         self._restore()
 
     def grid_file(self, frame):
-        """The frame's radiance atlas (surface per pixel): an OpenEXR image sequence in the cache."""
-        return os.path.join(self.cache_root, "grid", f"radiance_{frame:04d}.exr")
+        return grid_file(self.cache_root, frame)
 
     def _show_grid_sequence(self):
         """The preview reads the baked atlas as an image sequence, so any Blender (with the add-on
@@ -390,6 +408,7 @@ class SequenceJob:
             except ValueError:  # another drive
                 pass
         volume_texture.use_sequence(path, first, done[-1] - first + 1)
+        preview_sequence.show_sequence(self.scene)  # a live view of an earlier edit gives way to the bake
         for ob in self.objects:
             writeback.preview_enable(ob, self.scene.lucent.intensity, "PIXEL")
 
@@ -417,7 +436,8 @@ class SequenceJob:
                 totals[k] = totals.get(k, 0.0) + v
         return {"frames": [r["frame"] for r in self.records], "objects": [o.name for o in self.objects],
                 "cache": self.cache_root, "per_frame": self.records,
-                "stage_totals_ms": {k: round(v, 3) for k, v in totals.items()}, "warnings": self.warnings}
+                "stage_totals_ms": {k: round(v, 3) for k, v in totals.items()}, "warnings": self.warnings,
+                "temporaries_removed": self.temporaries_removed}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -428,10 +448,14 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
 
     bl_idname = "lucent.bake_sequence"
     bl_label = "Bake Lucent Sequence"
-    bl_options = {"REGISTER"}
+    # UNDO: the bake writes the current frame's result onto the objects.
+    bl_options = {"REGISTER", "UNDO"}
 
-    frame_start: IntProperty(name="Start", description="First frame to bake", default=1)
-    frame_end: IntProperty(name="End", description="Last frame to bake (inclusive)", default=250)
+    # Start and End not given: the scene's frame range (_range).
+    frame_start: IntProperty(name="Start", description="First frame to bake (default: the scene's start)",
+                             default=1)
+    frame_end: IntProperty(name="End", description="Last frame to bake, inclusive (default: the scene's end)",
+                           default=250)
     use_scene_range: BoolProperty(name="Scene Range", description="Bake the scene's frame range instead of Start/End",
                                   default=False)
     export_vdb: BoolProperty(name="Export OpenVDB", description="Also write the radiance volume per frame as .vdb",
@@ -443,16 +467,24 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
 
     _job = None
     _timer = None
+    _dialog = False  # invoke showed the dialog: its OK runs execute(), which goes modal
 
     @classmethod
     def poll(cls, context):
         return context.scene is not None and context.mode == "OBJECT"
 
-    def _make_job(self, context):
+    def _range(self, context):
+        scene, props = context.scene, self.properties
         if self.use_scene_range:
-            a, b = context.scene.frame_start, context.scene.frame_end
-        else:
-            a, b = self.frame_start, self.frame_end
+            return scene.frame_start, scene.frame_end
+        return (self.frame_start if props.is_property_set("frame_start") else scene.frame_start,
+                self.frame_end if props.is_property_set("frame_end") else scene.frame_end)
+
+    def _make_job(self, context):
+        a, b = self._range(context)
+        reason = cache_status.refusal(context, self.cache_folder)
+        if reason:
+            raise JobError(EXIT_USAGE, f"Lucent: {reason}")
         if b < a:
             raise JobError(EXIT_USAGE, f"frame_end ({b}) is before frame_start ({a})")
         root = bpy.path.abspath(self.cache_folder) if self.cache_folder else None
@@ -460,6 +492,8 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
                            vdb=self.export_vdb, exr=self.export_exr).prepare()
 
     def execute(self, context):
+        if self._dialog:
+            return self._start_modal(context)  # OK in the dialog: bake in steps, Esc cancels
         try:
             job = self._make_job(context)
             wm = context.window_manager
@@ -483,6 +517,14 @@ class LUCENT_OT_bake_sequence(bpy.types.Operator):
         return {"FINISHED"}
 
     def invoke(self, context, event):
+        # Start and End from the scene's range; a caller that set them (the Cache panel) starts at once.
+        if not self.properties.is_property_set("frame_start"):
+            self.frame_start, self.frame_end = self._range(context)
+            self._dialog = True
+            return context.window_manager.invoke_props_dialog(self)
+        return self._start_modal(context)
+
+    def _start_modal(self, context):
         try:
             self._job = self._make_job(context)
         except JobError as e:

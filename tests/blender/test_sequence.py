@@ -54,9 +54,11 @@ def test_operator_bakes_the_range_and_shows_the_current_frame(demo, tmp_path):
     assert cache.cached_frames(str(tmp_path)) == [1, 2, 3]
     assert scene.frame_current == 2
     ob = bpy.data.objects["Suzanne"]
-    attr = ob.data.attributes.get("lucent_radiance")
+    assert "lucent_radiance" not in ob.data.attributes  # written on the evaluated geometry
+    me = ob.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    attr = me.attributes.get("lucent_radiance")
     assert attr is not None
-    got = np.empty(len(ob.data.vertices) * 4, np.float32)
+    got = np.empty(len(me.vertices) * 4, np.float32)
     attr.data.foreach_get("color", got)
     want, status = cache.lookup(str(tmp_path), "Suzanne", 2)
     assert status == "hit"
@@ -80,7 +82,7 @@ def test_cancel_inside_the_engine_leaves_earlier_frames_and_no_partial_frame(dem
     assert e.value.code == sequence.EXIT_CANCELLED
     job.cancel()
     assert cache.cached_frames(str(tmp_path)) == [1]
-    assert not os.path.exists(cache.object_path(str(tmp_path), "Suzanne", 2))
+    assert cache.object_files(str(tmp_path), "Suzanne", 2) == []
     assert scene.frame_current == 3
     assert scene.lucent.live_preview is False  # restored as it was
 
