@@ -192,8 +192,9 @@ def _human(s):
     """One readable line of timings (stderr; stdout's last line stays the JSON)."""
     n = max(len(s.get("frames", [])), 1)
     t = s.get("stage_totals_ms", {})
-    stages = ", ".join(f"{k[:-3]} {t[k] / n:.1f}" for k in ("gather_ms", "voxelize_ms", "rsm_ms", "solve_ms",
-                                                           "sample_ms", "cache_write_ms", "export_ms") if k in t)
+    keys = ("gather_ms", "engine_call_ms", "voxelize_ms", "rsm_ms", "solve_ms", "sample_ms", "cache_write_ms",
+            "export_ms")
+    stages = ", ".join(f"{k[:-3]} {t[k] / n:.1f}" for k in keys if k in t)
     line = (f"lucent: baked {len(s.get('frames', []))} frames of {', '.join(s.get('objects', []))} in "
             f"{s.get('bake_s', 0):.2f} s; mean ms per frame: {stages}")
     if "render" in s:

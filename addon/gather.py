@@ -73,7 +73,7 @@ def forget_topology():
 def _loop_triangles(me, key):
     """(triangles (T,3) int32, polygon index per triangle (T,) int64) of mesh me, reused from the
     last call with the same key while the polygons and loops are the same."""
-    sizes = np.empty(len(me.polygons), np.int32)
+    sizes = np.empty(len(me.polygons), np.uint32)  # unsigned in RNA: int32 takes the per-item path (11x)
     me.polygons.foreach_get('loop_total', sizes)
     loops = np.empty(len(me.loops), np.uint32)
     me.loops.foreach_get('vertex_index', loops)
@@ -99,9 +99,21 @@ def _read_mesh(me, key):
     co = np.empty(len(me.vertices) * 3, np.float32)
     me.vertices.foreach_get('co', co)
     tri, poly = _loop_triangles(me, key)
-    poly_mat = np.empty(len(me.polygons), np.int32)
-    me.polygons.foreach_get('material_index', poly_mat)
-    return co.reshape(-1, 3), tri, poly_mat[poly] if len(poly_mat) else np.zeros(len(tri), np.int32)
+    return co.reshape(-1, 3), tri, _polygon_materials(me)[poly]
+
+
+def _polygon_materials(me):
+    """material_index (P,) int32 of mesh me's polygons. Since Blender 3.4 it is the generic int
+    attribute 'material_index', absent when every polygon uses slot 0; read that way it takes 0.4 ms
+    on the dragon's 200k faces, through Polygon.material_index (a short in RNA, no fast path for any
+    buffer type) 8 ms."""
+    attr = me.attributes.get('material_index')
+    out = np.zeros(len(me.polygons), np.int32)
+    if attr is not None and attr.domain == 'FACE' and attr.data_type == 'INT':
+        attr.data.foreach_get('value', out)
+    elif attr is not None or bpy.app.version < (3, 4, 0):
+        me.polygons.foreach_get('material_index', out)
+    return out
 
 
 def mesh_arrays(ob_eval, scale, topology_key=None):

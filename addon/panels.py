@@ -210,6 +210,12 @@ class LUCENT_PT_scene_timings(bpy.types.Panel):
         # Heterogeneous media: the engine's medium stage plus the add-on's description of the source.
         frame_medium = s.time_medium + s.time_medium_source
         col.label(text=f"Medium src {s.time_medium_source:9.1f} ms  (frame medium {frame_medium:.1f} ms)")
+        # The add-on's own steps, each timed where it runs (pipeline.py), and their sum: the frame.
+        col.separator()
+        steps = (('Gather', s.time_gather), ('Engine', s.time_engine_call), ('Write-back', s.time_writeback))
+        for label, ms in steps:
+            col.label(text=f"{label:<10} {ms:9.1f} ms")
+        col.label(text=f"{'Frame':<10} {sum(ms for _, ms in steps):9.1f} ms")
 
 
 classes = (LUCENT_PT_object, LUCENT_PT_scene, LUCENT_PT_scene_cache, LUCENT_PT_scene_timings)

@@ -25,7 +25,9 @@ class FrameResult:
         self.status = {}      # object name -> 'baked' | 'reused' | 'failed'
         self.messages = []    # user-facing notes and warnings
         self.times = {k: 0.0 for k in contract.STAGES}  # engine ms per stage, summed over objects
-        self.gather_ms = 0.0
+        self.gather_ms = 0.0          # gather_frame, wall
+        self.engine_call_ms = 0.0     # run_engine, wall: the engine's total plus the bridge's conversions
+        self.writeback_ms = 0.0       # write_back, wall
         self.addon_ms = 0.0           # gathering and writing back in Blender
         self.medium_source_ms = 0.0   # media.py's share of gathering
         self.results = {}     # object name -> engine result dict
@@ -115,6 +117,7 @@ def run_engine(jobs, fr, progress=None, reuse=None, on_result=None, baker=None):
     cache files and exports). baker: callable(job, settings, progress) in place of bridge.bake (the
     sequence bake's, which stops the frame at the first failure). Raises bridge.Cancelled; engine
     errors are kept per object."""
+    t0 = time.perf_counter()
     todo = [j for j in jobs if not j.unchanged]
     fr.changed = len(todo)
     n = max(len(todo), 1)
@@ -136,6 +139,7 @@ def run_engine(jobs, fr, progress=None, reuse=None, on_result=None, baker=None):
             fr.times[k] += float(res['times'].get(k + '_ms', 0.0))
         if on_result is not None:
             on_result(job, res)
+    fr.engine_call_ms += 1000.0 * (time.perf_counter() - t0)
     return fr
 
 
@@ -206,7 +210,8 @@ def write_back(scene, fr):
         for name, res in fr.results.items():
             if 'volume' in res and name in scene.objects:
                 writeback.preview_enable(scene.objects[name], scene.lucent.intensity, 'PIXEL')
-    fr.addon_ms = fr.gather_ms + 1000.0 * (time.perf_counter() - t0)
+    fr.writeback_ms = 1000.0 * (time.perf_counter() - t0)
+    fr.addon_ms = fr.gather_ms + fr.writeback_ms
     return fr
 
 
@@ -216,6 +221,9 @@ def record(scene, fr):
     for k in contract.STAGES:
         setattr(s, 'time_' + k, fr.times[k])
     s.time_addon = fr.addon_ms
+    s.time_gather = fr.gather_ms
+    s.time_engine_call = fr.engine_call_ms
+    s.time_writeback = fr.writeback_ms
     s.time_medium_source = fr.medium_source_ms
     s.last_frame = scene.frame_current
     for name, err in fr.errors.items():

@@ -169,6 +169,13 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
         name="Medium Sources",
         description="Describing the medium sources in the add-on: field lattices, VDB reads (ms)", default=0.0)
     time_addon: FloatProperty(name="Add-on", description="Gathering and writing back in Blender (ms)", default=0.0)
+    time_gather: FloatProperty(name="Gather", description="Reading the scene: meshes, lights, materials (ms)",
+                               default=0.0)
+    time_engine_call: FloatProperty(
+        name="Engine Call", description="The engine calls as the add-on waits for them, conversions included (ms)",
+        default=0.0)
+    time_writeback: FloatProperty(name="Write-back", description="Writing the results into the scene (ms)",
+                                  default=0.0)
 
 
 class LucentObjectSettings(bpy.types.PropertyGroup):

@@ -348,6 +348,7 @@ class SequenceJob:
             raise
         cache.prune(self.cache_root, frame, objects=list(entries))  # the files of earlier keys
         add("gather_ms", fr.gather_ms)
+        add("engine_call_ms", fr.engine_call_ms)
         add("medium_source_ms", fr.medium_source_ms)
         for note in fr.messages:
             if note not in self.warnings:

@@ -1,10 +1,16 @@
-"""Engine benchmark: per-stage bake times, and the solver and voxelizer against their peers.
+"""Engine benchmark (issue 16): the bake per stage in each condition an artist meets, the solver and
+the voxelizer against their peers, peak memory, and a live-preview frame in Blender.
 
-Every comparison runs in the same process on identical inputs, so the ratios hold whatever the
-machine is doing; absolute times are for the machine named in the results.
+Conditions: 1 and 2 threads; quiet, and with one CPU-bound process beside the bake (as when another
+application holds a core); warm (a BakeWorkspace kept between frames, as the add-on does per object)
+and cold (no workspace: every bake maps and faults in its memory, as a one-off call does). Each
+figure is a median with its spread (25th-75th percentile) over the repeats; the load average is
+recorded before and after every condition. Run the whole command under `nice -n 15` on a shared
+machine: the busy process inherits the niceness, so it competes with the bake as an equal.
 
-Run: make bench   (or /usr/bin/python3 bench/bench_engine.py [--quick])
-Writes bench/results.md and bench/results.json.
+Run: make bench   (or /usr/bin/python3 bench/bench_engine.py [--quick] [--no-blender])
+Writes bench/results.md (with bench/results_notes.md, the hand-written analysis, appended) and
+bench/results.json.
 """
 import argparse
 import glob
@@ -24,10 +30,15 @@ from engine_calls import bake_kw  # noqa: E402
 from meshes import read_ply  # noqa: E402
 
 MESH_DIR = os.path.normpath(os.path.join(ROOT, '..', 'shared', 'meshes'))
+NATIVE = os.path.join(ROOT, 'build', 'native')
+CASES = [('bunny', 64), ('bunny', 128), ('bunny', 256), ('dragon_100k', 64), ('dragon_100k', 128),
+         ('dragon_100k', 256)]
+GOALS = {('bunny', 64): 5.0, ('dragon_100k', 128): 20.0, ('dragon_100k', 256): 150.0}  # ms, issue 16
+STAGES = ('voxelize', 'medium', 'rsm', 'inject', 'solve', 'radiance', 'sample', 'total')
 
 
 def load_module():
-    hits = sorted(glob.glob(os.path.join(ROOT, 'build', 'native', 'lucent_native*.so')))
+    hits = sorted(glob.glob(os.path.join(NATIVE, 'lucent_native*.so')))
     if not hits:
         sys.exit('build/native/lucent_native*.so is missing: run make build')
     sys.path.insert(0, os.path.dirname(hits[0]))
@@ -44,46 +55,149 @@ def machine():
                 break
     except OSError:
         pass
-    return f'{platform.node()}: {cpu}, {os.cpu_count()} cores, {platform.platform()}'
+    thp = 'unknown'
+    try:
+        thp = open('/sys/kernel/mm/transparent_hugepage/enabled').read().strip()
+    except OSError:
+        pass
+    return {'name': f'{platform.node()}: {cpu}, {os.cpu_count()} cores, {platform.platform()}',
+            'thp': thp, 'omp_wait_policy': os.environ.get('OMP_WAIT_POLICY', '(unset)'), 'nice': os.nice(0)}
 
 
-def median(xs):
-    return float(np.median(np.asarray(xs)))
+def load():
+    return round(os.getloadavg()[0], 2)
 
 
-def back_light(V):
+def spread(xs):
+    """(median, 25th, 75th percentile) of xs."""
+    a = np.asarray(xs, dtype=float)
+    return float(np.median(a)), float(np.percentile(a, 25)), float(np.percentile(a, 75))
+
+
+def fmt(s):
+    return f'{s[0]:.1f} ({s[1]:.1f}-{s[2]:.1f})'
+
+
+def back_light():
     """A sun shining along +y through the mesh (the viewer sits at +y: the mesh is back-lit)."""
     return [{'type': 'SUN', 'direction': (0.0, 1.0, 0.0), 'strength': 5.0, 'color': (1, 1, 1)}]
 
 
 def medium_for(V):
     extent = float((V.max(0) - V.min(0)).max())
-    # Mean free path 1/20 of the object's size: thick parts dark, thin parts glow.
+    # Mean free path 1/20 of the object's size, a colour medium (three solves): thick parts dark.
     return {'sigma_t': (20.0 / extent, 40.0 / extent, 80.0 / extent), 'ior': 1.4}
 
 
-def bench_bake(ln, name, V, F, resolutions, repeats):
-    rows = []
-    for res in resolutions:
-        times, walls = [], []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            r = bake_kw(ln, V, F, back_light(V), media=medium_for(V), resolution=res)
-            walls.append((time.perf_counter() - t0) * 1e3)
-            times.append(r['times'])
-        stages = {k: median([t[k] for t in times]) for k in times[0]}
-        solid = int(np.asarray(r['grid'].solid).sum())
-        rows.append({'mesh': name, 'resolution': res, 'shape': list(r['grid'].shape), 'solid_voxels': solid,
-                     'stages_ms': stages, 'call_ms': median(walls)})
-        print(f'  bake {name} {res}^3: total {stages["total_ms"]:.1f} ms (call {median(walls):.1f} ms)', flush=True)
-    return rows
+class Busy:
+    """One CPU-bound process beside the bake (of this process's niceness), for the 'busy' rows."""
+
+    def __init__(self, on):
+        self.on, self.p = on, None
+
+    def __enter__(self):
+        if self.on:
+            self.p = subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+            time.sleep(0.3)
+        return self
+
+    def __exit__(self, *exc):
+        if self.p is not None:
+            self.p.kill()
+            self.p.wait()
+
+
+def repeats_for(res, quick):
+    return {64: 15, 128: 9, 256: 5}[res] // (2 if quick else 1)
+
+
+def bench_bakes(ln, meshes, quick):
+    """Every case in every condition: {condition key: {case: row}}."""
+    out = []
+    for busy in (False, True):
+        for threads in (2, 1):
+            for warm in (True, False):
+                cond = {'busy': busy, 'threads': threads, 'warm': warm, 'load_before': load(), 'rows': []}
+                with Busy(busy):
+                    for name, res in CASES:
+                        V, F = meshes[name]
+                        ws = ln.BakeWorkspace() if warm else None
+                        kw = dict(media=medium_for(V), resolution=res, threads=threads, workspace=ws)
+                        bake_kw(ln, V, F, back_light(), **kw)  # warm-up (the workspace's first frame)
+                        walls, times = [], []
+                        for _ in range(repeats_for(res, quick)):
+                            t0 = time.perf_counter()
+                            r = bake_kw(ln, V, F, back_light(), **kw)
+                            walls.append((time.perf_counter() - t0) * 1e3)
+                            times.append(r['times'])
+                        row = {'mesh': name, 'resolution': res, 'shape': list(r['grid'].shape),
+                               'cells': int(np.prod(r['grid'].shape)), 'call': spread(walls),
+                               'stages': {k: spread([t[k + '_ms'] for t in times]) for k in STAGES}}
+                        if ws is not None:
+                            row['workspace_mib'] = ws.bytes / 2**20
+                            del ws
+                        cond['rows'].append(row)
+                cond['load_after'] = load()
+                print(f'  bake busy={busy} threads={threads} warm={warm}: '
+                      + ', '.join(f'{r["mesh"]}@{r["resolution"]} {r["stages"]["total"][0]:.1f}' for r in cond['rows'])
+                      + f' ms (load {cond["load_before"]} -> {cond["load_after"]})', flush=True)
+                out.append(cond)
+    return out
+
+
+def scaling(conds):
+    """log-log slope of each stage's median against the grid's cell count, per mesh (quiet, warm)."""
+    out = []
+    for cond in conds:
+        if cond['busy'] or not cond['warm']:
+            continue
+        for name in sorted({r['mesh'] for r in cond['rows']}):
+            rows = [r for r in cond['rows'] if r['mesh'] == name]
+            n = np.log([r['cells'] for r in rows])
+            fit = {k: float(np.polyfit(n, np.log(np.maximum([r['stages'][k][0] for r in rows], 1e-3)), 1)[0])
+                   for k in STAGES}
+            out.append({'mesh': name, 'threads': cond['threads'], 'exponent': fit})
+    return out
+
+
+PEAK_SCRIPT = r'''
+import sys, json
+sys.path[:0] = [{here!r}, {native!r}]
+import lucent_native as ln
+from engine_calls import bake_kw
+from meshes import read_ply
+from bench_engine import back_light, medium_for
+def hwm():
+    for line in open('/proc/self/status'):
+        if line.startswith('VmHWM'):
+            return int(line.split()[1]) / 1024
+V, F = read_ply({path!r})
+base = hwm()
+ws = ln.BakeWorkspace()
+for _ in range(3):
+    r = bake_kw(ln, V, F, back_light(), media=medium_for(V), resolution=256, workspace=ws)
+print('RESULT ' + json.dumps({{'before_mib': base, 'peak_mib': hwm(), 'workspace_mib': ws.bytes / 2**20,
+                              'shape': list(r['grid'].shape)}}))
+'''
+
+
+def peak_rss(name):
+    """Peak resident memory of a fresh process that bakes name at 256^3 three times with a workspace."""
+    code = PEAK_SCRIPT.format(here=HERE, native=NATIVE, path=os.path.join(MESH_DIR, name + '.ply'))
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=600)
+    lines = [line for line in out.stdout.splitlines() if line.startswith('RESULT ')]
+    if not lines:
+        return {'mesh': name, 'error': out.stderr[-300:]}
+    row = {'mesh': name, **json.loads(lines[-1][7:])}
+    print(f'  peak RSS {name}@256: {row["peak_mib"]:.0f} MiB', flush=True)
+    return row
 
 
 def grid_graph(sigma, mask, h, conn):
     """scipy CSR of the voxel graph with the engine's edge cost |step|*h*(s_a+s_b)/2."""
     import scipy.sparse as sp
     n = sigma.shape
-    idx = np.arange(sigma.size).reshape(n)
+    idx = np.arange(sigma.size, dtype=np.int32).reshape(n)
     R, C, W = [], [], []
     for dx in (-1, 0, 1):
         for dy in (-1, 0, 1):
@@ -100,165 +214,246 @@ def grid_graph(sigma, mask, h, conn):
     return sp.csr_matrix((np.concatenate(W), (np.concatenate(R), np.concatenate(C))), shape=(sigma.size, sigma.size))
 
 
-def bench_solver(ln, V, F, res, repeats, with_scipy):
-    """Solver against scipy's dijkstra and skimage's MCP_Geometric on the bunny's voxel graph."""
-    import scipy.sparse.csgraph as cg
-    from skimage.graph import MCP_Geometric
+def solver_inputs(ln, V, F, res, graph):
+    """(sigma, seeds, mask, h): the bunny's voxel graph, or the full res^3 cube (graph 'cube') with
+    the same voxel size, sources on the -y faces of the medium, heterogeneous sigma."""
     g = ln.voxelize(V, F, resolution=res)
-    mask = np.asarray(g.solid) | np.asarray(g.surface)
     h = float(g.voxel_size)
+    if graph == 'bunny':
+        mask = np.asarray(g.solid) | np.asarray(g.surface)
+        surf = np.asarray(g.surface)
+    else:
+        mask = np.ones((res, res, res), bool)
+        surf = np.zeros_like(mask)
+        surf[:, 0, :] = True
     rng = np.random.default_rng(1)
-    sigma = rng.uniform(0.5, 2.0, mask.shape).astype(np.float32) / h  # heterogeneous, ~1 optical depth per voxel
-    # Sources: the surface voxels facing -y (the lit side of a back light), all at 0.
-    surf = np.asarray(g.surface)
+    sigma = rng.uniform(0.5, 2.0, mask.shape).astype(np.float32) / h  # about one optical depth per voxel
     first = np.argmax(surf, axis=1)
     seeds = np.full(mask.shape, np.inf, np.float32)
     xs, zs = np.nonzero(surf.any(axis=1))
     seeds[xs, first[xs, zs], zs] = 0.0
-    row = {'resolution': res, 'voxels': int(mask.sum()), 'sources': int(np.isfinite(seeds).sum())}
-    t = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        mine = np.asarray(ln.shortest_paths(sigma, seeds, h, connectivity=26, mask=mask))
-        t.append(time.perf_counter() - t0)
-    row['lucent_ms'] = min(t) * 1e3
-    t = []
-    for threads in (1,):
-        t0 = time.perf_counter()
-        ln.shortest_paths(sigma, seeds, h, connectivity=26, mask=mask, threads=threads)
-        t.append(time.perf_counter() - t0)
-    row['lucent_1thread_ms'] = min(t) * 1e3
+    return sigma, seeds, mask, h
 
-    # MCP_Geometric: costs are per voxel, a move costs the mean of the two voxels times its length,
-    # the same model; closed voxels are impassable (inf). It starts every source at 0.
-    costs = np.where(mask, sigma.astype(np.float64) * h, np.inf)
-    starts = np.argwhere(np.isfinite(seeds))
+
+def bench_solver(ln, V, F, res, graph, repeats):
+    """The solver (26-connectivity, exact) against scipy's dijkstra on identical inputs."""
+    import scipy.sparse.csgraph as cg
+    sigma, seeds, mask, h = solver_inputs(ln, V, F, res, graph)
+    row = {'graph': graph, 'resolution': res, 'voxels': int(mask.sum()), 'sources': int(np.isfinite(seeds).sum())}
+    for threads, key in ((2, 'lucent_ms'), (1, 'lucent_1thread_ms')):
+        t = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            mine = np.asarray(ln.shortest_paths(sigma, seeds, h, connectivity=26, mask=mask, threads=threads))
+            t.append((time.perf_counter() - t0) * 1e3)
+        row[key] = spread(t)
+    G = grid_graph(sigma.astype(np.float64), mask, h, 26)
+    src = np.flatnonzero(np.isfinite(seeds).ravel())
     t0 = time.perf_counter()
-    mcp = MCP_Geometric(costs, fully_connected=True)
-    cum, _ = mcp.find_costs(starts)
-    row['mcp_ms'] = (time.perf_counter() - t0) * 1e3
-    fin = np.isfinite(mine) & np.isfinite(cum)
-    row['mcp_max_rel_diff'] = float((np.abs(cum[fin] - mine[fin]) / np.maximum(np.abs(cum[fin]), 1)).max())
-
-    if with_scipy:
-        G = grid_graph(sigma.astype(np.float64), mask, h, 26)
-        src = np.flatnonzero(np.isfinite(seeds).ravel())
-        t0 = time.perf_counter()
-        ref = cg.dijkstra(G, directed=True, indices=src, min_only=True)
-        row['scipy_ms'] = (time.perf_counter() - t0) * 1e3
-        ref = ref.reshape(mask.shape)
-        fin = np.isfinite(ref)
-        row['scipy_max_rel_diff'] = float((np.abs(ref[fin] - mine[fin]) / np.maximum(np.abs(ref[fin]), 1)).max())
-        row['vs_scipy'] = row['scipy_ms'] / row['lucent_ms']
-    row['vs_mcp'] = row['mcp_ms'] / row['lucent_ms']
-    print(f'  solver {res}^3: lucent {row["lucent_ms"]:.1f} ms, MCP {row["mcp_ms"]:.0f} ms'
-          + (f', scipy {row["scipy_ms"]:.0f} ms' if with_scipy else ''), flush=True)
+    ref = cg.dijkstra(G, directed=True, indices=src, min_only=True).reshape(mask.shape)
+    row['scipy_ms'] = (time.perf_counter() - t0) * 1e3
+    del G
+    fin = np.isfinite(ref)
+    row['max_rel_diff'] = float((np.abs(ref[fin] - mine[fin]) / np.maximum(np.abs(ref[fin]), 1)).max())
+    row['same_reach'] = bool(np.array_equal(fin, np.isfinite(mine)))
+    row['vs_scipy'] = row['scipy_ms'] / row['lucent_ms'][0]
+    row['vs_scipy_1thread'] = row['scipy_ms'] / row['lucent_1thread_ms'][0]
+    print(f'  solver {graph} {res}^3: lucent {row["lucent_ms"][0]:.1f} ms, scipy {row["scipy_ms"]:.0f} ms '
+          f'({row["vs_scipy"]:.1f}x)', flush=True)
     return row
 
 
-def bench_voxelizer(ln, name, path, res, repeats):
-    V, F = read_ply(path)
-    t = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        g = ln.voxelize(V, F, resolution=res)
-        t.append(time.perf_counter() - t0)
-    h = float(g.voxel_size)
-    row = {'mesh': name, 'resolution': res, 'voxel_size': h, 'lucent_ms': min(t) * 1e3}
-    env = dict(os.environ)
+def blender_cmd(script, *args):
+    return ['blender', '-b', '--factory-startup', '-noaudio', '--python-exit-code', '1', '--python',
+            os.path.join(HERE, script), '--', *args]
+
+
+def blender_env():
+    env = dict(os.environ, EGL_PLATFORM='surfaceless')
     for k in ('DISPLAY', 'WAYLAND_DISPLAY'):
         env.pop(k, None)
-    cmd = ['blender', '-b', '--factory-startup', '-noaudio', '--python-exit-code', '1', '--python',
-           os.path.join(HERE, 'blender_mesh_to_volume.py'), '--', path, repr(h), '3']
-    try:
-        out = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env).stdout
-        line = [l for l in out.splitlines() if l.startswith('RESULT ')][-1]
-        secs = json.loads(line[7:])['seconds']
-        row['mesh_to_volume_ms'] = min(secs) * 1e3
-        row['vs_mesh_to_volume'] = row['mesh_to_volume_ms'] / row['lucent_ms']
+    return env
+
+
+def result_line(cmd, env=None, timeout=900):
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    lines = [line for line in p.stdout.splitlines() if line.startswith('RESULT ')]
+    if not lines:
+        raise RuntimeError((p.stderr or p.stdout)[-300:])
+    return json.loads(lines[-1][7:])
+
+
+def bench_voxelizer(ln, name, res, with_blender):
+    path = os.path.join(MESH_DIR, name + '.ply')
+    row = {'mesh': name, 'resolution': res}
+    vdb = os.path.join(NATIVE, 'lucent_bench_vdb')
+    try:  # lucent and OpenVDB meshToLevelSet + sdfInteriorMask in one C++ process, same voxel size
+        p = subprocess.run([vdb, path, str(res), '5'], capture_output=True, text=True, timeout=600)
+        row.update(json.loads(p.stdout))
+        row['vs_vdb'] = row['vdb_ms'] / row['lucent_ms']
     except Exception as e:  # report, do not hide: the row says what failed
-        row['mesh_to_volume_error'] = str(e)[:200]
-    print(f'  voxelize {name} {res}^3: lucent {row["lucent_ms"]:.2f} ms, '
-          f'Mesh to Volume {row.get("mesh_to_volume_ms", float("nan")):.0f} ms', flush=True)
+        row['vdb_error'] = str(e)[:200]
+    V, F = read_ply(path)
+    t = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        g = ln.voxelize(V, F, resolution=res)
+        t.append((time.perf_counter() - t0) * 1e3)
+    row['lucent_py_ms'] = min(t)
+    row['voxel_size'] = float(g.voxel_size)
+    if with_blender:
+        try:
+            secs = result_line(blender_cmd('blender_mesh_to_volume.py', path, repr(row['voxel_size']), '3'),
+                               blender_env())['seconds']
+            row['mesh_to_volume_ms'] = min(secs) * 1e3
+            row['vs_mesh_to_volume'] = row['mesh_to_volume_ms'] / row['lucent_py_ms']
+        except Exception as e:
+            row['mesh_to_volume_error'] = str(e)[:200]
+    print(f'  voxelize {name} {res}^3: lucent {row["lucent_py_ms"]:.2f} ms, '
+          f'OpenVDB {row.get("vdb_ms", float("nan")):.1f} ms, Mesh to Volume {row.get("mesh_to_volume_ms", float("nan")):.0f} ms', flush=True)
     return row
 
 
-def write_markdown(results, path):
-    L = ['# Engine benchmark results', '', f'Machine: {results["machine"]}', f'Date: {results["date"]}',
-         f'Command: `{results["command"]}`', '', '## Full bake, per stage (median ms)', '',
-         '| mesh | res | grid | solid | voxelize | medium | rsm | inject | solve | radiance | sample | total |',
-         '|---|---|---|---|---|---|---|---|---|---|---|---|']
-    for r in results['bake']:
-        s = r['stages_ms']
-        L.append(f'| {r["mesh"]} | {r["resolution"]} | {"x".join(map(str, r["shape"]))} | {r["solid_voxels"]} | '
-                 + ' | '.join(f'{s[k]:.2f}' for k in ('voxelize_ms', 'medium_ms', 'rsm_ms', 'inject_ms', 'solve_ms',
-                                                      'radiance_ms', 'sample_ms', 'total_ms')) + ' |')
-    L += ['', '## Solver against peers (bunny voxel graph, 26-connectivity, identical inputs)', '',
-          '| res | voxels | sources | lucent ms | lucent 1 thread ms | MCP_Geometric ms | scipy dijkstra ms | vs MCP | '
-          'vs scipy | max rel diff (scipy / MCP) |',
-          '|---|---|---|---|---|---|---|---|---|---|']
-    for r in results['solver']:
-        L.append(f'| {r["resolution"]} | {r["voxels"]} | {r["sources"]} | {r["lucent_ms"]:.1f} | '
-                 f'{r["lucent_1thread_ms"]:.1f} | {r["mcp_ms"]:.0f} | {r.get("scipy_ms", float("nan")):.0f} | '
-                 f'{r["vs_mcp"]:.1f}x | {r.get("vs_scipy", float("nan")):.1f}x | '
-                 f'{r.get("scipy_max_rel_diff", float("nan")):.1e} / {r["mcp_max_rel_diff"]:.1e} |')
-    L += ['', 'scipy time excludes building its graph. MCP_Geometric uses the same edge cost, (c_a+c_b)/2 times the '
-          'step length.', '',
-          '## Voxelizer against Blender Mesh to Volume (same voxel size, filled interior)', '',
-          '| mesh | res | voxel size | lucent ms | Mesh to Volume ms | ratio |', '|---|---|---|---|---|---|']
-    for r in results['voxelizer']:
-        L.append(f'| {r["mesh"]} | {r["resolution"]} | {r["voxel_size"]:.4g} | {r["lucent_ms"]:.2f} | '
-                 f'{r.get("mesh_to_volume_ms", float("nan")):.0f} | {r.get("vs_mesh_to_volume", float("nan")):.0f}x |')
+def bench_preview():
+    """A live-preview frame in Blender (bench/bench_preview.py): quiet, as the add-on runs it."""
+    try:
+        row = result_line(blender_cmd('bench_preview.py', '--addon', os.path.join(ROOT, 'build', 'addon')),
+                          blender_env())
+    except Exception as e:
+        return {'error': str(e)[:300]}
+    print(f'  live preview dragon_100k@64: frame {row["frame_ms"][0]:.1f} ms, engine {row["engine_ms"][0]:.1f} ms',
+          flush=True)
+    return row
+
+
+def cond_name(c):
+    return (f'{c["threads"]} thread{"s" if c["threads"] > 1 else ""}, {"busy" if c["busy"] else "quiet"}, '
+            f'{"warm" if c["warm"] else "cold"}')
+
+
+def write_markdown(res, path):
+    m = res['machine']
+    L = ['# Engine benchmark results', '', f'Machine: {m["name"]}; THP {m["thp"]}; OMP_WAIT_POLICY '
+         f'{m["omp_wait_policy"]}; nice {m["nice"]}', f'Date: {res["date"]}', f'Command: `{res["command"]}`',
+         f'Load average (1 min) at start {res["load_start"]}, at end {res["load_end"]}.', '',
+         'Figures are medians with the 25th-75th percentile in brackets, in ms, of the engine\'s own total '
+         '(times.total_ms). warm: a BakeWorkspace kept between frames (the add-on\'s path); cold: none (each '
+         'bake maps and faults in its memory). busy: one CPU-bound process of the same niceness beside it.', '',
+         '## The goals in every condition', '',
+         '| condition | load before / after | ' + ' | '.join(f'{n}@{r} (goal {g:.0f})' for (n, r), g in GOALS.items())
+         + ' |', '|---|---|' + '---|' * len(GOALS)]
+    for c in res['bake']:
+        rows = {(r['mesh'], r['resolution']): r for r in c['rows']}
+        L.append(f'| {cond_name(c)} | {c["load_before"]} / {c["load_after"]} | '
+                 + ' | '.join(fmt(rows[k]['stages']['total']) for k in GOALS) + ' |')
+    for c in res['bake']:
+        if c['busy']:
+            continue
+        L += ['', f'## Per stage, {cond_name(c)} (median ms)', '',
+              '| mesh | res | grid | ' + ' | '.join(STAGES) + ' | call (spread) |', '|---|---|---|' + '---|' * 9]
+        for r in c['rows']:
+            L.append(f'| {r["mesh"]} | {r["resolution"]} | {"x".join(map(str, r["shape"]))} | '
+                     + ' | '.join(f'{r["stages"][k][0]:.2f}' for k in STAGES) + f' | {fmt(r["call"])} |')
+    L += ['', '## Scaling exponent per stage (time ~ cells^k, fitted over 64^3, 128^3, 256^3; quiet, warm)', '',
+          '| mesh | threads | ' + ' | '.join(STAGES) + ' |', '|---|---|' + '---|' * len(STAGES)]
+    for s in res['scaling']:
+        L.append(f'| {s["mesh"]} | {s["threads"]} | ' + ' | '.join(f'{s["exponent"][k]:.2f}' for k in STAGES) + ' |')
+    L += ['', '## Peak resident memory at 256^3 (fresh process, three bakes with a workspace, 2 threads)', '',
+          '| mesh | grid | before the bakes MiB | peak MiB | workspace MiB |', '|---|---|---|---|---|']
+    for p in res['peak']:
+        if 'error' in p:
+            L.append(f'| {p["mesh"]} | failed: {p["error"]} | | | |')
+        else:
+            L.append(f'| {p["mesh"]} | {"x".join(map(str, p["shape"]))} | {p["before_mib"]:.0f} | '
+                     f'{p["peak_mib"]:.0f} | {p["workspace_mib"]:.0f} |')
+    L += ['', '## Solver against scipy dijkstra (26-connectivity, identical inputs, quiet)', '',
+          '| graph | res | voxels | sources | lucent 2 threads ms | lucent 1 thread ms | scipy ms | vs scipy (2 / 1 '
+          'threads) | max rel diff | same reach |', '|---|---|---|---|---|---|---|---|---|---|']
+    for r in res['solver']:
+        L.append(f'| {r["graph"]} | {r["resolution"]} | {r["voxels"]} | {r["sources"]} | {fmt(r["lucent_ms"])} | '
+                 f'{fmt(r["lucent_1thread_ms"])} | {r["scipy_ms"]:.0f} | {r["vs_scipy"]:.1f}x / '
+                 f'{r["vs_scipy_1thread"]:.1f}x | {r["max_rel_diff"]:.1e} | {r["same_reach"]} |')
+    L += ['', 'scipy\'s time excludes building its graph; the goal is >= 20x (issue 16).', '',
+          '## Voxelizer against Blender Mesh to Volume and OpenVDB meshToVolume (same voxel size)', '',
+          '| mesh | res | voxel size | lucent ms (Python call) | lucent ms (C++) | OpenVDB ms | Mesh to Volume ms | '
+          'vs Mesh to Volume | vs OpenVDB |', '|---|---|---|---|---|---|---|---|---|']
+    for r in res['voxelizer']:
+        L.append(f'| {r["mesh"]} | {r["resolution"]} | {r["voxel_size"]:.4g} | {r["lucent_py_ms"]:.2f} | '
+                 f'{r.get("lucent_ms", float("nan")):.2f} | {r.get("vdb_ms", float("nan")):.1f} | '
+                 f'{r.get("mesh_to_volume_ms", float("nan")):.0f} | {r.get("vs_mesh_to_volume", float("nan")):.0f}x | '
+                 f'{r.get("vs_vdb", float("nan")):.1f}x |')
+    L += ['', 'OpenVDB: meshToLevelSet (3-voxel band) then sdfInteriorMask (the filled interior), best of 5 '
+          '(bench/bench_vdb.cpp); Mesh to Volume: Blender\'s modifier with Fill Volume, best of 3.', '']
+    p = res.get('preview') or {}
+    L += ['## Live preview in Blender (dragon_100k @64, per vertex, frame changes of a deforming mesh)', '']
+    if 'error' in p or not p:
+        L.append(f'Not measured: {p.get("error", "skipped (--no-blender)")}')
+    else:
+        L += ['| step | median ms (25th-75th) |', '|---|---|']
+        for k in ('frame_ms', 'gather_ms', 'engine_call_ms', 'engine_ms', 'writeback_ms', 'blender_eval_ms'):
+            if k in p:
+                L.append(f'| {k[:-3]} | {fmt(p[k])} |')
+        L += ['', f'frame / engine bake: {p["frame_ms"][0] / p["engine_ms"][0]:.2f}x (goal <= 1.5x); '
+              f'{p["frames"]} frames, load {p.get("load_before")} / {p.get("load_after")}.']
     L += ['', '## Targets', '', '| what | target | measured | met |', '|---|---|---|---|']
-    for t in results['targets']:
+    for t in res['targets']:
         L.append(f'| {t["what"]} | {t["target"]} | {t["measured"]} | {"yes" if t["met"] else "NO"} |')
+    notes = os.path.join(HERE, 'results_notes.md')
+    if os.path.exists(notes):
+        L += ['', open(notes).read().rstrip()]
     open(path, 'w').write('\n'.join(L) + '\n')
+
+
+def targets(res):
+    quiet = {(c['threads'], c['warm']): {(r['mesh'], r['resolution']): r for r in c['rows']}
+             for c in res['bake'] if not c['busy']}
+    best = {k: min(quiet[(t, True)][k]['stages']['total'][0] for t in (1, 2)) for k in GOALS}
+    out = [{'what': f'{n} @{r} bake, quiet, warm (best of 1 and 2 threads)', 'target': f'<= {g:.0f} ms',
+            'measured': f'{best[(n, r)]:.1f} ms', 'met': best[(n, r)] <= g} for (n, r), g in GOALS.items()]
+    for s in res['solver']:
+        out.append({'what': f'solver vs scipy, {s["graph"]} {s["resolution"]}^3', 'target': '>= 20x',
+                    'measured': f'{s["vs_scipy"]:.1f}x', 'met': s['vs_scipy'] >= 20})
+    for v in res['voxelizer']:
+        if 'vs_mesh_to_volume' in v:
+            out.append({'what': f'voxelizer vs Mesh to Volume, {v["mesh"]} {v["resolution"]}^3', 'target': '>= 200x',
+                        'measured': f'{v["vs_mesh_to_volume"]:.0f}x', 'met': v['vs_mesh_to_volume'] >= 200})
+    p = res.get('preview') or {}
+    if 'frame_ms' in p:
+        ratio = p['frame_ms'][0] / p['engine_ms'][0]
+        out.append({'what': 'live-preview frame in Blender / engine bake', 'target': '<= 1.5x',
+                    'measured': f'{ratio:.2f}x', 'met': ratio <= 1.5})
+    return out
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument('--quick', action='store_true', help='64^3 and 128^3 only, fewer repeats')
+    ap.add_argument('--quick', action='store_true', help='half the repeats, the solver at 64^3 only')
+    ap.add_argument('--no-blender', action='store_true', help='skip Mesh to Volume and the live preview')
     ap.add_argument('--out', default=HERE)
     args = ap.parse_args()
     ln = load_module()
-    resolutions = (64, 128) if args.quick else (64, 128, 256)
     meshes = {n: read_ply(os.path.join(MESH_DIR, n + '.ply')) for n in ('bunny', 'dragon_100k')}
-    results = {'machine': machine(), 'date': time.strftime('%Y-%m-%d %H:%M'),
-               'command': 'python3 bench/bench_engine.py' + (' --quick' if args.quick else ''),
-               'bake': [], 'solver': [], 'voxelizer': []}
+    res = {'machine': machine(), 'date': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()), 'load_start': load(),
+           'command': 'python3 bench/bench_engine.py ' + ' '.join(sys.argv[1:])}
     print('bake', flush=True)
-    for name, (V, F) in meshes.items():
-        # Warm-up (thread pool, page faults) is not part of the measurement.
-        bake_kw(ln, V, F, back_light(V), media=medium_for(V), resolution=32)
-        results['bake'] += bench_bake(ln, name, V, F, resolutions, 3 if args.quick else 7)
+    res['bake'] = bench_bakes(ln, meshes, args.quick)
+    res['scaling'] = scaling(res['bake'])
+    print('peak memory', flush=True)
+    res['peak'] = [peak_rss(n) for n in meshes]
     print('solver', flush=True)
     V, F = meshes['bunny']
-    results['solver'].append(bench_solver(ln, V, F, 64, 5, with_scipy=True))
-    results['solver'].append(bench_solver(ln, V, F, 128, 3, with_scipy=not args.quick))
+    res['solver'] = [bench_solver(ln, V, F, r, g, 5) for g in ('bunny', 'cube') for r in
+                     ((64,) if args.quick else (64, 128))]
     print('voxelizer', flush=True)
-    for name in ('bunny', 'dragon_100k'):
-        results['voxelizer'].append(bench_voxelizer(ln, name, os.path.join(MESH_DIR, name + '.ply'), 128, 5))
-
-    def bake_total(mesh, res):
-        return next(r['stages_ms']['total_ms'] for r in results['bake'] if r['mesh'] == mesh and r['resolution'] == res)
-    s64 = results['solver'][0]
-    vox = [r.get('vs_mesh_to_volume', 0) for r in results['voxelizer']]
-    results['targets'] = [
-        {'what': 'solver vs scipy dijkstra (64^3)', 'target': '>= 10x', 'measured': f'{s64["vs_scipy"]:.1f}x',
-         'met': s64['vs_scipy'] >= 10},
-        {'what': 'solver vs MCP_Geometric', 'target': '> 1x',
-         'measured': ', '.join(f'{r["vs_mcp"]:.1f}x' for r in results['solver']),
-         'met': all(r['vs_mcp'] > 1 for r in results['solver'])},
-        {'what': 'voxelizer vs Mesh to Volume (128^3)', 'target': '>= 100x',
-         'measured': ', '.join(f'{v:.0f}x' for v in vox), 'met': all(v >= 100 for v in vox)},
-        {'what': 'bunny full bake at 64^3', 'target': '<= 10 ms', 'measured': f'{bake_total("bunny", 64):.1f} ms',
-         'met': bake_total('bunny', 64) <= 10},
-        {'what': 'dragon_100k full bake at 128^3', 'target': '<= 100 ms',
-         'measured': f'{bake_total("dragon_100k", 128):.1f} ms', 'met': bake_total('dragon_100k', 128) <= 100},
-    ]
-    json.dump(results, open(os.path.join(args.out, 'results.json'), 'w'), indent=1)
-    write_markdown(results, os.path.join(args.out, 'results.md'))
-    for t in results['targets']:
+    res['voxelizer'] = [bench_voxelizer(ln, n, r, not args.no_blender) for n in meshes for r in (64, 128)]
+    if not args.no_blender:
+        print('live preview', flush=True)
+        res['preview'] = bench_preview()
+    res['load_end'] = load()
+    res['targets'] = targets(res)
+    json.dump(res, open(os.path.join(args.out, 'results.json'), 'w'), indent=1)
+    write_markdown(res, os.path.join(args.out, 'results.md'))
+    for t in res['targets']:
         print(f'{t["what"]}: {t["measured"]} (target {t["target"]}) {"met" if t["met"] else "MISSED"}')
 
 
