@@ -310,7 +310,8 @@ def bench_voxelizer(ln, name, res, with_blender):
         except Exception as e:
             row['mesh_to_volume_error'] = str(e)[:200]
     print(f'  voxelize {name} {res}^3: lucent {row["lucent_py_ms"]:.2f} ms, '
-          f'OpenVDB {row.get("vdb_ms", float("nan")):.1f} ms, Mesh to Volume {row.get("mesh_to_volume_ms", float("nan")):.0f} ms', flush=True)
+          f'OpenVDB {row.get("vdb_ms", float("nan")):.1f} ms, '
+          f'Mesh to Volume {row.get("mesh_to_volume_ms", float("nan")):.0f} ms', flush=True)
     return row
 
 
