@@ -38,6 +38,9 @@ STAGES = ('voxelize', 'medium', 'rsm', 'inject', 'solve', 'radiance', 'sample', 
 
 
 def load_module():
+    # As the add-on's bridge does in a plain Python process (libgomp reads it once, when it loads);
+    # the wait-policy table compares the policies in processes of their own.
+    os.environ.setdefault('OMP_WAIT_POLICY', 'PASSIVE')
     hits = sorted(glob.glob(os.path.join(NATIVE, 'lucent_native*.so')))
     if not hits:
         sys.exit('build/native/lucent_native*.so is missing: run make build')
@@ -193,6 +196,50 @@ def peak_rss(name):
     return row
 
 
+POLICY_SCRIPT = r'''
+import sys, json, time
+sys.path[:0] = [{here!r}, {native!r}]
+import lucent_native as ln
+import numpy as np
+from engine_calls import bake_kw
+from meshes import read_ply
+from bench_engine import back_light, medium_for, Busy
+out = {{}}
+for busy in (False, True):
+    with Busy(busy):
+        for name, res in (('bunny', 64), ('dragon_100k', 128)):
+            V, F = read_ply({mesh_dir!r} + '/' + name + '.ply')
+            ws = ln.BakeWorkspace()
+            kw = dict(media=medium_for(V), resolution=res, threads=2, workspace=ws)
+            bake_kw(ln, V, F, back_light(), **kw)
+            t = [bake_kw(ln, V, F, back_light(), **kw)['times']['total_ms'] for _ in range({repeats})]
+            key = f'{{name}}@{{res}} {{"busy" if busy else "quiet"}}'
+            out[key] = [float(np.median(t)), float(np.percentile(t, 25)), float(np.percentile(t, 75))]
+print('RESULT ' + json.dumps(out))
+'''
+
+
+def wait_policies(quick):
+    """bunny@64 and dragon@128, 2 threads, warm, quiet and busy, in a fresh process per
+    OMP_WAIT_POLICY (libgomp reads it once, at load)."""
+    rows = []
+    for policy in ('PASSIVE', 'ACTIVE', None):
+        env = dict(os.environ)
+        env.pop('OMP_WAIT_POLICY', None)
+        if policy:
+            env['OMP_WAIT_POLICY'] = policy
+        code = POLICY_SCRIPT.format(here=HERE, native=NATIVE, mesh_dir=MESH_DIR, repeats=5 if quick else 11)
+        row = {'policy': policy or '(unset: libgomp default)', 'load_before': load()}
+        try:
+            row['cases'] = result_line([sys.executable, '-c', code], env=env, timeout=600)
+        except Exception as e:
+            row['error'] = str(e)[:200]
+        row['load_after'] = load()
+        print(f'  wait policy {row["policy"]}: {row.get("cases", row.get("error"))}', flush=True)
+        rows.append(row)
+    return rows
+
+
 def grid_graph(sigma, mask, h, conn):
     """scipy CSR of the voxel graph with the engine's edge cost |step|*h*(s_a+s_b)/2."""
     import scipy.sparse as sp
@@ -316,15 +363,24 @@ def bench_voxelizer(ln, name, res, with_blender):
 
 
 def bench_preview():
-    """A live-preview frame in Blender (bench/bench_preview.py): quiet, as the add-on runs it."""
-    try:
-        row = result_line(blender_cmd('bench_preview.py', '--addon', os.path.join(ROOT, 'build', 'addon')),
-                          blender_env())
-    except Exception as e:
-        return {'error': str(e)[:300]}
-    print(f'  live preview dragon_100k@64: frame {row["frame_ms"][0]:.1f} ms, engine {row["engine_ms"][0]:.1f} ms',
-          flush=True)
-    return row
+    """A live-preview frame in Blender (bench/bench_preview.py), quiet: Blender as an artist starts it
+    (libgomp's default wait policy: Blender loads libgomp before the add-on can set it) and started
+    with OMP_WAIT_POLICY=PASSIVE."""
+    out = {}
+    for label, policy in (('default', None), ('passive', 'PASSIVE')):
+        env = blender_env()
+        env.pop('OMP_WAIT_POLICY', None)
+        if policy:
+            env['OMP_WAIT_POLICY'] = policy
+        try:
+            row = result_line(blender_cmd('bench_preview.py', '--addon', os.path.join(ROOT, 'build', 'addon')), env)
+        except Exception as e:
+            out[label] = {'error': str(e)[:300]}
+            continue
+        out[label] = row
+        print(f'  live preview dragon_100k@64 ({label}): frame {row["frame_ms"][0]:.1f} ms, '
+              f'engine {row["engine_ms"][0]:.1f} ms', flush=True)
+    return out
 
 
 def cond_name(c):
@@ -355,6 +411,12 @@ def write_markdown(res, path):
         for r in c['rows']:
             L.append(f'| {r["mesh"]} | {r["resolution"]} | {"x".join(map(str, r["shape"]))} | '
                      + ' | '.join(f'{r["stages"][k][0]:.2f}' for k in STAGES) + f' | {fmt(r["call"])} |')
+    L += ['', '## OpenMP wait policy (2 threads, warm, median ms (25th-75th), a fresh process each)', '']
+    cases = next((list(r['cases']) for r in res['policy'] if 'cases' in r), [])
+    L += ['| OMP_WAIT_POLICY | load before / after | ' + ' | '.join(cases) + ' |', '|---|---|' + '---|' * len(cases)]
+    for r in res['policy']:
+        L.append(f'| {r["policy"]} | {r["load_before"]} / {r["load_after"]} | '
+                 + ' | '.join(fmt(r['cases'][k]) if 'cases' in r else r.get('error', '') for k in cases) + ' |')
     L += ['', '## Scaling exponent per stage (time ~ cells^k, fitted over 64^3, 128^3, 256^3; quiet, warm)', '',
           '| mesh | threads | ' + ' | '.join(STAGES) + ' |', '|---|---|' + '---|' * len(STAGES)]
     for s in res['scaling']:
@@ -385,17 +447,22 @@ def write_markdown(res, path):
                  f'{r.get("vs_vdb", float("nan")):.1f}x |')
     L += ['', 'OpenVDB: meshToLevelSet (3-voxel band) then sdfInteriorMask (the filled interior), best of 5 '
           '(bench/bench_vdb.cpp); Mesh to Volume: Blender\'s modifier with Fill Volume, best of 3.', '']
-    p = res.get('preview') or {}
-    L += ['## Live preview in Blender (dragon_100k @64, per vertex, frame changes of a deforming mesh)', '']
-    if 'error' in p or not p:
-        L.append(f'Not measured: {p.get("error", "skipped (--no-blender)")}')
+    pv = res.get('preview') or {}
+    L += ['## Live preview in Blender (dragon_100k @64, per vertex, frame changes of a deforming mesh, quiet)', '']
+    ok = [k for k in ('default', 'passive') if 'frame_ms' in pv.get(k, {})]
+    if not ok:
+        L.append(f'Not measured: {pv or "skipped (--no-blender)"}')
     else:
-        L += ['| step | median ms (25th-75th) |', '|---|---|']
-        for k in ('frame_ms', 'gather_ms', 'engine_call_ms', 'engine_ms', 'writeback_ms', 'blender_eval_ms'):
-            if k in p:
-                L.append(f'| {k[:-3]} | {fmt(p[k])} |')
-        L += ['', f'frame / engine bake: {p["frame_ms"][0] / p["engine_ms"][0]:.2f}x (goal <= 1.5x); '
-              f'{p["frames"]} frames, load {p.get("load_before")} / {p.get("load_after")}.']
+        heads = {'default': 'Blender started as usual', 'passive': 'Blender started with OMP_WAIT_POLICY=PASSIVE'}
+        L += ['| step | ' + ' | '.join(heads[k] for k in ok) + ' |', '|---|' + '---|' * len(ok)]
+        for key in ('frame_ms', 'blender_eval_ms', 'gather_ms', 'engine_call_ms', 'engine_ms', 'writeback_ms'):
+            L.append(f'| {key[:-3]} | ' + ' | '.join(fmt(pv[k][key]) for k in ok) + ' |')
+        L.append('| frame / engine | ' + ' | '.join(f'{pv[k]["frame_ms"][0] / pv[k]["engine_ms"][0]:.2f}x'
+                                                     for k in ok) + ' |')
+        L += ['', 'frame: the whole scene.frame_set; blender_eval: the same frames with the preview off; engine_call: '
+              'the add-on waiting for the engine; engine: its own total. '
+              + '; '.join(f'{k}: {pv[k]["frames"]} frames, load {pv[k]["load_before"]} / {pv[k]["load_after"]}'
+                          for k in ok) + '.', '']
     L += ['', '## Targets', '', '| what | target | measured | met |', '|---|---|---|---|']
     for t in res['targets']:
         L.append(f'| {t["what"]} | {t["target"]} | {t["measured"]} | {"yes" if t["met"] else "NO"} |')
@@ -418,11 +485,11 @@ def targets(res):
         if 'vs_mesh_to_volume' in v:
             out.append({'what': f'voxelizer vs Mesh to Volume, {v["mesh"]} {v["resolution"]}^3', 'target': '>= 200x',
                         'measured': f'{v["vs_mesh_to_volume"]:.0f}x', 'met': v['vs_mesh_to_volume'] >= 200})
-    p = res.get('preview') or {}
-    if 'frame_ms' in p:
-        ratio = p['frame_ms'][0] / p['engine_ms'][0]
-        out.append({'what': 'live-preview frame in Blender / engine bake', 'target': '<= 1.5x',
-                    'measured': f'{ratio:.2f}x', 'met': ratio <= 1.5})
+    for k, p in (res.get('preview') or {}).items():
+        if 'frame_ms' in p:
+            ratio = p['frame_ms'][0] / p['engine_ms'][0]
+            out.append({'what': f'live-preview frame in Blender / engine bake ({k})', 'target': '<= 1.5x',
+                        'measured': f'{ratio:.2f}x', 'met': ratio <= 1.5})
     return out
 
 
@@ -439,6 +506,8 @@ def main():
     print('bake', flush=True)
     res['bake'] = bench_bakes(ln, meshes, args.quick)
     res['scaling'] = scaling(res['bake'])
+    print('wait policy', flush=True)
+    res['policy'] = wait_policies(args.quick)
     print('peak memory', flush=True)
     res['peak'] = [peak_rss(n) for n in meshes]
     print('solver', flush=True)

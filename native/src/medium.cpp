@@ -113,7 +113,10 @@ void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_med
   if (density &&
       (density->spec.dims != spec.dims || (density->channels != 1 && density->channels != 3) || !density->data))
     throw InvalidArgument("build_sigma: the density must be 1 or 3 channels on the bake grid");
-#pragma omp parallel for schedule(static) if (count > (1 << 16))
+  // Serial up to 2^21 voxels (about a millisecond): a two-thread region costs up to milliseconds
+  // when another process holds the second core (issue 16).
+  constexpr std::int64_t kParallelVoxels = std::int64_t(1) << 21;
+#pragma omp parallel for schedule(static) if (count > kParallelVoxels)
   for (std::int64_t v = 0; v < count; ++v) {
     float* s = sigma + v * channels;
     if (!mask[v]) {

@@ -117,7 +117,9 @@ void seeds_from_irradiance(const double* P, std::size_t n, float* seeds) {
   // Eq. 2: n0 = -ln(Ft P), with Ft already inside P. -ln of a double P in (0, DBL_MAX] stays in
   // [-709.8, 745], finite as a float; P == 0 (no light) is no source.
   const std::int64_t m = static_cast<std::int64_t>(n);
-#pragma omp parallel for schedule(static) if (m > (1 << 16))
+  // Parallel only past 2^21 values: serially this pass takes about a millisecond there, while a
+  // two-thread region costs up to milliseconds when another process holds the second core (issue 16).
+#pragma omp parallel for schedule(static) if (m > (1 << 21))
   for (std::int64_t v = 0; v < m; ++v)
     seeds[v] = P[v] > 0.0 ? static_cast<float>(-std::log(P[v])) : std::numeric_limits<float>::infinity();
 }
@@ -133,7 +135,8 @@ void inject_seeds(const std::vector<RsmTexel>& texels, const GridSpec& spec, con
 void emit_radiance(const float* paths, std::size_t n, double ft, float* radiance) {
   if (!std::isfinite(ft) || ft < 0.0) throw InvalidArgument("emit_radiance: ft must be finite and >= 0");
   const std::int64_t m = static_cast<std::int64_t>(n);
-#pragma omp parallel for schedule(static) if (m > (1 << 16))
+  // Serial up to 2^21 values (about 2 ms), as in seeds_from_irradiance.
+#pragma omp parallel for schedule(static) if (m > (1 << 21))
   for (std::int64_t v = 0; v < m; ++v) {
     // Eq. 1: L = Ft exp(-n), evaluated in double. Past the float normal range (n > ~87 once Ft is in)
     // the value is flushed to exactly 0: a denormal would be flushed on llvmpipe and is slow on
