@@ -8,6 +8,7 @@
 #include <ImfInputFile.h>
 #include <openvdb/openvdb.h>
 
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -19,7 +20,9 @@ namespace lucent {
 namespace {
 
 std::string temp_path(const char* name) {
-  return (std::filesystem::temp_directory_path() / (std::string("lucent_test_") + name)).string();
+  return (std::filesystem::temp_directory_path() /
+          (std::string("lucent_test_") + std::to_string(::getpid()) + "_" + name))
+      .string();
 }
 
 TEST(Io, VdbRoundTripKeepsValuesAndPlacesVoxelCentres) {

@@ -2,6 +2,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include <unistd.h>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,7 +20,9 @@ namespace lucent {
 namespace {
 
 std::string temp_path(const char* name) {
-  return (std::filesystem::temp_directory_path() / (std::string("lucent_test_vdbread_") + name)).string();
+  return (std::filesystem::temp_directory_path() /
+          (std::string("lucent_test_vdbread_") + std::to_string(::getpid()) + "_" + name))
+      .string();
 }
 
 // write_vdb then read_vdb_grid: the dense values come back, and index_to_local puts dense index
