@@ -19,7 +19,7 @@ import time
 import bpy
 from mathutils import Vector
 
-from . import fields, writeback
+from . import fields, playback, writeback
 
 SHEET_COLUMNS = 6
 CYCLES_SAMPLES = 16  # the Cycles still: low samples, no denoising, so `make demo` stays short on 2 cores
@@ -164,7 +164,6 @@ def render_sheet(context, scene, frames, out, size=512, sheet=None, records=(), 
     shrunk by 2). records: the sequence bake's per-frame records (their 'total_ms' is stamped on
     the Lucent row). tile: batch.contact_sheet. Returns the timings, as batch.render_frames does,
     plus the other rows' times."""
-    from . import playback
     folder = os.path.join(out, "render")
     os.makedirs(folder, exist_ok=True)
     r = scene.render
