@@ -131,13 +131,11 @@ def check_current(scene, depsgraph=None):
 
 
 def _hide(scene, ob):
-    # Per pixel a voxel size of 0 means no grid (volume_texture's group); the next frame's keyed
-    # placement brings it back. Per vertex the attribute would hold the previous frame's light.
+    # Per vertex the attribute would hold the previous frame's light.
     if pipeline.per_pixel(scene):
-        if ob.get(volume_texture.PROP_VOXEL, 0.0) != 0.0:
-            ob[volume_texture.PROP_VOXEL] = 0.0
+        volume_texture.hide_grid(ob)
     else:
-        writeback.remove_radiance(ob.data)
+        writeback.remove_radiance(ob)
 
 
 def check_range(context, scene, frames):

@@ -99,12 +99,26 @@ def show_sequence(scene):
 _saved_live = set()  # scenes whose live view save_pre replaced, for save_post
 
 
+_saved_hidden = set()  # objects whose stale grid save_pre showed again (volume_texture.hide_grid), for save_post
+
+
 @bpy.app.handlers.persistent
 def lucent_sequence_on_save_pre(*_):
     _saved_live.clear()
-    if live_shown() and sequence_image() is not None:
+    _saved_hidden.clear()
+    if sequence_image() is None:
+        return
+    if live_shown():
         for scene in bpy.data.scenes:
             _saved_live.add(scene.name)
+            show_sequence(scene)
+        return
+    # A stale frame hidden in this session (its voxel-size curve muted) is saved with its keys
+    # live: a Blender without the add-on has nothing to judge staleness by, and plays the sequence.
+    for scene in bpy.data.scenes:
+        hidden = {ob.name for ob, fc in _placement_curves(scene) if fc.mute}
+        if hidden:
+            _saved_hidden.update(hidden)
             show_sequence(scene)
 
 
@@ -115,6 +129,11 @@ def lucent_live_on_save_post(*_):
         if scene is not None:
             show_live(scene)
     _saved_live.clear()
+    for name in list(_saved_hidden):
+        ob = bpy.data.objects.get(name)
+        if ob is not None:
+            volume_texture.hide_grid(ob)
+    _saved_hidden.clear()
 
 
 HANDLERS = (

@@ -100,6 +100,20 @@ def set_placement(ob, values, frame=None):
                 kp.interpolation = 'CONSTANT'
 
 
+def hide_grid(ob):
+    """Shows no grid on ob for the current frame (a voxel size of 0: the group emits nothing), its
+    placement and keys kept. The voxel size's key curve is muted, or frame_set's evaluation after
+    the frame_change_post handlers would key it back; preview_sequence.show_sequence unmutes it at
+    the next frame that shows the sequence."""
+    ad = ob.animation_data
+    if ad and ad.action:
+        for fc in ad.action.fcurves:
+            if fc.data_path == f'["{PROP_VOXEL}"]' and not fc.mute:
+                fc.mute = True
+    if ob.get(PROP_VOXEL, 0.0) != 0.0:
+        ob[PROP_VOXEL] = 0.0
+
+
 def clear_placement(ob):
     for key in PROPS:
         if key in ob:

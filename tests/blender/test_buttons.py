@@ -57,7 +57,7 @@ def test_bake_frame_shows_its_result(scene):
     assert not writeback.material_has_preview(ob.material_slots[0].material)
     assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
     assert writeback.material_has_preview(ob.material_slots[0].material)
-    assert writeback.read_radiance(ob.data).max() > 0.0
+    assert writeback.read_radiance(ob).max() > 0.0
 
 
 def test_every_operator_that_edits_data_has_undo(lucent):

@@ -66,11 +66,11 @@ def test_a_stale_frame_is_reported_and_not_shown(scene, tmp_path):
     from lucent import writeback
     ob, sun, root = _scene_with_cache(scene, tmp_path)
     scene.frame_set(2)
-    assert writeback.read_radiance(ob.data).max() > 0.0  # a hit: the cached light is shown
+    assert writeback.read_radiance(ob).max() > 0.0  # a hit: the cached light is shown
     sun.data.energy *= 2.0
     scene.frame_set(3)
     assert 'stale' in ob.lucent.last_message and 'frame 3' in ob.lucent.last_message
-    assert writeback.read_radiance(ob.data) is None  # not frame 2's light passed off as frame 3's
+    assert writeback.read_radiance(ob) is None  # not frame 2's light passed off as frame 3's
 
 
 def test_a_stale_frame_per_pixel_shows_no_grid(scene, tmp_path):

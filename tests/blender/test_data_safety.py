@@ -40,12 +40,9 @@ def blend_data(scene):
             continue
         co = np.empty(len(ob.data.vertices) * 3, np.float32)
         ob.data.vertices.foreach_get("co", co)
-        a = ob.data.attributes.get(writeback.ATTRIBUTE)
-        rad = None
-        if a is not None:
-            rad = np.empty(len(a.data) * 4, np.float32)
-            a.data.foreach_get("color", rad)
-        state[ob.name] = (co.tobytes(), None if rad is None else rad.tobytes())
+        rad = writeback.read_radiance(ob)  # what the object shows per vertex (its proxy)
+        attrs = sorted(a.name for a in ob.data.attributes)  # the user's mesh itself is never written
+        state[ob.name] = (co.tobytes(), None if rad is None else rad.tobytes(), attrs)
     return state
 
 
@@ -174,9 +171,9 @@ def test_bad_meshes_are_reported_per_object_and_the_others_bake(scene, tmp_path)
     assert "NaN or infinite" in fr.errors["NaN"] and "vertex 0" in fr.errors["NaN"]
     assert "no faces" in fr.errors["No Faces"]
     assert any("'One Triangle'" in m and "no volume" in m for m in fr.messages)
-    assert bpy.data.objects["Suzanne"].data.attributes.get(writeback.ATTRIBUTE) is not None
+    assert writeback.read_radiance(bpy.data.objects["Suzanne"]) is not None
     for name in ("NaN", "No Faces"):
-        assert bpy.data.objects[name].data.attributes.get(writeback.ATTRIBUTE) is None
+        assert writeback.read_radiance(bpy.data.objects[name]) is None
     # The sequence bake stops at such a frame (a cache is all its objects) and names each bad object.
     job = sequence.SequenceJob(bpy.context, [1], cache_root=str(tmp_path)).prepare()
     with pytest.raises(sequence.JobError) as e:

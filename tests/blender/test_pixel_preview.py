@@ -334,22 +334,27 @@ def test_sequence_plays_without_the_addon(pixel):
     job = sequence.SequenceJob(bpy.context, range(1, 7), cache_root=os.path.join(tmp, 'cache')).prepare()
     job.run()
     assert all(os.path.isfile(job.grid_file(f)) for f in range(1, 7)), os.listdir(os.path.join(tmp, 'cache'))
+    # The black material makes the cache stale: inside Blender the add-on hides a stale frame
+    # (test_cache_panel.py); the file saved holds the sequence, which is what a render node plays.
     _black_and_preview(ob)
     scene.frame_set(1)
-    frame1 = _render(scene, 'CYCLES', 'frame1')  # with the add-on, from the same image sequence
     blend = os.path.join(tmp, 'seq.blend')
     bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
     player = os.path.join(tmp, 'player.py')
     with open(player, 'w') as fh:
         fh.write(_PLAYER)
-    out = os.path.join(tmp, 'frame6.exr')
     env = dict(os.environ)
     env.pop('DISPLAY', None)
     env['EGL_PLATFORM'] = 'surfaceless'
-    r = subprocess.run([bpy.app.binary_path, '--factory-startup', '-b', blend, '-noaudio', '--python-exit-code', '1',
-                        '--python', player, '--', '6', out], env=env, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    frame6 = _read(out)
+    frames = {}
+    for f in (1, 6):
+        out = os.path.join(tmp, f'frame{f}.exr')
+        r = subprocess.run([bpy.app.binary_path, '--factory-startup', '-b', blend, '-noaudio', '--python-exit-code',
+                            '1', '--python', player, '--', str(f), out], env=env, capture_output=True, text=True,
+                           timeout=300)
+        assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+        frames[f] = _read(out)
+    frame1, frame6 = frames[1], frames[6]
     lit = frame1.max(-1) > 0.02 * frame1.max()
     ratio = float(frame6[lit].mean() / frame1[lit].mean())
     print(f'RESULT sequence without the add-on: frame 6 / frame 1 = {ratio:.4f} over {int(lit.sum())} px')

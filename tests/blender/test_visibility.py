@@ -35,7 +35,7 @@ def test_the_same_lights_for_the_viewport_and_the_render(scene):
 
 
 def test_hidden_lucent_objects_are_skipped_with_a_note(scene):
-    from lucent import pipeline
+    from lucent import pipeline, writeback
     m = translucent_material()
     shown, hidden = add_sphere(material=m), add_sphere(location=(1, 0, 0), material=m)
     shown.lucent.enabled = hidden.lucent.enabled = True
@@ -46,7 +46,7 @@ def test_hidden_lucent_objects_are_skipped_with_a_note(scene):
     assert f"'{hidden.name}' is hidden in the viewport: skipped" in fr.messages
     # Bake Frame, and the sequence bake, follow the same rule.
     assert bpy.ops.lucent.bake_frame() == {'FINISHED'}
-    assert 'lucent_radiance' in shown.data.attributes and 'lucent_radiance' not in hidden.data.attributes
+    assert writeback.read_radiance(shown) is not None and writeback.read_radiance(hidden) is None
 
 
 def test_sequence_bake_sees_the_same_objects(scene, tmp_path):

@@ -6,6 +6,7 @@ Debian's slurm-wlm and munge, started by slurm_local.sh (conftest.slurm)."""
 import glob
 import json
 import os
+import re
 import subprocess
 import time
 
@@ -70,7 +71,8 @@ def assert_identical(ref, out):
     assert a, "the reference bake wrote nothing"
     assert sorted(a) == sorted(b), f"files differ: only in one {sorted(set(a) ^ set(b))}"
     for frame in range(1, 25):
-        names = [n for n in a if f"{frame:06d}." in n]
+        # frames/NNNNNN.json and objects/<name>/NNNNNN-<key>.npz (object files are named by key)
+        names = [n for n in a if re.search(rf"(^|/){frame:06d}[.-]", n)]
         assert len(names) == 2, names  # the manifest and Suzanne's radiance
         for n in names:
             assert a[n] == b[n], f"frame {frame}: {n} differs from the single-process bake"
