@@ -211,7 +211,6 @@ class LUCENT_PT_scene_timings(bpy.types.Panel):
         frame_medium = s.time_medium + s.time_medium_source
         col.label(text=f"Medium src {s.time_medium_source:9.1f} ms  (frame medium {frame_medium:.1f} ms)")
         # The add-on's own steps, each timed where it runs (pipeline.py), and their sum: the frame.
-        col.separator()
         steps = (('Gather', s.time_gather), ('Engine', s.time_engine_call), ('Write-back', s.time_writeback))
         for label, ms in steps:
             col.label(text=f"{label:<10} {ms:9.1f} ms")

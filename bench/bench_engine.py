@@ -240,6 +240,24 @@ def wait_policies(quick):
     return rows
 
 
+def bandwidth():
+    """The memory floor: GB/s of a 256 MiB float32 copy (read + write counted) and of a fill (write),
+    best of 5, on pages already mapped (numpy, one thread)."""
+    a = np.ones(1 << 26, np.float32)
+    b = np.empty_like(a)
+    copy, fill = [], []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        np.copyto(b, a)
+        copy.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        b.fill(2.0)
+        fill.append(time.perf_counter() - t0)
+    row = {'copy_gbs': 2 * a.nbytes / min(copy) / 1e9, 'fill_gbs': a.nbytes / min(fill) / 1e9, 'load': load()}
+    print(f'  memory: copy {row["copy_gbs"]:.1f} GB/s, fill {row["fill_gbs"]:.1f} GB/s', flush=True)
+    return row
+
+
 def grid_graph(sigma, mask, h, conn):
     """scipy CSR of the voxel graph with the engine's edge cost |step|*h*(s_a+s_b)/2."""
     import scipy.sparse as sp
@@ -417,6 +435,20 @@ def write_markdown(res, path):
     for r in res['policy']:
         L.append(f'| {r["policy"]} | {r["load_before"]} / {r["load_after"]} | '
                  + ' | '.join(fmt(r['cases'][k]) if 'cases' in r else r.get('error', '') for k in cases) + ' |')
+    bw = res['bandwidth']
+    L += ['', '## The floor: memory bandwidth and work per voxel', '',
+          f'One thread streams {bw["copy_gbs"]:.1f} GB/s in a copy (read + write) and {bw["fill_gbs"]:.1f} GB/s in '
+          f'a fill (load {bw["load"]}). Per stage, the time per grid cell (ns) at 256^3, 1 thread, quiet, warm, and '
+          'the time that streaming 4 bytes per cell and channel once would take at the copy rate:', '',
+          '| mesh | cells | channels solved | ' + ' | '.join(STAGES[:-1]) + ' | one pass, 4 B/cell/channel |',
+          '|---|---|---|' + '---|' * (len(STAGES) - 1) + '---|']
+    one = next((c for c in res['bake'] if not c['busy'] and c['warm'] and c['threads'] == 1), None)
+    for r in (one['rows'] if one else []):
+        if r['resolution'] != 256:
+            continue
+        n = r['cells']
+        L.append(f'| {r["mesh"]} | {n} | 3 | ' + ' | '.join(f'{r["stages"][k][0] * 1e6 / n:.2f}' for k in STAGES[:-1])
+                 + f' | {4 * 3 * n / (bw["copy_gbs"] * 1e9) * 1e3:.2f} ms |')
     L += ['', '## Scaling exponent per stage (time ~ cells^k, fitted over 64^3, 128^3, 256^3; quiet, warm)', '',
           '| mesh | threads | ' + ' | '.join(STAGES) + ' |', '|---|---|' + '---|' * len(STAGES)]
     for s in res['scaling']:
@@ -506,6 +538,7 @@ def main():
     print('bake', flush=True)
     res['bake'] = bench_bakes(ln, meshes, args.quick)
     res['scaling'] = scaling(res['bake'])
+    res['bandwidth'] = bandwidth()
     print('wait policy', flush=True)
     res['policy'] = wait_policies(args.quick)
     print('peak memory', flush=True)

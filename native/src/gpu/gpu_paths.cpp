@@ -49,28 +49,35 @@ int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectiv
   // Every pass lowers at least one float, so this bound is never reached by a correct shader; it
   // only turns a driver bug into an error instead of a hang.
   const long max_passes = 64L * (p.tiles_x + p.tiles_y + p.tiles_z) * LUCENT_TILE + 1000;
+  // The counter is read back once per kPassesPerCheck passes, not after every pass (issue 16: each
+  // read-back drains the GPU's queue). It sums the batch's changes: zero means the batch's first pass
+  // changed nothing, so the distances had converged before it; the passes after convergence find
+  // no active tile (next is cleared and nothing marks it) and change nothing either.
+  constexpr int kPassesPerCheck = 8;
   int passes = 0;
   for (;;) {
     state.check();
-    next.clear_uint(0);
     counter.clear_uint(0);
-    glUseProgram(relax);
-    set_params(ubo, p);
-    dist.bind_storage(LUCENT_BIND_DIST);
-    half_cost.bind_storage(LUCENT_BIND_HALFCOST);
-    active.bind_storage(LUCENT_BIND_ACTIVE);
-    next.bind_storage(LUCENT_BIND_NEXT);
-    counter.bind_storage(LUCENT_BIND_COUNTER);
-    glMemoryBarrier(GL_ALL_BARRIER_BITS);
-    glDispatchCompute(p.tiles_z, p.tiles_y, p.tiles_x);
-    glMemoryBarrier(GL_ALL_BARRIER_BITS);
-    ++passes;
+    for (int b = 0; b < kPassesPerCheck; ++b) {
+      next.clear_uint(0);
+      glUseProgram(relax);
+      set_params(ubo, p);
+      dist.bind_storage(LUCENT_BIND_DIST);
+      half_cost.bind_storage(LUCENT_BIND_HALFCOST);
+      active.bind_storage(LUCENT_BIND_ACTIVE);
+      next.bind_storage(LUCENT_BIND_NEXT);
+      counter.bind_storage(LUCENT_BIND_COUNTER);
+      glMemoryBarrier(GL_ALL_BARRIER_BITS);
+      glDispatchCompute(p.tiles_z, p.tiles_y, p.tiles_x);
+      glMemoryBarrier(GL_ALL_BARRIER_BITS);
+      ++passes;
+      std::swap(active, next);
+    }
     std::uint32_t changed = 0;
     counter.download(&changed, 4);
     gl.check_gl("paths_relax");
     if (changed == 0) break;
     if (passes > max_passes) throw Error("gpu: shortest paths did not converge (driver fault?)");
-    std::swap(active, next);
     // Progress is not known in advance; approach the end of this channel's share geometrically.
     double f = 1.0 - std::exp(-passes / 32.0);
     state.progress.store(progress_lo + (progress_hi - progress_lo) * f, std::memory_order_relaxed);
