@@ -52,10 +52,16 @@ def unit_scale(scene):
     return s if s > 0.0 and math.isfinite(s) else 1.0
 
 
-def _transform(co, matrix, scale):
+def _transform(co, matrix, scale, key=None):
     m = np.array(matrix, dtype=np.float64)
-    world = co.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
-    return (world * scale).astype(np.float32), float(np.linalg.det(m[:3, :3]))
+    # (co @ R^T + t) * scale in float64, in buffers kept per object (_scratch): the same operations
+    # in the same order as with fresh temporaries, without their page faults.
+    c64 = _scratch(key, 'co64', co.shape, np.float64)
+    c64[...] = co
+    world = np.matmul(c64, m[:3, :3].T, out=_scratch(key, 'world', co.shape, np.float64))
+    world += m[:3, 3]
+    world *= scale
+    return world.astype(np.float32), float(np.linalg.det(m[:3, :3]))
 
 
 # object name -> (polygon sizes, loop vertex indices, triangles (T,3) int32, polygon of each triangle
@@ -63,19 +69,38 @@ def _transform(co, matrix, scale):
 # kept: their loop triangles follow from the loops alone, an n-gon's also from its vertex positions.
 _TOPOLOGY = {}
 _TOPOLOGY_KEEP = 64  # objects
+# object name -> {name: ndarray}: the buffers a frame's reads go into, kept between frames. A fresh
+# buffer of a few MB costs milliseconds of page faults on the VMs we measured (5-45 us a page; about
+# 23 ms a frame for the dragon's three reads under load), a kept one none. Never handed out: the
+# callers copy or derive from them.
+_SCRATCH = {}
+
+
+def _scratch(key, name, shape, dtype):
+    """An uninitialised array of shape and dtype, kept under (key, name) when key is not None."""
+    if key is None:
+        return np.empty(shape, dtype)
+    if key not in _SCRATCH and len(_SCRATCH) >= _TOPOLOGY_KEEP:
+        _SCRATCH.pop(next(iter(_SCRATCH)))
+    bufs = _SCRATCH.setdefault(key, {})
+    b = bufs.get(name)
+    if b is None or b.shape != tuple(np.atleast_1d(shape)) or b.dtype != dtype:
+        b = bufs[name] = np.empty(shape, dtype)
+    return b
 
 
 def forget_topology():
-    """Drops the kept loop triangles (a new file)."""
+    """Drops the kept loop triangles and read buffers (a new file)."""
     _TOPOLOGY.clear()
+    _SCRATCH.clear()
 
 
 def _loop_triangles(me, key):
     """(triangles (T,3) int32, polygon index per triangle (T,) int64) of mesh me, reused from the
     last call with the same key while the polygons and loops are the same."""
-    sizes = np.empty(len(me.polygons), np.uint32)  # unsigned in RNA: int32 takes the per-item path (11x)
+    sizes = _scratch(key, 'sizes', len(me.polygons), np.uint32)  # unsigned in RNA: int32 is 11x slower
     me.polygons.foreach_get('loop_total', sizes)
-    loops = np.empty(len(me.loops), np.uint32)
+    loops = _scratch(key, 'loops', len(me.loops), np.uint32)
     me.loops.foreach_get('vertex_index', loops)
     kept = _TOPOLOGY.get(key)
     if kept is not None and np.array_equal(kept[0], sizes) and np.array_equal(kept[1], loops):
@@ -91,12 +116,12 @@ def _loop_triangles(me, key):
     if key is not None and (sizes.size == 0 or int(sizes.max()) <= 4):
         if key not in _TOPOLOGY and len(_TOPOLOGY) >= _TOPOLOGY_KEEP:
             _TOPOLOGY.pop(next(iter(_TOPOLOGY)))
-        _TOPOLOGY[key] = (sizes, loops, tri, poly)
+        _TOPOLOGY[key] = (sizes.copy(), loops.copy(), tri, poly)  # the scratch is overwritten next frame
     return tri, poly
 
 
 def _read_mesh(me, key):
-    co = np.empty(len(me.vertices) * 3, np.float32)
+    co = _scratch(key, 'co', len(me.vertices) * 3, np.float32)
     me.vertices.foreach_get('co', co)
     tri, poly = _loop_triangles(me, key)
     return co.reshape(-1, 3), tri, _polygon_materials(me)[poly]
@@ -128,7 +153,7 @@ def mesh_arrays(ob_eval, scale, topology_key=None):
             co, tri, mat = _read_mesh(ob_eval.to_mesh(), None)
         finally:
             ob_eval.to_mesh_clear()
-    verts, det = _transform(co, ob_eval.matrix_world, scale)
+    verts, det = _transform(co, ob_eval.matrix_world, scale, topology_key)
     if det < 0.0:
         tri = np.ascontiguousarray(tri[:, ::-1])
     return verts, tri, mat
@@ -411,7 +436,9 @@ def input_hash(job, settings):
         if a is not None:
             h.update(key.encode())
             h.update(str(a.shape).encode())
-            h.update(np.ascontiguousarray(a).tobytes())
+            # The array's own bytes through the buffer protocol: tobytes() made a copy of a few MB
+            # (fresh pages: about 10 ms a frame on the dragon); the digest is the same.
+            h.update(memoryview(np.ascontiguousarray(a)).cast('B'))
     h.update(json.dumps([job.lights, job.media, settings.result_dict()], sort_keys=True, default=str).encode())
     if job.medium_key is not None:
         h.update(json.dumps(job.medium_key, sort_keys=True, default=str).encode())

@@ -152,8 +152,10 @@ def on_frame_change_post(scene, depsgraph=None):
 
 @persistent
 def on_load_pre(*_args):
-    # The engine's kept memory (bridge.release_workspaces) belongs to the file being closed.
+    # The engine's kept memory (bridge.release_workspaces) and gather's kept loop triangles and read
+    # buffers belong to the file being closed.
     bridge.release_workspaces()
+    gather.forget_topology()
 
 
 @persistent

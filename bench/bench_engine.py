@@ -385,13 +385,15 @@ def bench_preview():
     (libgomp's default wait policy: Blender loads libgomp before the add-on can set it) and started
     with OMP_WAIT_POLICY=PASSIVE."""
     out = {}
-    for label, policy in (('default', None), ('passive', 'PASSIVE')):
+    for label, policy, surface in (('default', None, 'VERTEX'), ('passive', 'PASSIVE', 'VERTEX'),
+                                   ('passive, per pixel', 'PASSIVE', 'PIXEL')):
         env = blender_env()
         env.pop('OMP_WAIT_POLICY', None)
         if policy:
             env['OMP_WAIT_POLICY'] = policy
         try:
-            row = result_line(blender_cmd('bench_preview.py', '--addon', os.path.join(ROOT, 'build', 'addon')), env)
+            row = result_line(blender_cmd('bench_preview.py', '--addon', os.path.join(ROOT, 'build', 'addon'),
+                                          '--surface', surface), env)
         except Exception as e:
             out[label] = {'error': str(e)[:300]}
             continue
@@ -480,19 +482,27 @@ def write_markdown(res, path):
     L += ['', 'OpenVDB: meshToLevelSet (3-voxel band) then sdfInteriorMask (the filled interior), best of 5 '
           '(bench/bench_vdb.cpp); Mesh to Volume: Blender\'s modifier with Fill Volume, best of 3.', '']
     pv = res.get('preview') or {}
-    L += ['## Live preview in Blender (dragon_100k @64, per vertex, frame changes of a deforming mesh, quiet)', '']
-    ok = [k for k in ('default', 'passive') if 'frame_ms' in pv.get(k, {})]
+    L += ['## Live preview in Blender (dragon_100k @64, per vertex, frame changes of a deforming mesh, no busy '
+          'process of the bench\'s own)', '']
+    ok = [k for k in ('default', 'passive', 'passive, per pixel') if 'frame_ms' in pv.get(k, {})]
     if not ok:
         L.append(f'Not measured: {pv or "skipped (--no-blender)"}')
     else:
-        heads = {'default': 'Blender started as usual', 'passive': 'Blender started with OMP_WAIT_POLICY=PASSIVE'}
+        heads = {'default': 'per vertex, Blender started as usual',
+                 'passive': 'per vertex, Blender started with OMP_WAIT_POLICY=PASSIVE',
+                 'passive, per pixel': 'per pixel, OMP_WAIT_POLICY=PASSIVE'}
         L += ['| step | ' + ' | '.join(heads[k] for k in ok) + ' |', '|---|' + '---|' * len(ok)]
-        for key in ('frame_ms', 'blender_eval_ms', 'gather_ms', 'engine_call_ms', 'engine_ms', 'writeback_ms'):
+        for key in ('frame_ms', 'gather_ms', 'engine_call_ms', 'engine_ms', 'writeback_ms', 'blender_ms',
+                    'blender_eval_ms'):
+            if key not in pv[ok[0]]:
+                continue
             L.append(f'| {key[:-3]} | ' + ' | '.join(fmt(pv[k][key]) for k in ok) + ' |')
         L.append('| frame / engine | ' + ' | '.join(f'{pv[k]["frame_ms"][0] / pv[k]["engine_ms"][0]:.2f}x'
                                                      for k in ok) + ' |')
-        L += ['', 'frame: the whole scene.frame_set; blender_eval: the same frames with the preview off; engine_call: '
-              'the add-on waiting for the engine; engine: its own total. '
+        L += ['', 'frame: scene.frame_set and anything left to evaluate after it; gather, engine_call (the add-on '
+              'waiting for the engine), writeback: the panel\'s steps; engine: the engine\'s own total; blender: the '
+              'rest of the frame (Blender\'s evaluation of the frame and of what the write-back changed); '
+              'blender_eval: the same frames with the preview off. '
               + '; '.join(f'{k}: {pv[k]["frames"]} frames, load {pv[k]["load_before"]} / {pv[k]["load_after"]}'
                           for k in ok) + '.', '']
     L += ['', '## Targets', '', '| what | target | measured | met |', '|---|---|---|---|']

@@ -1,14 +1,16 @@
 """A live-preview frame in Blender against the engine's bake (issue 16): dragon_100k at 64^3 per
-vertex, deformed every frame by an animated Wave modifier (a deforming mesh: same topology, new
-positions), the live preview on, frame after frame through scene.frame_set as playback does.
+vertex (or per pixel: --surface PIXEL), deformed every frame by an animated Wave modifier (a
+deforming mesh: same topology, new positions), the live preview on, frame after frame through
+scene.frame_set as playback does.
 
-Per frame: the whole frame_set (Blender's own evaluation, the add-on's handler, the write-back and
-the re-evaluation that shows it), the add-on's steps as the panel shows them (gather, engine call,
-write-back) and the engine's own total. Blender's share alone is frame_set with the preview off.
-Prints one line, RESULT {json}; bench/bench_engine.py runs it and writes the table.
+Per frame: the whole frame_set (Blender's evaluation, the add-on's handler and its write-back, and
+the evaluation of what the write-back changed) plus anything left to evaluate before a redraw; the
+add-on's steps as the panel shows them (gather, engine call, write-back); the engine's own total.
+Blender's share alone is frame_set with the preview off. Prints one line, RESULT {json};
+bench/bench_engine.py runs it and writes the table.
 
   env -u DISPLAY EGL_PLATFORM=surfaceless blender -b --factory-startup -noaudio \\
-      --python bench/bench_preview.py -- [--addon build/addon] [--frames 24]
+      --python bench/bench_preview.py -- [--addon build/addon] [--frames 24] [--surface VERTEX|PIXEL]
 """
 
 import json
@@ -68,7 +70,7 @@ def main():
     from lucent import bridge
     sc, ob = scene_with_dragon()
     s = sc.lucent
-    s.surface = 'VERTEX'
+    s.surface = args[args.index('--surface') + 1] if '--surface' in args else 'VERTEX'
     s.resolution = 64
     s.debounce = 0.0
     ob.lucent.enabled = True
@@ -77,11 +79,12 @@ def main():
     for f in range(2, 2 + frames):
         t0 = time.perf_counter()
         sc.frame_set(f)
+        bpy.context.evaluated_depsgraph_get()
         blender.append((time.perf_counter() - t0) * 1e3)
     s.live_preview = True
     sc.frame_set(1)  # the first bake: the workspace's first frame, the group and the proxy made
     load_before = round(os.getloadavg()[0], 2)
-    rows = {k: [] for k in ('frame_ms', 'gather_ms', 'engine_call_ms', 'engine_ms', 'writeback_ms')}
+    rows = {k: [] for k in ('frame_ms', 'gather_ms', 'engine_call_ms', 'engine_ms', 'writeback_ms', 'blender_ms')}
     profile = None
     if '--profile' in args:  # the frames under cProfile, the top entries to stderr (the times then include it)
         import cProfile
@@ -90,9 +93,14 @@ def main():
     for f in range(2, 2 + frames):
         t0 = time.perf_counter()
         sc.frame_set(f)
+        # Anything the write-back left tagged is evaluated before the viewport would draw.
+        bpy.context.evaluated_depsgraph_get()
         rows['frame_ms'].append((time.perf_counter() - t0) * 1e3)
         if s.last_frame != f:
             raise RuntimeError(f"frame {f} was not baked: {s.last_message}")
+        # The rest of the frame: Blender's evaluation of it and, after the handler, the evaluation
+        # of what the write-back changed (per vertex: the object's modifier stack again).
+        rows['blender_ms'].append(rows['frame_ms'][-1] - s.time_gather - s.time_engine_call - s.time_writeback)
         rows['gather_ms'].append(s.time_gather)
         rows['engine_call_ms'].append(s.time_engine_call)
         rows['engine_ms'].append(s.time_total)
