@@ -16,6 +16,8 @@ from conftest import add_sphere, add_sun, translucent_material
 def lit_sphere(scene):
     from lucent import bridge
     bridge.release_workspaces()
+    scene.lucent.backend = 'CPU'  # the workspace serves the CPU backend; an earlier test may have chosen the GPU
+    scene.lucent.model = 'PAPER'
     ob = add_sphere(radius=0.05, material=translucent_material(), segments=24, rings=12)
     ob.lucent.enabled = True
     add_sun(energy=10.0, rotation=(math.radians(90), 0, 0))
