@@ -218,6 +218,29 @@ int main(int argc, char** argv) {
     if (st == kWarm) std::printf("  (%d iterations, residual %.1e)", warm_stats.iterations, warm_stats.residual);
     std::printf("\n");
   }
+  {  // What the tolerance costs in the image: both frames' radiance against a 1e-7 solve of the same sources.
+    DiffusionParams tight = p;
+    tight.tolerance = 1e-7;
+    tight.max_iterations = 200;
+    std::vector<float> phi_ref(count * C, 0.f), L_ref(count * C), phi_cold(count * C, 0.f), L_cold(count * C);
+    DiffusionSolver().solve(m, q2.data(), phi_ref.data(), false, tight);
+    diffusion_radiance(m, phi_ref.data(), L_ref.data());
+    DiffusionSolver().solve(m, q2.data(), phi_cold.data(), false, p);
+    diffusion_radiance(m, phi_cold.data(), L_cold.data());
+    auto report = [&](const char* what, const std::vector<float>& x) {
+      double num = 0, den = 0, worst = 0, peak = 0;
+      for (std::size_t i = 0; i < x.size(); ++i) {
+        num += std::abs(double(x[i]) - L_ref[i]);
+        den += L_ref[i];
+        worst = std::max(worst, std::abs(double(x[i]) - L_ref[i]));
+        peak = std::max(peak, double(L_ref[i]));
+      }
+      std::printf("  %-28s radiance vs a 1e-7 solve: rel-L1 %.1e, max |dL| / max L %.1e\n", what, num / den,
+                  worst / peak);
+    };
+    report("first frame", L_cold);
+    report("next frame (warm)", L);
+  }
   if (std::getenv("LUCENT_BENCH_GPU")) {  // the same first-frame solve on the GPU backend (llvmpipe here)
     std::vector<float> g(count * C, 0.f);
     double best = 1e30;

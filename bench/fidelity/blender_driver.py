@@ -19,7 +19,7 @@ import time
 import bmesh
 import bpy
 import numpy as np
-from mathutils import Vector
+from mathutils import Matrix, Vector
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -101,6 +101,17 @@ def build_mesh(geo):
         bmesh.ops.create_uvsphere(bm, u_segments=geo['segments'], v_segments=geo['rings'], radius=geo['radius'])
     elif t == 'shell':
         _shell(bm, geo['radius'], geo['thickness'], geo['cap_angle'])
+    elif t == 'cylinder':  # Blender's primitive: caps as n-gons, no loop cuts; axis along y
+        bmesh.ops.create_cone(bm, cap_ends=True, segments=geo['vertices'], radius1=geo['radius'],
+                              radius2=geo['radius'], depth=geo['depth'])
+        bmesh.ops.rotate(bm, verts=bm.verts[:], cent=(0, 0, 0), matrix=Matrix.Rotation(math.radians(-90), 3, 'X'))
+    elif t == 'monkey':  # Suzanne, rotated so her face (-y) looks at the camera (+z)
+        bmesh.ops.create_monkey(bm)
+        bmesh.ops.rotate(bm, verts=bm.verts[:], cent=(0, 0, 0), matrix=Matrix.Rotation(math.radians(-90), 3, 'X'))
+        xs = [v.co.x for v in bm.verts]
+        s = geo['width'] / (max(xs) - min(xs))
+        for v in bm.verts:
+            v.co *= s
     elif t == 'ply':
         v, f = _read_ply(geo['path'])
         v = v.astype(np.float64)
@@ -177,13 +188,18 @@ def build_scene(desc):
     for i, md in enumerate(desc['materials']):
         me.materials.append(principled(md, f"m{i}"))
     L = desc['light']
-    ld = bpy.data.lights.new('sun', 'SUN')
+    kind = L.get('type', 'SUN')
+    ld = bpy.data.lights.new('light', kind)
     ld.energy = L['strength']
-    ld.angle = math.radians(0.5)
-    lo = bpy.data.objects.new('sun', ld)
+    lo = bpy.data.objects.new('light', ld)
     sc.collection.objects.link(lo)
-    d = Vector(L['direction']).normalized()
-    lo.rotation_euler = d.to_track_quat('-Z', 'Y').to_euler()  # a sun shines along its local -z
+    if kind == 'SUN':
+        ld.angle = math.radians(0.5)
+        d = Vector(L['direction']).normalized()
+        lo.rotation_euler = d.to_track_quat('-Z', 'Y').to_euler()  # a sun shines along its local -z
+    else:  # a point light: the engine's lights are points, so Cycles' is made almost one (0.5 mm)
+        ld.shadow_soft_size = 0.0005
+        lo.location = L['location']
     C = desc['camera']
     cd = bpy.data.cameras.new('cam')
     cd.type = C['type']
@@ -271,7 +287,8 @@ def lucent_inputs(ob, lo, desc):
                                                 materials.RW_SKIN, (3, 4))
         media.append(m)
     L = desc['light']
-    light, _ = units.light_to_engine('SUN', L['strength'], (1.0, 1.0, 1.0), [list(r) for r in lo.matrix_world])
+    light, _ = units.light_to_engine(L.get('type', 'SUN'), L['strength'], (1.0, 1.0, 1.0),
+                                     [list(r) for r in lo.matrix_world])
     return co, tris, mi, media, light
 
 

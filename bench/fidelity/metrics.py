@@ -39,3 +39,28 @@ def to_srgb8(img, exposure=1.0):
     c = np.clip(img[..., :3] * exposure, 0, 1)
     c = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
     return (c * 255 + 0.5).astype(np.uint8)
+
+
+def hue_angle(rgb):
+    """Chroma angle (radians) of linear RGB in the opponent plane a = R - (G + B) / 2,
+    b = (sqrt 3 / 2)(G - B), the hexagonal hue of Smith 1978 without the sRGB curve. It does not
+    change when the colour is scaled, so the hue error is apart from the level (rel. L1 has that).
+    Returns (angle, chroma)."""
+    a = rgb[..., 0] - 0.5 * (rgb[..., 1] + rgb[..., 2])
+    b = 0.8660254 * (rgb[..., 1] - rgb[..., 2])
+    return np.arctan2(b, a), np.hypot(a, b)
+
+
+def hue_error(x, r, mask):
+    """Mean chroma-angle difference (degrees, 0-180) between x and r on the mask's pixels, weighted
+    by the reference's luminance (Rec. 709 Y). A pixel x leaves black counts 180 (no hue at all)."""
+    X = x[..., :3][mask].astype(np.float64)
+    R = r[..., :3][mask].astype(np.float64)
+    w = R @ np.array([0.2126, 0.7152, 0.0722])
+    if R.size == 0 or w.sum() <= 0:
+        return np.nan
+    hx, cx = hue_angle(X)
+    hr, _ = hue_angle(R)
+    d = np.abs(np.angle(np.exp(1j * (hx - hr))))
+    d = np.where(cx > 0, d, np.pi)
+    return float(np.degrees((w * d).sum() / w.sum()))

@@ -89,6 +89,43 @@ def two_material():
     }
 
 
+def candle():
+    """A wax candle (issue 11): Blender's primitive cylinder (32 sides, unsubdivided, so the per-pixel
+    path matters), r = 1 cm, 4 cm tall along y, a point light 5 mm above its top; the camera sees the
+    side, where light that entered the top face glows downward."""
+    return {
+        'name': 'candle', 'kind': 'candle',
+        'geometry': {'type': 'cylinder', 'radius': 0.01, 'depth': 0.04, 'vertices': 32},
+        'materials': [material((0.9, 0.85, 0.7), radius=(0.01, 0.008, 0.005))],
+        'light': {'type': 'POINT', 'strength': 0.05, 'location': (0.0, 0.025, 0.0)},
+        'camera': {'type': 'PERSP', 'location': (0.0, 0.0, 0.09), 'look_at': (0.0, 0.0, 0.0), 'lens': 50.0},
+        'film': (72, 96), 'backlit': False,
+    }
+
+
+def skin_ears():
+    """Skin ears (issue 11): Blender's Suzanne, 6 cm wide, facing the camera, lit from behind, with
+    a skin-like radius in the proportion (1, 0.2, 0.1) of Blender's skin preset: red travels far,
+    green and blue do not, so thin ears go warm and thick parts stay dark."""
+    return {
+        'name': 'skin_ears', 'kind': 'mesh',
+        'geometry': {'type': 'monkey', 'width': 0.06},
+        'materials': [material((0.9, 0.6, 0.45), radius=(0.01, 0.002, 0.001))],
+        'light': {'type': 'SUN', 'strength': 10.0, 'direction': (0.0, -0.35, 1.0)},
+        'camera': {'type': 'PERSP', 'location': (0.0, 0.0, 0.14), 'look_at': (0.0, 0.0, 0.0), 'lens': 50.0},
+        'film': (96, 72), 'backlit': True,
+    }
+
+
+def lit_mesh(name, path, height, color, radius, direction):
+    """A real mesh lit from the side or the front (issue 11): light that enters and leaves on the
+    lit side, where the boundary condition and the source depth set the level."""
+    d = ply_object(name, path, height, color, radius)
+    d['light'] = {'type': 'SUN', 'strength': 10.0, 'direction': direction}
+    d['backlit'] = False
+    return d
+
+
 def all_scenes(mesh_dir):
     """The comparison scenes of docs/fidelity.md (not the fit slabs)."""
     s = [slab(t) for t in SLAB_THICKNESS]
@@ -97,6 +134,12 @@ def all_scenes(mesh_dir):
     s.append(ply_object('dragon', f"{mesh_dir}/dragon_5k.ply", 0.05, (0.8, 0.9, 0.6), (0.008, 0.006, 0.003)))
     s.append(shell_ear())
     s.append(two_material())
+    s.append(candle())
+    s.append(skin_ears())
+    s.append(lit_mesh('bunny_side', f"{mesh_dir}/bunny.ply", 0.05, (0.9, 0.8, 0.7), (0.012, 0.006, 0.003),
+                      (-1.0, 0.0, 0.0)))
+    s.append(lit_mesh('dragon_front', f"{mesh_dir}/dragon_5k.ply", 0.05, (0.8, 0.9, 0.6), (0.008, 0.006, 0.003),
+                      (0.3, -0.3, -1.0)))
     return s
 
 
