@@ -81,6 +81,14 @@ class BakeParams:
     def limits() -> dict: ...
 
 
+class DiffusionState:
+    frames: int
+    warm: bool
+    iterations: int
+    residual: float
+    def __init__(self) -> None: ...
+
+
 class MediumSource:
     kind: str  # 'NONE', 'WORLD_GRID', 'REST_FIELD', 'VERTEX_FIELD'
     data: Optional[np.ndarray]
@@ -117,7 +125,8 @@ class Grid:
 
 def bake(vertices: ArrayLike, triangles: ArrayLike, lights: Sequence[Light], media: Sequence[Medium],
          params: BakeParams = ..., points: Optional[ArrayLike] = None, triangle_media: Optional[ArrayLike] = None,
-         medium: Optional[MediumSource] = None, progress: Progress = None) -> dict: ...
+         medium: Optional[MediumSource] = None, progress: Progress = None,
+         diffusion_state: Optional[DiffusionState] = None) -> dict: ...
 def voxelize(vertices: ArrayLike, triangles: ArrayLike, resolution: int = 64, voxel_size: Optional[float] = None,
              margin: float = 1.0, inside: str = 'auto', memory_budget: Optional[float] = None,
              progress: Progress = None) -> Grid: ...

@@ -24,8 +24,14 @@ import report  # noqa: E402
 import sweep  # noqa: E402
 
 MODELS = ('paper', 'calibrated', 'diffusion')
+# The cache key holds the scene and the bake's settings, not the engine: a change of the engine that
+# changes a model's image gets a new tag here. diffusion v2: the walk-cap absorption floor and the
+# 1e-3 tolerance of bake_stage_settings (diffusion_stage.h); the v1 renders (b = 0) stay as
+# 'diffusion_b0', the measurement of what the floor does.
+ENGINE_TAG = {'diffusion': 'diffusion-v2'}
+LABELS = MODELS + ('diffusion_b0',)
 RESOLUTIONS = (32, 48, 64, 96, 128)
-COLOURS = {'paper': 'C1', 'calibrated': 'C0', 'diffusion': 'C2'}
+COLOURS = {'paper': 'C1', 'calibrated': 'C0', 'diffusion': 'C2', 'diffusion_b0': 'C7'}
 IMAGES = report.IMAGES
 
 
@@ -33,15 +39,16 @@ def bake_of(model, res):
     return dict(sweep.PRESETS['PREVIEW'], resolution=res, model=model, threads=1)
 
 
-def jobs(scenes=None):
-    out = []
-    for s in scenes or refs.comparison_scenes():
-        for model in MODELS:
-            for res in RESOLUTIONS:
-                j = harness.job(s, 'lucent_pixel', sweep.LUCENT_SAMPLES, bake=bake_of(model, res))
-                j['model'], j['res'] = model, res
-                out.append(j)
-    return out
+def job(s, label, res):
+    model = 'diffusion' if label == 'diffusion_b0' else label
+    key_scene = dict(s, _engine=ENGINE_TAG[model]) if model in ENGINE_TAG and label == model else s
+    j = harness.job(key_scene, 'lucent_pixel', sweep.LUCENT_SAMPLES, bake=bake_of(model, res))
+    j['model'], j['res'] = label, res
+    return j
+
+
+def jobs(scenes=None, labels=MODELS):
+    return [job(s, label, res) for s in scenes or refs.comparison_scenes() for label in labels for res in RESOLUTIONS]
 
 
 def cpu_times(repeat=2):
@@ -80,7 +87,7 @@ def score(px, ref_b, mask):
 def collect():
     """{scene: {'backlit', 'eevee', 'cycles64', 'cycles16', 'noise', 'models': {model: {res: errors + ms}}}}"""
     out = {}
-    js = jobs()
+    js = jobs(labels=LABELS)
     p = os.path.join(harness.CACHE, 'models_cpu.json')
     cpu = json.load(open(p)) if os.path.exists(p) else {}
     for s in refs.comparison_scenes():
@@ -120,22 +127,22 @@ def cell(e):
 
 def tables(per):
     print("\n### Three models at PREVIEW (64³), per pixel: relative L1 (scale-invariant) and hue error (degrees)\n")
-    print("| scene | lit | EEVEE | paper | calibrated | diffusion | Cycles 64 spp | "
-          "hue: EEVEE | paper | calibrated | diffusion | Cycles 64 spp |")
-    print('|---' * 12 + '|')
+    print("| scene | lit | EEVEE | paper | calibrated | diffusion | diffusion b = 0 | Cycles 64 spp | "
+          "hue: EEVEE | paper | calibrated | diffusion | diffusion b = 0 | Cycles 64 spp |")
+    print('|---' * 15 + '|')
     for n, d in per.items():
         m = {k: v.get(64) for k, v in d['models'].items()}
-        hue = [d.get('eevee', {}).get('hue')] + [(m.get(k) or {}).get('hue') for k in MODELS]
+        hue = [d.get('eevee', {}).get('hue')] + [(m.get(k) or {}).get('hue') for k in LABELS]
         hue.append(d.get('cycles64', {}).get('hue'))
         print(f"| {n} | {'back' if d['backlit'] else 'front/side'} | {cell(d.get('eevee'))} | "
-              + ' | '.join(cell(m.get(k)) for k in MODELS) + f" | {cell(d.get('cycles64'))} | "
+              + ' | '.join(cell(m.get(k)) for k in LABELS) + f" | {cell(d.get('cycles64'))} | "
               + ' | '.join(f"{h:.1f}" if h is not None and np.isfinite(h) else '–' for h in hue) + ' |')
     print("\n### Convergence: relative L1 against Cycles at 32 / 48 / 64 / 96 / 128 voxels\n")
-    print("| scene | " + ' | '.join(MODELS) + " |")
-    print('|---' * 4 + '|')
+    print("| scene | " + ' | '.join(LABELS) + " |")
+    print('|---' * (len(LABELS) + 1) + '|')
     for n, d in per.items():
         cells = []
-        for k in MODELS:
+        for k in LABELS:
             r = d['models'].get(k, {})
             cells.append(' / '.join(f2(r[res]['rel_l1']) if res in r else '–' for res in RESOLUTIONS))
         print(f"| {n} | " + ' | '.join(cells) + ' |')
@@ -154,10 +161,11 @@ def convergence_plot(per):
     fig, axs = plt.subplots(rows, cols, figsize=(3.0 * cols, 2.4 * rows), squeeze=False)
     for ax, n in zip(axs.ravel(), names):
         d = per[n]
-        for k in MODELS:
+        for k in LABELS:
             r = d['models'].get(k, {})
             xs = [res for res in RESOLUTIONS if res in r]
-            ax.plot(xs, [r[x]['rel_l1'] for x in xs], 'o-', ms=3, color=COLOURS[k], label=k)
+            ax.plot(xs, [r[x]['rel_l1'] for x in xs], 'o-' if k in MODELS else 'x:', ms=3, color=COLOURS[k],
+                    label=k.replace('_b0', ' b = 0'))
         if 'eevee' in d:
             ax.axhline(d['eevee']['rel_l1'], color='m', lw=0.8, ls=':', label='EEVEE')
         if 'cycles64' in d:
@@ -241,7 +249,7 @@ def side_by_side(names=('bunny', 'dragon', 'sphere_side', 'skin_ears', 'candle',
         ej = harness.job(s, 'eevee', refs.EEVEE_SAMPLES)
         imgs.append(harness.load(ej)[0] if harness.cached(ej) else np.zeros_like(ref))
         for k in MODELS:
-            j = harness.job(s, 'lucent_pixel', sweep.LUCENT_SAMPLES, bake=bake_of(k, 64))
+            j = job(s, k, 64)
             imgs.append(harness.load(j)[0] if harness.cached(j) else np.zeros_like(ref))
         a = ref[..., 3] > 0.5
         expo = 1.0 / max(np.percentile(ref[..., :3][a], 99), 1e-9) if a.any() else 1.0

@@ -11,6 +11,7 @@
 
 #include "bindings.h"
 #include "convert.h"
+#include "lucent/diffusion_bake.h"
 #include "lucent/engine.h"
 #include "lucent/medium_source.h"
 
@@ -125,6 +126,22 @@ py::object array_or_none(const py::array& a) { return a ? py::object(a) : py::ob
 }  // namespace
 
 void bind_bake(py::module_& m) {
+  py::class_<DiffusionState>(m, "DiffusionState",
+                             R"doc(What a live preview keeps per object between frames under model='diffusion': the
+solver's multigrid hierarchy and the last fluence, which starts the next bake's solve on the same
+grid (warm start; CPU backend). Pass the same object to bake(..., diffusion_state=) every frame.
+frames: bakes that used it; warm: the last one started from the previous fluence; iterations and
+residual: of its last solve.)doc")
+      .def(py::init<>())
+      .def_property_readonly("frames", [](const DiffusionState& s) { return s.frames; })
+      .def_property_readonly("warm", [](const DiffusionState& s) { return s.warm; })
+      .def_property_readonly("iterations", [](const DiffusionState& s) { return s.stats.iterations; })
+      .def_property_readonly("residual", [](const DiffusionState& s) { return s.stats.residual; })
+      .def("__repr__", [](const DiffusionState& s) {
+        return "lucent_native.DiffusionState(frames=" + std::to_string(s.frames) + ", warm=" +
+               (s.warm ? "True" : "False") + ")";
+      });
+
   py::class_<PyMediumSource>(m, "MediumSource",
                              R"doc(The heterogeneous medium of a bake, evaluated by the engine on the bake's own grid.
 
@@ -176,7 +193,7 @@ inclusions: list of (vertices (N,3) world metres, triangles (M,3), ratio (3,)): 
       "bake",
       [](py::handle vertices, py::handle triangles, py::handle lights_obj, py::handle media_obj,
          const BakeParams& params, py::object points_obj, py::object triangle_media_obj, py::object medium_obj,
-         py::object progress) {
+         py::object progress, py::object state_obj) {
         auto v = as_float(vertices, "vertices");
         auto t = as_index(triangles, "triangles");
         MeshView mesh = mesh_view(v, t);
@@ -215,8 +232,14 @@ inclusions: list of (vertices (N,3) world metres, triangles (M,3), ratio (3,)): 
         const float* pp = pts.data();
         std::size_t np = static_cast<std::size_t>(pts.shape(0));
         const MediumSource* src = source ? &*source : nullptr;
-        BakeResult r =
-            run_released(intr, [&] { return engine::bake(mesh, lights, media, tm, src, pp, np, params, &intr); });
+        DiffusionState* state = nullptr;
+        if (!state_obj.is_none()) {
+          require(py::isinstance<DiffusionState>(state_obj),
+                  "diffusion_state must be a lucent_native.DiffusionState, got " + type_name(state_obj));
+          state = state_obj.cast<DiffusionState*>();
+        }
+        BakeResult r = run_released(
+            intr, [&] { return engine::bake(mesh, lights, media, tm, src, pp, np, params, &intr, state); });
 
         py::dict out;
         py::array_t<float> rad({static_cast<py::ssize_t>(np), static_cast<py::ssize_t>(r.channels)});
@@ -235,7 +258,7 @@ inclusions: list of (vertices (N,3) world metres, triangles (M,3), ratio (3,)): 
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("lights"), py::arg("media"), py::arg("params") = BakeParams(),
       py::arg("points") = py::none(), py::arg("triangle_media") = py::none(), py::arg("medium") = py::none(),
-      py::arg("progress") = py::none(),
+      py::arg("progress") = py::none(), py::arg("diffusion_state") = py::none(),
       R"doc(Bake one frame: voxelize, evaluate the medium, render an RSM per light, seed (Eqs. 2-3), solve,
 emit (Eq. 1), sample.
 
@@ -247,6 +270,8 @@ points: float (P,3) sample positions (default: the vertices).
 triangle_media: int (T,) ids into media (default: media[0] everywhere).
 medium: an optional MediumSource (the density of a heterogeneous medium and its inclusions).
 progress: optional callable(fraction) -> bool; True cancels (raises Cancelled).
+diffusion_state: an optional DiffusionState kept per object (model='diffusion': warm start from the
+  previous frame on the CPU; ignored by the other models and the GPU).
 Returns a dict: 'radiance' float32 (P,C) in emission-shader units, 'grid', 'times' (ms per stage),
 and with return_volume 'volume' and 'paths' of shape (nx,ny,nz[,C]) (and 'density', the medium's
 density on the grid, when a medium source was given).)doc");

@@ -52,7 +52,8 @@ namespace cpu {
 
 BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter,
+                DiffusionState* diffusion_state) {
   const auto t_total = Clock::now();
   const BakePlan plan = plan_bake(mesh_in, lights, media_in, triangle_media, medium, points, num_points, params);
   const MeshView& mesh = plan.mesh;
@@ -90,7 +91,7 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   if (params.model == Model::Diffusion) {  // stages 3-6 of the diffusion model (diffusion_bake.h)
     r.times.medium_ms = ms_since(t);
     finish_diffusion_bake(plan, lights, triangle_media, mask, voxel_media, density_ptr, points, num_points, params,
-                          interrupter, r);
+                          interrupter, r, diffusion_state);
     if (params.return_volume) r.density = std::move(density), r.density_channels = medium ? density_field.channels : 0;
     r.times.total_ms = ms_since(t_total);
     return r;

@@ -11,7 +11,8 @@ namespace lucent {
 void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& lights, const std::int32_t* triangle_media,
                            const std::vector<std::uint8_t>& mask, const std::vector<std::int32_t>& voxel_media,
                            const DensityField* density, const float* points, std::size_t num_points,
-                           const BakeParams& params, Interrupter* interrupter, BakeResult& r) {
+                           const BakeParams& params, Interrupter* interrupter, BakeResult& r,
+                           DiffusionState* state) {
   using Clock = std::chrono::steady_clock;
   const GridSpec& spec = r.grid.spec;
   const std::size_t count = spec.count();
@@ -32,12 +33,26 @@ void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& light
   in.spec = spec;
   in.mask = mask.data();
   in.channels = Ci;
-  in.rsm_factor = params.rsm_factor;
   DiffusionParams dp;
-  dp.threads = params.threads;
+  bake_stage_settings(params, in, dp);
   DiffusionStageTimes dt;
-  std::vector<float> phi(count * Ci, 0.f), volume(count * Ci);
-  diffusion_stage(in, dp, nullptr, phi.data(), false, volume.data(), interrupter, &dt);
+  std::vector<float> local_phi, volume(count * Ci);
+  std::vector<float>& phi = state ? state->phi : local_phi;
+  // The previous frame's fluence is a guess for this one only on the same voxels and channels.
+  const bool warm = state && state->channels == Ci && state->spec.dims == spec.dims &&
+                    state->spec.origin == spec.origin && state->spec.voxel_size == spec.voxel_size &&
+                    phi.size() == count * Ci;
+  if (!warm) phi.assign(count * Ci, 0.f);
+  if (state) state->channels = 0;  // until this solve is complete (a cancel leaves a partial iterate)
+  const DiffusionStats stats =
+      diffusion_stage(in, dp, state ? &state->solver : nullptr, phi.data(), warm, volume.data(), interrupter, &dt);
+  if (state) {
+    state->spec = spec;
+    state->channels = Ci;
+    state->warm = warm;
+    state->stats = stats;
+    ++state->frames;
+  }
   r.times.medium_ms += dt.medium_ms;
   r.times.rsm_ms = dt.rsm_ms;
   r.times.inject_ms = dt.sources_ms;
@@ -60,7 +75,7 @@ void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& light
   check_interrupt(interrupter, 1.0);
   if (params.return_volume) {
     r.volume = widen_channels(std::move(volume), count, Ci, C);
-    r.paths = widen_channels(std::move(phi), count, Ci, C);
+    r.paths = widen_channels(state ? std::vector<float>(phi) : std::move(phi), count, Ci, C);
   }
 }
 

@@ -4,6 +4,7 @@
 
 #include "lucent/diffusion_media.h"
 #include "lucent/errors.h"
+#include "lucent/model.h"
 #include "lucent/rsm.h"
 
 namespace lucent {
@@ -11,6 +12,13 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
 }  // namespace
+
+void bake_stage_settings(const BakeParams& params, DiffusionStageInput& in, DiffusionParams& dp) {
+  in.absorption_floor = fitted_calibrated_params().absorption_floor;
+  in.rsm_factor = params.rsm_factor;
+  dp.threads = params.threads;
+  dp.tolerance = 1e-3;
+}
 
 StageMedium stage_medium(const DiffusionStageInput& in) {
   if (!in.mesh || !in.lights || !in.media || !in.mask) throw InvalidArgument("diffusion_stage: missing input");

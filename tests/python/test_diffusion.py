@@ -24,13 +24,13 @@ def _fresnel_t(eta, cos_i=1.0):
     return 1 - 0.5 * (rs * rs + rp * rp)
 
 
-def _slab(thickness, z0):
+def _slab(thickness, z0, sa=SA):
     """R and T of -D phi'' + sigma_a phi = delta(z - z0) on [0, thickness] with phi = 2AD|phi'| at both
     faces: the Green's function u1(min) u2(max) / (D W), exitance phi / (2A) (diffusion.h)."""
     fdr = -1.440 / ETA ** 2 + 0.710 / ETA + 0.668 + 0.0636 * ETA
     A = (1 + fdr) / (1 - fdr)
-    D = 1 / (3 * (SA + SS))
-    k, zb = np.sqrt(SA / D), 2 * A * D
+    D = 1 / (3 * (sa + SS))
+    k, zb = np.sqrt(sa / D), 2 * A * D
     u1 = lambda z: np.sinh(k * z) + k * zb * np.cosh(k * z)  # noqa: E731
     u2 = lambda z: np.sinh(k * (thickness - z)) + k * zb * np.cosh(k * (thickness - z))  # noqa: E731
     W = k * u2(0) + u1(0) * (k * np.cosh(k * thickness) + k * k * zb * np.sinh(k * thickness))
@@ -61,8 +61,11 @@ def test_back_lit_slab_matches_the_closed_form(ln, backend):
     ks = np.nonzero(medium[g.shape[0] // 2, g.shape[1] // 2])[0]
     top = g.origin[2] + (ks.max() + 1) * g.voxel_size
     bottom = g.origin[2] + ks.min() * g.voxel_size
+    # The bake adds the walk-cap absorption floor b sigma_t to sigma_a (diffusion_stage.h,
+    # bake_stage_settings: b of the calibrated model).
+    sa = SA + ln.calibrated_params()['absorption_floor'] * (SA + SS)
     # The discrete slab spans whole voxels; the texels land on the mesh's top face, inside the top voxel.
-    R, T = _slab(top - bottom, (top - 0.010) + 1 / (SA + SS))
+    R, T = _slab(top - bottom, (top - 0.010) + 1 / (sa + SS), sa)
     S = _fresnel_t(ETA) * E
     np.testing.assert_allclose(L[0], S * R / np.pi, rtol=0.02)  # lit face: reflection
     np.testing.assert_allclose(L[1], S * T / np.pi, rtol=0.02)  # far face: transmission
@@ -80,3 +83,28 @@ def test_backends_agree(ln):
     np.testing.assert_allclose(gpu, cpu, rtol=2e-3)
     with pytest.raises(ValueError, match="'paper', 'calibrated' or 'diffusion'"):
         ln.BakeParams(model='exact')
+
+
+def test_diffusion_state_warm_starts_the_next_frame(ln):
+    """A live preview's per-object DiffusionState: the second frame on the same grid starts from the
+    first frame's fluence (warm), needs no more iterations than a cold solve, and gives the cold
+    solve's radiance to within the solver tolerance; another grid starts cold."""
+    v, f = _box([0, 0, 0], [0.048, 0.048, 0.010])
+    medium = ln.Medium(sigma_t=SA + SS, albedo=SS / (SA + SS), ior=ETA)
+    params = ln.BakeParams(model='diffusion', resolution=48, threads=1)
+    state = ln.DiffusionState()
+    assert state.frames == 0 and not state.warm
+
+    def sun(e):
+        return [ln.Light(type='SUN', direction=[0.1, 0, -1], strength=e)]
+    ln.bake(v, f, sun(E), [medium], params, diffusion_state=state)
+    assert state.frames == 1 and not state.warm
+    cold_iterations = state.iterations
+    warm = ln.bake(v, f, sun(1.03 * E), [medium], params, diffusion_state=state)['radiance']
+    assert state.frames == 2 and state.warm and state.iterations <= cold_iterations
+    cold = ln.bake(v, f, sun(1.03 * E), [medium], params)['radiance']
+    np.testing.assert_allclose(warm, cold, rtol=2e-3)
+    ln.bake(v, f, sun(E), [medium], ln.BakeParams(model='diffusion', resolution=40, threads=1), diffusion_state=state)
+    assert state.frames == 3 and not state.warm
+    with pytest.raises((TypeError, ValueError), match='DiffusionState'):
+        ln.bake(v, f, sun(E), [medium], params, diffusion_state=object())

@@ -41,11 +41,14 @@ struct BakeResult {
 // points: num_points by 3 world-space sample positions (usually the mesh vertices).
 // The inputs are checked once by plan_bake (plan.h). Throws InvalidArgument, BudgetExceeded or
 // Cancelled (gpu::bake also BackendUnavailable); returns nothing partial.
+struct DiffusionState;  // diffusion_bake.h: a live preview's per-object warm start (Model::Diffusion only)
+
 namespace cpu {
 // The CPU backend. Callers that let params.backend choose use engine::bake (engine.h).
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr,
+                DiffusionState* diffusion_state = nullptr);
 }  // namespace cpu
 
 }  // namespace lucent

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "lucent/bake_params.h"
 #include "lucent/diffusion.h"
 #include "lucent/lights.h"
 #include "lucent/medium.h"
@@ -26,6 +27,15 @@ struct DiffusionStageInput {
   int rsm_factor = 2;                          // N, RSM texels per voxel along each axis
   double absorption_floor = 0.0;               // b of diffusion_coefficients
 };
+
+// The bake's settings of the stage, one place for both backends (issue 11, docs/fidelity.md):
+//  * absorption floor b = the calibrated model's fitted b (model.h, ~1/224): Cycles ends every
+//    random walk after 256 scattering events (BSSRDF_MAX_BOUNCES), which acts as ~1/256 extra
+//    absorption per event (docs/model.md); at the albedos of skin and wax (1 - alpha ~ 1e-3) it is
+//    what makes light die in thick parts, and the harness measures the model with and without it.
+//  * solver tolerance 1e-3 (relative residual): bench_diffusion measures the radiance within
+//    2e-4 (rel. L1) of a 1e-7 solve, a tenth of an 8-bit display step, for one CG iteration less.
+void bake_stage_settings(const BakeParams& params, DiffusionStageInput& in, DiffusionParams& dp);
 
 // A stage's per-voxel coefficients (diffusion_coefficients of its media and density) and the
 // DiffusionMedium that views them; both backends' stages start from it. Move it, never copy it:

@@ -13,9 +13,12 @@
 namespace lucent::engine {
 
 // lucent::cpu::bake or lucent::gpu::bake, by params.backend (same contract: bake.h).
+// diffusion_state: the CPU's warm start between frames (diffusion_bake.h); the GPU backend
+// solves from zero and leaves it untouched.
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr,
+                DiffusionState* diffusion_state = nullptr);
 
 // lucent::shortest_paths or lucent::gpu::shortest_paths, by backend (same contract: shortest_paths.h).
 void shortest_paths(Backend backend, const glm::ivec3& dims, int channels, const float* sigma, const float* seeds,

@@ -8,10 +8,12 @@ namespace lucent::engine {
 
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter,
+                DiffusionState* diffusion_state) {
   switch (params.backend) {
     case Backend::Cpu:
-      return cpu::bake(mesh, lights, media, triangle_media, medium, points, num_points, params, interrupter);
+      return cpu::bake(mesh, lights, media, triangle_media, medium, points, num_points, params, interrupter,
+                       diffusion_state);
     case Backend::Gpu:
       return gpu::bake(mesh, lights, media, triangle_media, medium, points, num_points, params, interrupter);
   }

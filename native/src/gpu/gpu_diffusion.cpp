@@ -374,9 +374,8 @@ BakeResult bake_diffusion(const BakePlan& plan, const std::vector<Light>& lights
   in.spec = spec;
   in.mask = mask.data();
   in.channels = Ci;
-  in.rsm_factor = params.rsm_factor;
   DiffusionParams dp;
-  dp.threads = params.threads;
+  bake_stage_settings(params, in, dp);
   DiffusionStageTimes dt;
   std::vector<float> phi(count * Ci, 0.f), volume(count * Ci);
   gpu::diffusion_stage(in, dp, phi.data(), false, volume.data(), interrupter, &dt);
