@@ -118,12 +118,19 @@ def _name_inclusions(message, names):
     return re.sub(r"inclusion (\d+)", sub, message)
 
 
-def bake(job, settings, progress=None):
+def diffusion_state():
+    """A new ln.DiffusionState: what the live preview keeps per object between frames under the
+    diffusion model (the solver's hierarchy and the last fluence, the next solve's start)."""
+    return _load().DiffusionState()
+
+
+def bake(job, settings, progress=None, diffusion_state=None):
     """One engine bake of one gathered object: ln.bake(...) once.
 
     job: contract.BakeJob with vertices, triangles, points, media, triangle_media, lights and
     medium (a MediumSpec or None). settings: contract.BakeSettings (validated where it was made).
-    progress: callable(fraction) -> bool, True cancels.
+    progress: callable(fraction) -> bool, True cancels. diffusion_state: the object's
+    diffusion_state() for a warm start from its previous frame (model DIFFUSION; None: from zero).
     Returns the engine's result dict ('radiance' (P,C) float32, 'times', 'grid', and with
     settings.return_volume 'volume' and 'paths', and 'density' when there is a medium).
     Raises Cancelled, or BridgeError with the engine's message."""
@@ -132,7 +139,7 @@ def bake(job, settings, progress=None):
     try:
         return m.bake(job.vertices, job.triangles, _lights(m, job.lights), _media(m, job.media), params(settings),
                       points=job.points, triangle_media=job.triangle_media, medium=medium_source(job.medium),
-                      progress=progress)
+                      progress=progress, diffusion_state=diffusion_state)
     except m.Cancelled as e:
         raise Cancelled(str(e)) from e
     except KeyboardInterrupt as e:

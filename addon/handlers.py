@@ -36,6 +36,7 @@ class _State:
     busy = False
     last_bake = 0.0          # perf_counter of the last bake
     hashes = {}              # object name -> input hash of its last written result
+    diffusion = {}           # object name -> bridge.diffusion_state(): warm start of the next frame
     timer_pending = False
     timer = None             # the pending debounce timer function, so unregister can remove it
     log = []                 # (reason, status) of recent steps, for tests and the UI
@@ -50,6 +51,7 @@ def reset():
     state.busy = False
     state.last_bake = 0.0
     state.hashes = {}
+    state.diffusion = {}
     state.timer_pending = False
     state.log = []
     state.stats = {'baked': 0, 'skipped': 0, 'busy': 0, 'debounced': 0}
@@ -60,6 +62,15 @@ def _log(reason, status):
     del state.log[:-64]
     state.stats[status] = state.stats.get(status, 0) + 1
     return status
+
+
+def _bake_warm(job, settings, progress=None):
+    """bridge.bake with the object's diffusion state: under the diffusion model the next frame's solve
+    starts from this one's fluence and reuses its multigrid hierarchy (docs/model.md)."""
+    if settings.model != 'DIFFUSION':
+        return bridge.bake(job, settings, progress=progress)
+    warm = state.diffusion.get(job.object) or state.diffusion.setdefault(job.object, bridge.diffusion_state())
+    return bridge.bake(job, settings, progress=progress, diffusion_state=warm)
 
 
 def step(scene, depsgraph, reason='update', now=None, force=False):
@@ -84,7 +95,7 @@ def step(scene, depsgraph, reason='update', now=None, force=False):
         try:
             fr = pipeline.bake_frame(scene, depsgraph, objects, prefs=prefs,
                                      overrides=contract.PRESETS['DRAFT'] if draft else None,
-                                     known_hashes=None if force else state.hashes)
+                                     known_hashes=None if force else state.hashes, baker=_bake_warm)
         except gather.GatherError as e:
             scene.lucent.last_message = str(e)
             return _log(reason, 'failed')

@@ -26,9 +26,10 @@ import sweep  # noqa: E402
 MODELS = ('paper', 'calibrated', 'diffusion')
 # The cache key holds the scene and the bake's settings, not the engine: a change of the engine that
 # changes a model's image gets a new tag here. diffusion v2: the walk-cap absorption floor and the
-# 1e-3 tolerance of bake_stage_settings (diffusion_stage.h); the v1 renders (b = 0) stay as
+# 1e-3 tolerance of bake_stage_settings (diffusion_stage.h); v3: the staircase factor of
+# diffusion_radiance (diffusion.h). The v1 renders (b = 0, no staircase factor) stay as
 # 'diffusion_b0', the measurement of what the floor does.
-ENGINE_TAG = {'diffusion': 'diffusion-v2'}
+ENGINE_TAG = {'diffusion': 'diffusion-v3'}
 LABELS = MODELS + ('diffusion_b0',)
 RESOLUTIONS = (32, 48, 64, 96, 128)
 COLOURS = {'paper': 'C1', 'calibrated': 'C0', 'diffusion': 'C2', 'diffusion_b0': 'C7'}

@@ -23,6 +23,20 @@ double eta_at(const DiffusionMedium& m, std::size_t v) { return m.eta ? m.eta[v]
 // Exitance per unit area and per unit fluence of a boundary face: J / phi_v = 2 D / (h + 4 A D).
 double boundary_conductance(double D, double A, double h) { return 2.0 * D / (h + 4.0 * A * D); }
 
+// |n|_1 = |n_x| + |n_y| + |n_z| of the surface normal at voxel (i, j, k), with n along the mask's
+// gradient over the 3x3x3 neighbourhood (outside the grid counts as outside); 1 where the gradient
+// vanishes (deep inside, or a symmetric thin part). See the staircase note in diffusion.h.
+double staircase_factor(const DiffusionMedium& m, int i, int j, int k) {
+  const GridSpec& s = m.spec;
+  int g[3] = {0, 0, 0};
+  for (int a = -1; a <= 1; ++a)
+    for (int b = -1; b <= 1; ++b)
+      for (int c = -1; c <= 1; ++c)
+        if (s.contains(i + a, j + b, k + c) && m.mask[s.index(i + a, j + b, k + c)]) g[0] += a, g[1] += b, g[2] += c;
+  const double n2 = double(g[0]) * g[0] + double(g[1]) * g[1] + double(g[2]) * g[2];
+  return n2 > 0 ? (std::abs(g[0]) + std::abs(g[1]) + std::abs(g[2])) / std::sqrt(n2) : 1.0;
+}
+
 int medium_neighbours(const DiffusionMedium& m, int i, int j, int k) {
   static const int off[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
   int n = 0;
@@ -408,17 +422,21 @@ void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radia
   const GridSpec& s = m.spec;
   const int C = m.channels;
   const double h = s.voxel_size;
-  for (std::size_t v = 0; v < s.count(); ++v)
+  for (std::size_t v = 0; v < s.count(); ++v) {
+    const std::size_t k = v % s.dims.z, j = (v / s.dims.z) % s.dims.y, i = v / (std::size_t(s.dims.z) * s.dims.y);
+    const double stair = m.mask[v] ? staircase_factor(m, int(i), int(j), int(k)) : 0.0;
     for (int c = 0; c < C; ++c) {
       float L = 0.f;
       if (m.mask[v]) {
         const double D = diffusion_coefficient(m.sigma_a[v * C + c], m.sigma_s[v * C + c], h);
-        const double J = boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
+        const double J =
+            stair * boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
         // A slightly negative iterate (solver tolerance) or a non-finite one emits nothing.
         L = std::isfinite(J) ? static_cast<float>(std::min(std::max(J / kPi, 0.0), 3.4e38)) : 0.f;
         if (L < kFltMin) L = 0.f;
       }
       radiance[v * C + c] = L;
+    }
     }
 }
 

@@ -204,3 +204,27 @@ def test_engine_stage_on_a_worker_thread_as_invoke_does(lit_sphere):
     fr = pipeline.finish(steps)
     assert fr.baked == [lit_sphere.name] and sc.lucent.last_message.startswith('1 baked')
     np.testing.assert_array_equal(writeback.read_radiance(lit_sphere), want)
+
+
+def test_live_preview_warm_starts_the_diffusion_model(lit_sphere):
+    """The live preview keeps one ln.DiffusionState per object: under the diffusion model the
+    second step after a light change starts from the first one's fluence (warm); its radiance is
+    the cold bake's to within the solver's tolerance."""
+    from lucent import bridge, gather, handlers, writeback
+    sc = bpy.context.scene
+    sc.lucent.model = 'DIFFUSION'
+    sc.lucent.debounce = 0.0
+    assert handlers.step(sc, bpy.context.evaluated_depsgraph_get(), force=True) == 'baked'
+    st = handlers.state.diffusion[lit_sphere.name]
+    assert st.frames == 1 and not st.warm
+    sc.objects['sun'].data.energy = 12.0
+    assert handlers.step(sc, bpy.context.evaluated_depsgraph_get()) == 'baked'
+    assert st.frames == 2 and st.warm
+    dg = bpy.context.evaluated_depsgraph_get()
+    cold = bridge.bake(gather.gather_object(lit_sphere, sc, dg), gather.bake_settings(sc, lit_sphere))['radiance']
+    warm = writeback.read_radiance(lit_sphere)
+    assert np.allclose(warm, np.maximum(cold, 0), rtol=5e-3, atol=1e-3 * cold.max()), np.abs(warm - cold).max()
+    # Another model keeps no state.
+    sc.lucent.model = 'CALIBRATED'
+    assert handlers.step(sc, bpy.context.evaluated_depsgraph_get()) == 'baked'
+    assert st.frames == 2

@@ -24,6 +24,13 @@
 // voxels hold the same expression so that trilinear sampling at the surface, which also draws on the
 // voxels half a voxel inside, sees a smooth field (a bias of order h |grad L| that vanishes as the
 // grid is refined).
+//
+// Staircase: on the grid a smooth surface with unit normal n is a staircase of voxel faces with
+// |n_x| + |n_y| + |n_z| times its area, and each face carries J h^2. Spread over the true surface
+// the exitance is J |n|_1, so L = |n|_1 J_v / pi, with n from the mask's gradient over the 3x3x3
+// neighbourhood (1 on axis-aligned faces and deep inside; up to sqrt 3). Without it a curved
+// object came out darker than Cycles by about the mean |n|_1 of what the camera sees (1.2-1.4 on
+// the harness's spheres and scans, docs/fidelity.md), which no grid refinement removes.
 #pragma once
 
 #include <cstddef>
