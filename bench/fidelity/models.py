@@ -52,11 +52,11 @@ def jobs(scenes=None, labels=MODELS):
     return [job(s, label, res) for s in scenes or refs.comparison_scenes() for label in labels for res in RESOLUTIONS]
 
 
-def cpu_times(repeat=2):
+def cpu_times(repeat=1):
     """Thread CPU time (ms) of each job's bake, re-run in plain Python with one thread (the engine then
     computes on the calling thread, so time.thread_time is the bake's own cost, which the load of
     this shared machine's other users barely changes; wall time under a load of 6-10 varies 2-5x).
-    Best of `repeat`. Writes cache/models_cpu.json {key: ms}."""
+    Best of `repeat` (1: CPU time varies far less than wall time here). Writes cache/models_cpu.json {key: ms}."""
     import timing
     harness.run(timing.dump_jobs(), log=os.path.join(harness.CACHE, 'dump.log'))
     path = os.path.join(harness.CACHE, 'models_cpu.json')
@@ -147,7 +147,7 @@ def tables(per):
             r = d['models'].get(k, {})
             cells.append(' / '.join(f2(r[res]['rel_l1']) if res in r else '–' for res in RESOLUTIONS))
         print(f"| {n} | " + ' | '.join(cells) + ' |')
-    print("\n### Time per frame (bake, ms of thread CPU, one thread, best of 2)\n")
+    print("\n### Time per frame (bake, ms of thread CPU, one thread)\n")
     print("| scene | " + ' | '.join(f"{k} {r}" for k in MODELS for r in (32, 64, 128)) + " |")
     print('|---' * 10 + '|')
     for n, d in per.items():
