@@ -56,7 +56,7 @@ class BakeSettings:
     connectivity: int = 18
     cutoff: float = math.inf
     channels: int = 3
-    model: str = 'CALIBRATED'
+    model: str = 'DIFFUSION'
     backend: str = 'CPU'
     threads: int = 0
     memory_budget: int = 4 << 30
@@ -129,14 +129,51 @@ def _number(v):
 
 DEFAULTS = BakeSettings()
 
-# Quality presets (Scene > Lucent > Quality). The values come from the fidelity sweep
-# (docs/fidelity.md): RSM factor 3 and 26-connectivity bought no measurable accuracy over 2 and 18,
-# so Final spends its time on resolution. PREVIEW is the defaults (test_addon_contract checks it).
+# Quality presets (Scene > Lucent > Quality), from the Pareto front over the three models at 32-128
+# voxels on the 14 harness scenes (docs/fidelity.md, "Three models"; mean rel. L1 against Cycles and
+# thread-CPU ms per frame): diffusion 32 (0.50, 16 ms), diffusion 64 (0.37, 51 ms), diffusion 128
+# (0.32, 377 ms). The front also holds calibrated 48-96 between them; Draft stays on diffusion so the
+# playback draft (handlers.py) keeps the preview's look, and on the thick scenes diffusion 32 (0.56)
+# beats calibrated at every resolution (best 0.61). RSM factor 3 and 26-connectivity bought nothing
+# (issue 4's sweep); connectivity is unused by diffusion. PREVIEW is the defaults (test_addon_contract).
 PRESETS = {
-    'DRAFT': {'resolution': 32, 'rsm_factor': 1, 'connectivity': 6, 'model': 'CALIBRATED'},
-    'PREVIEW': {'resolution': 64, 'rsm_factor': 2, 'connectivity': 18, 'model': 'CALIBRATED'},
-    'FINAL': {'resolution': 128, 'rsm_factor': 2, 'connectivity': 18, 'model': 'CALIBRATED'},
+    'DRAFT': {'resolution': 32, 'rsm_factor': 1, 'connectivity': 6, 'model': 'DIFFUSION'},
+    'PREVIEW': {'resolution': 64, 'rsm_factor': 2, 'connectivity': 18, 'model': 'DIFFUSION'},
+    'FINAL': {'resolution': 128, 'rsm_factor': 2, 'connectivity': 18, 'model': 'DIFFUSION'},
 }
+
+# The walk-cap absorption floor b of the calibrated fit, which the diffusion bake adds to 1 - albedo
+# (docs/model.md); ln.calibrated_params()['absorption_floor'] (test_addon_contract checks it).
+WALK_CAP_FLOOR = 0.0044555
+
+# Auto quality ("model only what the scene requires"): the preset for an object's optical size
+# X = sigma_tr * mean chord (optical_size), as (X upper bound, preset) bins in increasing X. Each
+# bin's preset is the cheapest whose largest measured rel. L1 over the harness scenes with X within
+# a factor 2 is within 0.05 of FINAL's there (bench/fidelity/models.py auto_table prints this table
+# and docs/fidelity.md has its measurements); outside the measured range the nearest bin holds.
+AUTO_QUALITY = ((1.22, 'FINAL'), (3.44, 'PREVIEW'), (math.inf, 'FINAL'))
+
+
+def optical_size(media, chord):
+    """X = sigma_tr * chord: media: medium dicts (sigma_t (3,) 1/m, albedo (3,), anisotropy);
+    chord: the mesh's mean chord 4V/A, metres. sigma_tr = sigma_t sqrt(3 (1 - albedo + b)(1 - g albedo))
+    of the most transmissive channel of any medium (the light that travels farthest), b =
+    WALK_CAP_FLOOR. 0 for no media or chord <= 0."""
+    best = math.inf
+    for m in media:
+        g = float(m.get('anisotropy', 0.0))
+        for st, a in zip(m['sigma_t'], m['albedo']):
+            st, a = float(st), float(a)
+            best = min(best, st * math.sqrt(max(3.0 * (1.0 - a + WALK_CAP_FLOOR) * (1.0 - g * a), 0.0)))
+    return best * chord if math.isfinite(best) and chord > 0 else 0.0
+
+
+def auto_preset(x):
+    """The preset name AUTO_QUALITY gives an object of optical size x (optical_size)."""
+    for edge, name in AUTO_QUALITY:
+        if x <= edge:
+            return name
+    return AUTO_QUALITY[-1][1]
 
 
 @dataclass

@@ -80,9 +80,9 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     preset: EnumProperty(
         name="Quality",
         description="Trade speed for accuracy: grid resolution, RSM density and graph connectivity",
-        items=[('DRAFT', "Draft", "32 voxels, 1 RSM texel per voxel, 6-connected: fastest"),
-               ('PREVIEW', "Preview", "64 voxels, 2 RSM texels per voxel, 18-connected"),
-               ('FINAL', "Final", "128 voxels, 2 RSM texels per voxel, 18-connected: most accurate"),
+        items=[('DRAFT', "Draft", "Diffusion model, 32 voxels, 1 RSM texel per voxel: fastest"),
+               ('PREVIEW', "Preview", "Diffusion model, 64 voxels, 2 RSM texels per voxel"),
+               ('FINAL', "Final", "Diffusion model, 128 voxels, 2 RSM texels per voxel: most accurate"),
                ('CUSTOM', "Custom", "The values below as set by hand")],
         default='PREVIEW', update=_apply_preset)
     resolution: IntProperty(

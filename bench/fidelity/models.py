@@ -7,6 +7,7 @@ docs/images/fidelity_models_pareto.png and docs/images/fidelity_models_side_by_s
 markdown tables of docs/fidelity.md, "Three models".
 /usr/bin/python3 models.py [render] [time] [report]  (default all)."""
 import json
+import math
 import os
 import sys
 import time
@@ -64,7 +65,7 @@ def cpu_times(repeat=1):
     for j in jobs():
         if j['key'] in out:
             continue
-        v, t, tm, media, light = timing.inputs(j['scene'])
+        v, t, tm, media, light = timing.inputs({k: x for k, x in j['scene'].items() if k != '_engine'})
         best = float('inf')
         for _ in range(repeat):
             t0 = time.thread_time()
@@ -130,7 +131,7 @@ def tables(per):
     print("\n### Three models at PREVIEW (64³), per pixel: relative L1 (scale-invariant) and hue error (degrees)\n")
     print("| scene | lit | EEVEE | paper | calibrated | diffusion | diffusion b = 0 | Cycles 64 spp | "
           "hue: EEVEE | paper | calibrated | diffusion | diffusion b = 0 | Cycles 64 spp |")
-    print('|---' * 15 + '|')
+    print('|---' * 14 + '|')
     for n, d in per.items():
         m = {k: v.get(64) for k, v in d['models'].items()}
         hue = [d.get('eevee', {}).get('hue')] + [(m.get(k) or {}).get('hue') for k in LABELS]
@@ -267,6 +268,42 @@ def side_by_side(names=('bunny', 'dragon', 'sphere_side', 'skin_ears', 'candle',
     fig.savefig(os.path.join(IMAGES, 'fidelity_models_side_by_side.png'), dpi=110)
     plt.close(fig)
 
+def optical_sizes():
+    """{scene: X}: the optical size X = sigma_tr * mean chord 4V/A of each harness scene, with sigma_tr
+    of its most transmissive channel (contract.optical_size, the auto quality's input)."""
+    sys.path.insert(0, os.path.join(harness.ROOT, 'addon'))
+    import contract
+    return {s['name']: contract.optical_size(sweep.media_of(s), sweep.chord_of(s)) for s in refs.comparison_scenes()}
+
+
+def auto_table(per, presets=(('DRAFT', 32), ('PREVIEW', 64), ('FINAL', 128)), model='diffusion', slack=0.05):
+    """contract.AUTO_QUALITY from the measurements: for each harness scene's X, the cheapest preset
+    whose largest rel. L1 over the scenes with X within a factor 2 is within `slack` of FINAL's
+    there (0.05: below the references' own noise, 0.01-0.11). Printed as a Python literal."""
+    xs = optical_sizes()
+    rows = []
+    for x in sorted(set(xs.values())):
+        near = [n for n, xn in xs.items() if x / 2 <= xn <= 2 * x and n in per]
+        bound = {p: max(per[n]['models'][model][r]['rel_l1'] for n in near) for p, r in presets}
+        pick = next(p for p, _ in presets if bound[p] <= bound['FINAL'] + slack)
+        rows.append((x, pick, bound))
+    print("\n### Auto quality: the cheapest preset within 0.05 of FINAL's error bound at the object's optical size\n")
+    print("| X = sigma_tr * chord | scenes within 2x | DRAFT bound | PREVIEW bound | FINAL bound | pick |")
+    print("|---|---|---|---|---|---|")
+    for x, pick, b in rows:
+        near = ', '.join(sorted(n for n, xn in xs.items() if x / 2 <= xn <= 2 * x))
+        print(f"| {x:.2f} | {near} | {b['DRAFT']:.2f} | {b['PREVIEW']:.2f} | {b['FINAL']:.2f} | {pick} |")
+    # Bins: each pick holds up to the midpoint (in log X) to the next measured X.
+    lit = []
+    for (x, pick, _), nxt in zip(rows, rows[1:] + [None]):
+        edge = math.sqrt(x * nxt[0]) if nxt else math.inf
+        if lit and lit[-1][1] == pick:
+            lit[-1] = (edge, pick)
+        else:
+            lit.append((edge, pick))
+    print("\nAUTO_QUALITY =", tuple((round(e, 2) if math.isfinite(e) else math.inf, p) for e, p in lit))
+    return lit
+
 
 if __name__ == '__main__':
     stages = sys.argv[1:] or ['render', 'time', 'report']
@@ -281,3 +318,4 @@ if __name__ == '__main__':
         pareto_plot(per)
         convergence_plot(per)
         side_by_side()
+        auto_table(per)

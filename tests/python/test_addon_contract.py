@@ -124,3 +124,23 @@ def test_one_bake_of_a_job(ln, contract, bridge):
     job.medium = contract.MediumSpec(kind='VERTEX_FIELD', values=np.full(len(V), 4.0, np.float32)).validate(len(V))
     dense = bridge.bake(job, s)['radiance']
     assert dense.shape == plain.shape and dense.sum() < plain.sum()
+
+
+def test_walk_cap_floor_is_the_engines(ln, contract):
+    assert contract.WALK_CAP_FLOOR == ln.calibrated_params()['absorption_floor']
+
+
+def test_auto_quality_follows_the_measured_bins(contract):
+    """optical_size is sigma_tr of the most transmissive channel times the chord; auto_preset reads
+    AUTO_QUALITY's bins (in increasing X, the last one unbounded)."""
+    b = contract.WALK_CAP_FLOOR
+    m = {'sigma_t': (1000.0, 2000.0, 4000.0), 'albedo': (0.99, 0.99, 0.9), 'anisotropy': 0.0}
+    want = 1000.0 * math.sqrt(3 * (0.01 + b)) * 0.01
+    assert math.isclose(contract.optical_size([m], 0.01), want, rel_tol=1e-12)
+    assert contract.optical_size([], 0.01) == 0.0 and contract.optical_size([m], 0.0) == 0.0
+    edges = [e for e, _ in contract.AUTO_QUALITY]
+    assert edges == sorted(edges) and math.isinf(edges[-1])
+    assert all(name in contract.PRESETS for _, name in contract.AUTO_QUALITY)
+    for (edge, name), prev in zip(contract.AUTO_QUALITY, [0.0] + edges):
+        x = prev + 1e-6 if math.isinf(edge) else edge
+        assert contract.auto_preset(x) == name

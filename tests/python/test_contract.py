@@ -21,7 +21,7 @@ def test_bake_params_defaults_are_the_preview_preset(ln):
     p = ln.BakeParams()
     assert (p.resolution, p.voxel_size, p.margin, p.rsm_factor, p.connectivity) == (64, 0.0, 1.0, 2, 18)
     assert math.isinf(p.cutoff) and p.channels == 3 and p.threads == 0 and p.return_volume is False
-    assert p.model == ln.Model.CALIBRATED and p.backend == ln.Backend.CPU
+    assert p.model == ln.Model.DIFFUSION and p.backend == ln.Backend.CPU
     assert p.memory_budget == 4 << 30
     lim = ln.BakeParams.limits()
     assert lim['resolution'] == (4, 1024) and lim['rsm_factor'] == (1, 16)

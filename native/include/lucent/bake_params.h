@@ -39,7 +39,7 @@ struct BakeParams {
   int connectivity = 18;                                  // 6, 18 or 26
   float cutoff = std::numeric_limits<float>::infinity();  // optical-path cutoff tau_max (>= 0, +inf: none)
   int channels = 3;                                       // 1 (luminance) or 3 (RGB)
-  Model model = Model::Calibrated;
+  Model model = Model::Diffusion;  // the presets' model (addon/contract.py PRESETS, docs/fidelity.md)
   Backend backend = Backend::Cpu;
   bool return_volume = false;  // keep the radiance volume and the path field in the result
   int threads = 0;             // 0: OpenMP default; results never depend on it
