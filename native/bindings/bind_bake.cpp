@@ -138,8 +138,8 @@ residual: of its last solve.)doc")
       .def_property_readonly("iterations", [](const DiffusionState& s) { return s.stats.iterations; })
       .def_property_readonly("residual", [](const DiffusionState& s) { return s.stats.residual; })
       .def("__repr__", [](const DiffusionState& s) {
-        return "lucent_native.DiffusionState(frames=" + std::to_string(s.frames) + ", warm=" +
-               (s.warm ? "True" : "False") + ")";
+        return "lucent_native.DiffusionState(frames=" + std::to_string(s.frames) +
+               ", warm=" + (s.warm ? "True" : "False") + ")";
       });
 
   py::class_<PyMediumSource>(m, "MediumSource",

@@ -429,15 +429,14 @@ void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radia
       float L = 0.f;
       if (m.mask[v]) {
         const double D = diffusion_coefficient(m.sigma_a[v * C + c], m.sigma_s[v * C + c], h);
-        const double J =
-            stair * boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
+        const double J = stair * boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
         // A slightly negative iterate (solver tolerance) or a non-finite one emits nothing.
         L = std::isfinite(J) ? static_cast<float>(std::min(std::max(J / kPi, 0.0), 3.4e38)) : 0.f;
         if (L < kFltMin) L = 0.f;
       }
       radiance[v * C + c] = L;
     }
-    }
+  }
 }
 
 DiffusionBalance diffusion_balance(const DiffusionMedium& m, const float* q, const float* phi, int channel) {

@@ -11,8 +11,7 @@ namespace lucent {
 void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& lights, const std::int32_t* triangle_media,
                            const std::vector<std::uint8_t>& mask, const std::vector<std::int32_t>& voxel_media,
                            const DensityField* density, const float* points, std::size_t num_points,
-                           const BakeParams& params, Interrupter* interrupter, BakeResult& r,
-                           DiffusionState* state) {
+                           const BakeParams& params, Interrupter* interrupter, BakeResult& r, DiffusionState* state) {
   using Clock = std::chrono::steady_clock;
   const GridSpec& spec = r.grid.spec;
   const std::size_t count = spec.count();

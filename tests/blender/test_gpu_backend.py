@@ -1,7 +1,7 @@
 """The Scene panel's backend setting reaches the engine: bake_frame and the live-preview step bake
 with backend='gpu' inside Blender, before and after an EEVEE render (Blender's own GL context and
 the engine's coexist), and the attribute agrees with backend='cpu' within the tolerances of
-docs/gpu.md. The DRAFT preset sets model='calibrated', so this also runs the calibrated model on
+docs/gpu.md. The DRAFT preset sets model='diffusion', so this also runs the diffusion model on
 the GPU. Skipped where no headless GL 4.3 context exists (the engine's message says why)."""
 
 import os

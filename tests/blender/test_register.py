@@ -53,11 +53,11 @@ def test_every_property_has_name_and_description(lucent):
 def test_presets_set_quality(lucent):
     s = bpy.context.scene.lucent
     s.preset = 'FINAL'
-    assert (s.resolution, s.rsm_factor, s.connectivity, s.model) == (128, 2, '18', 'CALIBRATED')
+    assert (s.resolution, s.rsm_factor, s.connectivity, s.model) == (128, 2, '18', 'DIFFUSION')
     s.model = 'PAPER'  # the model is part of the preset too
     assert s.preset == 'CUSTOM'
     s.preset = 'FINAL'
-    assert s.model == 'CALIBRATED'
+    assert s.model == 'DIFFUSION'
     s.preset = 'DRAFT'
     assert (s.resolution, s.rsm_factor, s.connectivity) == (32, 1, '6')
     s.resolution = 40  # editing a value by hand makes the preset custom

@@ -89,7 +89,10 @@ def _scene(ln):
 
 
 def _bake(ln, V, T, src, channels=3):
-    params = ln.BakeParams(resolution=RES, return_volume=True, channels=channels)
+    # The calibrated model: its shortest paths are exact for a given density, so two routes to the
+    # same density give the same radiance to rounding (an iterative diffusion solve may stop an
+    # iteration apart on a last-bit difference).
+    params = ln.BakeParams(resolution=RES, return_volume=True, channels=channels, model='calibrated')
     light = ln.Light(type='SUN', direction=(0.3, -0.2, -1.0), strength=2.0)
     return ln.bake(V, T, [light], [ln.Medium(sigma_t=(30.0, 40.0, 60.0), albedo=0.9)], params, medium=src)
 

@@ -202,7 +202,9 @@ def test_medium_source_and_inclusion_match_cpu(ln):
     light = ln.Light(type="SUN", direction=(0.3, -0.2, -1.0), strength=2.0)
     out = {}
     for b in ("CPU", "GPU"):
-        params = ln.BakeParams(resolution=32, backend=b, return_volume=True)
+        # The calibrated model (the optical paths of the tolerance below); test_diffusion.py compares
+        # the backends under the diffusion model, whose solvers differ (CG and V-cycles).
+        params = ln.BakeParams(resolution=32, backend=b, return_volume=True, model="calibrated")
         out[b] = ln.bake(v, t, [light], [ln.Medium(sigma_t=(30.0, 40.0, 60.0), albedo=0.9)], params, medium=src)
     np.testing.assert_array_equal(out["GPU"]["density"], out["CPU"]["density"])
     assert np.asarray(out["CPU"]["radiance"]).max() > 0
