@@ -35,7 +35,7 @@ TEST(Plan, DefaultsAreThePreviewPreset) {
   EXPECT_EQ(p.voxelize.resolution, 64);
   EXPECT_EQ(p.connectivity, 18);
   EXPECT_EQ(p.rsm_factor, 2);
-  EXPECT_EQ(p.model, Model::Calibrated);
+  EXPECT_EQ(p.model, Model::Diffusion);
   EXPECT_EQ(p.backend, Backend::Cpu);
 }
 
