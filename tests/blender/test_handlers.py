@@ -18,7 +18,7 @@ def fake_engine(monkeypatch):
     from lucent import bridge
     calls = []
 
-    def bake(job, settings, progress=None):
+    def bake(job, settings, progress=None, **kw):  # kw: the live preview's diffusion_state
         calls.append(job.object)
         if progress is not None and progress(0.5):
             raise bridge.Cancelled("cancelled")
@@ -88,7 +88,7 @@ def test_never_reenters(live, fake_engine, monkeypatch):
     inner = []
     real = bridge.bake
 
-    def reentrant(job, settings, progress=None):
+    def reentrant(job, settings, progress=None, **kw):
         inner.append(handlers.step(sc, bpy.context.evaluated_depsgraph_get(), force=True))
         return real(job, settings, progress)
     monkeypatch.setattr(bridge, 'bake', reentrant)
@@ -162,9 +162,9 @@ def test_playback_uses_draft_quality(live, fake_engine, monkeypatch):
     seen = []
     real = bridge.bake
 
-    def spy(job, settings, progress=None):
+    def spy(job, settings, progress=None, **kw):
         seen.append(settings.resolution)
-        return real(job, settings, progress)
+        return real(job, settings, progress, **kw)
     monkeypatch.setattr(bridge, 'bake', spy)
     monkeypatch.setattr(handlers, '_playing', lambda: True)
     assert handlers.step(sc, bpy.context.evaluated_depsgraph_get(), reason='frame', force=True) == 'baked'
