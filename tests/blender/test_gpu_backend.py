@@ -3,7 +3,8 @@ with backend='gpu' inside Blender, before and after an EEVEE render (Blender's o
 the engine's coexist), and the attribute agrees with backend='cpu' within the tolerances of
 docs/gpu.md, under the calibrated model (set in the fixture: the GPU's diffusion solve is plain
 V-cycles and the CPU's CG, which agree to their tolerance, 1e-3, not to the 1e-3 per vertex asked
-here; tests/python/test_diffusion.py compares them). Skipped where no headless GL 4.3 context exists (the engine's message says why)."""
+here; tests/python/test_diffusion.py compares them). Skipped where no headless GL 4.3 context
+exists (the engine's message says why)."""
 
 import os
 import tempfile
