@@ -1,5 +1,5 @@
 """The whole fidelity pipeline, in order; every render is cached (cache/), so a rerun only does
-what changed. /usr/bin/python3 run.py [stage ...]; stages: fit refs sweep timing pixel report (default all).
+what changed. /usr/bin/python3 run.py [stage ...]; stages: fit refs sweep timing pixel models report (default all).
 Needs the module built in build/fid (or LUCENT_BUILD) and Blender 3.4 on PATH."""
 import subprocess
 import sys
@@ -12,6 +12,7 @@ STAGES = {
     'sweep': [['sweep.py']],
     'timing': [['timing.py']],
     'pixel': [['pixel.py']],
+    'models': [['models.py']],
     'report': [['report.py']],
 }
 

@@ -505,5 +505,29 @@ TEST(Diffusion, CoefficientsFromMedia) {
   EXPECT_FLOAT_EQ(eta[7], 1.5f);
 }
 
+// The staircase factor of diffusion_radiance (diffusion.h): for the same fluence, a voxel on a face
+// cut at 45 degrees to two axes emits sqrt 2 times what a voxel on an axis-aligned face emits (the
+// staircase has sqrt 2 times the area of the plane it stands for), and a voxel deep inside 1 time.
+TEST(Diffusion, RadianceCarriesTheStaircaseFactor) {
+  const double h = 1e-3, sa = 10, ss = 1000;
+  const int n = 16;
+  auto emitted = [&](bool diagonal, int i, int j, int k) {
+    Problem pb({n, n, n}, h);
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b < n; ++b)
+        for (int c = 0; c < n; ++c)
+          if (diagonal ? a + b < n : a < n / 2) pb.set(a, b, c, sa, ss);
+    std::fill(pb.phi.begin(), pb.phi.end(), 1.f);
+    std::vector<float> L(pb.spec.count());
+    diffusion_radiance(pb.medium(), pb.phi.data(), L.data());
+    return double(L[pb.spec.index(i, j, k)]);
+  };
+  const double D = diffusion_coefficient(sa, ss, h);
+  const double face = 2 * D / (h + 4 * robin_coefficient(1.0) * D) / kPi;   // J / pi per unit phi, eta 1
+  EXPECT_NEAR(emitted(false, n / 2 - 1, n / 2, n / 2), face, 1e-6 * face);  // on the x face
+  EXPECT_NEAR(emitted(false, 2, n / 2, n / 2), face, 1e-6 * face);          // deep inside
+  EXPECT_NEAR(emitted(true, n / 2, n / 2 - 1, n / 2), std::sqrt(2.0) * face, 1e-6 * face);  // on x + y = n - 1
+}
+
 }  // namespace
 }  // namespace lucent
