@@ -387,13 +387,33 @@ def _medium(job, ob, depsgraph, settings, version):
     job.medium_source_ms = 1000.0 * (time.perf_counter() - t0)
 
 
+def mean_chord(verts, tris):
+    """4V/A of a triangle mesh (metres): verts (V,3), tris (T,3); 0 for no area. The volume is the
+    divergence theorem's (signed, taken absolute), so a mesh that is not closed gives an estimate."""
+    v = np.asarray(verts, np.float64)
+    a, b, c = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+    volume = abs(np.einsum('ij,ij->i', a, np.cross(b, c)).sum()) / 6.0
+    return float(4.0 * volume / area) if area > 0 else 0.0
+
+
+def auto_settings(settings, media_list, verts, tris):
+    """(settings, note): settings with the preset contract.auto_preset picks for these media and
+    this mesh (contract.optical_size of its mean chord)."""
+    x = contract.optical_size(media_list, mean_chord(verts, tris))
+    name = contract.auto_preset(x)
+    return (settings.replace(**contract.PRESETS[name]).validate(),
+            f"auto quality: optical size {x:.2f}, {name.title()}")
+
+
 def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None, for_render=False,
-                  known_hash=None, hash_only=False):
+                  known_hash=None, hash_only=False, auto=False):
     """Everything one bake of ob needs, as a contract.BakeJob. settings: ob's BakeSettings
     (default: bake_settings(scene, ob)). lights: the scene's light dicts (gathered once per frame by the caller, or
     here). known_hash: the input hash of the result ob already holds; if the inputs still hash to
     it, the job comes back unchanged=True with no points and no medium (the costly parts are
     skipped); hash_only does the same whatever the hash (cache playback needs only the key).
+    auto: replace the quality by auto_settings' (Auto Quality) once the media are known.
     Raises GatherError when there is nothing to bake or a medium source cannot be used."""
     if ob.type != 'MESH':
         raise GatherError(f"'{ob.name}' is not a mesh")
@@ -417,6 +437,9 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
                      f"light through a thin sheet")
     media_list, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
     notes.extend(mn)
+    if auto:
+        settings, note = auto_settings(settings, media_list, verts, tris)
+        notes.append(note)
     tri_media = None
     if len(media_list) > 1:
         tri_media = np.clip(mat_index, 0, len(media_list) - 1).astype(np.int32)

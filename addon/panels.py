@@ -118,6 +118,7 @@ class LUCENT_PT_scene(bpy.types.Panel):
         if ok and s.backend == 'GPU':
             draw_gpu(layout)
         layout.prop(s, "preset")
+        layout.prop(s, "auto_quality")
         col = layout.column(align=True)
         col.prop(s, "resolution")
         col.prop(s, "rsm_factor")

@@ -90,8 +90,12 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
             s = settings[ob.name] if settings is not None else gather.bake_settings(scene, ob, prefs, overrides)
             if pixel and not s.return_volume:
                 s = s.replace(return_volume=True)
+            # Auto Quality: only on the scene's own quality (not an object's resolution, a playback
+            # draft's overrides, or settings made up front by the sequence bake).
+            auto = (scene.lucent.auto_quality and settings is None and not overrides
+                    and ob.lucent.use_scene_quality)
             job = gather.gather_object(ob, scene, depsgraph, lights=lights, settings=s, for_render=for_render,
-                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only)
+                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only, auto=auto)
         except (gather.GatherError, contract.ContractError) as e:
             fr.fail(ob.name, str(e))
             continue

@@ -85,6 +85,12 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
                ('FINAL', "Final", "Diffusion model, 128 voxels, 2 RSM texels per voxel: most accurate"),
                ('CUSTOM', "Custom", "The values below as set by hand")],
         default='PREVIEW', update=_apply_preset)
+    auto_quality: BoolProperty(
+        name="Auto Quality",
+        description="Per object, the cheapest quality preset whose measured error bound holds for its "
+                    "material's scattering length and its size (docs/fidelity.md, Auto quality); "
+                    "objects with their own resolution, and the playback draft, keep theirs",
+        default=False)
     resolution: IntProperty(
         name="Resolution", description="Voxels along the longest side of each object's grid",
         default=D.resolution, min=RESOLUTION_MIN, max=RESOLUTION_MAX, soft_max=256, update=_mark_custom)

@@ -232,3 +232,25 @@ def test_live_preview_warm_starts_the_diffusion_model(lit_sphere):
     sc.lucent.model = 'CALIBRATED'
     assert handlers.step(sc, bpy.context.evaluated_depsgraph_get()) == 'baked'
     assert st.frames == 2
+
+
+def test_auto_quality_bakes_each_object_with_its_measured_preset(lit_sphere):
+    """Auto Quality: the preset of contract.auto_preset at the object's optical size (sigma_tr of
+    its most transmissive channel times its mean chord 4V/A), noted per object; an object with its
+    own resolution keeps it."""
+    from lucent import contract, gather, pipeline
+    sc = bpy.context.scene
+    sc.lucent.auto_quality = True
+    dg = bpy.context.evaluated_depsgraph_get()
+    fr = pipeline.bake_frame(sc, dg)
+    job = fr.jobs[lit_sphere.name]
+    x = contract.optical_size(job.media, gather.mean_chord(job.vertices, job.triangles))
+    want = contract.PRESETS[contract.auto_preset(x)]
+    assert x > 0 and {k: getattr(job.settings, k) for k in want} == want
+    assert any(n.startswith('auto quality') for n in fr.messages), fr.messages
+    sphere = 4 * 0.05 / 3  # 4V/A = 4r/3 of a sphere of radius 5 cm; the 24 x 12 UV sphere is a little less
+    assert abs(gather.mean_chord(job.vertices, job.triangles) - sphere) < 0.05 * sphere
+    lit_sphere.lucent.use_scene_quality = False
+    lit_sphere.lucent.resolution = 40
+    fr = pipeline.bake_frame(sc, bpy.context.evaluated_depsgraph_get())
+    assert fr.jobs[lit_sphere.name].settings.resolution == 40
