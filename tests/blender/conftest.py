@@ -47,6 +47,7 @@ def scene(lucent):
         sc.lucent["live_preview"] = False  # raw write: no update callback
         sc.lucent["cycles"] = False  # Cycles renders its own output unless a test asks for Lucent in it
         sc.lucent.preset = 'DRAFT'
+        sc.lucent.auto_quality = False
         # The tests written for the point attribute keep it; test_pixel_preview.py sets 'PIXEL'.
         sc.lucent.surface = 'VERTEX'
     handlers.reset()
