@@ -25,11 +25,11 @@ import time
 import bpy
 import numpy as np
 
-from . import contract, emitters, materials, media, units, world
+from . import contract, emitters, material_tree, materials, media, units, world
 
 # The preview groups (writeback.GROUP per vertex, volume_texture.GROUP per pixel): the medium is
-# found through them. Named here so that gather does not import the write-back side.
-PREVIEW_GROUPS = ('Lucent Preview', 'Lucent Preview Grid')
+# found through them (material_tree.py walks the shader tree).
+PREVIEW_GROUPS = material_tree.PREVIEW_GROUPS
 
 
 class GatherError(ValueError):
@@ -38,6 +38,10 @@ class GatherError(ValueError):
 
 class GatherMemoryError(GatherError, MemoryError):
     """An object whose medium source would not fit the memory budget; refused before it was built."""
+
+
+class OpaqueObjectError(GatherError):
+    """No material of the object scatters light inside (issue 12): it is skipped, not baked."""
 
 
 class NoLightsError(GatherError):
@@ -81,99 +85,44 @@ def mesh_arrays(ob_eval, scale):
 # ---------------------------------------------------------------------------------------------
 # Materials
 
-def _socket_values(node):
-    values, linked = {}, []
-    for s in node.inputs:
-        if not hasattr(s, 'default_value'):
-            continue
-        v = s.default_value
-        try:
-            v = tuple(v)
-        except TypeError:
-            v = float(v)
-        # Sockets share names across versions; the first wins (the node has each name once).
-        values.setdefault(s.name, v)
-        if s.is_linked:
-            linked.append(s.name)
-    return values, linked
-
-
 def _active_output(tree):
-    outs = [n for n in tree.nodes if n.bl_idname == 'ShaderNodeOutputMaterial']
-    for n in outs:
-        if n.is_active_output and n.target in ('ALL', 'CYCLES'):
-            return n
-    for n in outs:
-        if n.is_active_output:
-            return n
-    return outs[0] if outs else None
-
-
-def find_subsurface_node(material):
-    """('PRINCIPLED' | 'SSS', node) for the first subsurface-capable node feeding the active
-    material output's Surface (through Mix/Add Shader and our preview group), or (None, None)."""
-    if material is None or not material.use_nodes or material.node_tree is None:
-        return None, None
-    out = _active_output(material.node_tree)
-    if out is None:
-        return None, None
-    seen = set()
-    stack = [out.inputs['Surface']]
-    while stack:
-        sock = stack.pop()
-        for link in sock.links:
-            n = link.from_node
-            if n.name in seen:
-                continue
-            seen.add(n.name)
-            if n.bl_idname == 'ShaderNodeBsdfPrincipled':
-                return 'PRINCIPLED', n
-            if n.bl_idname == 'ShaderNodeSubsurfaceScattering':
-                return 'SSS', n
-            ours = n.bl_idname == 'ShaderNodeGroup' and n.node_tree is not None and n.node_tree.name in PREVIEW_GROUPS
-            if n.bl_idname in ('ShaderNodeMixShader', 'ShaderNodeAddShader') or ours:
-                stack.extend(s for s in reversed(n.inputs) if s.type == 'SHADER')
-    return None, None
+    return material_tree.active_output(tree)
 
 
 def material_medium(material, version, scale, density_scale=1.0):
-    """(medium dict, notes) for one material slot."""
-    name = material.name if material else ''
-    kind, node = find_subsurface_node(material)
-    if kind is None:
-        medium = dict(materials.DEFAULT_MEDIUM)
-        note = (f"material '{name}' has no Principled BSDF or Subsurface Scattering node: default medium"
-                if material else "no material: default medium (1 cm mean free path)")
-        notes = [note]
-    else:
-        values, linked = _socket_values(node)
-        method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
-        medium, notes = materials.medium_from_node(kind, values, method, version, scale)
-        notes = [f"material '{name}': {n}" for n in notes]
-        used = {'Subsurface', 'Subsurface Weight', 'Subsurface Scale', 'Subsurface Radius', 'Subsurface Color',
-                'Base Color', 'Subsurface IOR', 'IOR', 'Subsurface Anisotropy', 'Color', 'Scale', 'Radius',
-                'Anisotropy'}
-        tex = sorted(set(linked) & used)
-        if tex:
-            notes.append(f"material '{name}': linked inputs {', '.join(tex)} are not evaluated; their unlinked "
-                         f"values are used")
-    if density_scale != 1.0:
-        medium['sigma_t'] = tuple(min(s * density_scale, materials.SIGMA_T_OPAQUE) for s in medium['sigma_t'])
-    return medium, notes
+    """(medium dict, notes) for one material slot (material_tree.material_info)."""
+    info = material_tree.material_info(material, version, scale, density_scale)
+    return info['medium'], info['notes']
 
 
-def object_media(ob_eval, version, scale, density_scale=1.0):
-    """(media list, notes): one medium per material slot (at least one)."""
+def object_media(ob_eval, version, scale, density_scale=1.0, infos=None):
+    """(media list, notes): one medium per material slot (at least one). infos: a list that gets
+    each slot's material_tree.material_info."""
     media, notes = [], []
-    slots = list(ob_eval.material_slots)
-    if not slots:
-        m, n = material_medium(None, version, scale, density_scale)
-        return [m], n
-    for slot in slots:
-        m, n = material_medium(slot.material, version, scale, density_scale)
-        media.append(m)
-        notes.extend(n)
+    slots = [slot.material for slot in ob_eval.material_slots] or [None]
+    for mat in slots:
+        info = material_tree.material_info(mat, version, scale, density_scale)
+        media.append(info['medium'])
+        notes.extend(info['notes'])
+        if infos is not None:
+            infos.append(info)
     return media, notes
+
+
+def scattering_weight(name, infos):
+    """(weight, notes) the bake of object `name` is scaled by: the Mix Shader weight of its
+    materials' subsurface part (Cycles scales the BSSRDF closure, hence all the light it carries,
+    by it). Raises OpaqueObjectError when no slot scatters."""
+    live = [i for i in infos if not i['opaque']]
+    if not live:
+        why = '; '.join(i['notes'][-1] for i in infos if i['notes'])
+        raise OpaqueObjectError(f"'{name}' is opaque, not baked ({why})")
+    weights = sorted({round(i['weight'], 6) for i in live})
+    notes = []
+    if len(weights) > 1:
+        notes.append(f"'{name}': its materials mix their subsurface in at different weights "
+                     f"({', '.join(f'{w:.3g}' for w in weights)}); the bake is scaled by the first slot's")
+    return live[0]['weight'], notes
 
 
 # ---------------------------------------------------------------------------------------------
@@ -415,8 +364,13 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     if len(tris) < 4:  # a tetrahedron is the smallest closed mesh
         notes.append(f"'{ob.name}' has only {len(tris)} triangle(s), which enclose no volume: its result is the "
                      f"light through a thin sheet")
-    media_list, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
+    infos = []
+    media_list, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale, infos)
     notes.extend(mn)
+    weight, wn = scattering_weight(ob.name, infos)
+    notes.extend(wn)
+    if weight < 1.0:  # the engine is linear in the lights: scaling them scales the bake
+        lights = [dict(light, strength=light['strength'] * weight) for light in lights]
     tri_media = None
     if len(media_list) > 1:
         tri_media = np.clip(mat_index, 0, len(media_list) - 1).astype(np.int32)

@@ -307,3 +307,77 @@ def medium_from_node(kind, inputs, method_identifier, version, unit_scale=1.0, n
         return medium, ['no subsurface scattering (weight or radius is zero): opaque']
     return medium_from_subsurface(sss['albedo'], sss['radius'], sss['anisotropy'], sss['ior'], sss['method'],
                                   version, unit_scale, name)
+
+
+# ---------------------------------------------------------------------------------------------
+# Which part of a material scatters inside (issue 12). material_tree.py describes the shader tree
+# that feeds the Surface output as plain dicts; this decides what is baked.
+#
+#   {'kind': 'MIX', 'name': str, 'fac': float, 'inputs': [desc or None, desc or None]}
+#   {'kind': 'ADD', 'name': str, 'inputs': [desc or None, ...]}
+#   {'kind': 'PRINCIPLED' | 'SSS', 'name': str, 'scatters': bool, 'weight': float, ...}
+#   {'kind': 'OPAQUE', 'name': str, 'type': 'Diffuse BSDF' (the node's type, for messages)}
+#
+# Cycles' Mix Shader scales the closures of its first input by 1 - Fac and of its second by Fac
+# (svm_node_mix_closure), Add Shader keeps both at full weight, and a closure whose weight falls
+# under CLOSURE_WEIGHT_CUTOFF (1e-5) is not made at all.
+
+CLOSURE_WEIGHT_CUTOFF = 1e-5
+SCATTERING_KINDS = ('PRINCIPLED', 'SSS')
+
+
+def principled_weight(inputs, version):
+    """The weight of a Principled BSDF's subsurface closure relative to the node's own weight, from
+    its unlinked socket values. 3.x (principled v1): diffuse_weight = (1 - metallic) (1 -
+    transmission), and the BSSRDF takes all of it whatever Subsurface is (Subsurface only scales the
+    radius and mixes the colour); 4.0+: the same times Subsurface Weight (svm closure, Principled)."""
+    def unit(name, default=0.0):
+        return min(max(float(inputs.get(name, default)), 0.0), 1.0)
+    if is_v4_principled(version):
+        return (1.0 - unit('Metallic')) * (1.0 - unit('Transmission Weight')) * unit('Subsurface Weight')
+    return (1.0 - unit('Metallic')) * (1.0 - unit('Transmission'))
+
+
+def scattering_part(desc):
+    """(leaf, weight, notes) of a surface description: leaf the scattering node (PRINCIPLED or SSS
+    with scatters=True) of the largest total weight, weight the product of the Mix factors on its
+    path and its own weight. (None, 0.0, notes) when nothing scatters: then notes names the shaders
+    that are there ('Diffuse BSDF 'Diffuse'') or says the output is not linked."""
+    found, opaque = [], []
+
+    def walk(d, w):
+        if d is None or w < CLOSURE_WEIGHT_CUTOFF:
+            return
+        kind = d['kind']
+        if kind == 'MIX':
+            f = min(max(float(d['fac']), 0.0), 1.0)
+            a, b = (list(d['inputs']) + [None, None])[:2]
+            walk(a, w * (1.0 - f))
+            walk(b, w * f)
+        elif kind == 'ADD':
+            for c in d['inputs']:
+                walk(c, w)
+        elif kind in SCATTERING_KINDS and d.get('scatters'):
+            lw = w * float(d.get('weight', 1.0))
+            if lw >= CLOSURE_WEIGHT_CUTOFF:
+                found.append((lw, d))
+            else:
+                opaque.append(f"{d.get('type', kind)} '{d['name']}' (subsurface weight 0)")
+        elif kind in SCATTERING_KINDS:
+            opaque.append(f"{d.get('type', kind)} '{d['name']}' (no subsurface: weight or radius 0)")
+        else:
+            opaque.append(f"{d.get('type', 'shader')} '{d['name']}'")
+
+    walk(desc, 1.0)
+    if not found:
+        what = ', '.join(dict.fromkeys(opaque)) if opaque else 'no shader is linked to the Surface output'
+        return None, 0.0, [f"nothing scatters inside: {what}"]
+    found.sort(key=lambda t: -t[0])
+    weight, leaf = found[0]
+    notes = []
+    if len(found) > 1:
+        notes.append(f"{len(found)} subsurface shaders are mixed; only '{leaf['name']}' (weight {weight:.3g}) "
+                     f"is baked")
+    if weight < 1.0 - 1e-6:
+        notes.append(f"'{leaf['name']}' is mixed in at weight {weight:.3g}: the bake is scaled by it")
+    return leaf, min(weight, 1.0), notes

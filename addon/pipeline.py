@@ -19,10 +19,10 @@ from . import bridge, contract, gather, preview_sequence, volume_texture, writeb
 
 
 class FrameResult:
-    """What one frame did: per object 'baked' / 'reused' / 'failed' (+ message)."""
+    """What one frame did: per object 'baked' / 'reused' / 'skipped' (opaque) / 'failed' (+ message)."""
 
     def __init__(self):
-        self.status = {}      # object name -> 'baked' | 'reused' | 'failed'
+        self.status = {}      # object name -> 'baked' | 'reused' | 'skipped' | 'failed'
         self.messages = []    # user-facing notes and warnings
         self.times = {k: 0.0 for k in contract.STAGES}  # engine ms per stage, summed over objects
         self.gather_ms = 0.0
@@ -92,6 +92,10 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
                 s = s.replace(return_volume=True)
             job = gather.gather_object(ob, scene, depsgraph, lights=lights, settings=s, for_render=for_render,
                                        known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only)
+        except gather.OpaqueObjectError as e:
+            fr.status[ob.name] = 'skipped'  # nothing to bake: a message, not a failure
+            fr.messages.append(str(e))
+            continue
         except (gather.GatherError, contract.ContractError) as e:
             fr.fail(ob.name, str(e))
             continue

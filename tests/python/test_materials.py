@@ -200,3 +200,58 @@ def test_mirrored_transform_keeps_direction():
     m = [[-1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 1], [0, 0, 0, 1]]
     d, _ = U.light_to_engine('SUN', 1.0, (1, 1, 1), m)
     assert d['direction'] == (0.0, 0.0, -1.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Which part of a material scatters (issue 12): materials.scattering_part on plain descriptions.
+
+def _principled(name='Principled BSDF', scatters=True, weight=1.0):
+    return {'kind': 'PRINCIPLED', 'name': name, 'type': 'Principled BSDF', 'scatters': scatters, 'weight': weight}
+
+
+def _opaque(name, type_):
+    return {'kind': 'OPAQUE', 'name': name, 'type': type_}
+
+
+def test_opaque_materials_have_no_scattering_part():
+    for desc, words in ((_opaque('Diffuse', 'Diffuse BSDF'), "Diffuse BSDF 'Diffuse'"),
+                        (_opaque('Emission', 'Emission'), "Emission 'Emission'"),
+                        (_principled(scatters=False), "subsurface: weight or radius 0"),
+                        (None, "no shader is linked")):
+        leaf, weight, notes = M.scattering_part(desc)
+        assert leaf is None and weight == 0.0
+        assert len(notes) == 1 and words in notes[0] and notes[0].startswith("nothing scatters inside"), notes
+
+
+def test_mix_bakes_the_scattering_part_at_its_factor():
+    sss = _principled('skin')
+    # Cycles: the first input gets 1 - Fac, the second Fac.
+    for fac, order, expected in ((0.3, 'second', 0.3), (0.3, 'first', 0.7), (1.0, 'first', 0.0)):
+        inputs = [_opaque('dif', 'Diffuse BSDF'), sss] if order == 'second' else [sss, _opaque('dif', 'Diffuse BSDF')]
+        leaf, weight, notes = M.scattering_part({'kind': 'MIX', 'name': 'Mix', 'fac': fac, 'inputs': inputs})
+        if expected == 0.0:
+            assert leaf is None
+            continue
+        assert leaf is sss and weight == pytest.approx(expected)
+        assert any('weight' in n and f"{expected:.3g}" in n for n in notes), notes
+    # Nested mixes multiply; Add keeps full weight; the node's own weight (metallic) multiplies too.
+    inner = {'kind': 'MIX', 'name': 'inner', 'fac': 0.5, 'inputs': [_opaque('e', 'Emission'), _principled('p', weight=0.8)]}
+    outer = {'kind': 'MIX', 'name': 'outer', 'fac': 0.25, 'inputs': [inner, _opaque('g', 'Glossy BSDF')]}
+    assert M.scattering_part(outer)[1] == pytest.approx(0.75 * 0.5 * 0.8)
+    add = {'kind': 'ADD', 'name': 'add', 'inputs': [_opaque('e', 'Emission'), _principled('p')]}
+    leaf, weight, notes = M.scattering_part(add)
+    assert leaf['name'] == 'p' and weight == 1.0 and notes == []
+
+
+def test_two_subsurface_shaders_bake_the_heavier_one():
+    a, b = _principled('a'), {'kind': 'SSS', 'name': 'b', 'type': 'Subsurface Scattering', 'scatters': True}
+    leaf, weight, notes = M.scattering_part({'kind': 'MIX', 'name': 'm', 'fac': 0.6, 'inputs': [a, b]})
+    assert leaf is b and weight == pytest.approx(0.6)
+    assert any("only 'b'" in n for n in notes)
+
+
+def test_principled_weight_follows_metallic_and_transmission():
+    assert M.principled_weight({'Subsurface': 0.3}, (3, 4)) == 1.0  # 3.x: Subsurface scales the radius only
+    assert M.principled_weight({'Metallic': 0.5, 'Transmission': 0.5}, (3, 4)) == pytest.approx(0.25)
+    assert M.principled_weight({'Subsurface Weight': 0.4, 'Metallic': 0.5}, (4, 2)) == pytest.approx(0.2)
+    assert M.principled_weight({'Metallic': 2.0}, (3, 4)) == 0.0  # clamped to [0, 1]
