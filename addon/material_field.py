@@ -1,0 +1,165 @@
+"""Textured subsurface inputs -> a per-voxel extinction ratio (issue 12; docs/media.md). No bpy.
+
+shader_fields.py evaluates the linked inputs of the baked subsurface node at the points of a rest-pose
+lattice; this module turns those values into Cycles' BSSRDF coefficients point by point (the
+conversion of materials.py, vectorized: tests/python/test_material_field.py checks it against the
+scalar one) and then into the engine's medium: one host medium per material (the medium of the
+mean inputs) and a density ratio per point and channel.
+
+The engine has one albedo and one g per medium; a density field only scales sigma_t. The ratio is
+chosen so that each point's light attenuation is Cycles' at that point: under the calibrated and
+diffusion models it is the ratio of the diffusion coefficients
+    sigma_tr(x) = sigma_t(x) sqrt(3 (1 - alpha(x) + b) (1 - g alpha(x)))    (docs/model.md)
+to the host's, under the paper model the ratio of sigma_t (Eqs. 1-3 of Ozawa et al. 2016 charge
+sigma_t per metre). What a textured albedo changes besides the attenuation (how much of the light
+that enters comes back out: the normalization of docs/model.md) stays the host's.
+"""
+
+import numpy as np
+
+from . import materials
+
+
+def _unit(x):
+    return np.clip(np.asarray(x, np.float64), 0.0, 1.0)
+
+
+def _rgb(v, n):
+    a = np.asarray(v, np.float64)
+    if a.ndim == 1:  # an unlinked value: (3,) or (4,) for a colour
+        a = np.broadcast_to(a[:3], (n, 3))
+    elif a.ndim == 2:
+        a = a[:, :3]
+    return np.array(np.broadcast_to(a, (n, 3)), np.float64)
+
+
+def _scalar(v, n):
+    a = np.asarray(v, np.float64)
+    return np.array(np.broadcast_to(a.reshape(-1) if a.ndim else a, (n,)), np.float64)
+
+
+def subsurface_arrays(kind, inputs, method_identifier, version, n):
+    """Cycles' BSSRDF inputs at n points, as materials.principled_subsurface / sss_node_subsurface
+    compute them for one: inputs maps socket names to an unlinked value or an array of n values
+    ((n,) or (n,3)). Returns dict(albedo (n,3), radius (n,3) scene units, anisotropy (n,), ior (n,),
+    method); a point whose radius is zero gets radius 0 (opaque in coefficients())."""
+    method = materials.canonical_method(method_identifier, version)
+    get = inputs.get
+    if kind == 'SSS':
+        radius = _rgb(get('Radius', (1.0, 0.2, 0.1)), n) * _scalar(get('Scale', 1.0), n)[:, None]
+        albedo = _unit(_rgb(get('Color', (0.8, 0.8, 0.8)), n))
+        g, ior = _scalar(get('Anisotropy', 0.0), n), _scalar(get('IOR', 1.4), n)
+    elif materials.is_v4_principled(version):
+        weight = _scalar(get('Subsurface Weight', 0.0), n)
+        radius = _rgb(get('Subsurface Radius', (1.0, 0.2, 0.1)), n) * _scalar(get('Subsurface Scale', 0.05), n)[:, None]
+        radius[weight <= 1e-5] = 0.0
+        albedo = _unit(_rgb(get('Base Color', (0.8, 0.8, 0.8)), n))
+        ior = _scalar(get('Subsurface IOR', 1.4) if method == materials.RW_SKIN else get('IOR', 1.5), n)
+        g = _scalar(get('Subsurface Anisotropy', 0.0), n)
+    else:
+        weight = _scalar(get('Subsurface', 0.0), n)
+        radius = _rgb(get('Subsurface Radius', (1.0, 0.2, 0.1)), n) * weight[:, None]
+        radius[weight <= 1e-5] = 0.0
+        base, sss = _rgb(get('Base Color', (0.8, 0.8, 0.8)), n), _rgb(get('Subsurface Color', (0.8, 0.8, 0.8)), n)
+        albedo = _unit(base + (sss - base) * weight[:, None])
+        ior = _scalar(get('Subsurface IOR', 1.4), n)
+        g = _scalar(get('Subsurface Anisotropy', 0.0), n)
+    return {'albedo': albedo, 'radius': radius, 'anisotropy': g, 'ior': ior, 'method': method}
+
+
+def _poly(c, g):
+    return sum(ci * g ** i for i, ci in enumerate(c))
+
+
+def _ckb(albedo, g):
+    """materials.ckb_single_scattering_albedo on arrays (albedo (n,3), g (n,1))."""
+    a = _poly(materials._CKB_A, g)
+    b = 4.98511194385 + 0.127355959438 * np.exp(_poly(materials._CKB_B_EXP, g))
+    c = _poly(materials._CKB_C, g)
+    d = _poly(materials._CKB_D, g)
+    e = 4.23190299701 + 0.00310603949088 * np.exp(_poly(materials._CKB_E_EXP, g))
+    f = _poly(materials._CKB_F, g)
+    blend = albedo ** 0.25
+    alpha = (1.0 - blend) * a * np.arctan(b * albedo) ** c + blend * d * np.arctan(e * albedo) ** f
+    return np.clip(alpha, 0.0, materials.ALPHA_MAX)
+
+
+def _van_de_hulst(albedo, g):
+    s = 4.09712 + 4.20863 * albedo - np.sqrt(9.59217 + 41.6808 * albedo + 17.7126 * albedo * albedo)
+    s2 = s * s
+    return np.clip((1.0 - s2) / (1.0 - g * s2), 0.0, materials.ALPHA_MAX)
+
+
+def _skin_factor(albedo, eta):
+    """materials.skin_radius_factor on arrays: the same 12 bisection steps, so the result is the
+    scalar one to float precision (albedo (n,3), eta (n,1))."""
+    inv = 1.0 / eta
+    f_dr = inv * (-1.440 * inv + 0.710) + 0.668 + 0.0636 * eta
+    k = (4.0 / 3.0) * (1.0 + f_dr) / (1.0 - f_dr)
+    x0, x1 = np.zeros_like(albedo), np.ones_like(albedo)
+    mid = np.full_like(albedo, 0.5)
+    for _ in range(12):
+        mid = 0.5 * (x0 + x1)
+        s = np.sqrt(3.0 * (1.0 - mid))
+        low = 0.5 * mid * (1.0 + np.exp(-k * s)) * np.exp(-s) < albedo
+        x0, x1 = np.where(low, mid, x0), np.where(low, x1, mid)
+    ap = np.where(albedo < 1e-4, 0.0, np.where(albedo >= 0.995, 0.999999, mid))
+    return np.sqrt(3.0 * (1.0 - ap))
+
+
+def coefficients(sss, version, unit_scale=1.0):
+    """(sigma_t (n,3) 1/m, alpha (n,3), g (n,), eta (n,)) from subsurface_arrays(), as
+    materials.medium_from_subsurface gives them point by point (opaque channels: SIGMA_T_OPAQUE, 0)."""
+    method = sss['method']
+    # materials.clamp_anisotropy: [0, 0.9] up to 5.1; 5.2+ [-0.99, 0.9], [-0.99, 0.99] for the new walk.
+    if materials.version_tuple(version) < (5, 2):
+        lo, hi = 0.0, 0.9
+    else:
+        lo, hi = -0.99, 0.99 if method in (materials.RW_VDH, materials.RW_VDH_4PI) else 0.9
+    g = np.clip(sss['anisotropy'], lo, hi)
+    eta = np.clip(sss['ior'], 1.01, 3.8)
+    albedo, radius = _unit(sss['albedo']), np.maximum(sss['radius'], 0.0)
+    opaque = (radius < materials.MIN_RADIUS) | (albedo <= 0.0)
+    if method in (materials.BURLEY, materials.RW_FIXED, materials.RW_VDH_4PI):
+        d = radius / (4.0 * np.pi)
+    elif method == materials.RW_SKIN:
+        d = radius * _skin_factor(albedo, eta[:, None])
+    else:
+        d = radius
+    d = np.maximum(d, 1e-16)
+    gc = g[:, None]
+    if method in (materials.RW_VDH, materials.RW_VDH_4PI):
+        sigma_t, alpha = 1.0 / d, _van_de_hulst(albedo, gc)
+    else:
+        neg = gc < 0.0
+        sigma_t = np.where(neg, 1.0 / d, 1.0 / (d * (1.0 - gc)))
+        alpha = np.where(neg, _van_de_hulst(albedo, gc), _ckb(albedo, np.maximum(gc, 0.0)))
+    sigma_t = np.minimum(sigma_t / unit_scale, materials.SIGMA_T_OPAQUE)
+    sigma_t[opaque], alpha[opaque] = materials.SIGMA_T_OPAQUE, 0.0
+    return sigma_t, alpha, g, eta
+
+
+def attenuation(sigma_t, alpha, g, model, absorption_floor=0.0):
+    """The per-metre attenuation the engine charges a voxel, per channel (n,3): sigma_t under the
+    paper model, the calibrated diffusion coefficient otherwise (the constant scale a cancels in a
+    ratio and is left out)."""
+    if model == 'PAPER':
+        return np.asarray(sigma_t, np.float64)
+    gc = np.asarray(g, np.float64).reshape(-1, 1)
+    return sigma_t * np.sqrt(3.0 * np.maximum(1.0 - alpha + absorption_floor, 0.0) * np.maximum(1.0 - gc * alpha, 0.0))
+
+
+def medium_and_ratio(sss, version, unit_scale, model, absorption_floor=0.0):
+    """(host medium dict, notes, ratio (n,3) float32): host is the medium of the mean inputs (the albedo,
+    g and ior every voxel keeps), ratio each point's attenuation over the host's."""
+    n = len(sss['albedo'])
+    mean = {k: (np.mean(v, axis=0, keepdims=True) if k != 'method' else v) for k, v in sss.items()}
+    host, notes = materials.medium_from_subsurface(
+        tuple(mean['albedo'][0]), tuple(mean['radius'][0]), float(mean['anisotropy'][0]), float(mean['ior'][0]),
+        sss['method'], version, unit_scale)
+    st, al, g, _ = coefficients(sss, version, unit_scale)
+    here = attenuation(st, al, g, model, absorption_floor)
+    h = attenuation(np.asarray(host['sigma_t'])[None], np.asarray(host['albedo'])[None],
+                    np.array([host['anisotropy']]), model, absorption_floor)
+    ratio = np.broadcast_to(here / np.maximum(h, 1e-30), (n, 3))
+    return host, notes, np.ascontiguousarray(ratio, np.float32)
