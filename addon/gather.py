@@ -315,12 +315,20 @@ def _host_sigma(media_list):
     return np.maximum(np.asarray(media_list[0]['sigma_t'], np.float64).reshape(-1)[:3] * np.ones(3), 1e-9)
 
 
-def _medium(job, ob, depsgraph, settings, version):
-    """job.medium: ob's medium source and inclusions as a MediumSpec (None when homogeneous)."""
+def _medium(job, ob, depsgraph, settings, version, textured=None):
+    """job.medium: ob's medium source and inclusions as a MediumSpec (None when homogeneous).
+    textured: media.textured_material's info; its ratio field is the source and its host medium
+    replaces job.media[0]."""
     t0 = time.perf_counter()
     inclusions = media.inclusion_objects(ob)
+    material = None if textured is None else {'info': textured, 'version': version, 'model': settings.model}
     spec, notes, cached = media.describe(ob, depsgraph, job.vertices, job.unit_scale, settings.resolution,
-                                         budget=settings.memory_budget)
+                                         budget=settings.memory_budget, material=material)
+    if material is not None:
+        host = material['medium']
+        k = ob.lucent.density_scale
+        host['sigma_t'] = tuple(min(x * k, materials.SIGMA_T_OPAQUE) for x in host['sigma_t'])
+        job.media[0] = host
     host = _host_sigma(job.media)
     for o in inclusions:
         Vi, Ti, _ = mesh_arrays(o.evaluated_get(depsgraph), job.unit_scale)
@@ -369,6 +377,8 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     notes.extend(mn)
     weight, wn = scattering_weight(ob.name, infos)
     notes.extend(wn)
+    textured, tn = media.textured_material(ob, infos)
+    notes.extend(tn)
     if weight < 1.0:  # the engine is linear in the lights: scaling them scales the bake
         lights = [dict(light, strength=light['strength'] * weight) for light in lights]
     tri_media = None
@@ -377,13 +387,13 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     job = contract.BakeJob(
         object=ob.name, mesh=ob.data.name, vertices=verts, triangles=tris, triangle_media=tri_media,
         media=media_list, lights=lights, notes=notes, num_points=len(verts), unit_scale=scale, settings=settings,
-        medium_key=media.source_key(ob, depsgraph))
+        medium_key=media.source_key(ob, depsgraph, textured))
     job.hash = input_hash(job, settings)
     if hash_only or (known_hash is not None and job.hash == known_hash):
         job.unchanged = True
         return job
     try:
-        _medium(job, ob, depsgraph, settings, version)
+        _medium(job, ob, depsgraph, settings, version, textured)
     except media.MediumBudgetError as e:
         raise GatherMemoryError(str(e)) from e
     except media.MediaError as e:

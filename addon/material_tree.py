@@ -122,12 +122,6 @@ def scattering_node(material, version):
     return leaf['kind'], leaf['node'], weight, notes + more
 
 
-# The sockets that the medium conversion reads (materials.principled_subsurface, sss_node_subsurface).
-MEDIUM_SOCKETS = ('Subsurface', 'Subsurface Weight', 'Subsurface Scale', 'Subsurface Radius', 'Subsurface Color',
-                  'Base Color', 'Subsurface IOR', 'IOR', 'Subsurface Anisotropy', 'Color', 'Scale', 'Radius',
-                  'Anisotropy')
-
-
 def material_info(material, version, scale, density_scale=1.0):
     """What one material slot bakes, as a dict:
       medium  the engine medium dict (the default medium for no material, the opaque one when
@@ -136,9 +130,10 @@ def material_info(material, version, scale, density_scale=1.0):
       opaque  True when the material has nothing that scatters inside (the object is not baked
               if no slot scatters), False for no material or the preview's stand-in;
       weight  the scattering node's weight in the material's Mix Shaders (1 without a mix);
-      kind, node  the subsurface node baked ('PRINCIPLED' | 'SSS'), or None."""
+      kind, node  the subsurface node baked ('PRINCIPLED' | 'SSS'), or None;
+      material    the material itself."""
     name = material.name if material is not None else ''
-    info = {'opaque': False, 'weight': 1.0, 'kind': None, 'node': None}
+    info = {'opaque': False, 'weight': 1.0, 'kind': None, 'node': None, 'material': material}
     if material is None or is_added_material(material):
         medium = dict(materials.DEFAULT_MEDIUM)
         notes = ["no material: default medium (1 cm mean free path)"]
@@ -150,15 +145,12 @@ def material_info(material, version, scale, density_scale=1.0):
                       'ior': 1.45}
             info.update(opaque=True, weight=0.0)
         else:
-            values, linked = socket_values(node)
+            values, _ = socket_values(node)
             method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
             medium, conv = materials.medium_from_node(kind, values, method, version, scale)
             notes += [f"material '{name}': {n}" for n in conv]
+            # Linked inputs: media.textured_material decides whether they are evaluated.
             info.update(kind=kind, node=node, weight=weight)
-            tex = sorted(set(linked) & set(MEDIUM_SOCKETS))
-            if tex:
-                notes.append(f"material '{name}': linked inputs {', '.join(tex)} are not evaluated; their unlinked "
-                             f"values are used")
     if density_scale != 1.0:
         medium['sigma_t'] = tuple(min(s * density_scale, materials.SIGMA_T_OPAQUE) for s in medium['sigma_t'])
     info.update(medium=medium, notes=notes)

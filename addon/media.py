@@ -38,7 +38,7 @@ from collections import OrderedDict
 import bpy
 import numpy as np
 
-from . import bridge, contract, fields, memory, signatures
+from . import bridge, contract, fields, material_field, material_tree, memory, shader_fields, signatures
 from .fields import MediaError
 
 
@@ -101,11 +101,14 @@ def inclusion_objects(ob):
     return sorted((o for o in coll.all_objects if o.type == 'MESH' and o != ob), key=lambda o: o.name)
 
 
-def source_key(ob, depsgraph):
+def source_key(ob, depsgraph, textured=None):
     """A JSON-able description of ob's medium sources (None when homogeneous), for the bake's input
-    hash: changing a source re-bakes even if the mesh did not move."""
+    hash: changing a source re-bakes even if the mesh did not move. textured: the info of
+    textured_material(), whose node tree is part of the key (a texture edit re-bakes)."""
     s = ob.lucent
     key = {'source': s.medium_source, 'strength': s.medium_strength}
+    if textured is not None:
+        key['material'] = material_key(textured)
     if s.medium_source == 'VOLUME':
         vol = s.medium_volume
         if vol is not None:
@@ -128,7 +131,7 @@ def source_key(ob, depsgraph):
         key['inclusions'] = [(o.name, _matrix(o.evaluated_get(depsgraph).matrix_world).tolist(),
                               [m.name for m in o.modifiers],
                               o.active_material.name if o.active_material else '') for o in inc]
-    if s.medium_source == 'NONE' and not inc:
+    if s.medium_source == 'NONE' and not inc and textured is None:
         return None
     return key
 
@@ -215,6 +218,29 @@ def _cached(key, make):
 LATTICE_BYTES_PER_POINT = 160
 
 
+def lattice_points(rest, resolution, budget=None):
+    """(points (N,3) float32, dims (3,), index_to_object (4,4)): a lattice over the rest mesh's
+    bounds (object space, Blender units) with spacing extent / resolution and two samples of margin,
+    the points in C order of dims. budget: bytes; raises memory.BudgetError for a lattice whose
+    evaluation would need more (LATTICE_BYTES_PER_POINT) before anything is built."""
+    lo, hi = rest.min(0).astype(np.float64), rest.max(0).astype(np.float64)
+    h = float((hi - lo).max()) / max(int(resolution), 4)
+    if not h > 0:
+        raise MediaError("the rest mesh has no extent")
+    # Two samples of margin on every side: margin voxels of the bake grid (outside the mesh)
+    # map to rest points up to about a voxel and a half outside the rest bounds.
+    lo -= 2 * h
+    dims = np.maximum(np.floor((hi + 2 * h - lo) / h + 1e-6).astype(int) + 1, 2)
+    if budget is not None:
+        memory.check(float(np.prod(dims.astype(np.float64))) * LATTICE_BYTES_PER_POINT, budget,
+                     f"the field lattice of {' x '.join(map(str, dims))} points")
+    axes = [lo[a] + np.arange(dims[a]) * h for a in range(3)]  # lattice points = sample positions
+    P = np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, 3).astype(np.float32)
+    M = np.diag([h, h, h, 1.0])
+    M[:3, 3] = lo
+    return P, dims, M
+
+
 def field_lattice(user_group, rest, resolution, budget=None):
     """((data (nx,ny,nz[,3]) float32, index_to_object (4,4)), cached): the field on a lattice of
     points over the rest mesh's bounds (two samples of margin), cached by the group's signature,
@@ -222,25 +248,66 @@ def field_lattice(user_group, rest, resolution, budget=None):
     budget: bytes; a lattice whose evaluation would need more (memory.check) raises
     memory.BudgetError before anything is built."""
     def make():
-        lo, hi = rest.min(0).astype(np.float64), rest.max(0).astype(np.float64)
-        h = float((hi - lo).max()) / max(int(resolution), 4)
-        if not h > 0:
-            raise MediaError("the rest mesh has no extent")
-        # Two samples of margin on every side: margin voxels of the bake grid (outside the mesh)
-        # map to rest points up to about a voxel and a half outside the rest bounds.
-        lo -= 2 * h
-        dims = np.maximum(np.floor((hi + 2 * h - lo) / h + 1e-6).astype(int) + 1, 2)
-        if budget is not None:
-            memory.check(float(np.prod(dims.astype(np.float64))) * LATTICE_BYTES_PER_POINT, budget,
-                         f"the field lattice of {' x '.join(map(str, dims))} points")
-        axes = [lo[a] + np.arange(dims[a]) * h for a in range(3)]  # lattice points = sample positions
-        P = np.stack(np.meshgrid(*axes, indexing='ij'), -1).reshape(-1, 3)
+        P, dims, M = lattice_points(rest, resolution, budget)
         vals, ch = fields.evaluate_field(user_group, P)
         data = vals.reshape(tuple(dims) + ((3,) if ch == 3 else ()))
-        M = np.diag([h, h, h, 1.0])
-        M[:3, 3] = lo
         return np.ascontiguousarray(data, np.float32), M
     return _cached(signatures.digest('field', signatures.tree_signature(user_group), rest, int(resolution)), make)
+
+
+def textured_material(ob, infos):
+    """(info, notes): the material_tree.material_info of ob's material whose subsurface inputs are
+    linked to textures, to be evaluated into the medium (issue 12), or None. Evaluated when the
+    object has that one material and no other medium source; otherwise notes say the unlinked
+    values are used."""
+    tex = [i for i in infos if i['kind'] and shader_fields.linked_inputs(i['kind'], i['node'])]
+    if not tex:
+        return None, []
+    info = tex[0]
+    names = ', '.join(shader_fields.linked_inputs(info['kind'], info['node']))
+    why = None
+    if len(infos) > 1:
+        why = "textured inputs are evaluated on objects with one material only"
+    elif ob.lucent.medium_source != 'NONE':
+        why = f"the object's medium source ({ob.lucent.medium_source}) is used instead"
+    if why:
+        return None, [f"material '{info['material'].name}': linked inputs {names} are not evaluated ({why}); "
+                      f"their unlinked values are used"]
+    return info, []
+
+
+def material_key(info):
+    """What a textured material's field depends on (for media.source_key): its node tree and the
+    mesh's texture space (Generated coordinates)."""
+    mat = info['material']
+    return [mat.name, info['node'].name, signatures.tree_signature(mat.node_tree)]
+
+
+def material_lattice(ob, info, rest, resolution, version, unit_scale, model, budget=None):
+    """(((ratio (nx,ny,nz,3) float32, index_to_object (4,4)), host medium, notes), cached): the
+    textured inputs of info's subsurface node evaluated on the rest lattice (shader_fields.py),
+    converted point by point to the attenuation ratio over the host medium (material_field.py)."""
+    mat, node, kind = info['material'], info['node'], info['kind']
+    me = ob.data
+
+    def make():
+        P, dims, M = lattice_points(rest, resolution, budget)
+        where = f"material '{mat.name}'"
+        values, notes = shader_fields.evaluate_inputs(kind, node, me, P, where)
+        inputs, _ = material_tree.socket_values(node)
+        inputs.update(values)
+        method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
+        sss = material_field.subsurface_arrays(kind, inputs, method, version, len(P))
+        floor = 0.0 if model == 'PAPER' else float(bridge.native().calibrated_params()['absorption_floor'])
+        host, conv, ratio = material_field.medium_and_ratio(sss, version, unit_scale, model, floor)
+        if values:
+            notes.append(f"{where}: {', '.join(values)} evaluated from textures on a "
+                         f"{' x '.join(map(str, dims))} rest-pose lattice (albedo and g stay those of the mean)")
+        notes += [f"{where}: {n}" for n in conv]
+        return (ratio.reshape(tuple(dims) + (3,)), M), host, notes
+    key = signatures.digest('material', material_key(info), rest, int(resolution), list(version), unit_scale, model,
+                            list(me.texspace_location), list(me.texspace_size))
+    return _cached(key, make)
 
 
 def _volume_key(vol, depsgraph, grid_name):
@@ -256,15 +323,18 @@ def _scale_matrix(scale):
     return np.diag([scale, scale, scale, 1.0])
 
 
-def describe(ob, depsgraph, vertices, unit_scale, resolution, budget=None):
+def describe(ob, depsgraph, vertices, unit_scale, resolution, budget=None, material=None):
     """(MediumSpec, notes, cached) of ob's medium source for a bake of the evaluated mesh
     vertices (V,3) float32 world metres; kind 'NONE' for a homogeneous object (gather.py adds
     the inclusions). resolution: the bake's, which sets a FIELD lattice's spacing. budget: the
     bake's memory budget in bytes, which the lattice and the VDB read are checked against before
     they allocate. Raises MediaError for a source that cannot be used, MediumBudgetError (a
-    MediaError and a MemoryError) for one over the budget."""
+    MediaError and a MemoryError) for one over the budget. material: {'info': textured_material()'s
+    info, 'version', 'model'} when ob's material has textured inputs (its source is then NONE): the
+    spec is their ratio field, and describe sets material['medium'] to the host medium the ratios
+    refer to."""
     try:
-        return _describe(ob, depsgraph, vertices, unit_scale, resolution, budget)
+        return _describe(ob, depsgraph, vertices, unit_scale, resolution, budget, material)
     except MediaError:
         raise
     except memory.BudgetError as e:
@@ -273,14 +343,14 @@ def describe(ob, depsgraph, vertices, unit_scale, resolution, budget=None):
         raise MediaError(f"'{ob.name}': {e}") from e
 
 
-def _describe(ob, depsgraph, V, scale, resolution, budget):
+def _describe(ob, depsgraph, V, scale, resolution, budget, material=None):
     s = ob.lucent
     notes = []
     spec = contract.MediumSpec(strength=float(s.medium_strength))
-    if s.medium_source == 'NONE':
+    if s.medium_source == 'NONE' and material is None:
         return spec, notes, False
     M = _matrix(ob.matrix_world)
-    if s.medium_source in ('VOLUME', 'FIELD'):
+    if s.medium_source in ('VOLUME', 'FIELD', 'NONE'):
         rest = rest_vertices(ob)
         if len(rest) == len(V):
             # The rest pose placed with the object's current transform (world metres, as V): the
@@ -308,6 +378,15 @@ def _describe(ob, depsgraph, V, scale, resolution, budget):
             spec.index_to_world = (_scale_matrix(scale) @ _matrix(vol.evaluated_get(depsgraph).matrix_world)
                                    @ np.asarray(grid['index_to_local'], np.float64))
             spec.background = float(grid['background'])
+        elif s.medium_source == 'NONE':  # the material's textured inputs (textured_material)
+            ((data, lattice), host, more), cached = material_lattice(
+                ob, material['info'], rest, resolution, material['version'], scale, material['model'], budget)
+            material['medium'] = dict(host)
+            notes += more
+            spec.strength = 1.0  # Medium Strength scales a medium source, not the material
+            spec.data = data
+            spec.index_to_world = _scale_matrix(scale) @ M @ lattice
+            spec.background = 1.0
         else:
             (data, lattice), cached = field_lattice(s.medium_field, rest, resolution, budget)
             spec.data = data

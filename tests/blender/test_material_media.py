@@ -90,3 +90,146 @@ def test_mix_bakes_the_scattering_part_at_its_factor(scene):
     assert a.max() > 0.0
     # The same sphere and light (the sun is directional): the mixed one is a quarter as bright.
     np.testing.assert_allclose(b, 0.25 * a, rtol=1e-4, atol=1e-6 * float(a.max()))
+
+
+# ---------------------------------------------------------------------------------------------
+# Textured subsurface inputs (shader_fields.py, material_field.py)
+
+def _textured_wax(name='marble', wave_scale=3.0):
+    """A Principled BSDF (subsurface 1) whose Subsurface Color is Object coordinates -> Mapping ->
+    Wave -> Color Ramp, multiplied by a Noise on (unlinked, hence Generated) coordinates. Returns
+    (material, the node that feeds Subsurface Color's output socket, the wave node)."""
+    m = translucent_material(name, radius=(0.05, 0.03, 0.02))
+    t = m.node_tree
+    p = t.nodes['Principled BSDF']
+    coord = t.nodes.new('ShaderNodeTexCoord')
+    mapping = t.nodes.new('ShaderNodeMapping')
+    mapping.inputs['Rotation'].default_value = (0.3, 0.2, 0.7)
+    mapping.inputs['Scale'].default_value = (1.5, 0.7, 1.0)
+    mapping.inputs['Location'].default_value = (0.1, 0.2, 0.3)
+    wave = t.nodes.new('ShaderNodeTexWave')
+    wave.inputs['Scale'].default_value = wave_scale
+    wave.inputs['Distortion'].default_value = 4.0
+    wave.inputs['Detail'].default_value = 3.0
+    ramp = t.nodes.new('ShaderNodeValToRGB')
+    ramp.color_ramp.elements[0].color = (0.9, 0.2, 0.1, 1.0)
+    ramp.color_ramp.elements.new(0.4).color = (0.1, 0.6, 0.3, 1.0)
+    noise = t.nodes.new('ShaderNodeTexNoise')
+    noise.inputs['Scale'].default_value = 4.0
+    mix = t.nodes.new('ShaderNodeMix')
+    mix.data_type, mix.blend_type = 'RGBA', 'MULTIPLY'
+    mix.inputs['Factor'].default_value = 0.6
+    t.links.new(coord.outputs['Object'], mapping.inputs['Vector'])
+    t.links.new(mapping.outputs['Vector'], wave.inputs['Vector'])
+    t.links.new(wave.outputs['Fac'], ramp.inputs['Fac'])
+    t.links.new(ramp.outputs['Color'], mix.inputs['A_Color'] if 'A_Color' in mix.inputs else mix.inputs[6])
+    t.links.new(noise.outputs['Color'], mix.inputs[7])
+    t.links.new(mix.outputs[2], p.inputs['Subsurface Color'])
+    return m, mix.outputs[2], wave
+
+
+def _cycles_emission(scene, ob, m, colour_socket, size=64):
+    """Cycles' value of colour_socket at the pixel centres of an orthographic top view of the 2x2
+    plane ob, rendered as emission (one sample, a 0.01 px box filter: the sample sits at the pixel
+    centre). Returns (colours (size^2,3), object-space points (size^2,3))."""
+    import os
+    import tempfile
+    t = m.node_tree
+    em = t.nodes.new('ShaderNodeEmission')
+    out = t.nodes['Material Output']
+    shader = out.inputs['Surface'].links[0].from_socket
+    t.links.new(colour_socket, em.inputs['Color'])
+    t.links.new(em.outputs[0], out.inputs['Surface'])
+    cam = bpy.data.objects.new('cam', bpy.data.cameras.new('cam'))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.data.type, cam.data.ortho_scale, cam.location = 'ORTHO', 2.0, (0.0, 0.0, 3.0)
+    r = scene.render
+    r.engine, r.resolution_x, r.resolution_y, r.resolution_percentage = 'CYCLES', size, size, 100
+    c = scene.cycles
+    c.samples, c.pixel_filter_type, c.filter_width, c.max_bounces, c.use_denoising = 1, 'BOX', 0.01, 0, False
+    scene.world = None
+    scene.view_settings.view_transform = 'Standard'
+    r.image_settings.file_format, r.image_settings.color_depth = 'OPEN_EXR', '32'
+    path = os.path.join(tempfile.mkdtemp(prefix='lucent_cycles_'), 'emission.exr')
+    r.filepath = path
+    try:
+        bpy.ops.render.render(write_still=True)
+        img = bpy.data.images.load(path)
+        px = np.array(img.pixels[:], np.float32).reshape(size, size, 4)[:, :, :3]  # rows: y from the bottom
+        bpy.data.images.remove(img)
+    finally:
+        if os.path.exists(path):
+            os.remove(path)
+        t.links.new(shader, out.inputs['Surface'])
+        t.nodes.remove(em)
+    u = (np.arange(size) + 0.5) / size
+    U, V = np.meshgrid(u, u)
+    pts = np.stack([2 * U - 1, 2 * V - 1, np.zeros_like(U)], -1).reshape(-1, 3).astype(np.float32)
+    return px.reshape(-1, 3), pts
+
+
+def test_textured_input_is_what_cycles_evaluates(scene):
+    """The claim shader_fields.py rests on: the Geometry Nodes rebuild of a shader sub-tree gives
+    Cycles' value at the same point (Object and Generated coordinates, Mapping, Wave, Color Ramp,
+    Mix, Noise)."""
+    from lucent import shader_fields
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    ob = bpy.context.active_object
+    m, colour, _ = _textured_wax()
+    ob.data.materials.append(m)
+    cycles, pts = _cycles_emission(scene, ob, m, colour)
+    vals, notes = shader_fields.evaluate_inputs('PRINCIPLED', m.node_tree.nodes['Principled BSDF'], ob.data, pts,
+                                                "material 'marble'")
+    assert notes == []
+    ours = vals['Subsurface Color']
+    assert cycles.std(0).min() > 0.1  # a textured field, not a constant
+    d = np.abs(ours - cycles)
+    # Measured: mean 1.7e-4, max 7.8e-4 (the 0.01 px filter still moves the sample a little).
+    assert d.mean() < 1e-3 and d.max() < 5e-3, (d.mean(), d.max())
+
+
+def _bake_sphere(scene, m, resolution=24):
+    from lucent import bridge, gather
+    ob = bpy.data.objects.get('marble') or _object(m, 'marble')
+    dg = bpy.context.evaluated_depsgraph_get()
+    settings = gather.bake_settings(scene, ob).replace(resolution=resolution, return_volume=True)
+    job = gather.gather_object(ob, scene, dg, settings=settings)
+    return job, bridge.bake(job, settings)
+
+
+def test_texture_change_changes_the_bake(scene):
+    add_sun(energy=10.0)
+    m, _, wave = _textured_wax()
+    job, res = _bake_sphere(scene, m)
+    assert job.medium is not None and job.medium.kind == 'REST_FIELD'
+    assert any("Subsurface Color evaluated from textures" in n for n in job.notes), job.notes
+    dens = res['density']
+    mask = res['grid'].solid | res['grid'].surface
+    inside = dens[mask]
+    assert inside.std() > 0.02 * inside.mean()  # the texture varies the medium
+    wave.inputs['Scale'].default_value = 7.0
+    job2, res2 = _bake_sphere(scene, m)
+    assert job2.hash != job.hash  # the live preview re-bakes a texture edit
+    assert np.abs(res2['density'][mask] - inside).max() > 0.05
+    assert np.abs(res2['radiance'] - res['radiance']).max() > 1e-3 * res['radiance'].max()
+
+
+def test_unsupported_node_gives_its_message(scene):
+    add_sun(energy=10.0)
+    m = translucent_material('skin')
+    t = m.node_tree
+    p = t.nodes['Principled BSDF']
+    attr = t.nodes.new('ShaderNodeAttribute')
+    attr.attribute_name = 'freckles'
+    t.links.new(attr.outputs['Color'], p.inputs['Subsurface Color'])
+    coord = t.nodes.new('ShaderNodeTexCoord')
+    noise = t.nodes.new('ShaderNodeTexNoise')
+    t.links.new(coord.outputs['UV'], noise.inputs['Vector'])
+    t.links.new(noise.outputs['Fac'], p.inputs['Subsurface Radius'])
+    job, res = _bake_sphere(scene, m)
+    text = ' | '.join(job.notes)
+    assert "node 'Attribute' (Attribute) is not evaluated; 'Principled BSDF' > Subsurface Color takes its unlinked" \
+           in text, text
+    assert "node 'Texture Coordinate' (Texture Coordinate) (UV coordinates) is not evaluated" in text, text
+    assert np.isfinite(res['radiance']).all()
