@@ -235,7 +235,8 @@ def test_mix_bakes_the_scattering_part_at_its_factor():
         assert leaf is sss and weight == pytest.approx(expected)
         assert any('weight' in n and f"{expected:.3g}" in n for n in notes), notes
     # Nested mixes multiply; Add keeps full weight; the node's own weight (metallic) multiplies too.
-    inner = {'kind': 'MIX', 'name': 'inner', 'fac': 0.5, 'inputs': [_opaque('e', 'Emission'), _principled('p', weight=0.8)]}
+    inner = {'kind': 'MIX', 'name': 'inner', 'fac': 0.5,
+             'inputs': [_opaque('e', 'Emission'), _principled('p', weight=0.8)]}
     outer = {'kind': 'MIX', 'name': 'outer', 'fac': 0.25, 'inputs': [inner, _opaque('g', 'Glossy BSDF')]}
     assert M.scattering_part(outer)[1] == pytest.approx(0.75 * 0.5 * 0.8)
     add = {'kind': 'ADD', 'name': 'add', 'inputs': [_opaque('e', 'Emission'), _principled('p')]}
