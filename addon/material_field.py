@@ -149,17 +149,48 @@ def attenuation(sigma_t, alpha, g, model, absorption_floor=0.0):
     return sigma_t * np.sqrt(3.0 * np.maximum(1.0 - alpha + absorption_floor, 0.0) * np.maximum(1.0 - gc * alpha, 0.0))
 
 
+def ratio_to_host(sigma_t, alpha, g, host, model, absorption_floor=0.0):
+    """(n,3) float32: each point's attenuation (sigma_t, alpha (n,3), g (n,)) over host's."""
+    here = attenuation(sigma_t, alpha, g, model, absorption_floor)
+    h = attenuation(np.asarray(host['sigma_t'], np.float64)[None], np.asarray(host['albedo'], np.float64)[None],
+                    np.array([host['anisotropy']]), model, absorption_floor)
+    ratio = np.broadcast_to(here / np.maximum(h, 1e-30), np.shape(sigma_t))
+    return np.ascontiguousarray(ratio, np.float32)
+
+
 def medium_and_ratio(sss, version, unit_scale, model, absorption_floor=0.0):
     """(host medium dict, notes, ratio (n,3) float32): host is the medium of the mean inputs (the albedo,
     g and ior every voxel keeps), ratio each point's attenuation over the host's."""
-    n = len(sss['albedo'])
     mean = {k: (np.mean(v, axis=0, keepdims=True) if k != 'method' else v) for k, v in sss.items()}
     host, notes = materials.medium_from_subsurface(
         tuple(mean['albedo'][0]), tuple(mean['radius'][0]), float(mean['anisotropy'][0]), float(mean['ior'][0]),
         sss['method'], version, unit_scale)
     st, al, g, _ = coefficients(sss, version, unit_scale)
-    here = attenuation(st, al, g, model, absorption_floor)
-    h = attenuation(np.asarray(host['sigma_t'])[None], np.asarray(host['albedo'])[None],
-                    np.array([host['anisotropy']]), model, absorption_floor)
-    ratio = np.broadcast_to(here / np.maximum(h, 1e-30), (n, 3))
-    return host, notes, np.ascontiguousarray(ratio, np.float32)
+    return host, notes, ratio_to_host(st, al, g, host, model, absorption_floor)
+
+
+def volume_arrays(inputs, n, unit_scale=1.0):
+    """(sigma_t (n,3) 1/m, alpha (n,3), g (n,)) of a Principled Volume at n points, as
+    materials.volume_coefficients gives them for one (inputs: unlinked values or arrays of n)."""
+    density = np.maximum(_scalar(inputs.get('Density', 1.0), n), 0.0)[:, None]
+    colour = _rgb(inputs.get('Color', (0.5, 0.5, 0.5)), n)
+    absorb = np.sqrt(np.maximum(_rgb(inputs.get('Absorption Color', (0.0, 0.0, 0.0)), n), 0.0))
+    ss = np.maximum(colour, 0.0) * density
+    sa = np.maximum(1.0 - colour, 0.0) * np.maximum(1.0 - absorb, 0.0) * density
+    st = (ss + sa) / unit_scale
+    alpha = np.clip(np.divide(ss / unit_scale, st, out=np.zeros_like(st), where=st > 0.0), 0.0, 1.0)
+    g = np.clip(_scalar(inputs.get('Anisotropy', 0.0), n), -materials.G_MAX, materials.G_MAX)
+    return np.minimum(st, materials.SIGMA_T_OPAQUE), alpha, g
+
+
+def volume_medium_and_ratio(inputs, n, unit_scale, model, absorption_floor=0.0):
+    """(host medium, notes, ratio (n,3) float32) of a textured Principled Volume: host the medium of
+    the mean inputs. A textured Density alone gives ratio = density / mean density exactly (sigma_t
+    is linear in it and the albedo does not depend on it)."""
+    mean = {k: (np.mean(v, axis=0) if isinstance(v, np.ndarray) else v) for k, v in inputs.items()}
+    desc = {'kind': 'PRINCIPLED_VOLUME', 'name': '', 'inputs': mean}
+    host, notes = materials.volume_medium(desc, unit_scale)
+    if host is None:
+        host = {'sigma_t': (1e-30,) * 3, 'albedo': (0.0,) * 3, 'anisotropy': 0.0, 'ior': 1.0}
+    st, al, g = volume_arrays(inputs, n, unit_scale)
+    return host, notes, ratio_to_host(st, al, g, host, model, absorption_floor)

@@ -96,7 +96,25 @@ class _Walker:
             sss = materials.sss_node_subsurface(values, n.falloff, self.version)
             return {'kind': 'SSS', 'name': n.name, 'type': n.bl_label, 'scatters': sss is not None,
                     'weight': 1.0, 'node': n}
+        if idname in VOLUME_NODES:
+            values, _ = socket_values(n)
+            return {'kind': VOLUME_NODES[idname], 'name': n.name, 'type': n.bl_label, 'inputs': values, 'node': n}
         return {'kind': 'OPAQUE', 'name': n.name, 'type': n.bl_label}
+
+
+VOLUME_NODES = {'ShaderNodeVolumePrincipled': 'PRINCIPLED_VOLUME', 'ShaderNodeVolumeScatter': 'SCATTER',
+                'ShaderNodeVolumeAbsorption': 'ABSORPTION'}
+
+
+def describe_volume(material, version):
+    """(description or None, notes) of the shader tree feeding the Volume of the output Cycles renders."""
+    if material is None or not material.use_nodes or material.node_tree is None:
+        return None, []
+    out = active_output(material.node_tree)
+    if out is None or 'Volume' not in out.inputs:
+        return None, []
+    w = _Walker(version)
+    return w.socket(out.inputs['Volume'], frozenset()), w.notes
 
 
 def describe_surface(material, version):
@@ -122,6 +140,29 @@ def scattering_node(material, version):
     return leaf['kind'], leaf['node'], weight, notes + more
 
 
+def _volume_info(material, version, scale, name, notes):
+    """(medium, 'VOLUME', the Principled Volume node or None) when material's Volume output is a
+    medium that Cycles shows, i.e. its Surface is unlinked (light enters without a boundary);
+    None otherwise (with a note when a volume sits behind a surface that does not let light in)."""
+    desc, walk_notes = describe_volume(material, version)
+    if desc is None:
+        return None
+    surface, _ = describe_surface(material, version)
+    if surface is not None:
+        notes.append(f"material '{name}': its Volume is behind a surface that does not scatter inside; "
+                     f"only a volume with an unlinked Surface is baked")
+        return None
+    medium, more = materials.volume_medium(desc, scale)
+    if medium is not None:  # the volume is what scatters: the surface's "nothing scatters" goes
+        notes[:] = [n for n in notes if "nothing scatters inside" not in n]
+    notes += [f"material '{name}': {n}" for n in walk_notes + more]
+    if medium is None:
+        return None
+    leaves = materials.weighted_leaves(desc)[0]
+    single = leaves[0][1]['node'] if len(leaves) == 1 and leaves[0][1]['kind'] == 'PRINCIPLED_VOLUME' else None
+    return medium, 'VOLUME', single
+
+
 def material_info(material, version, scale, density_scale=1.0):
     """What one material slot bakes, as a dict:
       medium  the engine medium dict (the default medium for no material, the opaque one when
@@ -130,7 +171,8 @@ def material_info(material, version, scale, density_scale=1.0):
       opaque  True when the material has nothing that scatters inside (the object is not baked
               if no slot scatters), False for no material or the preview's stand-in;
       weight  the scattering node's weight in the material's Mix Shaders (1 without a mix);
-      kind, node  the subsurface node baked ('PRINCIPLED' | 'SSS'), or None;
+      kind, node  the node baked: 'PRINCIPLED' | 'SSS' and the subsurface node, or 'VOLUME' and
+              the Principled Volume node when it is the only volume closure (else None), or None;
       material    the material itself."""
     name = material.name if material is not None else ''
     info = {'opaque': False, 'weight': 1.0, 'kind': None, 'node': None, 'material': material}
@@ -140,7 +182,11 @@ def material_info(material, version, scale, density_scale=1.0):
     else:
         kind, node, weight, walk_notes = scattering_node(material, version)
         notes = [f"material '{name}': {n}" for n in walk_notes]
-        if kind is None:
+        volume = _volume_info(material, version, scale, name, notes) if kind is None else None
+        if volume is not None:
+            medium, kind, node = volume
+            info.update(kind=kind, node=node)
+        elif kind is None:
             medium = {'sigma_t': (materials.SIGMA_T_OPAQUE,) * 3, 'albedo': (0.0,) * 3, 'anisotropy': 0.0,
                       'ior': 1.45}
             info.update(opaque=True, weight=0.0)

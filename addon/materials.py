@@ -338,26 +338,41 @@ def principled_weight(inputs, version):
     return (1.0 - unit('Metallic')) * (1.0 - unit('Transmission'))
 
 
+def weighted_leaves(desc):
+    """([(weight, leaf)], [leaves under the closure cutoff]) of a shader description: every leaf
+    (a node that is not Mix or Add) with the product of the Mix factors on its path."""
+    found, dropped = [], []
+
+    def walk(d, w):
+        if d is None:
+            return
+        if w < CLOSURE_WEIGHT_CUTOFF:
+            dropped.append(d)
+            return
+        if d['kind'] == 'MIX':
+            f = min(max(float(d['fac']), 0.0), 1.0)
+            a, b = (list(d['inputs']) + [None, None])[:2]
+            walk(a, w * (1.0 - f))
+            walk(b, w * f)
+        elif d['kind'] == 'ADD':
+            for c in d['inputs']:
+                walk(c, w)
+        else:
+            found.append((w, d))
+
+    walk(desc, 1.0)
+    return found, dropped
+
+
 def scattering_part(desc):
     """(leaf, weight, notes) of a surface description: leaf the scattering node (PRINCIPLED or SSS
     with scatters=True) of the largest total weight, weight the product of the Mix factors on its
     path and its own weight. (None, 0.0, notes) when nothing scatters: then notes names the shaders
     that are there ('Diffuse BSDF 'Diffuse'') or says the output is not linked."""
     found, opaque = [], []
-
-    def walk(d, w):
-        if d is None or w < CLOSURE_WEIGHT_CUTOFF:
-            return
+    for w, d in weighted_leaves(desc)[0]:
         kind = d['kind']
-        if kind == 'MIX':
-            f = min(max(float(d['fac']), 0.0), 1.0)
-            a, b = (list(d['inputs']) + [None, None])[:2]
-            walk(a, w * (1.0 - f))
-            walk(b, w * f)
-        elif kind == 'ADD':
-            for c in d['inputs']:
-                walk(c, w)
-        elif kind in SCATTERING_KINDS and d.get('scatters'):
+        if kind in SCATTERING_KINDS and d.get('scatters'):
             lw = w * float(d.get('weight', 1.0))
             if lw >= CLOSURE_WEIGHT_CUTOFF:
                 found.append((lw, d))
@@ -367,8 +382,6 @@ def scattering_part(desc):
             opaque.append(f"{d.get('type', kind)} '{d['name']}' (no subsurface: weight or radius 0)")
         else:
             opaque.append(f"{d.get('type', 'shader')} '{d['name']}'")
-
-    walk(desc, 1.0)
     if not found:
         what = ', '.join(dict.fromkeys(opaque)) if opaque else 'no shader is linked to the Surface output'
         return None, 0.0, [f"nothing scatters inside: {what}"]
@@ -381,3 +394,60 @@ def scattering_part(desc):
     if weight < 1.0 - 1e-6:
         notes.append(f"'{leaf['name']}' is mixed in at weight {weight:.3g}: the bake is scaled by it")
     return leaf, min(weight, 1.0), notes
+
+
+# ---------------------------------------------------------------------------------------------
+# Volume shaders as media (issue 12). Cycles' svm closures, per unit length (Blender units):
+#   Principled Volume: d = w max(Density, 0); sigma_s = Color d;
+#       sigma_a = max(1 - Color, 0) max(1 - sqrt(max(Absorption Color, 0)), 0) d;  g = Anisotropy
+#   Volume Scatter:    sigma_s = Color max(Density, 0) w;  g = Anisotropy
+#   Volume Absorption: sigma_a = (1 - Color) max(Density, 0) w
+# (svm_node_principled_volume and svm_node_closure_volume); the extinctions of several closures
+# add, and their Henyey-Greenstein lobes mix by scattering weight, so g is the sigma_s-weighted mean.
+VOLUME_KINDS = ('PRINCIPLED_VOLUME', 'SCATTER', 'ABSORPTION')
+G_MAX = 0.99  # the engine needs |g| < 1
+
+
+def volume_coefficients(kind, inputs, weight=1.0):
+    """(sigma_s (3,), sigma_a (3,), g) per Blender unit of one volume closure from its unlinked
+    socket values (colours may have 4 components)."""
+    density = max(float(inputs.get('Density', 1.0)), 0.0) * float(weight)
+    colour = _rgb(inputs.get('Color', (0.5, 0.5, 0.5)))
+    g = float(inputs.get('Anisotropy', 0.0))
+    if kind == 'PRINCIPLED_VOLUME':
+        absorb = _rgb(inputs.get('Absorption Color', (0.0, 0.0, 0.0)))
+        sa = tuple(max(1.0 - c, 0.0) * max(1.0 - math.sqrt(max(a, 0.0)), 0.0) * density
+                   for c, a in zip(colour, absorb))
+        return tuple(max(c, 0.0) * density for c in colour), sa, g
+    if kind == 'SCATTER':
+        return tuple(max(c, 0.0) * density for c in colour), (0.0, 0.0, 0.0), g
+    if kind == 'ABSORPTION':
+        return (0.0, 0.0, 0.0), tuple(max(1.0 - c, 0.0) * density for c in colour), 0.0
+    raise MaterialError(f"unknown volume closure '{kind}'")
+
+
+def volume_medium(desc, unit_scale=1.0):
+    """(medium, notes) of a Volume output description (leaves {'kind': one of VOLUME_KINDS, 'name',
+    'inputs': unlinked socket values}), or (None, notes) when it has no extinction. The medium has
+    ior 1 (a volume without a surface has no refracting boundary)."""
+    if not (unit_scale > 0.0 and math.isfinite(unit_scale)):
+        raise MaterialError(f"unit scale must be finite and > 0, got {unit_scale}")
+    ss, sa, gs, notes = [0.0] * 3, [0.0] * 3, 0.0, []
+    for w, d in weighted_leaves(desc)[0]:
+        if d['kind'] not in VOLUME_KINDS:
+            notes.append(f"{d.get('type', 'shader')} '{d['name']}' on the Volume output is not a medium: left out")
+            continue
+        s, a, g = volume_coefficients(d['kind'], d['inputs'], w)
+        ss = [x + y for x, y in zip(ss, s)]
+        sa = [x + y for x, y in zip(sa, a)]
+        gs += g * sum(s)
+    st = [(x + y) / unit_scale for x, y in zip(ss, sa)]
+    if max(st) <= 0.0:
+        return None, notes + ["the volume has no density"]
+    g = gs / sum(ss) if sum(ss) > 0.0 else 0.0
+    if abs(g) > G_MAX:
+        notes.append(f"anisotropy {g:.3g} clamped to {math.copysign(G_MAX, g):.2f}")
+    medium = {'sigma_t': tuple(min(x, SIGMA_T_OPAQUE) for x in st),
+              'albedo': tuple(min(max(s / unit_scale / t, 0.0), 1.0) if t > 0.0 else 0.0 for s, t in zip(ss, st)),
+              'anisotropy': min(max(g, -G_MAX), G_MAX), 'ior': 1.0}
+    return medium, notes

@@ -296,10 +296,13 @@ def material_lattice(ob, info, rest, resolution, version, unit_scale, model, bud
         values, notes = shader_fields.evaluate_inputs(kind, node, me, P, where)
         inputs, _ = material_tree.socket_values(node)
         inputs.update(values)
-        method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
-        sss = material_field.subsurface_arrays(kind, inputs, method, version, len(P))
         floor = 0.0 if model == 'PAPER' else float(bridge.native().calibrated_params()['absorption_floor'])
-        host, conv, ratio = material_field.medium_and_ratio(sss, version, unit_scale, model, floor)
+        if kind == 'VOLUME':
+            host, conv, ratio = material_field.volume_medium_and_ratio(inputs, len(P), unit_scale, model, floor)
+        else:
+            method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
+            sss = material_field.subsurface_arrays(kind, inputs, method, version, len(P))
+            host, conv, ratio = material_field.medium_and_ratio(sss, version, unit_scale, model, floor)
         if values:
             notes.append(f"{where}: {', '.join(values)} evaluated from textures on a "
                          f"{' x '.join(map(str, dims))} rest-pose lattice (albedo and g stay those of the mean)")

@@ -39,6 +39,7 @@ TEXTURED_INPUTS = {
     'PRINCIPLED': ('Base Color', 'Subsurface', 'Subsurface Weight', 'Subsurface Scale', 'Subsurface Radius',
                    'Subsurface Color', 'Subsurface IOR', 'IOR', 'Subsurface Anisotropy'),
     'SSS': ('Color', 'Scale', 'Radius', 'IOR', 'Anisotropy'),
+    'VOLUME': ('Color', 'Density', 'Anisotropy', 'Absorption Color'),  # a Principled Volume
 }
 _SKIP_PROPS = {'name', 'label', 'location', 'width', 'width_hidden', 'height', 'select', 'show_options',
                'show_preview', 'hide', 'mute', 'show_texture', 'use_custom_color', 'color', 'parent', 'image'}
@@ -54,6 +55,8 @@ class _Unsupported(Exception):
 def linked_inputs(kind, node):
     """The evaluated inputs of the baked node that are linked (names, in socket order)."""
     names = TEXTURED_INPUTS.get(kind, ())
+    if node is None:
+        return []
     return [s.name for s in node.inputs if s.name in names and s.enabled and
             any(not lk.is_muted for lk in s.links)]
 

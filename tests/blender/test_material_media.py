@@ -4,6 +4,7 @@ scattering shader bakes the scattering part at its factor, and textured subsurfa
 evaluated into the per-voxel medium."""
 
 import bpy
+import pytest
 import numpy as np
 
 from conftest import add_sphere, add_sun, translucent_material
@@ -233,3 +234,79 @@ def test_unsupported_node_gives_its_message(scene):
            in text, text
     assert "node 'Texture Coordinate' (Texture Coordinate) (UV coordinates) is not evaluated" in text, text
     assert np.isfinite(res['radiance']).all()
+
+
+# ---------------------------------------------------------------------------------------------
+# Volume shaders as media
+
+def _volume_material(name='fog', textured=False):
+    """Principled Volume on the Volume output, Surface unlinked; textured: Density from Noise (Object
+    coordinates) -> Color Ramp (veins: 0.2 .. 6)."""
+    m = bpy.data.materials.new(name)
+    m.use_nodes = True
+    t = m.node_tree
+    t.nodes.remove(t.nodes['Principled BSDF'])
+    out = t.nodes['Material Output']
+    pv = t.nodes.new('ShaderNodeVolumePrincipled')
+    pv.inputs['Density'].default_value = 40.0
+    pv.inputs['Color'].default_value = (0.9, 0.7, 0.5, 1.0)
+    pv.inputs['Anisotropy'].default_value = 0.2
+    t.links.new(pv.outputs['Volume'], out.inputs['Volume'])
+    noise = None
+    if textured:
+        coord = t.nodes.new('ShaderNodeTexCoord')
+        noise = t.nodes.new('ShaderNodeTexNoise')
+        noise.inputs['Scale'].default_value = 30.0
+        ramp = t.nodes.new('ShaderNodeValToRGB')
+        ramp.color_ramp.elements[0].position, ramp.color_ramp.elements[0].color = 0.4, (0.005, 0.005, 0.005, 1)
+        ramp.color_ramp.elements[1].position, ramp.color_ramp.elements[1].color = 0.6, (0.15, 0.15, 0.15, 1)
+        math = t.nodes.new('ShaderNodeMath')
+        math.operation, math.inputs[1].default_value = 'MULTIPLY', 400.0
+        t.links.new(coord.outputs['Object'], noise.inputs['Vector'])
+        t.links.new(noise.outputs['Fac'], ramp.inputs['Fac'])
+        t.links.new(ramp.outputs['Color'], math.inputs[0])
+        t.links.new(math.outputs[0], pv.inputs['Density'])
+    return m, pv, noise
+
+
+def test_volume_shader_is_the_medium(scene):
+    from lucent import materials
+    add_sun(energy=10.0)
+    m, pv, _ = _volume_material()
+    job, res = _bake_sphere(scene, m)
+    expected, _ = materials.volume_medium({'kind': 'PRINCIPLED_VOLUME', 'name': pv.name,
+                                           'inputs': {'Density': 40.0, 'Color': (0.9, 0.7, 0.5),
+                                                      'Absorption Color': (0.0, 0.0, 0.0), 'Anisotropy': 0.2}})
+    med = job.media[0]
+    np.testing.assert_allclose(med['sigma_t'], expected['sigma_t'], rtol=1e-6)
+    np.testing.assert_allclose(med['albedo'], expected['albedo'], rtol=1e-6)
+    assert med['anisotropy'] == pytest.approx(0.2) and med['ior'] == 1.0
+    assert not any('default medium' in n for n in job.notes), job.notes
+    assert res['radiance'].max() > 0.0
+
+
+def test_volume_behind_an_opaque_surface_is_skipped(scene):
+    add_sun(energy=10.0)
+    m, _, _ = _volume_material()
+    t = m.node_tree
+    dif = t.nodes.new('ShaderNodeBsdfDiffuse')
+    t.links.new(dif.outputs[0], t.nodes['Material Output'].inputs['Surface'])
+    _object(m, 'A')
+    fr = _bake(scene)
+    assert fr.status == {'A': 'skipped'}
+    assert any("its Volume is behind a surface" in msg for msg in fr.messages), fr.messages
+
+
+def test_textured_volume_density_changes_the_bake(scene):
+    add_sun(energy=10.0)
+    m, _, noise = _volume_material('veins', textured=True)
+    job, res = _bake_sphere(scene, m)
+    assert job.medium is not None and job.medium.kind == 'REST_FIELD', job.notes
+    mask = res['grid'].solid | res['grid'].surface
+    inside = res['density'][mask]
+    assert inside.std() > 0.2 * inside.mean()  # veins
+    assert np.allclose(inside[:, 0], inside[:, 2])  # a density texture scales every channel alike
+    noise.inputs['Scale'].default_value = 12.0
+    job2, res2 = _bake_sphere(scene, m)
+    assert job2.hash != job.hash
+    assert np.abs(res2['density'][mask] - inside).max() > 0.1 * inside.mean()

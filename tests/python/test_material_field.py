@@ -85,3 +85,17 @@ def test_ratio_follows_a_textured_colour():
     _, _, paper = F.medium_and_ratio(sss, (3, 4), 1.0, 'PAPER')
     st, _, _, _ = F.coefficients(sss, (3, 4))
     np.testing.assert_allclose(paper[:, 0], st[:, 0] / st[1, 0], rtol=1e-5)
+
+
+def test_textured_volume_density_is_an_exact_ratio():
+    n = 4
+    density = np.array([0.5, 1.0, 2.0, 4.5])
+    inputs = {'Density': density, 'Color': (0.8, 0.6, 0.4, 1.0), 'Absorption Color': (0.1, 0.1, 0.1, 1.0),
+              'Anisotropy': 0.2}
+    host, _, ratio = F.volume_medium_and_ratio(inputs, n, 1.0, 'CALIBRATED', 0.004)
+    np.testing.assert_allclose(ratio, np.repeat((density / density.mean())[:, None], 3, 1), rtol=1e-6)
+    flat, _ = M.volume_medium({'kind': 'PRINCIPLED_VOLUME', 'name': '', 'inputs': dict(inputs, Density=2.0)})
+    np.testing.assert_allclose(host['sigma_t'], flat['sigma_t'])
+    st, al, _ = F.volume_arrays(inputs, n)
+    np.testing.assert_allclose(al, np.broadcast_to(flat['albedo'], (n, 3)))
+    np.testing.assert_allclose(st[1], np.asarray(flat['sigma_t']) / 2.0)

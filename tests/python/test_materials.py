@@ -5,6 +5,7 @@ import importlib.util
 import math
 import os
 
+import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -256,3 +257,39 @@ def test_principled_weight_follows_metallic_and_transmission():
     assert M.principled_weight({'Metallic': 0.5, 'Transmission': 0.5}, (3, 4)) == pytest.approx(0.25)
     assert M.principled_weight({'Subsurface Weight': 0.4, 'Metallic': 0.5}, (4, 2)) == pytest.approx(0.2)
     assert M.principled_weight({'Metallic': 2.0}, (3, 4)) == 0.0  # clamped to [0, 1]
+
+
+# ---------------------------------------------------------------------------------------------
+# Volume shaders as media (Cycles' svm volume closures).
+
+def _vol(kind, name, **inputs):
+    return {'kind': kind, 'name': name, 'type': kind, 'inputs': inputs}
+
+
+def test_principled_volume_coefficients():
+    # Density 2, Color (0.8, 0.5, 0.2), Absorption Color 0.25 (sqrt: 0.5), per Blender unit.
+    d = _vol('PRINCIPLED_VOLUME', 'pv', Density=2.0, Color=(0.8, 0.5, 0.2, 1.0), **{'Absorption Color': (0.25,) * 3},
+             Anisotropy=0.3)
+    med, notes = M.volume_medium(d, unit_scale=0.5)
+    ss = [2 * c for c in (0.8, 0.5, 0.2)]
+    sa = [2 * (1 - c) * 0.5 for c in (0.8, 0.5, 0.2)]
+    for c in range(3):
+        assert med['sigma_t'][c] == pytest.approx((ss[c] + sa[c]) / 0.5)  # 1/m: per unit / (m per unit)
+        assert med['albedo'][c] == pytest.approx(ss[c] / (ss[c] + sa[c]))
+    assert med['anisotropy'] == pytest.approx(0.3) and med['ior'] == 1.0 and notes == []
+
+
+def test_scatter_plus_absorption_and_mixes():
+    scatter = _vol('SCATTER', 's', Density=4.0, Color=(1.0, 0.5, 0.0, 1.0), Anisotropy=0.5)
+    absorb = _vol('ABSORPTION', 'a', Density=1.0, Color=(0.2, 0.2, 0.2, 1.0))
+    med, _ = M.volume_medium({'kind': 'ADD', 'name': 'add', 'inputs': [scatter, absorb]})
+    np.testing.assert_allclose(med['sigma_t'], (4.8, 2.8, 0.8))
+    np.testing.assert_allclose(med['albedo'], (4 / 4.8, 2 / 2.8, 0.0))
+    assert med['anisotropy'] == pytest.approx(0.5)
+    # A Mix halves each closure's density; g is the scattering-weighted mean of the lobes.
+    s2 = _vol('SCATTER', 's2', Density=4.0, Color=(1.0, 1.0, 1.0, 1.0), Anisotropy=-0.5)
+    mixed, _ = M.volume_medium({'kind': 'MIX', 'name': 'm', 'fac': 0.5, 'inputs': [scatter, s2]})
+    np.testing.assert_allclose(mixed['sigma_t'], (4.0, 3.0, 2.0))
+    assert mixed['anisotropy'] == pytest.approx((0.5 * 1.5 * 2 - 0.5 * 3 * 2) / (1.5 * 2 + 3 * 2))
+    none, notes = M.volume_medium(_vol('PRINCIPLED_VOLUME', 'pv', Density=0.0))
+    assert none is None and "no density" in notes[-1]
