@@ -61,17 +61,36 @@ def evaluate_field(user_group, points):
     """Evaluates a Geometry Nodes field group at points (N,3) (Position = these points): returns
     (values (N,) or (N,3) float32, channels). Builds a temporary point mesh and object with a
     Geometry Nodes modifier, evaluates it in a private view layer depsgraph, then removes them."""
-    if user_group is None or user_group.bl_idname != 'GeometryNodeTree':
-        raise MediaError("the Geometry Nodes Field source needs a Geometry Nodes group")
-    outs = [s for s in user_group.outputs if s.bl_socket_idname != 'NodeSocketGeometry']
-    if not outs:
-        raise MediaError(f"node group '{user_group.name}' has no field output (add a Float output named Density)")
-    channels = 1 if outs[0].bl_socket_idname in ('NodeSocketFloat', 'NodeSocketFloatFactor', 'NodeSocketInt') else 3
+    _check_group(user_group)
     pts = np.ascontiguousarray(points, np.float32).reshape(-1, 3)
     me = bpy.data.meshes.new('.lucent_field_points')
     me.vertices.add(len(pts))
     me.vertices.foreach_set('co', pts.ravel())
     me.update()
+    return _evaluate(user_group, me)
+
+
+def evaluate_field_on_mesh(user_group, mesh):
+    """Evaluates a field group on a copy of mesh (its vertices, with its UV maps and attributes, so
+    a group may read them by name): (values per vertex (V,) or (V,3) float32, channels). Values on
+    faces or corners (a UV map) reach the vertices as Geometry Nodes interpolates them (the mean of
+    the corners)."""
+    _check_group(user_group)
+    return _evaluate(user_group, mesh.copy())
+
+
+def _check_group(user_group):
+    if user_group is None or user_group.bl_idname != 'GeometryNodeTree':
+        raise MediaError("the Geometry Nodes Field source needs a Geometry Nodes group")
+    if not [s for s in user_group.outputs if s.bl_socket_idname != 'NodeSocketGeometry']:
+        raise MediaError(f"node group '{user_group.name}' has no field output (add a Float output named Density)")
+
+
+def _evaluate(user_group, me):
+    """The field of user_group stored on every vertex of me (a mesh this call owns and removes)."""
+    outs = [s for s in user_group.outputs if s.bl_socket_idname != 'NodeSocketGeometry']
+    channels = 1 if outs[0].bl_socket_idname in ('NodeSocketFloat', 'NodeSocketFloatFactor', 'NodeSocketInt') else 3
+    n = len(me.vertices)
     ob = bpy.data.objects.new('.lucent_field_points', me)
     scene = bpy.context.scene
     scene.collection.objects.link(ob)
@@ -85,10 +104,10 @@ def evaluate_field(user_group, points):
         em = oe.to_mesh()
         try:
             attr = em.attributes.get(FIELD_ATTRIBUTE)
-            if attr is None or len(em.vertices) != len(pts):
+            if attr is None or len(em.vertices) != n:
                 raise MediaError(f"node group '{user_group.name}' did not produce a value per point "
                                  f"(it must not change the geometry)")
-            vals, _ = read_attribute(attr, len(pts))
+            vals, _ = read_attribute(attr, n)
         finally:
             oe.to_mesh_clear()
     finally:

@@ -283,10 +283,22 @@ def material_key(info):
     return [mat.name, info['node'].name, signatures.tree_signature(mat.node_tree)]
 
 
+def _material_medium(kind, node, values, n, version, unit_scale, model):
+    """(host medium, conversion notes, ratio (n,3)) from n points' evaluated input values."""
+    inputs, _ = material_tree.socket_values(node)
+    inputs.update(values)
+    floor = 0.0 if model == 'PAPER' else float(bridge.native().calibrated_params()['absorption_floor'])
+    if kind == 'VOLUME':
+        return material_field.volume_medium_and_ratio(inputs, n, unit_scale, model, floor)
+    method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
+    sss = material_field.subsurface_arrays(kind, inputs, method, version, n)
+    return material_field.medium_and_ratio(sss, version, unit_scale, model, floor)
+
+
 def material_lattice(ob, info, rest, resolution, version, unit_scale, model, budget=None):
     """(((ratio (nx,ny,nz,3) float32, index_to_object (4,4)), host medium, notes), cached): the
-    textured inputs of info's subsurface node evaluated on the rest lattice (shader_fields.py),
-    converted point by point to the attenuation ratio over the host medium (material_field.py)."""
+    textured inputs of info's node evaluated on the rest lattice (shader_fields.py), converted
+    point by point to the attenuation ratio over the host medium (material_field.py)."""
     mat, node, kind = info['material'], info['node'], info['kind']
     me = ob.data
 
@@ -294,15 +306,7 @@ def material_lattice(ob, info, rest, resolution, version, unit_scale, model, bud
         P, dims, M = lattice_points(rest, resolution, budget)
         where = f"material '{mat.name}'"
         values, notes = shader_fields.evaluate_inputs(kind, node, me, P, where)
-        inputs, _ = material_tree.socket_values(node)
-        inputs.update(values)
-        floor = 0.0 if model == 'PAPER' else float(bridge.native().calibrated_params()['absorption_floor'])
-        if kind == 'VOLUME':
-            host, conv, ratio = material_field.volume_medium_and_ratio(inputs, len(P), unit_scale, model, floor)
-        else:
-            method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
-            sss = material_field.subsurface_arrays(kind, inputs, method, version, len(P))
-            host, conv, ratio = material_field.medium_and_ratio(sss, version, unit_scale, model, floor)
+        host, conv, ratio = _material_medium(kind, node, values, len(P), version, unit_scale, model)
         if values:
             notes.append(f"{where}: {', '.join(values)} evaluated from textures on a "
                          f"{' x '.join(map(str, dims))} rest-pose lattice (albedo and g stay those of the mean)")
@@ -311,6 +315,21 @@ def material_lattice(ob, info, rest, resolution, version, unit_scale, model, bud
     key = signatures.digest('material', material_key(info), rest, int(resolution), list(version), unit_scale, model,
                             list(me.texspace_location), list(me.texspace_size))
     return _cached(key, make)
+
+
+def material_vertex_values(ob, info, version, unit_scale, model):
+    """(ratio (V,3) float32 per vertex of ob's mesh, host medium, notes): the textured inputs
+    evaluated on the mesh itself (UV maps, attributes: shader_fields.needs_surface), for the
+    engine to carry inward from the surface like a painted attribute. Not cached: UV and
+    attribute edits are not in the node tree's signature."""
+    mat, node, kind = info['material'], info['node'], info['kind']
+    where = f"material '{mat.name}'"
+    values, notes = shader_fields.evaluate_inputs(kind, node, ob.data, None, where)
+    host, conv, ratio = _material_medium(kind, node, values, len(ob.data.vertices), version, unit_scale, model)
+    if values:
+        notes.append(f"{where}: {', '.join(values)} evaluated from textures at the {len(ob.data.vertices)} vertices "
+                     f"(UV and attributes: the mean of each vertex's corners), carried inward")
+    return ratio, host, notes + [f"{where}: {n}" for n in conv]
 
 
 def _volume_key(vol, depsgraph, grid_name):
@@ -353,6 +372,16 @@ def _describe(ob, depsgraph, V, scale, resolution, budget, material=None):
     if s.medium_source == 'NONE' and material is None:
         return spec, notes, False
     M = _matrix(ob.matrix_world)
+    if s.medium_source == 'NONE' and shader_fields.needs_surface(material['info']['kind'], material['info']['node']):
+        if len(ob.data.vertices) == len(V):
+            ratio, host, more = material_vertex_values(ob, material['info'], material['version'], scale,
+                                                       material['model'])
+            material['medium'] = dict(host)
+            spec.kind, spec.strength = 'VERTEX_FIELD', 1.0
+            spec.values = ratio
+            return spec, notes + more, False
+        notes.append(f"'{ob.name}': its modifiers change the vertex count, so UV and attribute textures are not "
+                     f"evaluated")
     if s.medium_source in ('VOLUME', 'FIELD', 'NONE'):
         rest = rest_vertices(ob)
         if len(rest) == len(V):

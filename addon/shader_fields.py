@@ -98,10 +98,23 @@ class _Translator:
     """Rebuilds the shader nodes feeding one input as Geometry Nodes in `tree` (memoized per output
     socket, so a node shared by two inputs is made once)."""
 
-    def __init__(self, tree, mesh, notes, where):
-        self.tree, self.mesh, self.notes, self.where = tree, mesh, notes, where
+    def __init__(self, tree, mesh, notes, where, surface=False):
+        self.tree, self.mesh, self.notes, self.where, self.surface = tree, mesh, notes, where, surface
         self.made = {}
         self._generated = None
+
+    def attribute(self, name, data_type):
+        """A named attribute of the mesh (surface mode: the group runs on the mesh itself)."""
+        n = self.new('GeometryNodeInputNamedAttribute', data_type=data_type)
+        n.inputs['Name'].default_value = name
+        return next(s for s in n.outputs if s.enabled)
+
+    def uv(self, node, name=''):
+        """The UV map `name` (default: the active render one) that node reads."""
+        uv = name or next((u.name for u in self.mesh.uv_layers if u.active_render), '')
+        if not uv:
+            raise _Unsupported(node, "the mesh has no UV map")
+        return self.attribute(uv, 'FLOAT_VECTOR')
 
     def new(self, idname, **settings):
         n = self.tree.nodes.new(idname)
@@ -165,7 +178,14 @@ class _Translator:
                 return self.new('GeometryNodeInputPosition').outputs[0]
             if sock.name == 'Generated':
                 return self.generated()
+            if sock.name == 'UV' and self.surface:
+                return self.uv(n)
             raise _Unsupported(n, f"{sock.name} coordinates")
+        if self.surface and idname == 'ShaderNodeUVMap' and not n.from_instancer:
+            return self.uv(n, n.uv_map)
+        if self.surface and idname == 'ShaderNodeAttribute' and n.attribute_type == 'GEOMETRY' and sock.name != 'Alpha':
+            kind = {'Color': 'FLOAT_COLOR', 'Vector': 'FLOAT_VECTOR', 'Fac': 'FLOAT'}[sock.name]
+            return self.attribute(n.attribute_name, kind)
         if idname == 'ShaderNodeMapping':
             return self._mapping(n)
         if idname == 'ShaderNodeTexImage':
@@ -220,7 +240,8 @@ class _Translator:
     def _image(self, n, sock):
         if n.image is None:
             raise _Unsupported(n, "no image")
-        if not any(not lk.is_muted for lk in n.inputs['Vector'].links):
+        by_uv = not any(not lk.is_muted for lk in n.inputs['Vector'].links)
+        if by_uv and not self.surface:
             raise _Unsupported(n, "UV coordinates")
         if n.projection != 'FLAT':
             raise _Unsupported(n, f"{n.projection} projection")
@@ -231,11 +252,41 @@ class _Translator:
                 setattr(g, k, getattr(n, k))
             except (TypeError, ValueError):
                 raise _Unsupported(n, f"{k} {getattr(n, k)}") from None
-        self.feed(n.inputs['Vector'], g.inputs['Vector'])
+        if by_uv:  # an Image Texture without coordinates reads the active render UV map
+            self.tree.links.new(self.uv(n), g.inputs['Vector'])
+        else:
+            self.feed(n.inputs['Vector'], g.inputs['Vector'])
         return g.outputs['Color' if sock.name == 'Color' else 'Alpha']
 
 
-def input_group(node, name, mesh, notes, where):
+def _upstream(sock, seen):
+    for lk in sock.links:
+        n = lk.from_node
+        if lk.is_muted or n.name in seen:
+            continue
+        seen.add(n.name)
+        yield n, lk.from_socket
+        for s in n.inputs:
+            yield from _upstream(s, seen)
+
+
+def needs_surface(kind, node):
+    """True when a linked input of the baked node reads the surface: UV coordinates (Texture
+    Coordinate > UV, UV Map, an Image Texture without a Vector) or a mesh attribute."""
+    seen = set()
+    for name in linked_inputs(kind, node):
+        sock = next(s for s in node.inputs if s.name == name and s.enabled)
+        for n, out in _upstream(sock, seen):
+            if n.bl_idname in ('ShaderNodeUVMap', 'ShaderNodeAttribute'):
+                return True
+            if n.bl_idname == 'ShaderNodeTexCoord' and out.name == 'UV':
+                return True
+            if n.bl_idname == 'ShaderNodeTexImage' and not n.inputs['Vector'].is_linked:
+                return True
+    return False
+
+
+def input_group(node, name, mesh, notes, where, surface=False):
     """A Geometry Nodes field group whose output is what node's input `name` receives in the shader
     (named .lucent_input; the caller removes it), or None when nothing upstream can be evaluated
     (notes say which node)."""
@@ -243,7 +294,7 @@ def input_group(node, name, mesh, notes, where):
     tree = bpy.data.node_groups.new('.lucent_input', 'GeometryNodeTree')
     tree.outputs.new(_OUTPUT_TYPES.get(sock.type, 'NodeSocketFloat'), name)
     out = tree.nodes.new('NodeGroupOutput')
-    tr = _Translator(tree, mesh, notes, where)
+    tr = _Translator(tree, mesh, notes, where, surface)
     before = len(notes)
     tr.feed(sock, out.inputs[0])
     if not out.inputs[0].is_linked:
@@ -256,15 +307,19 @@ def input_group(node, name, mesh, notes, where):
 
 def evaluate_inputs(kind, node, mesh, points, where):
     """({input name: values (N,) or (N,3)}, notes): the linked inputs of the baked node evaluated
-    at points (N,3), rest-pose object coordinates (Blender units). Inputs that cannot be evaluated
-    are left out (their unlinked values apply) and named in notes."""
+    at points (N,3), rest-pose object coordinates (Blender units), or with points=None on the
+    vertices of mesh itself (surface mode: UV maps and attributes are read from it). Inputs that
+    cannot be evaluated are left out (their unlinked values apply) and named in notes."""
     notes, values = [], {}
     for name in linked_inputs(kind, node):
-        tree = input_group(node, name, mesh, notes, where)
+        tree = input_group(node, name, mesh, notes, where, surface=points is None)
         if tree is None:
             continue
         try:
-            vals, _ = fields.evaluate_field(tree, points)
+            if points is None:
+                vals, _ = fields.evaluate_field_on_mesh(tree, mesh)
+            else:
+                vals, _ = fields.evaluate_field(tree, points)
         finally:
             bpy.data.node_groups.remove(tree)
         values[name] = vals

@@ -221,19 +221,61 @@ def test_unsupported_node_gives_its_message(scene):
     m = translucent_material('skin')
     t = m.node_tree
     p = t.nodes['Principled BSDF']
-    attr = t.nodes.new('ShaderNodeAttribute')
-    attr.attribute_name = 'freckles'
-    t.links.new(attr.outputs['Color'], p.inputs['Subsurface Color'])
-    coord = t.nodes.new('ShaderNodeTexCoord')
+    hsv = t.nodes.new('ShaderNodeHueSaturation')  # no Geometry Nodes counterpart in 3.4
     noise = t.nodes.new('ShaderNodeTexNoise')
-    t.links.new(coord.outputs['UV'], noise.inputs['Vector'])
-    t.links.new(noise.outputs['Fac'], p.inputs['Subsurface Radius'])
+    t.links.new(noise.outputs['Color'], hsv.inputs['Color'])
+    t.links.new(hsv.outputs['Color'], p.inputs['Subsurface Color'])
+    coord = t.nodes.new('ShaderNodeTexCoord')
+    noise2 = t.nodes.new('ShaderNodeTexNoise')
+    t.links.new(coord.outputs['Camera'], noise2.inputs['Vector'])
+    t.links.new(noise2.outputs['Fac'], p.inputs['Subsurface Radius'])
     job, res = _bake_sphere(scene, m)
     text = ' | '.join(job.notes)
-    assert "node 'Attribute' (Attribute) is not evaluated; 'Principled BSDF' > Subsurface Color takes its unlinked" \
-           in text, text
-    assert "node 'Texture Coordinate' (Texture Coordinate) (UV coordinates) is not evaluated" in text, text
+    assert (f"node '{hsv.name}' ({hsv.bl_label}) is not evaluated; 'Principled BSDF' > Subsurface Color takes its "
+            f"unlinked value") in text, text
+    assert (f"node '{coord.name}' (Texture Coordinate) (Camera coordinates) is not evaluated; '{noise2.name}' > "
+            f"Vector takes its unlinked value") in text, text
     assert np.isfinite(res['radiance']).all()
+
+
+def test_image_texture_by_uv_is_evaluated_on_the_surface(scene):
+    """A skin's Subsurface Color from an Image Texture by UV (its default coordinates): evaluated at
+    the vertices through the UV map and carried inward (a VERTEX_FIELD); another image re-bakes."""
+    add_sun(energy=10.0)
+
+    def image(name, left, right):
+        img = bpy.data.images.new(name, 8, 8, float_buffer=True)
+        px = np.zeros((8, 8, 4), np.float32)
+        px[:, :4] = left
+        px[:, 4:] = right
+        img.pixels[:] = px.ravel()
+        return img
+    m = translucent_material('skin')
+    t = m.node_tree
+    tex = t.nodes.new('ShaderNodeTexImage')
+    tex.image = image('freckles', (0.9, 0.6, 0.5, 1.0), (0.3, 0.1, 0.1, 1.0))
+    tex.interpolation = 'Closest'
+    t.links.new(tex.outputs['Color'], t.nodes['Principled BSDF'].inputs['Subsurface Color'])
+    job, res = _bake_sphere(scene, m)
+    assert job.medium is not None and job.medium.kind == 'VERTEX_FIELD', job.notes
+    assert any("evaluated from textures at the" in n for n in job.notes), job.notes
+    ob = bpy.data.objects['marble']
+    uv = np.empty(len(ob.data.loops) * 2, np.float32)
+    ob.data.uv_layers.active.data.foreach_get('uv', uv)
+    vi = np.empty(len(ob.data.loops), np.int32)
+    ob.data.loops.foreach_get('vertex_index', vi)
+    u = np.zeros(len(ob.data.vertices))
+    np.add.at(u, vi, uv[0::2])
+    u /= np.bincount(vi, minlength=len(u))
+    r = job.medium.values[:, 0]
+    left, right = r[u < 0.4], r[u > 0.6]
+    assert len(left) and len(right) and abs(left.mean() - right.mean()) > 0.05 * r.mean(), (left.mean(), right.mean())
+    tex.image = image('freckles2', (0.3, 0.1, 0.1, 1.0), (0.9, 0.6, 0.5, 1.0))
+    job2, res2 = _bake_sphere(scene, m)
+    assert job2.hash != job.hash
+    r2 = job2.medium.values[:, 0]
+    assert (r2[u < 0.4].mean() - r2[u > 0.6].mean()) * (left.mean() - right.mean()) < 0.0  # the sides swap
+    assert np.abs(res2['radiance'] - res['radiance']).max() > 1e-3 * res['radiance'].max()
 
 
 # ---------------------------------------------------------------------------------------------
