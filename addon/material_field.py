@@ -90,20 +90,51 @@ def _van_de_hulst(albedo, g):
     return np.clip((1.0 - s2) / (1.0 - g * s2), 0.0, materials.ALPHA_MAX)
 
 
-def _skin_factor(albedo, eta):
-    """materials.skin_radius_factor on arrays: the same 12 bisection steps, so the result is the
-    scalar one to float precision (albedo (n,3), eta (n,1))."""
+def _fourthirds_a(eta):
     inv = 1.0 / eta
     f_dr = inv * (-1.440 * inv + 0.710) + 0.668 + 0.0636 * eta
-    k = (4.0 / 3.0) * (1.0 + f_dr) / (1.0 - f_dr)
+    return (4.0 / 3.0) * (1.0 + f_dr) / (1.0 - f_dr)
+
+
+def _dipole_rd(alpha_prime, k):
+    s = np.sqrt(3.0 * (1.0 - alpha_prime))
+    return 0.5 * alpha_prime * (1.0 + np.exp(-k * s)) * np.exp(-s)
+
+
+def _skin_alpha_prime_bisect(albedo, eta):
+    """materials.dipole_alpha_prime on arrays: the same 12 bisection steps (albedo (n,3), eta (n,1))."""
+    k = _fourthirds_a(eta)
     x0, x1 = np.zeros_like(albedo), np.ones_like(albedo)
     mid = np.full_like(albedo, 0.5)
     for _ in range(12):
         mid = 0.5 * (x0 + x1)
-        s = np.sqrt(3.0 * (1.0 - mid))
-        low = 0.5 * mid * (1.0 + np.exp(-k * s)) * np.exp(-s) < albedo
+        low = _dipole_rd(mid, k) < albedo
         x0, x1 = np.where(low, mid, x0), np.where(low, x1, mid)
-    ap = np.where(albedo < 1e-4, 0.0, np.where(albedo >= 0.995, 0.999999, mid))
+    return mid
+
+
+def _skin_alpha_prime_table(albedo, eta):
+    """The same result for one eta without the loop: Rd is increasing in alpha', so after 11 steps
+    x0 is the largest j/2048 with Rd(j/2048) < A (0 if none), and the 12th step returns
+    x0 + 1/4096. j is the count of those thresholds below A (searchsorted)."""
+    thresholds = _dipole_rd(np.arange(1, 2048) / 2048.0, _fourthirds_a(eta))
+    j = np.searchsorted(thresholds, albedo, side='left')
+    return (2.0 * j + 1.0) / 4096.0
+
+
+def _skin_factor(albedo, eta):
+    """materials.skin_radius_factor on arrays, equal to the scalar one to float precision (albedo
+    (n,3), eta (n,1)): a threshold table per distinct eta (an unlinked IOR: one), the vectorized
+    bisection when the IOR is textured into many values."""
+    etas = np.unique(eta)
+    if len(etas) <= 16:
+        ap = np.empty_like(albedo)
+        for e in etas:
+            rows = eta[:, 0] == e
+            ap[rows] = _skin_alpha_prime_table(albedo[rows], float(e))
+    else:
+        ap = _skin_alpha_prime_bisect(albedo, eta)
+    ap = np.where(albedo < 1e-4, 0.0, np.where(albedo >= 0.995, 0.999999, ap))
     return np.sqrt(3.0 * (1.0 - ap))
 
 

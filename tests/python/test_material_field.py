@@ -15,14 +15,15 @@ CASES = [('RANDOM_WALK', (3, 4)), ('BURLEY', (3, 4)), ('RANDOM_WALK_FIXED_RADIUS
 
 
 @pytest.mark.parametrize("method,version", CASES)
-def test_vectorized_conversion_matches_scalar(method, version):
+@pytest.mark.parametrize("textured_ior", [True, False])  # the skin factor's two paths (bisection, table)
+def test_vectorized_conversion_matches_scalar(method, version, textured_ior):
     rng = np.random.default_rng(7)
-    n = 40
+    n = 400
     colour = rng.uniform(0.0, 1.0, (n, 3))
     colour[0] = (0.0, 0.5, 1.0)  # a black channel is opaque
     radius = rng.uniform(0.0, 2.0, (n, 3))
     g = rng.uniform(-0.5, 0.95, n)
-    ior = rng.uniform(1.0, 2.0, n)
+    ior = rng.uniform(1.0, 2.0, n) if textured_ior else 1.33
     weight = rng.uniform(0.0, 1.0, n)
     weight[1] = 0.0  # no subsurface at this point
     if M.is_v4_principled(version):
