@@ -352,3 +352,55 @@ def test_textured_volume_density_changes_the_bake(scene):
     job2, res2 = _bake_sphere(scene, m)
     assert job2.hash != job.hash
     assert np.abs(res2['density'][mask] - inside).max() > 0.1 * inside.mean()
+
+
+def _through_volume(scene, inputs, size=8):
+    """Cycles' mean pixel of a white emitter seen through a 1 m cube of Principled Volume (inputs),
+    orthographic, no bounces."""
+    import os
+    import tempfile
+    for o in list(scene.objects):
+        bpy.data.objects.remove(o)
+    m, pv, _ = _volume_material('smoke')
+    for k, v in inputs.items():
+        pv.inputs[k].default_value = v
+    bpy.ops.mesh.primitive_cube_add(size=1.0)
+    bpy.context.active_object.data.materials.append(m)
+    bpy.ops.mesh.primitive_plane_add(size=0.5, location=(0.0, 0.0, -1.5))
+    glow, _ = _material('glow', 'ShaderNodeEmission')
+    bpy.context.active_object.data.materials.append(glow)
+    cam = bpy.data.objects.new('cam', bpy.data.cameras.new('cam'))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.data.type, cam.data.ortho_scale, cam.location = 'ORTHO', 0.3, (0.0, 0.0, 3.0)
+    r, c = scene.render, scene.cycles
+    r.engine, r.resolution_x, r.resolution_y, r.resolution_percentage = 'CYCLES', size, size, 100
+    c.samples, c.max_bounces, c.volume_bounces, c.use_denoising = 16, 0, 0, False
+    scene.world = None
+    r.image_settings.file_format, r.image_settings.color_depth = 'OPEN_EXR', '32'
+    r.filepath = os.path.join(tempfile.mkdtemp(prefix='lucent_cycles_'), 'smoke.exr')
+    try:
+        bpy.ops.render.render(write_still=True)
+        img = bpy.data.images.load(r.filepath)
+        px = np.array(img.pixels[:], np.float64).reshape(-1, 4)[:, :3]
+        bpy.data.images.remove(img)
+    finally:
+        if os.path.exists(r.filepath):
+            os.remove(r.filepath)
+    return px.mean(0), pv.name
+
+
+def test_volume_extinction_is_what_cycles_attenuates(scene):
+    """Cycles' transmittance through 1 m of Principled Volume is exp(-sigma_t) with
+    materials.volume_medium's sigma_t. Pure absorption (black Color) checks the absorption term,
+    with the square root Cycles takes of the Absorption Color: measured equal to 1e-6 in sigma_t.
+    With a scattering Color, light from the emitter scattered into the camera ray (direct light at
+    the first event, which no bounce limit removes) brightens the pixels by about 1 %."""
+    from lucent import materials
+    for inputs, rtol in (({'Density': 0.8, 'Color': (0.0, 0.0, 0.0, 1.0), 'Absorption Color': (0.25, 0.5, 0.04, 1.0)},
+                          1e-4),
+                         ({'Density': 0.8, 'Color': (0.3, 0.1, 0.0, 1.0), 'Absorption Color': (0.0, 0.0, 0.0, 1.0)},
+                          0.03)):
+        pixel, name = _through_volume(scene, inputs)
+        med, _ = materials.volume_medium({'kind': 'PRINCIPLED_VOLUME', 'name': name, 'inputs': inputs})
+        np.testing.assert_allclose(-np.log(pixel), med['sigma_t'], rtol=rtol)  # 1 m of path, unit scale 1
