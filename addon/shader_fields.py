@@ -312,15 +312,24 @@ def evaluate_inputs(kind, node, mesh, points, where):
     cannot be evaluated are left out (their unlinked values apply) and named in notes."""
     notes, values = [], {}
     for name in linked_inputs(kind, node):
-        tree = input_group(node, name, mesh, notes, where, surface=points is None)
-        if tree is None:
-            continue
+        before = {g.name for g in bpy.data.node_groups}
         try:
+            tree = input_group(node, name, mesh, notes, where, surface=points is None)
+            if tree is None:
+                continue
             if points is None:
                 vals, _ = fields.evaluate_field_on_mesh(tree, mesh)
             else:
                 vals, _ = fields.evaluate_field(tree, points)
+        except fields.MediaError:
+            raise  # NaN values: the medium cannot be used (a message for the user)
+        except (RuntimeError, TypeError, ValueError, AttributeError, KeyError, StopIteration) as e:
+            # A node setting that the rebuild does not know: fall back, never break the bake.
+            notes.append(f"{where}: {name} could not be evaluated ({type(e).__name__}: {e}); its unlinked value is "
+                         f"used")
+            continue
         finally:
-            bpy.data.node_groups.remove(tree)
+            for g in [g for g in bpy.data.node_groups if g.name not in before]:  # the rebuilt group, always
+                bpy.data.node_groups.remove(g)
         values[name] = vals
     return values, notes

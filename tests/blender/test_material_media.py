@@ -404,3 +404,23 @@ def test_volume_extinction_is_what_cycles_attenuates(scene):
         pixel, name = _through_volume(scene, inputs)
         med, _ = materials.volume_medium({'kind': 'PRINCIPLED_VOLUME', 'name': name, 'inputs': inputs})
         np.testing.assert_allclose(-np.log(pixel), med['sigma_t'], rtol=rtol)  # 1 m of path, unit scale 1
+
+
+def test_a_failing_rebuild_falls_back_and_cleans_up(scene, monkeypatch):
+    """Whatever goes wrong while an input is rebuilt (here: a node the rebuild cannot create), the
+    input takes its unlinked value with a note, the bake goes on, and no temporary group is left."""
+    from lucent import media, shader_fields
+    add_sun(energy=10.0)
+    m, _, _ = _textured_wax()
+    media.clear_cache()  # the same material's lattice may be cached by an earlier test
+    temporary = lambda: {g.name for g in bpy.data.node_groups if g.name.startswith('.lucent')}  # noqa: E731
+    assert temporary() == set()
+
+    def broken(self, n, sock):
+        raise RuntimeError("no such node here")
+    monkeypatch.setattr(shader_fields._Translator, '_output', broken)
+    job, res = _bake_sphere(scene, m)
+    assert any("Subsurface Color could not be evaluated (RuntimeError: no such node here)" in n for n in job.notes), \
+        job.notes
+    assert temporary() == set()
+    assert np.isfinite(res['radiance']).all()
