@@ -89,8 +89,15 @@ class _Walker:
         if idname == 'ShaderNodeBsdfPrincipled':
             values, _ = socket_values(n)
             sss = materials.principled_subsurface(values, n.subsurface_method, self.version)
+            transmission = values.get('Transmission Weight', values.get('Transmission', 0.0))
             return {'kind': 'PRINCIPLED', 'name': n.name, 'type': n.bl_label, 'scatters': sss is not None,
-                    'weight': materials.principled_weight(values, self.version), 'node': n}
+                    'weight': materials.principled_weight(values, self.version), 'node': n,
+                    'transmits': float(transmission) >= 1.0 - 1e-6 and float(values.get('Metallic', 0.0)) <= 1e-6,
+                    'ior': float(values.get('IOR', 1.45))}
+        if idname in TRANSMITTING:  # a boundary that lets light into a volume (docs/media.md)
+            values, _ = socket_values(n)
+            return {'kind': 'OPAQUE', 'name': n.name, 'type': n.bl_label, 'transmits': True,
+                    'ior': float(values.get('IOR', 1.0)) if idname != 'ShaderNodeBsdfTransparent' else 1.0}
         if idname == 'ShaderNodeSubsurfaceScattering':
             values, _ = socket_values(n)
             sss = materials.sss_node_subsurface(values, n.falloff, self.version)
@@ -102,6 +109,7 @@ class _Walker:
         return {'kind': 'OPAQUE', 'name': n.name, 'type': n.bl_label}
 
 
+TRANSMITTING = ('ShaderNodeBsdfGlass', 'ShaderNodeBsdfRefraction', 'ShaderNodeBsdfTransparent')
 VOLUME_NODES = {'ShaderNodeVolumePrincipled': 'PRINCIPLED_VOLUME', 'ShaderNodeVolumeScatter': 'SCATTER',
                 'ShaderNodeVolumeAbsorption': 'ABSORPTION'}
 
@@ -142,17 +150,22 @@ def scattering_node(material, version):
 
 def _volume_info(material, version, scale, name, notes):
     """(medium, 'VOLUME', the Principled Volume node or None) when material's Volume output is a
-    medium that Cycles shows, i.e. its Surface is unlinked (light enters without a boundary);
-    None otherwise (with a note when a volume sits behind a surface that does not let light in)."""
+    medium that light reaches: its Surface is unlinked (no boundary, ior 1) or lets light through
+    (materials.volume_boundary: the ior of the refracting surface); None otherwise (with a note when
+    a volume sits behind a surface that does not let light in)."""
     desc, walk_notes = describe_volume(material, version)
     if desc is None:
         return None
     surface, _ = describe_surface(material, version)
-    if surface is not None:
-        notes.append(f"material '{name}': its Volume is behind a surface that does not scatter inside; "
-                     f"only a volume with an unlinked Surface is baked")
+    boundary = materials.volume_boundary(surface)
+    if boundary is None:
+        notes.append(f"material '{name}': its Volume is behind a surface that does not let light in; "
+                     f"a volume is baked under an unlinked Surface or a Glass, Refraction, Transparent or fully "
+                     f"transmitting Principled surface")
         return None
     medium, more = materials.volume_medium(desc, scale)
+    if medium is not None:
+        medium['ior'] = boundary
     if medium is not None:  # the volume is what scatters: the surface's "nothing scatters" goes
         notes[:] = [n for n in notes if "nothing scatters inside" not in n]
     notes += [f"material '{name}': {n}" for n in walk_notes + more]

@@ -408,6 +408,20 @@ VOLUME_KINDS = ('PRINCIPLED_VOLUME', 'SCATTER', 'ABSORPTION')
 G_MAX = 0.99  # the engine needs |g| < 1
 
 
+def volume_boundary(surface):
+    """The ior of the boundary through which light reaches a material's volume, or None when the
+    surface does not let it in: 1.0 for an unlinked Surface or a Transparent BSDF, the IOR of a
+    Glass / Refraction BSDF or a Principled BSDF with Transmission 1 (and no metal), the heaviest
+    one's when they are mixed. Any other shader in the surface (Diffuse, Emission, a Principled
+    that does not transmit) makes it None: Cycles' light would mostly stop at that surface."""
+    if surface is None:
+        return 1.0
+    leaves, _ = weighted_leaves(surface)
+    if not leaves or not all(d.get('transmits') for _, d in leaves):
+        return None
+    return min(max(float(max(leaves, key=lambda t: t[0])[1].get('ior', 1.0)), 1.0), 4.0)
+
+
 def volume_coefficients(kind, inputs, weight=1.0):
     """(sigma_s (3,), sigma_a (3,), g) per Blender unit of one volume closure from its unlinked
     socket values (colours may have 4 components)."""
@@ -429,7 +443,7 @@ def volume_coefficients(kind, inputs, weight=1.0):
 def volume_medium(desc, unit_scale=1.0):
     """(medium, notes) of a Volume output description (leaves {'kind': one of VOLUME_KINDS, 'name',
     'inputs': unlinked socket values}), or (None, notes) when it has no extinction. The medium has
-    ior 1 (a volume without a surface has no refracting boundary)."""
+    ior 1 (no refracting boundary; the caller sets that of the surface, volume_boundary)."""
     if not (unit_scale > 0.0 and math.isfinite(unit_scale)):
         raise MaterialError(f"unit scale must be finite and > 0, got {unit_scale}")
     ss, sa, gs, notes = [0.0] * 3, [0.0] * 3, 0.0, []

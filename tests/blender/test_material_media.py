@@ -336,7 +336,27 @@ def test_volume_behind_an_opaque_surface_is_skipped(scene):
     _object(m, 'A')
     fr = _bake(scene)
     assert fr.status == {'A': 'skipped'}
-    assert any("its Volume is behind a surface" in msg for msg in fr.messages), fr.messages
+    assert any("its Volume is behind a surface that does not let light in" in msg for msg in fr.messages), \
+        fr.messages
+
+
+def test_volume_behind_glass_or_transparent_surface(scene):
+    """A volume under a Glass BSDF bakes with the glass's IOR at its boundary; under a Transparent
+    BSDF with ior 1."""
+    add_sun(energy=10.0)
+    for kind, ior in (('ShaderNodeBsdfGlass', 1.33), ('ShaderNodeBsdfTransparent', 1.0)):
+        m, _, _ = _volume_material(f'jelly {kind}')
+        t = m.node_tree
+        surface = t.nodes.new(kind)
+        if 'IOR' in surface.inputs:
+            surface.inputs['IOR'].default_value = ior
+        t.links.new(surface.outputs[0], t.nodes['Material Output'].inputs['Surface'])
+        ob = bpy.data.objects.get('marble')
+        if ob is not None:
+            bpy.data.objects.remove(ob)
+        job, res = _bake_sphere(scene, m)
+        assert job.media[0]['ior'] == pytest.approx(ior) and job.media[0]['sigma_t'][0] > 0.0, job.media
+        assert res['radiance'].max() > 0.0
 
 
 def test_textured_volume_density_changes_the_bake(scene):

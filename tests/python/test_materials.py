@@ -293,3 +293,14 @@ def test_scatter_plus_absorption_and_mixes():
     assert mixed['anisotropy'] == pytest.approx((0.5 * 1.5 * 2 - 0.5 * 3 * 2) / (1.5 * 2 + 3 * 2))
     none, notes = M.volume_medium(_vol('PRINCIPLED_VOLUME', 'pv', Density=0.0))
     assert none is None and "no density" in notes[-1]
+
+
+def test_volume_boundary():
+    glass = {'kind': 'OPAQUE', 'name': 'g', 'type': 'Glass BSDF', 'transmits': True, 'ior': 1.33}
+    clear = {'kind': 'OPAQUE', 'name': 't', 'type': 'Transparent BSDF', 'transmits': True, 'ior': 1.0}
+    assert M.volume_boundary(None) == 1.0
+    assert M.volume_boundary(glass) == 1.33
+    assert M.volume_boundary({'kind': 'MIX', 'name': 'm', 'fac': 0.8, 'inputs': [clear, glass]}) == 1.33
+    assert M.volume_boundary({'kind': 'MIX', 'name': 'm', 'fac': 0.5,
+                              'inputs': [glass, _opaque('d', 'Diffuse BSDF')]}) is None
+    assert M.volume_boundary(_principled(scatters=False)) is None  # a Principled that does not transmit
