@@ -142,6 +142,8 @@ def scattering_node(material, version):
     that Lucent bakes and the weight the material's Mix factors give it; kind None when nothing in
     the material scatters inside (notes say what is there instead)."""
     desc, notes = describe_surface(material, version)
+    if material is not None and (not material.use_nodes or material.node_tree is None):
+        return None, None, 0.0, ["nothing scatters inside: it does not use nodes (Cycles renders it diffuse)"]
     leaf, weight, more = materials.scattering_part(desc)
     if leaf is None:
         return None, None, 0.0, notes + more

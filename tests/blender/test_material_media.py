@@ -41,13 +41,14 @@ def test_opaque_materials_are_skipped_with_a_message(scene):
     emission, _ = _material('lamp', 'ShaderNodeEmission')
     plastic = translucent_material('plastic', subsurface=0.0)  # Principled with no subsurface
     wax = translucent_material('wax')
-    for m, name in ((diffuse, 'A'), (emission, 'B'), (plastic, 'C'), (wax, 'D')):
+    legacy = bpy.data.materials.new('legacy')  # no nodes: Cycles renders its diffuse colour
+    for m, name in ((diffuse, 'A'), (emission, 'B'), (plastic, 'C'), (wax, 'D'), (legacy, 'E')):
         _object(m, name)
     fr = _bake(scene)
-    assert fr.status == {'A': 'skipped', 'B': 'skipped', 'C': 'skipped', 'D': 'baked'}, fr.status
+    assert fr.status == {'A': 'skipped', 'B': 'skipped', 'C': 'skipped', 'D': 'baked', 'E': 'skipped'}, fr.status
     text = ' | '.join(fr.messages)
     for name, mat, what in (('A', 'chalk', "Diffuse BSDF"), ('B', 'lamp', "Emission"),
-                            ('C', 'plastic', "no subsurface")):
+                            ('C', 'plastic', "no subsurface"), ('E', 'legacy', "does not use nodes")):
         line = next(m for m in fr.messages if m.startswith(f"'{name}' is opaque"))
         assert f"material '{mat}'" in line and what in line, text
     assert 'D' in fr.results and 'A' not in fr.results
