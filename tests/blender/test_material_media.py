@@ -41,9 +41,13 @@ def test_opaque_materials_are_skipped_with_a_message(scene):
     emission, _ = _material('lamp', 'ShaderNodeEmission')
     plastic = translucent_material('plastic', subsurface=0.0)  # Principled with no subsurface
     wax = translucent_material('wax')
-    legacy = bpy.data.materials.new('legacy')  # no nodes: Cycles renders its diffuse colour
-    for m, name in ((diffuse, 'A'), (emission, 'B'), (plastic, 'C'), (wax, 'D'), (legacy, 'E')):
+    for m, name in ((diffuse, 'A'), (emission, 'B'), (plastic, 'C'), (wax, 'D')):
         _object(m, name)
+    # No nodes (Cycles renders its diffuse colour). Enabling Lucent installs the preview, which
+    # gives a material nodes, so this one is put in the slot afterwards.
+    e = _object(None, 'E')
+    e.material_slots[0].material = bpy.data.materials.new('legacy')
+    assert not e.material_slots[0].material.use_nodes
     fr = _bake(scene)
     assert fr.status == {'A': 'skipped', 'B': 'skipped', 'C': 'skipped', 'D': 'baked', 'E': 'skipped'}, fr.status
     text = ' | '.join(fr.messages)
