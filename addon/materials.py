@@ -307,3 +307,161 @@ def medium_from_node(kind, inputs, method_identifier, version, unit_scale=1.0, n
         return medium, ['no subsurface scattering (weight or radius is zero): opaque']
     return medium_from_subsurface(sss['albedo'], sss['radius'], sss['anisotropy'], sss['ior'], sss['method'],
                                   version, unit_scale, name)
+
+
+# ---------------------------------------------------------------------------------------------
+# Which part of a material scatters inside (issue 12). material_tree.py describes the shader tree
+# that feeds the Surface output as plain dicts; this decides what is baked.
+#
+#   {'kind': 'MIX', 'name': str, 'fac': float, 'inputs': [desc or None, desc or None]}
+#   {'kind': 'ADD', 'name': str, 'inputs': [desc or None, ...]}
+#   {'kind': 'PRINCIPLED' | 'SSS', 'name': str, 'scatters': bool, 'weight': float, ...}
+#   {'kind': 'OPAQUE', 'name': str, 'type': 'Diffuse BSDF' (the node's type, for messages)}
+#
+# Cycles' Mix Shader scales the closures of its first input by 1 - Fac and of its second by Fac
+# (svm_node_mix_closure), Add Shader keeps both at full weight, and a closure whose weight falls
+# under CLOSURE_WEIGHT_CUTOFF (1e-5) is not made at all.
+
+CLOSURE_WEIGHT_CUTOFF = 1e-5
+SCATTERING_KINDS = ('PRINCIPLED', 'SSS')
+
+
+def principled_weight(inputs, version):
+    """The weight of a Principled BSDF's subsurface closure relative to the node's own weight, from
+    its unlinked socket values. 3.x (principled v1): diffuse_weight = (1 - metallic) (1 -
+    transmission), and the BSSRDF takes all of it whatever Subsurface is (Subsurface only scales the
+    radius and mixes the colour); 4.0+: the same times Subsurface Weight (svm closure, Principled)."""
+    def unit(name, default=0.0):
+        return min(max(float(inputs.get(name, default)), 0.0), 1.0)
+    if is_v4_principled(version):
+        return (1.0 - unit('Metallic')) * (1.0 - unit('Transmission Weight')) * unit('Subsurface Weight')
+    return (1.0 - unit('Metallic')) * (1.0 - unit('Transmission'))
+
+
+def weighted_leaves(desc):
+    """([(weight, leaf)], [leaves under the closure cutoff]) of a shader description: every leaf
+    (a node that is not Mix or Add) with the product of the Mix factors on its path."""
+    found, dropped = [], []
+
+    def walk(d, w):
+        if d is None:
+            return
+        if w < CLOSURE_WEIGHT_CUTOFF:
+            dropped.append(d)
+            return
+        if d['kind'] == 'MIX':
+            f = min(max(float(d['fac']), 0.0), 1.0)
+            a, b = (list(d['inputs']) + [None, None])[:2]
+            walk(a, w * (1.0 - f))
+            walk(b, w * f)
+        elif d['kind'] == 'ADD':
+            for c in d['inputs']:
+                walk(c, w)
+        else:
+            found.append((w, d))
+
+    walk(desc, 1.0)
+    return found, dropped
+
+
+def scattering_part(desc):
+    """(leaf, weight, notes) of a surface description: leaf the scattering node (PRINCIPLED or SSS
+    with scatters=True) of the largest total weight, weight the product of the Mix factors on its
+    path and its own weight. (None, 0.0, notes) when nothing scatters: then notes names the shaders
+    that are there ('Diffuse BSDF 'Diffuse'') or says the output is not linked."""
+    found, opaque = [], []
+    for w, d in weighted_leaves(desc)[0]:
+        kind = d['kind']
+        if kind in SCATTERING_KINDS and d.get('scatters'):
+            lw = w * float(d.get('weight', 1.0))
+            if lw >= CLOSURE_WEIGHT_CUTOFF:
+                found.append((lw, d))
+            else:
+                opaque.append(f"{d.get('type', kind)} '{d['name']}' (subsurface weight 0)")
+        elif kind in SCATTERING_KINDS:
+            opaque.append(f"{d.get('type', kind)} '{d['name']}' (no subsurface: weight or radius 0)")
+        else:
+            opaque.append(f"{d.get('type', 'shader')} '{d['name']}'")
+    if not found:
+        what = ', '.join(dict.fromkeys(opaque)) if opaque else 'no shader is linked to the Surface output'
+        return None, 0.0, [f"nothing scatters inside: {what}"]
+    found.sort(key=lambda t: -t[0])
+    weight, leaf = found[0]
+    notes = []
+    if len(found) > 1:
+        notes.append(f"{len(found)} subsurface shaders are mixed; only '{leaf['name']}' (weight {weight:.3g}) "
+                     f"is baked")
+    if weight < 1.0 - 1e-6:
+        notes.append(f"'{leaf['name']}' is mixed in at weight {weight:.3g}: the bake is scaled by it")
+    return leaf, min(weight, 1.0), notes
+
+
+# ---------------------------------------------------------------------------------------------
+# Volume shaders as media (issue 12). Cycles' svm closures, per unit length (Blender units):
+#   Principled Volume: d = w max(Density, 0); sigma_s = Color d;
+#       sigma_a = max(1 - Color, 0) max(1 - sqrt(max(Absorption Color, 0)), 0) d;  g = Anisotropy
+#   Volume Scatter:    sigma_s = Color max(Density, 0) w;  g = Anisotropy
+#   Volume Absorption: sigma_a = (1 - Color) max(Density, 0) w
+# (svm_node_principled_volume and svm_node_closure_volume); the extinctions of several closures
+# add, and their Henyey-Greenstein lobes mix by scattering weight, so g is the sigma_s-weighted mean.
+VOLUME_KINDS = ('PRINCIPLED_VOLUME', 'SCATTER', 'ABSORPTION')
+G_MAX = 0.99  # the engine needs |g| < 1
+
+
+def volume_boundary(surface):
+    """The ior of the boundary through which light reaches a material's volume, or None when the
+    surface does not let it in: 1.0 for an unlinked Surface or a Transparent BSDF, the IOR of a
+    Glass / Refraction BSDF or a Principled BSDF with Transmission 1 (and no metal), the heaviest
+    one's when they are mixed. Any other shader in the surface (Diffuse, Emission, a Principled
+    that does not transmit) makes it None: Cycles' light would mostly stop at that surface."""
+    if surface is None:
+        return 1.0
+    leaves, _ = weighted_leaves(surface)
+    if not leaves or not all(d.get('transmits') for _, d in leaves):
+        return None
+    return min(max(float(max(leaves, key=lambda t: t[0])[1].get('ior', 1.0)), 1.0), 4.0)
+
+
+def volume_coefficients(kind, inputs, weight=1.0):
+    """(sigma_s (3,), sigma_a (3,), g) per Blender unit of one volume closure from its unlinked
+    socket values (colours may have 4 components)."""
+    density = max(float(inputs.get('Density', 1.0)), 0.0) * float(weight)
+    colour = _rgb(inputs.get('Color', (0.5, 0.5, 0.5)))
+    g = float(inputs.get('Anisotropy', 0.0))
+    if kind == 'PRINCIPLED_VOLUME':
+        absorb = _rgb(inputs.get('Absorption Color', (0.0, 0.0, 0.0)))
+        sa = tuple(max(1.0 - c, 0.0) * max(1.0 - math.sqrt(max(a, 0.0)), 0.0) * density
+                   for c, a in zip(colour, absorb))
+        return tuple(max(c, 0.0) * density for c in colour), sa, g
+    if kind == 'SCATTER':
+        return tuple(max(c, 0.0) * density for c in colour), (0.0, 0.0, 0.0), g
+    if kind == 'ABSORPTION':
+        return (0.0, 0.0, 0.0), tuple(max(1.0 - c, 0.0) * density for c in colour), 0.0
+    raise MaterialError(f"unknown volume closure '{kind}'")
+
+
+def volume_medium(desc, unit_scale=1.0):
+    """(medium, notes) of a Volume output description (leaves {'kind': one of VOLUME_KINDS, 'name',
+    'inputs': unlinked socket values}), or (None, notes) when it has no extinction. The medium has
+    ior 1 (no refracting boundary; the caller sets that of the surface, volume_boundary)."""
+    if not (unit_scale > 0.0 and math.isfinite(unit_scale)):
+        raise MaterialError(f"unit scale must be finite and > 0, got {unit_scale}")
+    ss, sa, gs, notes = [0.0] * 3, [0.0] * 3, 0.0, []
+    for w, d in weighted_leaves(desc)[0]:
+        if d['kind'] not in VOLUME_KINDS:
+            notes.append(f"{d.get('type', 'shader')} '{d['name']}' on the Volume output is not a medium: left out")
+            continue
+        s, a, g = volume_coefficients(d['kind'], d['inputs'], w)
+        ss = [x + y for x, y in zip(ss, s)]
+        sa = [x + y for x, y in zip(sa, a)]
+        gs += g * sum(s)
+    st = [(x + y) / unit_scale for x, y in zip(ss, sa)]
+    if max(st) <= 0.0:
+        return None, notes + ["the volume has no density"]
+    g = gs / sum(ss) if sum(ss) > 0.0 else 0.0
+    if abs(g) > G_MAX:
+        notes.append(f"anisotropy {g:.3g} clamped to {math.copysign(G_MAX, g):.2f}")
+    medium = {'sigma_t': tuple(min(x, SIGMA_T_OPAQUE) for x in st),
+              'albedo': tuple(min(max(s / unit_scale / t, 0.0), 1.0) if t > 0.0 else 0.0 for s, t in zip(ss, st)),
+              'anisotropy': min(max(g, -G_MAX), G_MAX), 'ior': 1.0}
+    return medium, notes

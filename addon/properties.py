@@ -80,11 +80,17 @@ class LucentSceneSettings(bpy.types.PropertyGroup):
     preset: EnumProperty(
         name="Quality",
         description="Trade speed for accuracy: grid resolution, RSM density and graph connectivity",
-        items=[('DRAFT', "Draft", "32 voxels, 1 RSM texel per voxel, 6-connected: fastest"),
-               ('PREVIEW', "Preview", "64 voxels, 2 RSM texels per voxel, 18-connected"),
-               ('FINAL', "Final", "128 voxels, 2 RSM texels per voxel, 18-connected: most accurate"),
+        items=[('DRAFT', "Draft", "Diffusion model, 32 voxels, 1 RSM texel per voxel: fastest"),
+               ('PREVIEW', "Preview", "Diffusion model, 64 voxels, 2 RSM texels per voxel"),
+               ('FINAL', "Final", "Diffusion model, 128 voxels, 2 RSM texels per voxel: most accurate"),
                ('CUSTOM', "Custom", "The values below as set by hand")],
         default='PREVIEW', update=_apply_preset)
+    auto_quality: BoolProperty(
+        name="Auto Quality",
+        description="Per object, the cheapest quality preset whose measured error bound holds for its "
+                    "material's scattering length and its size (docs/fidelity.md, Auto quality); "
+                    "objects with their own resolution, and the playback draft, keep theirs",
+        default=False)
     resolution: IntProperty(
         name="Resolution", description="Voxels along the longest side of each object's grid",
         default=D.resolution, min=RESOLUTION_MIN, max=RESOLUTION_MAX, soft_max=256, update=_mark_custom)

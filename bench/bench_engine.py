@@ -9,8 +9,8 @@ recorded before and after every condition. Run the whole command under `nice -n 
 machine: the busy process inherits the niceness, so it competes with the bake as an equal.
 
 Run: make bench   (or /usr/bin/python3 bench/bench_engine.py [--quick] [--no-blender])
-Writes bench/results.md (with bench/results_notes.md, the hand-written analysis, appended) and
-bench/results.json.
+Writes bench/results.md (with bench/results_notes.md, the hand-written analysis, and
+bench/results_more.md, other benchmarks' sections, appended) and bench/results.json.
 """
 import argparse
 import glob
@@ -508,9 +508,11 @@ def write_markdown(res, path):
     L += ['', '## Targets', '', '| what | target | measured | met |', '|---|---|---|---|']
     for t in res['targets']:
         L.append(f'| {t["what"]} | {t["target"]} | {t["measured"]} | {"yes" if t["met"] else "NO"} |')
-    notes = os.path.join(HERE, 'results_notes.md')
-    if os.path.exists(notes):
-        L += ['', open(notes).read().rstrip()]
+    # The hand-written reading of this run, then the sections other benchmarks and people keep.
+    for name in ('results_notes.md', 'results_more.md'):
+        extra = os.path.join(HERE, name)
+        if os.path.exists(extra):
+            L += ['', open(extra).read().rstrip()]
     open(path, 'w').write('\n'.join(L) + '\n')
 
 

@@ -39,6 +39,10 @@ def test_bake_frame_writes_attribute(lit_sphere):
 def test_attribute_equals_engine_called_directly(lit_sphere):
     from lucent import bridge, gather, pipeline, writeback
     sc = bpy.context.scene
+    # The calibrated model: the direct bake below reads the mesh after the write-back added its
+    # proxy modifier, and the diffusion model sums its sources in texel order, so it differs in the
+    # last bits of its iterative solve (1.2e-3 of 7e-2 here; 0 when both read one job).
+    sc.lucent.model = 'CALIBRATED'
     dg = bpy.context.evaluated_depsgraph_get()
     fr = pipeline.bake_frame(sc, dg)
     assert fr.baked == [lit_sphere.name]
@@ -204,3 +208,49 @@ def test_engine_stage_on_a_worker_thread_as_invoke_does(lit_sphere):
     fr = pipeline.finish(steps)
     assert fr.baked == [lit_sphere.name] and sc.lucent.last_message.startswith('1 baked')
     np.testing.assert_array_equal(writeback.read_radiance(lit_sphere), want)
+
+
+def test_live_preview_warm_starts_the_diffusion_model(lit_sphere):
+    """The live preview keeps one ln.DiffusionState per object: under the diffusion model the
+    second step after a light change starts from the first one's fluence (warm); its radiance is
+    the cold bake's to within the solver's tolerance."""
+    from lucent import bridge, gather, handlers, writeback
+    sc = bpy.context.scene
+    sc.lucent.model = 'DIFFUSION'
+    sc.lucent.debounce = 0.0
+    assert handlers.step(sc, bpy.context.evaluated_depsgraph_get(), force=True) == 'baked'
+    st = handlers.state.diffusion[lit_sphere.name]
+    assert st.frames == 1 and not st.warm
+    sc.objects['sun'].data.energy = 12.0
+    assert handlers.step(sc, bpy.context.evaluated_depsgraph_get()) == 'baked'
+    assert st.frames == 2 and st.warm
+    dg = bpy.context.evaluated_depsgraph_get()
+    cold = bridge.bake(gather.gather_object(lit_sphere, sc, dg), gather.bake_settings(sc, lit_sphere))['radiance']
+    warm = writeback.read_radiance(lit_sphere)
+    assert np.allclose(warm, np.maximum(cold, 0), rtol=5e-3, atol=1e-3 * cold.max()), np.abs(warm - cold).max()
+    # Another model keeps no state.
+    sc.lucent.model = 'CALIBRATED'
+    assert handlers.step(sc, bpy.context.evaluated_depsgraph_get()) == 'baked'
+    assert st.frames == 2
+
+
+def test_auto_quality_bakes_each_object_with_its_measured_preset(lit_sphere):
+    """Auto Quality: the preset of contract.auto_preset at the object's optical size (sigma_tr of
+    its most transmissive channel times its mean chord 4V/A), noted per object; an object with its
+    own resolution keeps it."""
+    from lucent import contract, gather, pipeline
+    sc = bpy.context.scene
+    sc.lucent.auto_quality = True
+    dg = bpy.context.evaluated_depsgraph_get()
+    fr = pipeline.bake_frame(sc, dg)
+    job = fr.jobs[lit_sphere.name]
+    x = contract.optical_size(job.media, gather.mean_chord(job.vertices, job.triangles))
+    want = contract.PRESETS[contract.auto_preset(x)]
+    assert x > 0 and {k: getattr(job.settings, k) for k in want} == want
+    assert any(n.startswith('auto quality') for n in fr.messages), fr.messages
+    sphere = 4 * 0.05 / 3  # 4V/A = 4r/3 of a sphere of radius 5 cm; the 24 x 12 UV sphere is a little less
+    assert abs(gather.mean_chord(job.vertices, job.triangles) - sphere) < 0.05 * sphere
+    lit_sphere.lucent.use_scene_quality = False
+    lit_sphere.lucent.resolution = 40
+    fr = pipeline.bake_frame(sc, bpy.context.evaluated_depsgraph_get())
+    assert fr.jobs[lit_sphere.name].settings.resolution == 40

@@ -21,7 +21,7 @@ def test_bake_params_defaults_are_the_preview_preset(ln):
     p = ln.BakeParams()
     assert (p.resolution, p.voxel_size, p.margin, p.rsm_factor, p.connectivity) == (64, 0.0, 1.0, 2, 18)
     assert math.isinf(p.cutoff) and p.channels == 3 and p.threads == 0 and p.return_volume is False
-    assert p.model == ln.Model.CALIBRATED and p.backend == ln.Backend.CPU
+    assert p.model == ln.Model.DIFFUSION and p.backend == ln.Backend.CPU
     assert p.memory_budget == 4 << 30
     lim = ln.BakeParams.limits()
     assert lim['resolution'] == (4, 1024) and lim['rsm_factor'] == (1, 16)
@@ -89,7 +89,10 @@ def _scene(ln):
 
 
 def _bake(ln, V, T, src, channels=3):
-    params = ln.BakeParams(resolution=RES, return_volume=True, channels=channels)
+    # The calibrated model: its shortest paths are exact for a given density, so two routes to the
+    # same density give the same radiance to rounding (an iterative diffusion solve may stop an
+    # iteration apart on a last-bit difference).
+    params = ln.BakeParams(resolution=RES, return_volume=True, channels=channels, model='calibrated')
     light = ln.Light(type='SUN', direction=(0.3, -0.2, -1.0), strength=2.0)
     return ln.bake(V, T, [light], [ln.Medium(sigma_t=(30.0, 40.0, 60.0), albedo=0.9)], params, medium=src)
 

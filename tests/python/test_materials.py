@@ -5,6 +5,7 @@ import importlib.util
 import math
 import os
 
+import numpy as np
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -200,3 +201,106 @@ def test_mirrored_transform_keeps_direction():
     m = [[-1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 1], [0, 0, 0, 1]]
     d, _ = U.light_to_engine('SUN', 1.0, (1, 1, 1), m)
     assert d['direction'] == (0.0, 0.0, -1.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Which part of a material scatters (issue 12): materials.scattering_part on plain descriptions.
+
+def _principled(name='Principled BSDF', scatters=True, weight=1.0):
+    return {'kind': 'PRINCIPLED', 'name': name, 'type': 'Principled BSDF', 'scatters': scatters, 'weight': weight}
+
+
+def _opaque(name, type_):
+    return {'kind': 'OPAQUE', 'name': name, 'type': type_}
+
+
+def test_opaque_materials_have_no_scattering_part():
+    for desc, words in ((_opaque('Diffuse', 'Diffuse BSDF'), "Diffuse BSDF 'Diffuse'"),
+                        (_opaque('Emission', 'Emission'), "Emission 'Emission'"),
+                        (_principled(scatters=False), "subsurface: weight or radius 0"),
+                        (None, "no shader is linked")):
+        leaf, weight, notes = M.scattering_part(desc)
+        assert leaf is None and weight == 0.0
+        assert len(notes) == 1 and words in notes[0] and notes[0].startswith("nothing scatters inside"), notes
+
+
+def test_mix_bakes_the_scattering_part_at_its_factor():
+    sss = _principled('skin')
+    # Cycles: the first input gets 1 - Fac, the second Fac.
+    for fac, order, expected in ((0.3, 'second', 0.3), (0.3, 'first', 0.7), (1.0, 'first', 0.0)):
+        inputs = [_opaque('dif', 'Diffuse BSDF'), sss] if order == 'second' else [sss, _opaque('dif', 'Diffuse BSDF')]
+        leaf, weight, notes = M.scattering_part({'kind': 'MIX', 'name': 'Mix', 'fac': fac, 'inputs': inputs})
+        if expected == 0.0:
+            assert leaf is None
+            continue
+        assert leaf is sss and weight == pytest.approx(expected)
+        assert any('weight' in n and f"{expected:.3g}" in n for n in notes), notes
+    # Nested mixes multiply; Add keeps full weight; the node's own weight (metallic) multiplies too.
+    inner = {'kind': 'MIX', 'name': 'inner', 'fac': 0.5,
+             'inputs': [_opaque('e', 'Emission'), _principled('p', weight=0.8)]}
+    outer = {'kind': 'MIX', 'name': 'outer', 'fac': 0.25, 'inputs': [inner, _opaque('g', 'Glossy BSDF')]}
+    assert M.scattering_part(outer)[1] == pytest.approx(0.75 * 0.5 * 0.8)
+    add = {'kind': 'ADD', 'name': 'add', 'inputs': [_opaque('e', 'Emission'), _principled('p')]}
+    leaf, weight, notes = M.scattering_part(add)
+    assert leaf['name'] == 'p' and weight == 1.0 and notes == []
+
+
+def test_two_subsurface_shaders_bake_the_heavier_one():
+    a, b = _principled('a'), {'kind': 'SSS', 'name': 'b', 'type': 'Subsurface Scattering', 'scatters': True}
+    leaf, weight, notes = M.scattering_part({'kind': 'MIX', 'name': 'm', 'fac': 0.6, 'inputs': [a, b]})
+    assert leaf is b and weight == pytest.approx(0.6)
+    assert any("only 'b'" in n for n in notes)
+
+
+def test_principled_weight_follows_metallic_and_transmission():
+    assert M.principled_weight({'Subsurface': 0.3}, (3, 4)) == 1.0  # 3.x: Subsurface scales the radius only
+    assert M.principled_weight({'Metallic': 0.5, 'Transmission': 0.5}, (3, 4)) == pytest.approx(0.25)
+    assert M.principled_weight({'Subsurface Weight': 0.4, 'Metallic': 0.5}, (4, 2)) == pytest.approx(0.2)
+    assert M.principled_weight({'Metallic': 2.0}, (3, 4)) == 0.0  # clamped to [0, 1]
+
+
+# ---------------------------------------------------------------------------------------------
+# Volume shaders as media (Cycles' svm volume closures).
+
+def _vol(kind, name, **inputs):
+    return {'kind': kind, 'name': name, 'type': kind, 'inputs': inputs}
+
+
+def test_principled_volume_coefficients():
+    # Density 2, Color (0.8, 0.5, 0.2), Absorption Color 0.25 (sqrt: 0.5), per Blender unit.
+    d = _vol('PRINCIPLED_VOLUME', 'pv', Density=2.0, Color=(0.8, 0.5, 0.2, 1.0), **{'Absorption Color': (0.25,) * 3},
+             Anisotropy=0.3)
+    med, notes = M.volume_medium(d, unit_scale=0.5)
+    ss = [2 * c for c in (0.8, 0.5, 0.2)]
+    sa = [2 * (1 - c) * 0.5 for c in (0.8, 0.5, 0.2)]
+    for c in range(3):
+        assert med['sigma_t'][c] == pytest.approx((ss[c] + sa[c]) / 0.5)  # 1/m: per unit / (m per unit)
+        assert med['albedo'][c] == pytest.approx(ss[c] / (ss[c] + sa[c]))
+    assert med['anisotropy'] == pytest.approx(0.3) and med['ior'] == 1.0 and notes == []
+
+
+def test_scatter_plus_absorption_and_mixes():
+    scatter = _vol('SCATTER', 's', Density=4.0, Color=(1.0, 0.5, 0.0, 1.0), Anisotropy=0.5)
+    absorb = _vol('ABSORPTION', 'a', Density=1.0, Color=(0.2, 0.2, 0.2, 1.0))
+    med, _ = M.volume_medium({'kind': 'ADD', 'name': 'add', 'inputs': [scatter, absorb]})
+    np.testing.assert_allclose(med['sigma_t'], (4.8, 2.8, 0.8))
+    np.testing.assert_allclose(med['albedo'], (4 / 4.8, 2 / 2.8, 0.0))
+    assert med['anisotropy'] == pytest.approx(0.5)
+    # A Mix halves each closure's density; g is the scattering-weighted mean of the lobes.
+    s2 = _vol('SCATTER', 's2', Density=4.0, Color=(1.0, 1.0, 1.0, 1.0), Anisotropy=-0.5)
+    mixed, _ = M.volume_medium({'kind': 'MIX', 'name': 'm', 'fac': 0.5, 'inputs': [scatter, s2]})
+    np.testing.assert_allclose(mixed['sigma_t'], (4.0, 3.0, 2.0))
+    assert mixed['anisotropy'] == pytest.approx((0.5 * 1.5 * 2 - 0.5 * 3 * 2) / (1.5 * 2 + 3 * 2))
+    none, notes = M.volume_medium(_vol('PRINCIPLED_VOLUME', 'pv', Density=0.0))
+    assert none is None and "no density" in notes[-1]
+
+
+def test_volume_boundary():
+    glass = {'kind': 'OPAQUE', 'name': 'g', 'type': 'Glass BSDF', 'transmits': True, 'ior': 1.33}
+    clear = {'kind': 'OPAQUE', 'name': 't', 'type': 'Transparent BSDF', 'transmits': True, 'ior': 1.0}
+    assert M.volume_boundary(None) == 1.0
+    assert M.volume_boundary(glass) == 1.33
+    assert M.volume_boundary({'kind': 'MIX', 'name': 'm', 'fac': 0.8, 'inputs': [clear, glass]}) == 1.33
+    assert M.volume_boundary({'kind': 'MIX', 'name': 'm', 'fac': 0.5,
+                              'inputs': [glass, _opaque('d', 'Diffuse BSDF')]}) is None
+    assert M.volume_boundary(_principled(scatters=False)) is None  # a Principled that does not transmit

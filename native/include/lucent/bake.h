@@ -44,12 +44,14 @@ struct BakeResult {
 // Cancelled (gpu::bake also BackendUnavailable); returns nothing partial.
 // workspace: memory kept between bakes of one object (workspace.h), or nullptr for a one-off bake.
 // Results are bit-identical with and without one.
+struct DiffusionState;  // diffusion_bake.h: a live preview's per-object warm start (Model::Diffusion only)
+
 namespace cpu {
 // The CPU backend. Callers that let params.backend choose use engine::bake (engine.h).
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr,
-                BakeWorkspace* workspace = nullptr);
+                BakeWorkspace* workspace = nullptr, DiffusionState* diffusion_state = nullptr);
 }  // namespace cpu
 
 }  // namespace lucent
