@@ -77,8 +77,10 @@ test-farm: deps build
 	@LUCENT_BUILD=$(abspath $(BUILD)) $(PYTHON) -m pytest -q tests/farm
 
 # Sanitizer tier (issue 17): the module and the C++ tests built with ASan+UBSan in build/asan, the C++
-# tests, then a fixed-seed fuzz pass (tests/fuzz). The uninstrumented Python loads the instrumented
-# module with libasan preloaded; leak checking is off (CPython keeps its arenas to exit).
+# tests, then a fixed-seed fuzz pass (tests/fuzz) of the module's functions and file readers (the add-on's
+# pure-Python cache reader has no native code to sanitize: make fuzz covers it). The uninstrumented
+# Python loads the instrumented module with libasan preloaded; leak checking is off (CPython keeps its
+# arenas to exit).
 ASAN_BUILD  := $(BUILD)/asan
 ASAN_FLAGS  := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 ASAN_ENV    := LD_PRELOAD="$$($(CXX) -print-file-name=libasan.so) $$($(CXX) -print-file-name=libstdc++.so)" \
@@ -86,6 +88,7 @@ ASAN_ENV    := LD_PRELOAD="$$($(CXX) -print-file-name=libasan.so) $$($(CXX) -pri
   UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 ASAN_FUZZ_N ?= 10000
 N           ?= 100000
+FUZZ_OUT    ?= $(BUILD)/fuzz
 
 asan:
 	@cmake -S native -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=Asan -DPython3_EXECUTABLE=$(PYTHON) \
@@ -99,12 +102,13 @@ test-asan: asan
 	@cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j $(JOBS) --timeout 600
 	@$(ASAN_ENV) LUCENT_NATIVE_DIR=$(abspath $(ASAN_BUILD)) $(PYTHON) tests/fuzz/fuzz.py \
-	  --seed 1 -n $(ASAN_FUZZ_N) --sanitized --out $(ASAN_BUILD)/fuzz
+	  --seed 1 -n $(ASAN_FUZZ_N) --sanitized --skip cache.lookup --out $(ASAN_BUILD)/fuzz
 
-# The long campaign on the release build (make fuzz N=...); add SANITIZED=1 to run it on build/asan.
+# The long campaign on the release build (make fuzz N=... [SEED=...] [FUZZ_OUT=...]); add SANITIZED=1 to run
+# it on build/asan. Chunks of different seeds in different FUZZ_OUT folders: tests/fuzz/fuzz.py --merge.
 fuzz: $(if $(SANITIZED),asan,native)
 	@$(if $(SANITIZED),$(ASAN_ENV) LUCENT_NATIVE_DIR=$(abspath $(ASAN_BUILD)),LUCENT_NATIVE_DIR=$(abspath $(NATIVE))) \
-	  $(PYTHON) tests/fuzz/fuzz.py --seed $${SEED:-1} -n $(N) $(if $(SANITIZED),--sanitized) --out $(BUILD)/fuzz
+	  $(PYTHON) tests/fuzz/fuzz.py --seed $${SEED:-1} -n $(N) $(if $(SANITIZED),--sanitized) --out $(FUZZ_OUT)
 
 demo: deps build
 	@$(BLENDER_RUN) --python $(BUILD)/addon/lucent/cli.py -- --demo --frames 1-24 --out $(BUILD)/demo --render --sheet docs/images/demo_contact_sheet.png

@@ -53,6 +53,8 @@ void bind_texture(py::module_& m) {
         std::vector<std::uint8_t> mask = mask_from(mask_obj, dims, "mask");
         GridSpec spec;
         spec.dims = dims;
+        // The padded copy and pad_grid's per-voxel work arrays (two masks, near, tmp, an int64 source).
+        check_budget(double(spec.count()) * (4.0 * channels + 12.0), 0, "pad_grid");
         std::vector<float> out;
         {
           py::gil_scoped_release release;
@@ -68,10 +70,9 @@ mask: (nx,ny,nz) bool, True = medium. Returns a padded float32 copy of volume's 
 
   m.def(
       "slice_atlas",
-      [](py::sequence dims, int border, int max_size) {
-        require(py::len(dims) == 3, "dims must be (nx, ny, nz)");
-        glm::ivec3 d(dims[0].cast<int>(), dims[1].cast<int>(), dims[2].cast<int>());
-        return layout_dict(slice_atlas_layout(d, border, max_size));
+      [](py::handle dims, int border, int max_size) {
+        // dims_from, not py::sequence casts: "abc" or (1.5, 2, 3) were pybind11 cast errors (issue 17).
+        return layout_dict(slice_atlas_layout(dims_from(dims, "dims"), border, max_size));
       },
       py::arg("dims"), py::arg("border") = 1, py::arg("max_size") = 16384,
       R"doc(The z-slice atlas layout of slice_atlas.h for a grid of dims (nx, ny, nz): dict with dims,
@@ -86,6 +87,8 @@ border, tile_width, tile_height, columns, rows, width, height. MemoryError when 
         field_shape(volume, "volume", dims, channels);
         require(channels == 1 || channels == 3, "volume must have 1 or 3 channels");
         SliceAtlas a = slice_atlas_layout(dims, border, max_size);
+        // The atlas is height x width RGBA float32: a wide border makes it far larger than the grid.
+        check_budget(16.0 * a.height * a.width, 0, "pack_slices: the atlas");
         py::array_t<float> out({a.height, a.width, 4});
         float* dst = out.mutable_data();
         {

@@ -163,15 +163,15 @@ GridSpec spec_from(py::handle origin, double voxel_size, const glm::ivec3& dims)
   return s;
 }
 
-glm::ivec3 dims_from(py::handle shape) {
-  require(py::isinstance<py::sequence>(shape) && !PyUnicode_Check(shape.ptr()),
-          "shape must be (nx, ny, nz), got " + type_name(shape));
+glm::ivec3 dims_from(py::handle shape, const std::string& name) {
+  require(py::isinstance<py::sequence>(shape) && !PyUnicode_Check(shape.ptr()) && !PyBytes_Check(shape.ptr()),
+          name + " must be (nx, ny, nz), got " + type_name(shape));
   py::sequence t = py::reinterpret_borrow<py::sequence>(shape);
-  require(t.size() == 3, "shape must be (nx, ny, nz)");
+  require(t.size() == 3, name + " must be (nx, ny, nz)");
   glm::ivec3 d;
   for (int i = 0; i < 3; ++i) {
-    d[i] = to_int(t[i], "shape[" + std::to_string(i) + "]");
-    require(d[i] >= 1 && d[i] <= 4096, "shape entries must be in [1, 4096]");
+    d[i] = to_int(t[i], name + "[" + std::to_string(i) + "]");
+    require(d[i] >= 1 && d[i] <= 4096, name + " entries must be in [1, 4096]");
   }
   return d;
 }

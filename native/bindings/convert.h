@@ -76,7 +76,8 @@ py::array_t<bool> make_flags(const std::vector<std::uint8_t>& flags, const glm::
 std::vector<std::uint8_t> mask_from(py::handle obj, const glm::ivec3& dims, const char* name);
 glm::ivec3 mask_dims(py::handle mask);
 GridSpec spec_from(py::handle origin, double voxel_size, const glm::ivec3& dims);
-glm::ivec3 dims_from(py::handle shape);
+// 3 ints in [1, 4096]; errors name `name`.
+glm::ivec3 dims_from(py::handle shape, const std::string& name = "shape");
 py::array_t<double> mat4_to_numpy(const glm::dmat4& m);  // row-major (4,4)
 glm::dmat4 mat4_from(py::handle obj, const char* name);  // row-major (4,4)
 
@@ -110,5 +111,11 @@ py::dict times_dict(const StageTimes& t);
 // A thread count for the core: negative is a ValueError; more than the hardware has is clamped to
 // it (libgomp exits the process when it cannot create 40,000 threads) with a RuntimeWarning.
 int threads_from(int requested, const std::string& key);
+
+// Wraps every module-level function so that pybind11's "incompatible function arguments" TypeError
+// becomes a ValueError naming the argument and what it must be ("voxelize(): resolution must be an
+// integer, got str"), or the unknown keyword, missing argument or count (convert_arguments.cpp).
+// module.cpp calls it once, after every bind_* function.
+void name_argument_errors(py::module_& m);
 
 }  // namespace lucent::bindings

@@ -5,6 +5,7 @@
 #include <pybind11/pybind11.h>
 
 #include "bindings.h"
+#include "convert.h"
 
 PYBIND11_MODULE(lucent_native, m) {
   using namespace lucent::bindings;
@@ -23,4 +24,5 @@ PYBIND11_MODULE(lucent_native, m) {
   bind_model(m);
   bind_gpu(m);
   bind_texture(m);
+  name_argument_errors(m);  // last: it wraps the functions bound above
 }

@@ -15,18 +15,26 @@ SliceAtlas slice_atlas_layout(const glm::ivec3& dims, int border, int max_size) 
   if (dims.x < 1 || dims.y < 1 || dims.z < 1) throw InvalidArgument("slice_atlas_layout: grid has no voxels");
   if (border < 0) throw InvalidArgument("slice_atlas_layout: border must be >= 0");
   if (max_size < 1) throw InvalidArgument("slice_atlas_layout: max_size must be >= 1");
+  // A tile wider than the atlas cannot fit; checked in int64 first, since dims + 2 * border overflows
+  // int for a border near 2^30 (UBSan signed-integer-overflow; issue 17).
+  const std::int64_t tw = std::int64_t(dims.x) + 2 * std::int64_t(border);
+  const std::int64_t th = std::int64_t(dims.y) + 2 * std::int64_t(border);
+  if (tw > max_size || th > max_size)
+    throw BudgetExceeded("slice_atlas_layout: a tile of " + std::to_string(tw) + "x" + std::to_string(th) +
+                         " texels does not fit in a " + std::to_string(max_size) + " texel square atlas");
   SliceAtlas a;
   a.dims = dims;
   a.border = border;
-  a.tile_width = dims.x + 2 * border;
-  a.tile_height = dims.y + 2 * border;
+  a.tile_width = static_cast<int>(tw);
+  a.tile_height = static_cast<int>(th);
   // The side ratio of c columns is (c * tw) / (ceil(nz / c) * th); pick the c nearest to square
   // (|log ratio| smallest, fewer columns on a tie) among those that fit.
   double best = -1;
   for (int c = 1; c <= dims.z; ++c) {
     const int r = (dims.z + c - 1) / c;
     const std::int64_t w = std::int64_t(c) * a.tile_width, h = std::int64_t(r) * a.tile_height;
-    if (w > max_size || h > max_size) continue;
+    if (w > max_size) break;  // wider with every column: no later c fits (bounds the loop at max_size)
+    if (h > max_size) continue;
     const double score = std::fabs(std::log(double(w) / double(h)));
     if (best < 0 || score < best) {
       best = score;
@@ -48,7 +56,8 @@ void pack_slices(const SliceAtlas& a, int channels, const float* data, float* rg
   if (!data || !rgba) throw InvalidArgument("pack_slices: null array");
   if (a.dims.x < 1 || a.dims.y < 1 || a.dims.z < 1 || a.border < 0 || a.columns < 1 ||
       a.tile_width != a.dims.x + 2 * a.border || a.tile_height != a.dims.y + 2 * a.border ||
-      a.rows * a.columns < a.dims.z || a.width != a.columns * a.tile_width || a.height != a.rows * a.tile_height)
+      std::int64_t(a.rows) * a.columns < a.dims.z || a.width != a.columns * a.tile_width ||
+      a.height != a.rows * a.tile_height)
     throw InvalidArgument("pack_slices: inconsistent atlas layout (use slice_atlas_layout)");
   const std::size_t W = static_cast<std::size_t>(a.width);
   const std::int64_t H = a.height;

@@ -1,7 +1,8 @@
 """Fuzz campaign for lucent_native and the file readers (issue 17); see tests/fuzz/README.md.
 
-    fuzz.py --seed 1 -n 10000 [--sanitized] [--out DIR] [--only read_vdb,bake]
+    fuzz.py --seed 1 -n 10000 [--sanitized] [--out DIR] [--only read_vdb,bake | --skip cache.lookup]
     fuzz.py --seed 1 --replay 1234           # rerun one input in this process, print its outcome
+    fuzz.py --merge OUT1 OUT2 ...            # one table of the summaries of several runs (chunks)
 
 Input i of seed S is generated from numpy's Generator([S, i]) alone (generators.py), so (S, i) is a
 reproducer. Inputs run in a worker process, one after another; the worker announces each input
@@ -11,12 +12,15 @@ it under DIR/findings/, and starts a new worker at the next input. Outcome class
   ok            the call returned
   typed_error   ValueError, MemoryError, OSError, lucent_native.Cancelled or KeyboardInterrupt
   callback      the hostile callback's own FuzzCallbackError came back to the caller, as it should
-  type_error    TypeError from pybind11's argument conversion (a wrong Python type for a parameter)
+  type_error    a TypeError (pybind11's "incompatible function arguments" before the bindings named
+                the argument as a ValueError): a defect of the contract
+  no_message    a documented type with an empty message (KeyboardInterrupt excepted): a defect
   other_error   any other exception (RuntimeError, SystemError, ...): a defect of the contract
   crash         the worker died with a signal or a nonzero status
   sanitizer     the worker died with an AddressSanitizer / UndefinedBehaviorSanitizer report
   hang          no answer within HANG_S seconds
-Exit status 0 when there is no crash, sanitizer report, hang or other_error; 1 otherwise.
+Exit status 0 when there is no crash, sanitizer report, hang, type_error, no_message or other_error;
+1 otherwise.
 """
 import argparse
 import collections
@@ -35,7 +39,7 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 HANG_S = 10.0
 DOCUMENTED = ('ValueError', 'MemoryError', 'OSError', 'Cancelled', 'KeyboardInterrupt', 'FileNotFoundError',
               'PermissionError', 'IsADirectoryError', 'NotADirectoryError')
-BAD_CLASSES = ('crash', 'sanitizer', 'hang', 'other_error')
+BAD_CLASSES = ('crash', 'sanitizer', 'hang', 'other_error', 'type_error', 'no_message')
 SANITIZER_MARKS = ('AddressSanitizer', 'UndefinedBehaviorSanitizer', 'runtime error:', 'LeakSanitizer')
 
 
@@ -87,6 +91,8 @@ def run_one(call, gen):
             raise
         cls, name = classify(e, gen)
         msg = str(e).replace('\n', ' ')[:300]
+        if cls == 'typed_error' and not msg.strip() and not isinstance(e, KeyboardInterrupt):
+            cls = 'no_message'
         return cls, name, msg
 
 
@@ -227,7 +233,7 @@ def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, s
                         counts[fn][cls] += 1
                         seconds[fn] += float(parts[4]) / 1e3
                         slowest[fn] = max(slowest[fn], float(parts[4]) / 1e3)
-                        if cls in ('typed_error', 'type_error', 'other_error', 'callback'):
+                        if cls in ('typed_error', 'type_error', 'other_error', 'callback', 'no_message'):
                             head = parts[5][:90] if len(parts) > 5 else ''
                             errors[fn][f'{parts[3]}: {head}'] += 1
                         if cls in BAD_CLASSES or cls == 'generator_error':
@@ -281,7 +287,8 @@ def record(findings, args, index, name, cls, detail, stderr):
 
 
 def table(summary):
-    classes = ['ok', 'typed_error', 'callback', 'type_error', 'other_error', 'crash', 'sanitizer', 'hang']
+    classes = ['ok', 'typed_error', 'callback', 'type_error', 'no_message', 'other_error', 'crash', 'sanitizer',
+               'hang']
     rows = ['| function | inputs | ' + ' | '.join(classes) + ' |', '|---' * (len(classes) + 2) + '|']
     total = collections.Counter()
     for fn, c in summary['counts'].items():
@@ -292,6 +299,30 @@ def table(summary):
     return '\n'.join(rows)
 
 
+def merge(dirs):
+    """The counts of several runs' summary.json (a campaign in chunks of different seeds), as one table."""
+    counts = collections.defaultdict(collections.Counter)
+    slowest = collections.Counter()
+    runs, seconds, findings = [], 0.0, []
+    for d in dirs:
+        with open(os.path.join(d, 'summary.json')) as f:
+            s = json.load(f)
+        for fn, c in s['counts'].items():
+            counts[fn].update(c)
+        for fn, t in s.get('slowest_call_seconds', {}).items():
+            slowest[fn] = max(slowest[fn], t)
+        seconds += s['seconds']
+        findings += s['findings']
+        runs.append(f'seed {s["seed"]}: {s["n"]} inputs in {s["seconds"]:.0f} s'
+                    + (' (interrupted)' if s['interrupted'] else '') + (' sanitized' if s['sanitized'] else ''))
+    print(table({'counts': {k: dict(v) for k, v in sorted(counts.items())}}))
+    print('\n'.join(runs))
+    print(f'slowest call: {max(slowest.values(), default=0):.2f} s; {len(findings)} findings; {seconds:.0f} s in all')
+    for b in findings:
+        print(f'  {b["class"]} {b["function"]} #{b["index"]}: {b["detail"]}')
+    return 1 if findings else 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--seed', type=int, default=1)
@@ -300,17 +331,26 @@ def main():
     ap.add_argument('--end', type=int, default=0)
     ap.add_argument('--out')
     ap.add_argument('--only', help='comma-separated generator names (generators.GENERATORS)')
+    ap.add_argument('--skip', help='comma-separated generator names to leave out (the rest run, as --only)')
     ap.add_argument('--sanitized', action='store_true', help='the module is the ASan/UBSan build (recorded only)')
     ap.add_argument('--quiet', action='store_true')
     ap.add_argument('--hang-seconds', type=float, default=0.0,
                     help=f'no answer this long is a hang (default {HANG_S:.0f} s; 30 s with --sanitized, where '
                     'instrumented code runs about 3 times slower and the VDB reader\'s deadline is tripled)')
+    ap.add_argument('--merge', nargs='+', metavar='OUT', help='print one table of these runs\' summaries')
     ap.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     ap.add_argument('--replay', type=int)
     ap.add_argument('--describe', type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.skip:
+        sys.path.insert(0, HERE)
+        import generators as gen
+        args.only = ','.join(sorted(set(args.only.split(',') if args.only else gen.GENERATORS) -
+                                    set(args.skip.split(','))))
     if not args.hang_seconds:
         args.hang_seconds = 30.0 if args.sanitized else HANG_S
+    if args.merge:
+        return merge(args.merge)
     if args.worker:
         worker(args)
         return 0

@@ -314,6 +314,18 @@ class Context:
         self.counter += 1
         return os.path.join(self.tmp, f'in{self.counter % 8}.{ext}')
 
+    def cache_module(self):
+        """addon/cache.py as the farm imports it: from the add-on folder, outside the package (its
+        sibling modules, such as files.py, on sys.path). Loaded once per worker."""
+        if getattr(self, '_cache', None) is None:
+            import importlib
+            import sys
+            addon = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'addon')
+            if addon not in sys.path:
+                sys.path.insert(0, addon)
+            self._cache = importlib.import_module('cache')
+        return self._cache
+
     def vdb_bases(self):
         if self._bases is None:
             self._bases = []
@@ -541,7 +553,8 @@ def _mask_grid(rng):
 
 def g_material_coords(rng, ctx):
     v, t = mesh(rng)
-    rest = mangle(rng, np.asarray(v, dtype=np.float32) * 1.1) if isinstance(v, np.ndarray) else v
+    numeric = isinstance(v, np.ndarray) and v.dtype.kind in 'fiub'  # mangle may have made it strings
+    rest = mangle(rng, np.asarray(v, dtype=np.float32) * 1.1) if numeric else v
     mask, _ = _mask_grid(rng)
     return Call('material_coords', ctx.ln.material_coords, (v, t, rest, origin(rng), positive(rng, 0.2), mask))
 
@@ -645,18 +658,39 @@ def g_model(rng, ctx):
                 {'bits': integer(rng, (1, 16)), 'normalization': number(rng, 0, 2)})
 
 
+def g_texture(rng, ctx):
+    """The radiance grid as a texture (bind_texture.cpp): padding, the slice atlas, the half EXR."""
+    ln = ctx.ln
+    k = rng.integers(4)
+    d = dims(rng, (1, 10))
+    ok = all(1 <= x <= 64 for x in d)
+    volume = field(rng, d, int(rng.choice([1, 3, 2]))) if ok else np.zeros(2, np.float32)
+    border = integer(rng, (0, 3)) if rng.random() < 0.9 else any_value(rng)
+    max_size = integer(rng, (16, 4096)) if rng.random() < 0.9 else any_value(rng)
+    if k == 0:
+        mask = mangle(rng, rng.random(d) < 0.5) if ok else np.zeros(2, bool)
+        return Call('pad_grid', ln.pad_grid, (volume, mask), {'rings': integer(rng, (0, 4))})
+    if k == 1:
+        shape = d if rng.random() < 0.8 else [d, 'abc', (1.5, 2, 3), (4, 4), None, (2**40, 1, 1)][rng.integers(6)]
+        return Call('slice_atlas', ln.slice_atlas, (shape,), {'border': border, 'max_size': max_size})
+    if k == 2:
+        return Call('pack_slices', ln.pack_slices, (volume,), {'border': border, 'max_size': max_size})
+    h, w = int(rng.integers(0, 12)), int(rng.integers(0, 12))
+    img = mangle(rng, rng.uniform(-1e5, 1e5, (h, w, 4)).astype(np.float32))
+    path = ctx.path('exr') if rng.random() < 0.9 else [os.path.join(ctx.tmp, 'no', 'x.exr'), '', ctx.tmp][
+        rng.integers(3)]
+    comp = ['zip', 'piz', 'none', 'ZIP', 'b44'][rng.integers(5)] if rng.random() < 0.9 else any_value(rng)
+    return Call('write_exr_half', ln.write_exr_half, (path, img), {'compression': comp})
+
+
 def g_gpu_info(rng, ctx):
     return Call('gpu_info', ctx.ln.gpu_info)
 
 
 def g_cache_lookup(rng, ctx):
     """The add-on's cache reader (addon/cache.py, no bpy) on damaged manifests and object files."""
-    import importlib.util
     import json
-    spec = importlib.util.spec_from_file_location('lucent_cache', os.path.join(
-        os.path.dirname(__file__), '..', '..', 'addon', 'cache.py'))
-    cache = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cache)
+    cache = ctx.cache_module()
     root = os.path.join(ctx.tmp, 'cache')
     rad = rng.uniform(0, 1, (5, 3)).astype(np.float32)
     entry = cache.write_object(root, 'Obj', 1, rad, 'k')
@@ -692,6 +726,7 @@ GENERATORS = {
     'write_vdb': g_write_vdb,
     'write_exr': g_write_exr,
     'model': g_model,
+    'texture': g_texture,
     'gpu_info': g_gpu_info,
     'cache.lookup': g_cache_lookup,
     'types': g_types,
@@ -705,4 +740,5 @@ COVERED = {'voxelize', 'shortest_paths', 'fresnel_transmittance', 'diffuse_trans
            'render_rsm', 'bake', 'material_coords', 'carry_vertex_field', 'sample_grid', 'list_vdb_grids',
            'read_vdb', 'voxelize_on', 'write_vdb', 'write_exr', 'calibrated_edge_sigma', 'calibrated_normalization',
            'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff', 'gpu_info',
-           'Light', 'Medium', 'BakeParams', 'MediumSource'}
+           'Light', 'Medium', 'BakeParams', 'MediumSource', 'pad_grid', 'slice_atlas', 'pack_slices',
+           'write_exr_half'}

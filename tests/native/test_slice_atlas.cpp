@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "lucent/errors.h"
@@ -108,6 +110,17 @@ TEST(SliceAtlas, BadInputThrows) {
   SliceAtlas bad = a;
   bad.width += 1;
   EXPECT_THROW(pack_slices(bad, 3, data.data(), rgba.data()), InvalidArgument);
+}
+
+// Fuzz reproducers (issue 17): a border near 2^30 overflowed dims + 2 * border (UBSan), and a deep
+// grid with a large max_size looped over every column count.
+TEST(SliceAtlas, HugeBordersAndDepthsAreRefusedOrBounded) {
+  EXPECT_THROW(slice_atlas_layout({4, 4, 4}, 1 << 30, 1 << 30), BudgetExceeded);
+  EXPECT_THROW(slice_atlas_layout({4, 4, 4}, std::numeric_limits<int>::max(), std::numeric_limits<int>::max()),
+               BudgetExceeded);
+  SliceAtlas deep = slice_atlas_layout({1, 1, std::numeric_limits<int>::max()}, 0, 1 << 20);
+  EXPECT_LE(deep.width, 1 << 20);
+  EXPECT_GE(std::int64_t(deep.columns) * deep.rows, std::numeric_limits<int>::max());
 }
 
 }  // namespace
