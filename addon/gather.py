@@ -6,12 +6,10 @@ Per enabled mesh object, each frame:
     matrix_world and to metres with the scene's unit scale. A negative determinant mirrors the
     mesh, which flips its triangles' winding; we reverse the winding back so that the engine sees
     outward-facing triangles.
-  * sample points: where the result is written, i.e. the vertices of the original mesh. When the
-    modifiers keep the vertex count (deform-only stacks) these are the evaluated vertices. When they
-    change it (Subsurf, Mirror, Remesh, Geometry Nodes...), the points are the original vertices
-    after the deforming modifiers only (the others are switched off for one evaluation), the volume
-    is still built from the full evaluated mesh, and Blender interpolates the written attribute
-    through the topology-changing modifiers (docs/materials.md, "Modifiers").
+  * sample points: the evaluated vertices, whatever the modifiers do to the topology (Subsurf,
+    Mirror, Remesh, Geometry Nodes...). Per vertex the result is written onto that evaluated
+    geometry (vertex_proxy.py), per pixel it is read from the grid (volume_texture.py): nothing is
+    sampled at, or written to, the original mesh.
   * media: one per material slot, converted by materials.py; triangle_media from the loop
     triangles' material_index.
   * the medium source (media.py) and its inclusions, as a contract.MediumSpec of plain arrays.
@@ -29,15 +27,6 @@ import numpy as np
 
 from . import contract, emitters, materials, media, units, world
 
-# Modifiers that move vertices but keep their number and order: the attribute written on the
-# original mesh maps one to one onto their result.
-DEFORM_MODIFIERS = {
-    'ARMATURE', 'CAST', 'CURVE', 'DISPLACE', 'HOOK', 'LAPLACIANDEFORM', 'LATTICE', 'MESH_DEFORM',
-    'SHRINKWRAP', 'SIMPLE_DEFORM', 'SMOOTH', 'CORRECTIVE_SMOOTH', 'LAPLACIANSMOOTH', 'SURFACE_DEFORM',
-    'WARP', 'WAVE', 'MESH_CACHE', 'VERTEX_WEIGHT_EDIT', 'VERTEX_WEIGHT_MIX', 'VERTEX_WEIGHT_PROXIMITY',
-    'UV_PROJECT', 'UV_WARP', 'NORMAL_EDIT', 'WEIGHTED_NORMAL', 'DATA_TRANSFER',
-}
-
 # The preview groups (writeback.GROUP per vertex, volume_texture.GROUP per pixel): the medium is
 # found through them. Named here so that gather does not import the write-back side.
 PREVIEW_GROUPS = ('Lucent Preview', 'Lucent Preview Grid')
@@ -45,6 +34,10 @@ PREVIEW_GROUPS = ('Lucent Preview', 'Lucent Preview Grid')
 
 class GatherError(ValueError):
     """The scene cannot be baked as it is (no lights, an empty mesh...): a message for the user."""
+
+
+class GatherMemoryError(GatherError, MemoryError):
+    """An object whose medium source would not fit the memory budget; refused before it was built."""
 
 
 class NoLightsError(GatherError):
@@ -83,23 +76,6 @@ def mesh_arrays(ob_eval, scale):
     if det < 0.0:
         tri = np.ascontiguousarray(tri[:, ::-1])
     return verts, tri, mat
-
-
-def deform_only_points(ob, depsgraph, scale):
-    """World-space (metres) positions of the original mesh's vertices after only the deforming
-    modifiers, or None if even that evaluation does not keep the vertex count."""
-    switched = [m for m in ob.modifiers if m.show_viewport and m.type not in DEFORM_MODIFIERS]
-    try:
-        for m in switched:
-            m.show_viewport = False
-        depsgraph.update()
-        ob_eval = ob.evaluated_get(depsgraph)
-        verts, _, _ = mesh_arrays(ob_eval, scale)
-    finally:
-        for m in switched:
-            m.show_viewport = True
-        depsgraph.update()
-    return verts if len(verts) == len(ob.data.vertices) else None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -203,17 +179,33 @@ def object_media(ob_eval, version, scale, density_scale=1.0):
 # ---------------------------------------------------------------------------------------------
 # Lights
 
-def light_objects(scene, depsgraph, for_render=False):
+def skip_reason(ob, view_layer=None):
+    """Why ob (a light, an emissive mesh or a Lucent object) does not count, or None: the one
+    visibility rule of every entry point (Bake Frame, the live preview, Bake Sequence, the command
+    line; docs/lights.md). ob counts when it shows both in the viewport and in the render: not
+    hidden (the eye, the monitor icon, an excluded or hidden collection: Object.visible_get) and
+    not disabled in renders (the camera icon of ob or of a collection it is in). A bake in the
+    viewport and one on the farm then see the same lights and objects."""
+    if ob.hide_render or any(c.hide_render for c in ob.users_collection):
+        return "disabled in renders"
+    if not ob.visible_get(view_layer=view_layer):
+        return "hidden in the viewport"
+    return None
+
+
+def light_objects(scene, depsgraph, for_render=False, notes=None):
+    """The scene's light objects that count (skip_reason), in scene order; notes gets one line
+    per light left out. for_render is kept for the callers: the rule is the same."""
+    view_layer = getattr(depsgraph, 'view_layer', None)
     obs = []
     for ob in scene.objects:
         if ob.type != 'LIGHT':
             continue
-        if for_render:
-            if ob.hide_render:
-                continue
-        elif not ob.visible_get():
-            continue
-        obs.append(ob)
+        why = skip_reason(ob, view_layer)
+        if why is None:
+            obs.append(ob)
+        elif notes is not None:
+            notes.append(f"light '{ob.name}' is {why}: skipped")
     return obs
 
 
@@ -221,7 +213,7 @@ def scene_lights(scene, depsgraph, for_render=False):
     """(list of engine light dicts, notes)."""
     scale = unit_scale(scene)
     lights, notes = [], []
-    for ob in sorted(light_objects(scene, depsgraph, for_render), key=lambda o: o.name):
+    for ob in sorted(light_objects(scene, depsgraph, for_render, notes), key=lambda o: o.name):
         oe = ob.evaluated_get(depsgraph)
         ld = oe.data
         if ld.type not in units.ENERGY_TO_STRENGTH:
@@ -253,6 +245,14 @@ def scene_lights(scene, depsgraph, for_render=False):
         lights.extend(el)
         notes.extend(en)
     return lights, notes
+
+
+def no_lights_message(notes):
+    """The error when nothing lights the enabled objects: the lights' own notes (a zero-energy
+    light, one hidden or disabled in renders) say why, where there are any."""
+    if notes:
+        return "nothing lights the enabled objects: " + "; ".join(notes)
+    return "no visible lights in the scene: nothing lights the enabled objects"
 
 
 def material_emission(material):
@@ -291,7 +291,7 @@ def emitter_lights(scene, depsgraph, count, for_render=False):
     scale = unit_scale(scene)
     lights, notes = [], []
     for ob in sorted(scene.objects, key=lambda o: o.name):
-        if ob.type != 'MESH' or ob.lucent.enabled or (ob.hide_render if for_render else not ob.visible_get()):
+        if ob.type != 'MESH' or ob.lucent.enabled or skip_reason(ob, getattr(depsgraph, 'view_layer', None)):
             continue
         radiance = [material_emission(slot.material) for slot in ob.material_slots]
         if not any(r is not None for r in radiance):
@@ -306,9 +306,22 @@ def emitter_lights(scene, depsgraph, count, for_render=False):
 # ---------------------------------------------------------------------------------------------
 # Objects
 
-def enabled_objects(scene):
-    """Mesh objects with Lucent enabled, in name order."""
+def lucent_objects(scene):
+    """Mesh objects with Lucent enabled, in name order, shown or not (the preview's switches)."""
     return sorted((ob for ob in scene.objects if ob.type == 'MESH' and ob.lucent.enabled), key=lambda o: o.name)
+
+
+def enabled_objects(scene, notes=None, view_layer=None):
+    """The Lucent objects that are baked: lucent_objects that count (skip_reason). notes gets one
+    line per object left out."""
+    obs = []
+    for ob in lucent_objects(scene):
+        why = skip_reason(ob, view_layer)
+        if why is None:
+            obs.append(ob)
+        elif notes is not None:
+            notes.append(f"'{ob.name}' is {why}: skipped")
+    return obs
 
 
 def bake_settings(scene, ob=None, prefs=None, overrides=None):
@@ -332,19 +345,18 @@ def bake_settings(scene, ob=None, prefs=None, overrides=None):
 def input_hash(job, settings):
     """A digest of everything the bake depends on (for skip-when-unchanged and cache keys): the
     evaluated geometry, materials, lights, the medium source's inputs (media.source_key), the
-    settings, and how results map to the original vertices. The sample points are not hashed: they
-    are the evaluated vertices, or the deform-only evaluation of the same object, both functions of
-    what is hashed. That lets the live preview decide "unchanged" before paying for the deform-only
-    evaluation or the medium."""
+    settings that change the result (BakeSettings.result_dict: not threads or the memory budget).
+    The sample points are not hashed: they are the evaluated vertices, which are. That lets the live
+    preview decide "unchanged" before paying for the medium."""
     h = hashlib.blake2b(digest_size=16)
-    h.update(f"{job.mapping}:{job.num_points}".encode())
+    h.update(f"points:{job.num_points}".encode())
     for key in ('vertices', 'triangles', 'triangle_media'):
         a = getattr(job, key)
         if a is not None:
             h.update(key.encode())
             h.update(str(a.shape).encode())
             h.update(np.ascontiguousarray(a).tobytes())
-    h.update(json.dumps([job.lights, job.media, settings.as_dict()], sort_keys=True, default=str).encode())
+    h.update(json.dumps([job.lights, job.media, settings.result_dict()], sort_keys=True, default=str).encode())
     if job.medium_key is not None:
         h.update(json.dumps(job.medium_key, sort_keys=True, default=str).encode())
     return h.hexdigest()
@@ -358,7 +370,8 @@ def _medium(job, ob, depsgraph, settings, version):
     """job.medium: ob's medium source and inclusions as a MediumSpec (None when homogeneous)."""
     t0 = time.perf_counter()
     inclusions = media.inclusion_objects(ob)
-    spec, notes, cached = media.describe(ob, depsgraph, job.vertices, job.unit_scale, settings.resolution)
+    spec, notes, cached = media.describe(ob, depsgraph, job.vertices, job.unit_scale, settings.resolution,
+                                         budget=settings.memory_budget)
     host = _host_sigma(job.media)
     for o in inclusions:
         Vi, Ti, _ = mesh_arrays(o.evaluated_get(depsgraph), job.unit_scale)
@@ -375,14 +388,12 @@ def _medium(job, ob, depsgraph, settings, version):
 
 
 def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None, for_render=False,
-                  known_hash=None, hash_only=False, per_pixel=False):
+                  known_hash=None, hash_only=False):
     """Everything one bake of ob needs, as a contract.BakeJob. settings: ob's BakeSettings
     (default: bake_settings(scene, ob)). lights: the scene's light dicts (gathered once per frame by the caller, or
     here). known_hash: the input hash of the result ob already holds; if the inputs still hash to
     it, the job comes back unchanged=True with no points and no medium (the costly parts are
     skipped); hash_only does the same whatever the hash (cache playback needs only the key).
-    per_pixel: the result is shown from the radiance grid (volume_texture.py), so the points are the
-    evaluated vertices whatever the modifiers do to the topology: nothing maps back to the original mesh.
     Raises GatherError when there is nothing to bake or a medium source cannot be used."""
     if ob.type != 'MESH':
         raise GatherError(f"'{ob.name}' is not a mesh")
@@ -397,7 +408,13 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     verts, tris, mat_index = mesh_arrays(ob_eval, scale)
     if len(tris) == 0:
         raise GatherError(f"'{ob.name}' has no faces after its modifiers")
-    n_orig = len(ob.data.vertices)
+    bad = ~np.isfinite(verts).all(axis=1)
+    if bad.any():
+        raise GatherError(f"'{ob.name}': {int(bad.sum())} of its {len(verts)} vertices are NaN or infinite after its "
+                          f"modifiers (the first is vertex {int(np.argmax(bad))})")
+    if len(tris) < 4:  # a tetrahedron is the smallest closed mesh
+        notes.append(f"'{ob.name}' has only {len(tris)} triangle(s), which enclose no volume: its result is the "
+                     f"light through a thin sheet")
     media_list, mn = object_media(ob_eval, version, scale, ob.lucent.density_scale)
     notes.extend(mn)
     tri_media = None
@@ -405,25 +422,17 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         tri_media = np.clip(mat_index, 0, len(media_list) - 1).astype(np.int32)
     job = contract.BakeJob(
         object=ob.name, mesh=ob.data.name, vertices=verts, triangles=tris, triangle_media=tri_media,
-        media=media_list, lights=lights, notes=notes, mapping='evaluated' if len(verts) == n_orig else 'deform-only',
-        num_points=n_orig, unit_scale=scale, settings=settings, medium_key=media.source_key(ob, depsgraph))
+        media=media_list, lights=lights, notes=notes, num_points=len(verts), unit_scale=scale, settings=settings,
+        medium_key=media.source_key(ob, depsgraph))
     job.hash = input_hash(job, settings)
     if hash_only or (known_hash is not None and job.hash == known_hash):
         job.unchanged = True
         return job
     try:
         _medium(job, ob, depsgraph, settings, version)
+    except media.MediumBudgetError as e:
+        raise GatherMemoryError(str(e)) from e
     except media.MediaError as e:
         raise GatherError(str(e)) from e
-    if job.mapping == 'evaluated' or per_pixel:
-        job.points = verts
-    else:
-        points = deform_only_points(ob, depsgraph, scale)
-        if points is None:
-            raise GatherError(
-                f"'{ob.name}': its modifiers change the vertex count ({n_orig} -> {len(verts)}) and even the "
-                f"deform-only evaluation does not keep it; apply the modifiers or bake a mesh without them")
-        job.points = points
-        notes.append(f"'{ob.name}': modifiers change the topology ({n_orig} -> {len(verts)} vertices); baked at the "
-                     f"original vertices, the modifiers interpolate the result")
+    job.points = verts
     return job

@@ -9,20 +9,20 @@ write_back() without running the engine.
   gather_frame  bpy: the scene's lights once, then one contract.BakeJob per object (gather.py)
   run_engine    no bpy: one bridge.bake per job (one ln.bake call each), errors kept per object
   write_back    bpy: the radiance into the scene's grid atlas and each object's placement (surface
-                'PIXEL', volume_texture.py) or onto each object's mesh (surface 'VERTEX',
-                writeback.py), only once all baked
+                'PIXEL', volume_texture.py) or onto each object's evaluated geometry (surface
+                'VERTEX', writeback.py and vertex_proxy.py), only once all baked
 """
 
 import time
 
-from . import bridge, contract, gather, volume_texture, writeback
+from . import bridge, contract, gather, preview_sequence, volume_texture, writeback
 
 
 class FrameResult:
-    """What one frame did: per object 'baked' / 'reused' / 'shared' / 'failed' (+ message)."""
+    """What one frame did: per object 'baked' / 'reused' / 'failed' (+ message)."""
 
     def __init__(self):
-        self.status = {}      # object name -> 'baked' | 'reused' | 'shared' | 'failed'
+        self.status = {}      # object name -> 'baked' | 'reused' | 'failed'
         self.messages = []    # user-facing notes and warnings
         self.times = {k: 0.0 for k in contract.STAGES}  # engine ms per stage, summed over objects
         self.gather_ms = 0.0
@@ -45,8 +45,8 @@ class FrameResult:
 
 
 def shared_mesh_owners(objects):
-    """{object name: name of the object whose result the shared mesh holds} for linked duplicates:
-    the attribute lives on the mesh, so only one user per mesh (the first by name) is baked."""
+    """{object name: name of the first object by name that uses the same mesh} for linked
+    duplicates (Bake Frame's Make Single User). Each object holds its own result either way."""
     first, shared = {}, {}
     for ob in objects:
         owner = first.setdefault(ob.data.name, ob.name)
@@ -58,34 +58,30 @@ def shared_mesh_owners(objects):
 def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, overrides=None, settings=None,
                  known_hashes=None, hash_only=False, writing=True):
     """(jobs, FrameResult): one contract.BakeJob per object that can be baked; the others are in
-    the FrameResult as 'shared' or 'failed' with a message. Reads Blender data only.
+    the FrameResult as 'failed' with a message. Reads Blender data only.
 
     objects: default every enabled mesh. prefs: the add-on preferences dict (threads, memory).
     overrides: settings that replace the scene's (e.g. the Draft preset during playback), or
     settings: {object name: BakeSettings} made already (the sequence bake checks them up front).
     known_hashes: {object name: input hash of its current result}; such jobs come back unchanged.
     hash_only: every job comes back unchanged (only the input hash; cache playback).
-    writing: the results go onto the meshes, so linked duplicates, library meshes and meshes in
-    Edit Mode are left out (the sequence bake writes caches instead, one per object).
+    writing: the results go onto the objects (a modifier per vertex, placement properties per
+    pixel), so library objects and objects in Edit Mode are left out (the sequence bake writes
+    caches instead, one per object).
     Raises gather.NoLightsError when there is something to bake and no light."""
     t0 = time.perf_counter()
     fr = FrameResult()
-    objects = gather.enabled_objects(scene) if objects is None else list(objects)
-    # Per pixel, each object's grid goes to its own properties: linked duplicates bake apart.
+    view_layer = getattr(depsgraph, 'view_layer', None)
+    objects = gather.enabled_objects(scene, fr.messages, view_layer) if objects is None else list(objects)
+    # Each object's result goes to its own properties (per pixel) or proxy (per vertex): linked
+    # duplicates bake apart.
     pixel = per_pixel(scene)
-    shared = shared_mesh_owners(objects) if writing and not pixel else {}
     lights, notes = gather.scene_lights(scene, depsgraph, for_render)
     fr.messages.extend(notes)
     jobs = []
     for ob in objects:
-        if ob.name in shared:
-            fr.status[ob.name] = 'shared'
-            fr.messages.append(f"'{ob.name}' shares its mesh with '{shared[ob.name]}', which holds the result; "
-                               f"make it single user (Object > Relation > Make Single User) to bake it apart")
-            continue
-        if writing and ob.data.library is not None:
-            fr.fail(ob.name, f"'{ob.name}': its mesh is linked from a library and cannot hold the result; "
-                             f"make it local")
+        if writing and ob.library is not None:
+            fr.fail(ob.name, f"'{ob.name}' is linked from a library and cannot hold the result; make it local")
             continue
         if writing and ob.mode == 'EDIT':
             fr.fail(ob.name, f"'{ob.name}' is in Edit Mode: skipped")
@@ -95,8 +91,7 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
             if pixel and not s.return_volume:
                 s = s.replace(return_volume=True)
             job = gather.gather_object(ob, scene, depsgraph, lights=lights, settings=s, for_render=for_render,
-                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only,
-                                       per_pixel=pixel)
+                                       known_hash=(known_hashes or {}).get(ob.name), hash_only=hash_only)
         except (gather.GatherError, contract.ContractError) as e:
             fr.fail(ob.name, str(e))
             continue
@@ -105,8 +100,7 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
             fr.messages.extend(job.notes)
         jobs.append(job)
     if jobs and not lights:
-        raise gather.NoLightsError("no visible lights in the scene: nothing lights the enabled objects"
-                                   + (f" ({'; '.join(notes)})" if notes else ""))
+        raise gather.NoLightsError(gather.no_lights_message(notes))
     fr.gather_ms = 1000.0 * (time.perf_counter() - t0)
     return jobs, fr
 
@@ -152,9 +146,14 @@ def per_pixel(scene):
 
 
 def _write_grids(scene, fr, grids, frame, exr_path):
+    # The live preview next to a baked sequence uploads into an image of its own and shows it,
+    # leaving the sequence for playback (preview_sequence.py).
+    live = preview_sequence.upload_image() if exr_path is None else None
     fr.texture_ms = volume_texture.write_grids(
         grids, bridge.pad_grid, bridge.pack_slices, unit_scale=gather.unit_scale(scene), frame=frame,
-        exr_path=exr_path, write_exr=bridge.write_exr_half, keep=exr_path is None)
+        exr_path=exr_path, write_exr=bridge.write_exr_half, image=live, keep=exr_path is None)
+    if live is not None:
+        preview_sequence.show_live(scene)
 
 
 def write_grid_frame(scene, fr, frame, exr_path):
@@ -174,9 +173,10 @@ def preview_surface(scene):
 
 def write_back(scene, fr):
     """Writes every result: per pixel (results with a 'volume') into the scene's grid atlas and
-    the object's placement properties, else the radiance onto the object's mesh, where an object
-    whose vertex count changed since gathering is reported, not written. Engine results also set
-    the object's status line (cache playback passes results without 'times' and leaves it)."""
+    the object's placement properties, else the radiance onto the object's evaluated geometry,
+    where an object whose evaluated vertex count changed since gathering is reported, not
+    written. Engine results also set the object's status line (cache playback passes results
+    without 'times' and leaves it)."""
     t0 = time.perf_counter()
     grids = []
     for name, res in fr.results.items():
@@ -191,7 +191,7 @@ def write_back(scene, fr):
                                           f"{res['times'].get('total_ms', 0):.0f} ms")
             continue
         try:
-            writeback.write_radiance(ob.data, res['radiance'])
+            writeback.write_radiance(ob, res['radiance'])
         except writeback.WritebackError as e:
             fr.fail(name, str(e))
             continue
@@ -247,6 +247,10 @@ def frame(scene, depsgraph, objects=None, for_render=False, prefs=None, override
     finish). A caller that drops the generator after the engine was cancelled writes nothing. A
     frame where every job came back unchanged (known_hashes) writes and records nothing:
     fr.changed is 0. The arguments are those of the three stages. Raises gather.NoLightsError."""
+    if write and per_pixel(scene) and preview_sequence.sequence_shown():
+        # The first live atlas next to a sequence must hold every object: the unchanged ones'
+        # blocks are in the sequence's files, not in the live preview's kept blocks.
+        known_hashes = None
     jobs, fr = gather_frame(scene, depsgraph, objects, for_render, prefs, overrides, settings, known_hashes,
                             writing=write)
     yield EngineStage(jobs, fr, reuse, on_result, baker)

@@ -1,68 +1,65 @@
 """Engine results -> Blender data: the point attribute and the preview node group.
 
-  * write_radiance: POINT-domain FLOAT_COLOR attribute 'lucent_radiance' on the object's mesh,
-    linear, in the units of an Emission shader of strength 1. Called only after every object of
-    the frame baked, so a failed or cancelled bake writes nothing.
-  * preview_enable / preview_disable: put a 'Lucent Preview' group node between the active output's
-    Surface and whatever fed it, adding Lucent's light as emission: per pixel from the radiance grid
-    (surface 'PIXEL', volume_texture.py's group) or from the attribute (surface 'VERTEX'). Disabling
-    reconnects the original link and removes the node: the material is left as it was.
+  * write_radiance: the POINT-domain FLOAT_COLOR attribute 'lucent_radiance' on the object's
+    evaluated geometry (a Geometry Nodes modifier copies it from a per-object proxy:
+    vertex_proxy.py), linear, in the units of an Emission shader of strength 1. The user's mesh is
+    never written. Called only after every object of the frame baked, so a failed or cancelled
+    bake writes nothing.
+  * preview_enable / preview_disable: a 'Lucent Preview' group node (the material's shader plus
+    Lucent's light as emission: per pixel from the radiance grid, surface 'PIXEL', volume_texture.py's
+    group, or from the attribute, surface 'VERTEX') on Lucent's own Material Outputs, one per engine
+    that shows it (material_outputs.py). Disabling removes them: the material is left as it was.
 """
 
 import bpy
 import numpy as np
 
-from . import volume_texture
+from . import material_outputs, preview_sequence, vertex_proxy, volume_texture
 
-ATTRIBUTE = 'lucent_radiance'
+ATTRIBUTE = vertex_proxy.ATTRIBUTE
 GROUP = 'Lucent Preview'
-NODE_NAME = 'Lucent Preview'
-# Custom properties that remember how the material was wired before the preview was inserted.
-KEY_FROM_NODE = 'lucent_from_node'
-KEY_FROM_SOCKET = 'lucent_from_socket'
-KEY_OUTPUT = 'lucent_output'
+NODE_NAME = material_outputs.NODE_NAME
 KEY_ADDED_MATERIAL = 'lucent_added_material'
 
 
 class WritebackError(ValueError):
-    """The result does not fit the mesh (a changed vertex count): nothing was written."""
+    """The result does not fit the evaluated mesh (a changed vertex count): nothing was written."""
 
 
-def write_radiance(mesh, radiance):
-    """radiance: (N,3) or (N,4) float, N == len(mesh.vertices). Replaces the attribute."""
+def evaluated_positions(ob, depsgraph=None):
+    """(V,3) float32 local positions (scene units) of ob's evaluated vertices."""
+    ob_eval = ob.evaluated_get(depsgraph or bpy.context.evaluated_depsgraph_get())
+    me = ob_eval.to_mesh()
+    try:
+        co = np.empty(len(me.vertices) * 3, np.float32)
+        me.vertices.foreach_get('co', co)
+    finally:
+        ob_eval.to_mesh_clear()
+    return co.reshape(-1, 3)
+
+
+def write_radiance(ob, radiance, depsgraph=None):
+    """radiance: (N,3) or (N,4) float at ob's N evaluated vertices (what gather samples). Replaces
+    ob's proxy (vertex_proxy.py); ob's mesh is not touched. Raises WritebackError, writing nothing,
+    when N is not the evaluated vertex count or a value is not finite."""
     r = np.asarray(radiance, dtype=np.float32)
-    n = len(mesh.vertices)
+    points = evaluated_positions(ob, depsgraph)
+    n = len(points)
     if r.ndim != 2 or r.shape[0] != n or r.shape[1] not in (3, 4):
-        raise WritebackError(f"mesh '{mesh.name}' has {n} vertices but the bake returned {r.shape}; not written")
+        raise WritebackError(f"'{ob.name}' evaluates to {n} vertices but the result has shape {r.shape}; "
+                             f"not written")
     if not np.isfinite(r).all():
-        raise WritebackError(f"the bake of mesh '{mesh.name}' returned non-finite values; not written")
-    rgba = np.ones((n, 4), np.float32)
-    rgba[:, :3] = np.maximum(r[:, :3], 0.0)
-    attr = mesh.attributes.get(ATTRIBUTE)
-    if attr is not None and (attr.domain != 'POINT' or attr.data_type != 'FLOAT_COLOR'):
-        mesh.attributes.remove(attr)
-        attr = None
-    if attr is None:
-        attr = mesh.attributes.new(ATTRIBUTE, 'FLOAT_COLOR', 'POINT')
-    attr.data.foreach_set('color', rgba.ravel())
-    mesh.update()
-    return attr
+        raise WritebackError(f"the bake of '{ob.name}' returned non-finite values; not written")
+    return vertex_proxy.write(ob, np.maximum(r[:, :3], 0.0), points)
 
 
-def read_radiance(mesh):
-    """(N,3) float32 of the attribute, or None."""
-    attr = mesh.attributes.get(ATTRIBUTE)
-    if attr is None or attr.domain != 'POINT':
-        return None
-    buf = np.empty(len(mesh.vertices) * 4, np.float32)
-    attr.data.foreach_get('color', buf)
-    return buf.reshape(-1, 4)[:, :3].copy()
+def read_radiance(ob):
+    """(N,3) float32 of what ob's proxy holds, or None."""
+    return vertex_proxy.read(ob)
 
 
-def remove_radiance(mesh):
-    attr = mesh.attributes.get(ATTRIBUTE)
-    if attr is not None:
-        mesh.attributes.remove(attr)
+def remove_radiance(ob):
+    vertex_proxy.remove(ob)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -100,86 +97,41 @@ def preview_group():
     return g
 
 
-def _output_node(tree):
-    outs = [n for n in tree.nodes if n.bl_idname == 'ShaderNodeOutputMaterial']
-    for n in outs:
-        if n.is_active_output:
-            return n
-    return outs[0] if outs else None
-
-
 def material_has_preview(material):
     return bool(material and material.node_tree and material.node_tree.nodes.get(NODE_NAME))
 
 
 def _group(surface):
-    return volume_texture.preview_group() if surface == 'PIXEL' else preview_group()
+    if surface == 'PIXEL':  # keeps reading the live image where the live preview shows it
+        return volume_texture.preview_group(preview_sequence.group_image())
+    return preview_group()
 
 
-def preview_enable_material(material, strength=1.0, surface='VERTEX'):
-    """Insert the group of surface ('PIXEL' or 'VERTEX') into one material (idempotent; switches
-    the group when the surface changed). Returns True if it changed the material."""
+def preview_enable_material(material, strength=1.0, surface='VERTEX', cycles=False):
+    """Install the group of surface ('PIXEL' or 'VERTEX') in one material, on Lucent's own outputs
+    (material_outputs.py; idempotent, switches the group when the surface changed). cycles: Cycles
+    shows Lucent too. Returns True if it changed the material."""
     if material is None:
         return False
-    if not material.use_nodes:
-        material.use_nodes = True
-    tree = material.node_tree
-    node = tree.nodes.get(NODE_NAME)
-    group = _group(surface)
-    if node is not None:
-        node.inputs['Strength'].default_value = strength
-        if node.node_tree != group:
-            node.node_tree = group
-            return True
-        return False
-    out = _output_node(tree)
-    if out is None:
-        out = tree.nodes.new('ShaderNodeOutputMaterial')
-    surface = out.inputs['Surface']
-    node = tree.nodes.new('ShaderNodeGroup')
-    node.node_tree = group
-    node.name = NODE_NAME
-    node.label = NODE_NAME
-    node.location = (out.location.x, out.location.y + 200)
-    node.inputs['Strength'].default_value = strength
-    node[KEY_OUTPUT] = out.name
-    if surface.is_linked:
-        link = surface.links[0]
-        node[KEY_FROM_NODE] = link.from_node.name
-        node[KEY_FROM_SOCKET] = link.from_socket.identifier
-        tree.links.new(link.from_socket, node.inputs['Shader'])
-    tree.links.new(node.outputs['Shader'], surface)
-    return True
+    return material_outputs.install(material, _group(surface), strength, cycles)
 
 
 def preview_disable_material(material):
-    """Remove the group and restore the original link. Returns True if it changed the material."""
-    if material is None or material.node_tree is None:
-        return False
-    tree = material.node_tree
-    node = tree.nodes.get(NODE_NAME)
-    if node is None:
-        return False
-    out = tree.nodes.get(node.get(KEY_OUTPUT, '')) or _output_node(tree)
-    from_node = tree.nodes.get(node.get(KEY_FROM_NODE, ''))
-    src = None
-    # Prefer the socket that feeds the group now (the user may have rewired it), else the stored one.
-    if node.inputs['Shader'].is_linked:
-        src = node.inputs['Shader'].links[0].from_socket
-    elif from_node is not None:
-        ident = node.get(KEY_FROM_SOCKET, '')
-        src = next((s for s in from_node.outputs if s.identifier == ident), None)
-    feeds_output = out is not None and any(l.to_node == out for l in node.outputs['Shader'].links)
-    tree.nodes.remove(node)
-    if out is not None and src is not None and feeds_output:
-        tree.links.new(src, out.inputs['Surface'])
-    return True
+    """Remove the group and Lucent's outputs. Returns True if it changed the material."""
+    return material_outputs.uninstall(material)
 
 
-def preview_enable(ob, strength=1.0, surface='VERTEX'):
+def _cycles(ob):
+    """Scene > Lucent > Lucent in Cycles of ob's scene (the first with the setting)."""
+    return any(getattr(getattr(sc, 'lucent', None), 'cycles', False) for sc in ob.users_scene[:1])
+
+
+def preview_enable(ob, strength=1.0, surface='VERTEX', cycles=None):
     """Insert the preview (surface 'PIXEL' or 'VERTEX') into every material of ob (adds one
-    material if it has none). PIXEL also adds the AOV 'lucent' to the view layers of ob's scenes."""
+    material if it has none). PIXEL also adds the AOV 'lucent' to the view layers of ob's scenes.
+    cycles: Cycles shows Lucent too (None: the scene's setting)."""
     changed = False
+    cycles = _cycles(ob) if cycles is None else cycles
     if not ob.material_slots or all(s.material is None for s in ob.material_slots):
         mat = bpy.data.materials.new(f"{ob.name} Lucent")
         mat.use_nodes = True
@@ -191,7 +143,7 @@ def preview_enable(ob, strength=1.0, surface='VERTEX'):
         ob[KEY_ADDED_MATERIAL] = mat.name
         changed = True
     for slot in ob.material_slots:
-        changed |= preview_enable_material(slot.material, strength, surface)
+        changed |= preview_enable_material(slot.material, strength, surface, cycles)
     if surface == 'PIXEL':
         for scene in ob.users_scene:
             for view_layer in scene.view_layers:

@@ -24,5 +24,6 @@ PYBIND11_MODULE(lucent_native, m) {
   bind_model(m);
   bind_gpu(m);
   bind_texture(m);
+  bind_uv_raster(m);
   name_argument_errors(m);  // last: it wraps the functions bound above
 }

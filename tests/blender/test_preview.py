@@ -16,28 +16,57 @@ def _links(tree):
                   for l in tree.links)
 
 
-def test_write_radiance_attribute(scene):
-    from lucent import writeback
+def _mesh_digest(me):
+    """The user's mesh (counts and every attribute's values), hashed: write_radiance must leave it
+    as it was."""
+    import hashlib
+    h = hashlib.sha1(f"{len(me.vertices)} {len(me.edges)} {len(me.polygons)} {len(me.loops)}".encode())
+    for a in sorted(me.attributes, key=lambda a: a.name):
+        key = {'FLOAT_COLOR': 'color', 'BYTE_COLOR': 'color', 'FLOAT_VECTOR': 'vector', 'FLOAT2': 'vector'}.get(
+            a.data_type, 'value')
+        values = [tuple(getattr(d, key)) if key != 'value' else getattr(d, key) for d in a.data]
+        h.update(f"{a.name}:{a.domain}:{a.data_type}:{values!r}".encode())
+    return h.hexdigest()
+
+
+def test_write_radiance_on_the_evaluated_geometry(scene):
+    from lucent import vertex_proxy, writeback
     bpy.ops.mesh.primitive_cube_add()
-    me = bpy.context.active_object.data
-    vals = np.arange(24, dtype=np.float32).reshape(8, 3) / 10.0
-    writeback.write_radiance(me, vals)
-    a = me.attributes['lucent_radiance']
+    ob = bpy.context.active_object
+    sub = ob.modifiers.new('sub', 'SUBSURF')
+    sub.levels = 1
+    me = ob.data
+    before = _mesh_digest(me)
+    n = len(writeback.evaluated_positions(ob))
+    assert n == 26 and len(me.vertices) == 8
+    vals = np.arange(n * 3, dtype=np.float32).reshape(n, 3) / 100.0
+    writeback.write_radiance(ob, vals)
+    assert 'lucent_radiance' not in me.attributes and _mesh_digest(me) == before
+    assert ob.modifiers[-1].name == vertex_proxy.MODIFIER
+    assert np.array_equal(writeback.read_radiance(ob), vals)
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = ob.evaluated_get(dg).to_mesh()
+    a = ev.attributes['lucent_radiance']
     assert (a.domain, a.data_type) == ('POINT', 'FLOAT_COLOR')
-    assert np.array_equal(writeback.read_radiance(me), vals)
-    # wrong sizes and non-finite values are refused and leave the old values
+    got = np.empty(n * 4, np.float32)
+    a.data.foreach_get('color', got)
+    ob.evaluated_get(dg).to_mesh_clear()
+    assert np.allclose(got.reshape(n, 4)[:, :3], vals)  # copied by index, in order
+    # wrong sizes (the original vertex count) and non-finite values are refused, old values kept
     with pytest.raises(writeback.WritebackError):
-        writeback.write_radiance(me, np.zeros((9, 3)))
+        writeback.write_radiance(ob, np.zeros((8, 3)))
     bad = vals.copy()
     bad[0, 0] = np.nan
     with pytest.raises(writeback.WritebackError):
-        writeback.write_radiance(me, bad)
-    assert np.array_equal(writeback.read_radiance(me), vals)
-    # an attribute of the same name but another type is replaced
-    me.attributes.remove(me.attributes['lucent_radiance'])
-    me.attributes.new('lucent_radiance', 'FLOAT', 'FACE')
-    writeback.write_radiance(me, vals)
-    assert me.attributes['lucent_radiance'].domain == 'POINT'
+        writeback.write_radiance(ob, bad)
+    assert np.array_equal(writeback.read_radiance(ob), vals)
+    # a modifier added after ours is moved above it at the next write
+    ob.modifiers.new('bevel', 'BEVEL')
+    writeback.write_radiance(ob, np.ones((len(writeback.evaluated_positions(ob)), 3)))
+    assert ob.modifiers[-1].name == vertex_proxy.MODIFIER
+    writeback.remove_radiance(ob)
+    assert vertex_proxy.MODIFIER not in ob.modifiers and _mesh_digest(me) == before
+    assert not [o for o in bpy.data.objects if o.name.startswith(vertex_proxy.PROXY_PREFIX)]
 
 
 def test_preview_toggle_restores_links(scene):
@@ -51,8 +80,11 @@ def test_preview_toggle_restores_links(scene):
     assert writeback.preview_enable(ob, strength=2.0)
     node = m.node_tree.nodes[writeback.NODE_NAME]
     assert node.node_tree.name == writeback.GROUP and node.inputs['Strength'].default_value == 2.0
+    # The material's own output is untouched (Cycles renders it); Lucent's output targets EEVEE.
     out = m.node_tree.nodes['Material Output']
-    assert out.inputs['Surface'].links[0].from_node == node
+    assert out.target == 'ALL' and out.inputs['Surface'].links[0].from_node.name == 'Principled BSDF'
+    lucent_out = m.node_tree.nodes['Lucent Output']
+    assert lucent_out.target == 'EEVEE' and lucent_out.inputs['Surface'].links[0].from_node == node
     assert node.inputs['Shader'].links[0].from_node.name == 'Principled BSDF'
     assert not writeback.preview_enable(ob)  # idempotent
     assert len([n for n in m.node_tree.nodes if n.bl_idname == 'ShaderNodeGroup']) == 1
@@ -75,9 +107,10 @@ def test_preview_on_unlinked_output_and_no_material(scene):
         m.node_tree.links.remove(l)
     ob.data.materials.append(m)
     writeback.preview_enable(ob)
-    assert out.inputs['Surface'].is_linked
+    assert m.node_tree.nodes['Lucent Output'].inputs['Surface'].is_linked and not out.inputs['Surface'].is_linked
     writeback.preview_disable(ob)
     assert not out.inputs['Surface'].is_linked and writeback.NODE_NAME not in m.node_tree.nodes
+    assert 'Lucent Output' not in m.node_tree.nodes
     # No material at all: one is added for the preview, and removed again.
     bpy.ops.mesh.primitive_cube_add(location=(3, 0, 0))
     ob2 = bpy.context.active_object
@@ -94,14 +127,16 @@ def test_live_preview_toggle_inserts_and_removes(scene):
     ob = bpy.context.active_object
     m = translucent_material('wax')
     ob.data.materials.append(m)
-    ob.lucent.enabled = True
     before = _links(m.node_tree)
-    scene.render.use_lock_interface = False
-    scene.lucent.live_preview = True
-    assert scene.render.use_lock_interface
-    assert 'Lucent Preview' in m.node_tree.nodes
-    scene.lucent.live_preview = False
-    assert 'Lucent Preview' not in m.node_tree.nodes and _links(m.node_tree) == before
+    ob.lucent["enabled"] = True  # raw: without the checkbox's own preview
+    for lock in (False, True):
+        scene.render.use_lock_interface = lock
+        scene.lucent.live_preview = True
+        assert scene.render.use_lock_interface
+        assert 'Lucent Preview' in m.node_tree.nodes
+        scene.lucent.live_preview = False
+        assert 'Lucent Preview' not in m.node_tree.nodes and _links(m.node_tree) == before
+        assert scene.render.use_lock_interface == lock  # as it was before Live Preview
 
 
 def _emission_scene(scene, engine):
@@ -121,7 +156,8 @@ def _emission_scene(scene, engine):
     x = co.reshape(-1, 3)[:, 0]
     vals = np.zeros((len(x), 3), np.float32)
     vals[x > 0.01] = (0.5, 0.25, 1.0)
-    writeback.write_radiance(ob.data, vals)
+    writeback.write_radiance(ob, vals)
+    scene.lucent.cycles = engine == 'CYCLES'  # this test is about the emission, in either engine
     writeback.preview_enable(ob, strength=1.0)
     cam = bpy.data.objects.new('cam', bpy.data.cameras.new('cam'))
     scene.collection.objects.link(cam)
@@ -183,6 +219,7 @@ def test_baked_sphere_preview_lit_side_is_bright(scene):
     p.inputs['Subsurface'].default_value = 0.0
     p.inputs['Specular'].default_value = 0.0
     from lucent import writeback
+    scene.lucent.cycles = True  # rendered in Cycles: Lucent's emission alone
     writeback.preview_enable(ob)
     for o in list(scene.objects):
         if o.type == 'LIGHT':
