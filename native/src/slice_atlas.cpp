@@ -31,7 +31,7 @@ SliceAtlas slice_atlas_layout(const glm::ivec3& dims, int border, int max_size) 
   // (|log ratio| smallest, fewer columns on a tie) among those that fit.
   double best = -1;
   for (int c = 1; c <= dims.z; ++c) {
-    const int r = (dims.z + c - 1) / c;
+    const int r = int((std::int64_t(dims.z) + c - 1) / c);  // int64: nz near 2^31 overflowed int
     const std::int64_t w = std::int64_t(c) * a.tile_width, h = std::int64_t(r) * a.tile_height;
     if (w > max_size) break;  // wider with every column: no later c fits (bounds the loop at max_size)
     if (h > max_size) continue;
@@ -55,9 +55,9 @@ void pack_slices(const SliceAtlas& a, int channels, const float* data, float* rg
   if (channels != 1 && channels != 3) throw InvalidArgument("pack_slices: channels must be 1 or 3");
   if (!data || !rgba) throw InvalidArgument("pack_slices: null array");
   if (a.dims.x < 1 || a.dims.y < 1 || a.dims.z < 1 || a.border < 0 || a.columns < 1 ||
-      a.tile_width != a.dims.x + 2 * a.border || a.tile_height != a.dims.y + 2 * a.border ||
-      std::int64_t(a.rows) * a.columns < a.dims.z || a.width != a.columns * a.tile_width ||
-      a.height != a.rows * a.tile_height)
+      a.tile_width != a.dims.x + 2 * std::int64_t(a.border) || a.tile_height != a.dims.y + 2 * std::int64_t(a.border) ||
+      std::int64_t(a.rows) * a.columns < a.dims.z || a.width != std::int64_t(a.columns) * a.tile_width ||
+      a.height != std::int64_t(a.rows) * a.tile_height)
     throw InvalidArgument("pack_slices: inconsistent atlas layout (use slice_atlas_layout)");
   const std::size_t W = static_cast<std::size_t>(a.width);
   const std::int64_t H = a.height;

@@ -683,6 +683,31 @@ def g_texture(rng, ctx):
     return Call('write_exr_half', ln.write_exr_half, (path, img), {'compression': comp})
 
 
+def g_uv_raster(rng, ctx):
+    """The UV-space export's rasterizer (bind_uv_raster.cpp): UVs past [0,1], 1e30 and NaN, zero-area and
+    overlapping triangles, many rings, bad shapes, large images; a hostile callback now and then."""
+    ln = ctx.ln
+    size = integer(rng, (1, 96)) if rng.random() < 0.97 else int(rng.choice([2048, 4096, 16385]))
+    large = size > 96 and size != 16385  # the work is T * size^2: few triangles, one channel
+    t = int(rng.integers(0, 4 if large else 24)) if rng.random() < 0.95 or large else int(rng.integers(200, 2000))
+    c = 1 if large else int(rng.choice([1, 3, 4, 2])) if rng.random() < 0.95 else int(rng.choice([0, 65]))
+    scale = 1.0 if rng.random() < 0.8 else float(SPECIAL[rng.integers(len(SPECIAL))])
+    uv = (rng.uniform(-0.2, 1.2, (t, 3, 2)) * scale).astype(np.float32)
+    if rng.random() < 0.2 and t:
+        uv[rng.integers(t)] = uv[rng.integers(t)][0]  # zero area
+    values = mangle(rng, rng.uniform(-1e3, 1e3, (t, 3, c)).astype(np.float32))
+    rings = integer(rng, (0, 6))
+    if rng.random() < 0.5:
+        kw = {'seam_rings': rings}
+        if rng.random() < 0.1:
+            kw['progress'] = callback(rng, ctx)
+        return Call('rasterize_uv', ln.rasterize_uv, (mangle(rng, uv), values, size), kw)
+    s = size if 0 < size <= 96 else 4
+    image = mangle(rng, rng.uniform(-1, 1, (s, s, c)).astype(np.float32))
+    covered = mangle(rng, rng.random((s, s)) < rng.uniform(0, 0.3))
+    return Call('fill_seams', ln.fill_seams, (image, covered), {'rings': rings})
+
+
 def g_gpu_info(rng, ctx):
     return Call('gpu_info', ctx.ln.gpu_info)
 
@@ -727,6 +752,7 @@ GENERATORS = {
     'write_exr': g_write_exr,
     'model': g_model,
     'texture': g_texture,
+    'uv_raster': g_uv_raster,
     'gpu_info': g_gpu_info,
     'cache.lookup': g_cache_lookup,
     'types': g_types,
@@ -741,4 +767,4 @@ COVERED = {'voxelize', 'shortest_paths', 'fresnel_transmittance', 'diffuse_trans
            'read_vdb', 'voxelize_on', 'write_vdb', 'write_exr', 'calibrated_edge_sigma', 'calibrated_normalization',
            'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff', 'gpu_info',
            'Light', 'Medium', 'BakeParams', 'MediumSource', 'pad_grid', 'slice_atlas', 'pack_slices',
-           'write_exr_half'}
+           'write_exr_half', 'rasterize_uv', 'fill_seams'}

@@ -229,6 +229,30 @@ TEST(Resources, NonFiniteGridOriginsAreErrors) {
   }
 }
 
+// The functions the issue found without a budget (shortest_paths has its own test above): each
+// refuses a grid over memory_budget before it allocates, with the machine's memory as the default.
+TEST(Resources, SurfaceAndVoxelFunctionsCheckTheBudget) {
+  const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  TestMesh m = box_mesh(lo, hi);
+  GridSpec g;
+  g.dims = {8, 8, 8};
+  g.voxel_size = 0.15;
+  g.origin = {-0.1, -0.1, -0.1};
+  std::vector<std::uint8_t> mask(g.count(), 1);
+  const std::size_t tiny = 64;  // bytes: under any of their estimates for 512 voxels
+  EXPECT_THROW(voxelize_on(m.view(), g, InsideTest::Parity, nullptr, tiny), BudgetExceeded);
+  EXPECT_THROW(map_to_surface(m.view(), g, mask.data(), nullptr, tiny), BudgetExceeded);
+  SurfaceMap map = map_to_surface(m.view(), g, mask.data());
+  EXPECT_THROW(material_coords(m.view(), m.vertices.data(), map, g, nullptr, tiny), BudgetExceeded);
+  std::vector<float> vals(m.vertices.size() / 3, 1.f);
+  EXPECT_THROW(carry_vertex_field(m.view(), map, g, vals.data(), 1, 0.f, nullptr, tiny), BudgetExceeded);
+  // The default (0) is the machine's available memory: 4096^3 voxels of voxelize_on are past it.
+  GridSpec huge = g;
+  huge.dims = {4096, 4096, 4096};
+  huge.voxel_size = 1e-3;
+  EXPECT_THROW(voxelize_on(m.view(), huge, InsideTest::Parity), BudgetExceeded);
+}
+
 // Extreme voxel sizes and coordinates: texel bounds and face widths were converted to int unchecked
 // (UBSan float-cast-overflow; faces silently dropped in release). Now a typed error or a result.
 TEST(Resources, RsmAtExtremeScalesIsAnErrorOrAResult) {

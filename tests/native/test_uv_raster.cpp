@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "lucent/errors.h"
@@ -57,6 +59,90 @@ TEST(UvRaster, BadInputThrows) {
   EXPECT_THROW(rasterize_uv(uv.data(), values.data(), 1, 0, 4), InvalidArgument);
   UvImage img;
   EXPECT_THROW(fill_seams(img, -1), InvalidArgument);
+}
+
+// Fuzz reproducers (issue 17). UVs of 1e30 put the bounding box past int before the clamp (UBSan
+// float-cast-overflow); finite UVs near float's limit overflow the determinant to inf.
+TEST(UvRaster, HugeUvsCoverWhatTheyCoverWithoutOverflow) {
+  const std::vector<float> uv = {-1e30f, -1e30f, 1e30f,  -1e30f, 0,      1e30f,   // covers the whole image
+                                 3e38f,  3e38f,  -3e38f, 3e38f,  -3e38f, -3e38f,  // det overflows: skipped
+                                 2e30f,  2e30f,  3e30f,  2e30f,  3e30f,  3e30f};  // far outside
+  const std::vector<float> values(3 * 3, 1.f);
+  UvImage img = rasterize_uv(uv.data(), values.data(), 3, 1, 8);
+  for (std::uint8_t c : img.covered) EXPECT_EQ(c, 1);
+  for (float v : img.values) EXPECT_FLOAT_EQ(v, 1.f);
+}
+
+// The border-list fill_seams against the ring-by-ring definition (every unfilled texel with a
+// filled 4-neighbour takes their mean, reading the state before the ring), on a sparse random image.
+TEST(UvRaster, FillSeamsMatchesTheRingDefinitionAndStopsWhenFull) {
+  const int S = 23, C = 2;
+  UvImage img;
+  img.size = S;
+  img.channels = C;
+  img.values.assign(std::size_t(S) * S * C, 0.f);
+  img.covered.assign(std::size_t(S) * S, 0);
+  std::uint32_t state = 12345;  // a fixed LCG: the same image every run
+  for (std::size_t p = 0; p < img.covered.size(); ++p) {
+    state = state * 1664525u + 1013904223u;
+    if (state % 17 == 0) {
+      img.covered[p] = 1;
+      img.values[p * C] = float(state % 1000);
+      img.values[p * C + 1] = -float(p);
+    }
+  }
+  for (int rings : {0, 1, 3, 2 * S}) {
+    UvImage want = img, got = img;
+    std::vector<std::uint8_t> filled = img.covered;
+    for (int r = 0; r < rings; ++r) {
+      std::vector<std::uint8_t> next = filled;
+      for (int y = 0; y < S; ++y)
+        for (int x = 0; x < S; ++x) {
+          const std::size_t p = std::size_t(y) * S + x;
+          if (filled[p]) continue;
+          float sum[C] = {0, 0};
+          int n = 0;
+          const int nx[4] = {x + 1, x - 1, x, x}, ny[4] = {y, y, y + 1, y - 1};
+          for (int k = 0; k < 4; ++k) {
+            if (nx[k] < 0 || ny[k] < 0 || nx[k] >= S || ny[k] >= S) continue;
+            const std::size_t q = std::size_t(ny[k]) * S + nx[k];
+            if (!filled[q]) continue;
+            for (int c = 0; c < C; ++c) sum[c] += want.values[q * C + c];
+            ++n;
+          }
+          if (n == 0) continue;
+          for (int c = 0; c < C; ++c) want.values[p * C + c] = sum[c] / float(n);
+          next[p] = 1;
+        }
+      filled.swap(next);
+    }
+    fill_seams(got, rings);
+    EXPECT_EQ(got.values, want.values) << "rings " << rings;
+    EXPECT_EQ(got.covered, img.covered);
+  }
+  // 2^31 - 1 rings: the fuzz input that scanned the image that many times. The fill stops once full.
+  UvImage all = img, full = img;
+  fill_seams(all, 2 * S);
+  fill_seams(full, std::numeric_limits<int>::max());
+  EXPECT_EQ(full.values, all.values);
+  UvImage bad = img;
+  bad.values.pop_back();
+  EXPECT_THROW(fill_seams(bad, 1), InvalidArgument);
+}
+
+// T overlapping full-image triangles are T * size^2 texels: the interrupter is polled as they go.
+TEST(UvRaster, RasterizationCanBeCancelled) {
+  struct CancelAfter : Interrupter {
+    int polls = 0;
+    bool poll(double) override { return ++polls > 2; }
+  } cancel;
+  std::vector<float> uv, values;
+  for (int t = 0; t < 64; ++t) {
+    uv.insert(uv.end(), {0, 0, 2, 0, 0, 2});
+    values.insert(values.end(), {1, 1, 1});
+  }
+  EXPECT_THROW(rasterize_uv(uv.data(), values.data(), 64, 1, 512, &cancel), Cancelled);
+  EXPECT_EQ(cancel.polls, 3);
 }
 
 }  // namespace
