@@ -247,3 +247,25 @@ def test_huge_integers_are_range_errors(ln):
     # area_samples=2**70 overflowed pybind11's cast: "Unable to cast Python instance" (RuntimeError).
     with pytest.raises(ValueError, match="area_samples is out of the int range"):
         ln.Light(type="AREA", area_samples=2**70)
+
+
+def test_uv_rasterizer_limits(ln):
+    # Fuzz reproducers for the UV export's rasterizer: UVs of 1e30 (UBSan float-cast-overflow in the
+    # bounding box), fill_seams with rings=2**31-1 (the whole image scanned that many times: a hang),
+    # and T overlapping full-image triangles (T * size^2 work) that Ctrl-C and the callback now stop.
+    uv = np.array([[[-1e30, -1e30], [1e30, -1e30], [0, 1e30]]], np.float32)
+    values, covered = ln.rasterize_uv(uv, np.ones((1, 3, 1), np.float32), 8)
+    assert covered.all() and np.allclose(values, 1.0)
+    image = np.zeros((64, 64, 1), np.float32)
+    image[3, 5] = 2.0
+    mask = np.zeros((64, 64), bool)
+    mask[3, 5] = True
+    np.testing.assert_array_equal(ln.fill_seams(image, mask, rings=2**31 - 1), ln.fill_seams(image, mask, rings=128))
+    assert (ln.fill_seams(image, mask, rings=2**31 - 1) == 2.0).all()
+    with pytest.raises(ValueError, match="rings must be >= 0"):
+        ln.fill_seams(image, mask, rings=-1)
+    many = np.tile(np.array([[[0, 0], [2, 0], [0, 2]]], np.float32), (64, 1, 1))
+    with pytest.raises(ln.Cancelled):
+        ln.rasterize_uv(many, np.ones((64, 3, 1), np.float32), 512, progress=lambda f: True)
+    with pytest.raises(ValueError, match="corner_values must have 1 to 64 channels"):
+        ln.rasterize_uv(many, np.ones((64, 3, 65), np.float32), 8)
