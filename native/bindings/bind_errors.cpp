@@ -18,6 +18,18 @@
 namespace lucent::bindings {
 
 // ---------------------------------------------------------------------------------------------
+namespace {
+// PyErr_SetString decodes the message as strict UTF-8 and, when that fails, raises the type with no
+// arguments: a damaged .vdb's grid name or the reader's stderr line in the message gave a bare
+// `OSError()` (fuzz seed 101 input 231). Undecodable bytes are kept as \xNN escapes instead.
+void set_error(PyObject* type, const char* what) {
+  PyObject* text = PyUnicode_DecodeUTF8(what, Py_ssize_t(std::strlen(what)), "backslashreplace");
+  if (!text) return;  // only MemoryError: it is set
+  PyErr_SetObject(type, text);
+  Py_DECREF(text);
+}
+}  // namespace
+
 void bind_errors(py::module_& m) {
   static py::exception<Cancelled> cancelled(m, "Cancelled", PyExc_RuntimeError);
   py::register_exception_translator([](std::exception_ptr p) {
@@ -26,13 +38,13 @@ void bind_errors(py::module_& m) {
     } catch (const Cancelled& e) {
       PyErr_SetString(cancelled.ptr(), "cancelled");
     } catch (const InvalidArgument& e) {
-      PyErr_SetString(PyExc_ValueError, e.what());
+      set_error(PyExc_ValueError, e.what());
     } catch (const BudgetExceeded& e) {
-      PyErr_SetString(PyExc_MemoryError, e.what());
+      set_error(PyExc_MemoryError, e.what());
     } catch (const IoError& e) {
-      PyErr_SetString(PyExc_OSError, e.what());
+      set_error(PyExc_OSError, e.what());
     } catch (const BackendUnavailable& e) {
-      PyErr_SetString(PyExc_RuntimeError, e.what());
+      set_error(PyExc_RuntimeError, e.what());
     } catch (const std::bad_alloc&) {
       PyErr_SetString(PyExc_MemoryError, "out of memory");
     }

@@ -14,6 +14,16 @@
 
 namespace lucent::bindings {
 
+namespace {
+// Bytes from a file (a .vdb's grid name) as str, undecodable bytes as \xNN escapes: pybind11's
+// std::string cast raised UnicodeDecodeError for a damaged name.
+py::str text_from(const std::string& bytes) {
+  PyObject* s = PyUnicode_DecodeUTF8(bytes.data(), Py_ssize_t(bytes.size()), "backslashreplace");
+  if (!s) throw py::error_already_set();  // MemoryError only
+  return py::reinterpret_steal<py::str>(s);
+}
+}  // namespace
+
 void bind_io(py::module_& m) {
   m.def(
       "list_vdb_grids",
@@ -23,7 +33,7 @@ void bind_io(py::module_& m) {
         py::list out;
         for (auto& g : l) {
           py::dict d;
-          d["name"] = g.name;
+          d["name"] = text_from(g.name);  // the file's bytes: maybe not UTF-8
           d["value_type"] = g.value_type;
           d["channels"] = g.channels;
           out.append(d);
@@ -44,7 +54,7 @@ void bind_io(py::module_& m) {
         PyInterrupter intr(progress);
         io::VdbDense g = run_released(intr, [&] { return io::read_vdb_grid(path, name, budget, &intr); });
         py::dict out;
-        out["name"] = g.name;
+        out["name"] = text_from(g.name);
         out["data"] = make_field(g.data, g.dims, g.channels);
         out["index_to_local"] = mat4_to_numpy(g.index_to_local);
         out["background"] = g.background;

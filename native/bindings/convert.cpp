@@ -227,7 +227,13 @@ int to_int(py::handle obj, const std::string& key) {
     wrong_type(key, "an integer", obj);
   // PyNumber_Index then the overflow-reporting conversion: 2**70 is out of range, not a cast error.
   py::object index = py::reinterpret_steal<py::object>(PyNumber_Index(obj.ptr()));
-  if (!index) throw py::error_already_set();
+  if (!index) {
+    // An ndarray has __index__ but refuses unless it is an integer scalar: numpy's TypeError "only
+    // integer scalar arrays can be converted to a scalar index" named neither key nor type (fuzz).
+    if (!PyErr_ExceptionMatches(PyExc_TypeError)) throw py::error_already_set();
+    PyErr_Clear();
+    wrong_type(key, "an integer", obj);
+  }
   int overflow = 0;
   long long v = PyLong_AsLongLongAndOverflow(index.ptr(), &overflow);
   if (v == -1 && PyErr_Occurred()) throw py::error_already_set();

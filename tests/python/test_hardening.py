@@ -243,6 +243,36 @@ def test_material_coords_can_be_cancelled(ln):
         ln.carry_vertex_field(v, t, np.ones(900, np.float32), (0.0, 0.0, 0.0), 0.00025, mask, progress=lambda f: True)
 
 
+def test_file_bytes_in_messages_and_names_are_escaped(ln, tmp_path):
+    # Fuzz seed 101 input 231: a map type name whose length field was damaged ran into the file's
+    # binary data; the message was not UTF-8, and PyErr_SetString raised a bare OSError() instead.
+    path = str(tmp_path / "g.vdb")
+    write_zip_vdb(ln, path)
+    good = open(path, "rb").read()
+    at = good.find(b"UniformScaleTranslateMap")
+    assert at > 4 and good[at - 4:at] == (24).to_bytes(4, "little")
+    bad = tmp_path / "map.vdb"
+    bad.write_bytes(good[:at - 4] + (24 + 40).to_bytes(4, "little") + good[at:])
+    for read in (ln.list_vdb_grids, ln.read_vdb):
+        with pytest.raises(OSError, match=r"could not read .*map\.vdb: .*UniformScaleTranslateMap") as e:
+            read(str(bad))
+        assert e.value.args and "\\x" in str(e.value)
+    # A grid name that is not UTF-8 comes back escaped (pybind11's cast raised UnicodeDecodeError).
+    odd = tmp_path / "name.vdb"
+    odd.write_bytes(good.replace(b"density", b"dens\xffty"))  # same length: the name's every copy
+    assert [g["name"] for g in ln.list_vdb_grids(str(odd))] == ["dens\\xffty"]
+    assert ln.read_vdb(str(odd))["name"] == "dens\\xffty"
+
+
+def test_arrays_for_integers_are_named(ln):
+    # numpy's own TypeError ("only integer scalar arrays can be converted to a scalar index") came
+    # through for an array where an integer belongs (fuzz seed 101, Light, render_rsm, bake).
+    with pytest.raises(ValueError, match="Light.area_samples must be an integer, got ndarray"):
+        ln.Light(type="AREA", area_samples=np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="resolution must be an integer, got ndarray"):
+        ln.BakeParams(resolution=np.array([1.5]))
+
+
 def test_huge_integers_are_range_errors(ln):
     # area_samples=2**70 overflowed pybind11's cast: "Unable to cast Python instance" (RuntimeError).
     with pytest.raises(ValueError, match="area_samples is out of the int range"):
