@@ -99,7 +99,7 @@ asan:
 	@cmake --build $(ASAN_BUILD) -j $(JOBS)
 
 test-asan: asan
-	@cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+	@cd $(ASAN_BUILD) && ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:handle_sigfpe=0 UBSAN_OPTIONS=print_stacktrace=1 \
 	  ctest --output-on-failure -j $(JOBS) --timeout 600
 	@$(ASAN_ENV) LUCENT_NATIVE_DIR=$(abspath $(ASAN_BUILD)) $(PYTHON) tests/fuzz/fuzz.py \
 	  --seed 1 -n $(ASAN_FUZZ_N) --sanitized --skip cache.lookup --out $(ASAN_BUILD)/fuzz
