@@ -2,7 +2,7 @@
 
     fuzz.py --seed 1 -n 10000 [--sanitized] [--out DIR] [--only read_vdb,bake | --skip cache.lookup]
     fuzz.py --seed 1 --replay 1234           # rerun one input in this process, print its outcome
-    fuzz.py --merge OUT1 OUT2 ...            # one table of the summaries of several runs (chunks)
+    fuzz.py --merge OUT1 OUT2 ... [--out merged.json]   # one table (and summary) of several runs
 
 Input i of seed S is generated from numpy's Generator([S, i]) alone (generators.py), so (S, i) is a
 reproducer. Inputs run in a worker process, one after another; the worker announces each input
@@ -166,6 +166,7 @@ def campaign(args):
     errors = collections.defaultdict(collections.Counter)  # function -> 'Type: message head' samples
     seconds = collections.Counter()  # function -> seconds spent in its calls
     slowest = collections.Counter()
+    over = collections.Counter()  # function -> calls that answered, but after more than 10 s (HANG_S)
     bad = []
     t0 = time.time()
     i = args.start
@@ -178,7 +179,7 @@ def campaign(args):
     signal.signal(signal.SIGTERM, stop)  # a timeout still gets the summary of what ran
     workers = []
     try:
-        run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, status_every, t0, workers)
+        run_workers(args, i, end, counts, errors, seconds, (slowest, over), bad, findings, status_every, t0, workers)
     except KeyboardInterrupt:
         interrupted = True
         for p in workers:
@@ -193,17 +194,21 @@ def campaign(args):
                'errors': {k: dict(v.most_common(12)) for k, v in sorted(errors.items())},
                'call_seconds': {k: round(v, 2) for k, v in sorted(seconds.items())},
                'slowest_call_seconds': {k: round(v, 3) for k, v in sorted(slowest.items())},
+               'calls_over_10s': {k: v for k, v in sorted(over.items()) if v},
                'findings': bad}
     with open(os.path.join(out_dir, 'summary.json'), 'w') as f:
         json.dump(summary, f, indent=1, sort_keys=True)
     print(table(summary))
+    print(f'calls that answered after more than {HANG_S:.0f} s: {dict(summary["calls_over_10s"]) or "none"}')
     print(f'{done} inputs in {elapsed:.0f} s{" (interrupted)" if interrupted else ""}; {len(bad)} findings '
           f'(details in {out_dir})')
     return 1 if bad or interrupted else 0
 
 
-def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, status_every, t0, workers):
-    """Runs workers from input i until end, restarting after each crash or hang; returns where it stopped."""
+def run_workers(args, i, end, counts, errors, seconds, slow, bad, findings, status_every, t0, workers):
+    """Runs workers from input i until end, restarting after each crash or hang; returns where it stopped.
+    slow: (function -> slowest call in s, function -> calls over HANG_S that still answered)."""
+    slowest, over = slow
     while i < end:
         log = tempfile.TemporaryFile(mode='w+b')
         cmd = [sys.executable, os.path.abspath(__file__), '--worker', '--seed', str(args.seed),
@@ -233,6 +238,7 @@ def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, s
                         counts[fn][cls] += 1
                         seconds[fn] += float(parts[4]) / 1e3
                         slowest[fn] = max(slowest[fn], float(parts[4]) / 1e3)
+                        over[fn] += float(parts[4]) > HANG_S * 1e3
                         if cls in ('typed_error', 'type_error', 'other_error', 'callback', 'no_message'):
                             head = parts[5][:90] if len(parts) > 5 else ''
                             errors[fn][f'{parts[3]}: {head}'] += 1
@@ -299,27 +305,42 @@ def table(summary):
     return '\n'.join(rows)
 
 
-def merge(dirs):
-    """The counts of several runs' summary.json (a campaign in chunks of different seeds), as one table."""
+def merge(dirs, out=None):
+    """The counts of several runs' summary.json (a campaign in chunks of different seeds), as one table;
+    with out, also one merged summary there (a JSON file: counts, runs, findings, error samples)."""
     counts = collections.defaultdict(collections.Counter)
-    slowest = collections.Counter()
+    errors = collections.defaultdict(collections.Counter)
+    slowest, over = collections.Counter(), collections.Counter()
     runs, seconds, findings = [], 0.0, []
     for d in dirs:
         with open(os.path.join(d, 'summary.json')) as f:
             s = json.load(f)
         for fn, c in s['counts'].items():
             counts[fn].update(c)
+        for fn, e in s.get('errors', {}).items():
+            errors[fn].update(e)
         for fn, t in s.get('slowest_call_seconds', {}).items():
             slowest[fn] = max(slowest[fn], t)
+        over.update(s.get('calls_over_10s', {}))
         seconds += s['seconds']
-        findings += s['findings']
-        runs.append(f'seed {s["seed"]}: {s["n"]} inputs in {s["seconds"]:.0f} s'
-                    + (' (interrupted)' if s['interrupted'] else '') + (' sanitized' if s['sanitized'] else ''))
-    print(table({'counts': {k: dict(v) for k, v in sorted(counts.items())}}))
-    print('\n'.join(runs))
-    print(f'slowest call: {max(slowest.values(), default=0):.2f} s; {len(findings)} findings; {seconds:.0f} s in all')
+        findings += [dict(b, seed=s['seed']) for b in s['findings']]
+        runs.append({k: s[k] for k in ('seed', 'start', 'n', 'asked', 'interrupted', 'sanitized', 'seconds')})
+    merged = {'counts': {k: dict(v) for k, v in sorted(counts.items())}, 'runs': runs, 'seconds': round(seconds, 1),
+              'n': sum(r['n'] for r in runs), 'findings': findings,
+              'slowest_call_seconds': dict(sorted(slowest.items())),
+              'calls_over_10s': {k: v for k, v in sorted(over.items()) if v},
+              'errors': {k: dict(v.most_common(5)) for k, v in sorted(errors.items())}}
+    print(table(merged))
+    for r in runs:
+        print(f'seed {r["seed"]}: {r["n"]} inputs from {r["start"]} in {r["seconds"]:.0f} s'
+              + (' (interrupted)' if r['interrupted'] else '') + (' sanitized' if r['sanitized'] else ''))
+    print(f'{merged["n"]} inputs; slowest call: {max(slowest.values(), default=0):.2f} s; {len(findings)} findings; '
+          f'{seconds:.0f} s of runs in all')
     for b in findings:
-        print(f'  {b["class"]} {b["function"]} #{b["index"]}: {b["detail"]}')
+        print(f'  {b["class"]} {b["function"]} seed {b["seed"]} #{b["index"]}: {b["detail"]}')
+    if out:
+        with open(out, 'w') as f:
+            json.dump(merged, f, indent=1, sort_keys=True)
     return 1 if findings else 0
 
 
@@ -336,7 +357,8 @@ def main():
     ap.add_argument('--quiet', action='store_true')
     ap.add_argument('--hang-seconds', type=float, default=0.0,
                     help=f'no answer this long is a hang (default {HANG_S:.0f} s; 30 s with --sanitized, where '
-                    'instrumented code runs about 3 times slower and the VDB reader\'s deadline is tripled)')
+                    'instrumented code runs about 3 times slower; calls that answer after 10 s are counted in the '
+                    'summary\'s calls_over_10s either way)')
     ap.add_argument('--merge', nargs='+', metavar='OUT', help='print one table of these runs\' summaries')
     ap.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     ap.add_argument('--replay', type=int)
@@ -350,7 +372,7 @@ def main():
     if not args.hang_seconds:
         args.hang_seconds = 30.0 if args.sanitized else HANG_S
     if args.merge:
-        return merge(args.merge)
+        return merge(args.merge, args.out)
     if args.worker:
         worker(args)
         return 0

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <limits>
 #include <vector>
 
 #include "lucent/errors.h"
@@ -193,6 +194,17 @@ TEST(VdbRead, DamagedFilesEndQuicklyWithTypedErrors) {
   }
   std::filesystem::remove(path);
   std::filesystem::remove(bpath);
+}
+
+// A damaged file spends the whole deadline: under ASan it was tripled (a small file's reads took up
+// to 24.7 s in the sanitized campaign; the issue allows no call over 10 s). In every build a small
+// file's default deadline is now at most 8 s (4 s, plus 4 s for max_bytes of 1 GB or more).
+TEST(VdbRead, ASmallFilesDeadlineIsUnderTenSecondsInEveryBuild) {
+  const std::string path = zip_vdb("deadline.vdb");
+  EXPECT_LE(io::vdb_read_deadline(path, 0), 4.1);
+  EXPECT_LE(io::vdb_read_deadline(path, std::numeric_limits<std::size_t>::max()), 8.1);
+  EXPECT_GE(io::vdb_read_deadline(path, std::size_t(1) << 30), 8.0);
+  std::filesystem::remove(path);
 }
 
 // Active voxels at -2^30 and +2^30 on x: Coord::dim() wraps negative in int32, and the negative byte

@@ -31,11 +31,15 @@ struct VdbGridInfo {
 //
 // Reading is isolated (vdb_read.cpp): OpenVDB runs in a short-lived child process with an address
 // space limit (512 MiB + 2 * max_bytes over what the process has mapped) and a deadline of timeout_s
-// (0: 4 s + 1 s per 20 MB of file + 1 s per 250 MB of max_bytes up to 1 GB), so a hostile file cannot corrupt
+// (0: vdb_read_deadline below), so a hostile file cannot corrupt
 // the caller's memory (Blender's), hold it for minutes or take its memory. The interrupter is polled
 // every 50 ms while the child works; cancelling kills the child.
 std::vector<VdbGridInfo> list_vdb_grids(const std::string& path, Interrupter* interrupter = nullptr,
                                         double timeout_s = 0);
+
+// The default deadline (timeout_s = 0) of a read of path with max_bytes (0 for list_vdb_grids), in
+// seconds: 4 + file size / 20 MB (x3 under ASan) + min(max_bytes, 1 GB) / 250 MB.
+double vdb_read_deadline(const std::string& path, std::size_t max_bytes);
 
 // One grid's active bounding box as a dense channels-last array (grid.h storage order).
 struct VdbDense {

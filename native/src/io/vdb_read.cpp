@@ -382,24 +382,31 @@ class ChildReader {
   double seconds_;
 };
 
-double default_seconds(const std::string& path, std::size_t max_bytes) {
+}  // namespace
+
+double vdb_read_deadline(const std::string& path, std::size_t max_bytes) {
   struct stat sb;
   double size = ::stat(path.c_str(), &sb) == 0 ? double(sb.st_size) : 0.0;
   // 4 s, plus 1 s per 20 MB of file and per 250 MB of dense output up to 1 GB (a 1 GiB read:
   // about 8 s). The dense term is capped: max_bytes=1e30 (no limit of the caller's) once gave a
   // damaged file 320 s to loop in.
-  double s = 4.0 + size / 20e6 + std::min(double(max_bytes), 1e9) / 250e6;
+  double work = size / 20e6;
 #ifdef LUCENT_ASAN
-  s *= 3.0;  // instrumented code is slower
+  work *= 3.0;  // instrumented parsing of a real file is slower; only this term is real work
 #endif
-  return s;
+  // The 4 s and the dense term are not scaled under ASan: a damaged file spends whatever deadline it
+  // is given, and at 3x the sanitized campaign's reads of small damaged files took up to 24.7 s (the
+  // issue asks for no call over 10 s). A small file now ends within 8 s in every build.
+  return 4.0 + work + std::min(double(max_bytes), 1e9) / 250e6;
 }
+
+namespace {
 
 // Forks the reader. The pipe's read end goes to the parent's ChildReader.
 std::unique_ptr<ChildReader> start(bool list, const std::string& path, const std::string& name, std::size_t max_bytes,
                                    double seconds, Interrupter* interrupter) {
   init_once();  // in the parent, so every child inherits the registry instead of building it
-  if (!(seconds > 0)) seconds = default_seconds(path, max_bytes);
+  if (!(seconds > 0)) seconds = vdb_read_deadline(path, max_bytes);
   int fds[2];
   if (pipe2(fds, O_CLOEXEC) != 0) throw IoError("could not read " + path + ": no pipe (" + std::strerror(errno) + ")");
   int err_fd = memfd_create("lucent-vdb-reader", MFD_CLOEXEC);
