@@ -100,7 +100,12 @@ def worker(args):
     """Reads nothing; runs inputs [start, end) and writes 'S i name' / 'E i class type msg' lines."""
     import generators as gen
     ln = load_module()
-    out = sys.stdout
+    # The protocol gets a private copy of fd 1, and fd 1 itself goes to stderr (the parent's log): a
+    # library that writes to stdout without a newline would otherwise glue its text to an 'E' line,
+    # and that input went uncounted (seed 303 of the campaign: 14,999 of 15,000 counted, no finding).
+    out = os.fdopen(os.dup(1), 'w')
+    sys.stdout.flush()
+    os.dup2(2, 1)
     with tempfile.TemporaryDirectory(prefix='lucent_fuzz_') as tmp:
         ctx = gen.Context(ln, tmp)
         only = args.only.split(',') if args.only else None
@@ -188,6 +193,9 @@ def campaign(args):
                 p.wait()
     elapsed = time.time() - t0
     done = sum(sum(c.values()) for c in counts.values())
+    if not interrupted and done != args.n:  # an input with no outcome line: the harness must say so
+        bad.append({'class': 'uncounted', 'function': 'harness', 'index': -1, 'file': '',
+                    'detail': f'{args.n - done} of {args.n} inputs have no recorded outcome'})
     summary = {'seed': args.seed, 'start': args.start, 'n': done, 'asked': args.n, 'interrupted': interrupted,
                'sanitized': args.sanitized, 'seconds': round(elapsed, 1), 'module': native_dir(),
                'counts': {k: dict(v) for k, v in sorted(counts.items())},
