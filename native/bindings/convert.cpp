@@ -163,15 +163,15 @@ GridSpec spec_from(py::handle origin, double voxel_size, const glm::ivec3& dims)
   return s;
 }
 
-glm::ivec3 dims_from(py::handle shape) {
-  require(py::isinstance<py::sequence>(shape) && !PyUnicode_Check(shape.ptr()),
-          "shape must be (nx, ny, nz), got " + type_name(shape));
+glm::ivec3 dims_from(py::handle shape, const std::string& name) {
+  require(py::isinstance<py::sequence>(shape) && !PyUnicode_Check(shape.ptr()) && !PyBytes_Check(shape.ptr()),
+          name + " must be (nx, ny, nz), got " + type_name(shape));
   py::sequence t = py::reinterpret_borrow<py::sequence>(shape);
-  require(t.size() == 3, "shape must be (nx, ny, nz)");
+  require(t.size() == 3, name + " must be (nx, ny, nz)");
   glm::ivec3 d;
   for (int i = 0; i < 3; ++i) {
-    d[i] = to_int(t[i], "shape[" + std::to_string(i) + "]");
-    require(d[i] >= 1 && d[i] <= 4096, "shape entries must be in [1, 4096]");
+    d[i] = to_int(t[i], name + "[" + std::to_string(i) + "]");
+    require(d[i] >= 1 && d[i] <= 4096, name + " entries must be in [1, 4096]");
   }
   return d;
 }
@@ -227,7 +227,13 @@ int to_int(py::handle obj, const std::string& key) {
     wrong_type(key, "an integer", obj);
   // PyNumber_Index then the overflow-reporting conversion: 2**70 is out of range, not a cast error.
   py::object index = py::reinterpret_steal<py::object>(PyNumber_Index(obj.ptr()));
-  if (!index) throw py::error_already_set();
+  if (!index) {
+    // An ndarray has __index__ but refuses unless it is an integer scalar: numpy's TypeError "only
+    // integer scalar arrays can be converted to a scalar index" named neither key nor type (fuzz).
+    if (!PyErr_ExceptionMatches(PyExc_TypeError)) throw py::error_already_set();
+    PyErr_Clear();
+    wrong_type(key, "an integer", obj);
+  }
   int overflow = 0;
   long long v = PyLong_AsLongLongAndOverflow(index.ptr(), &overflow);
   if (v == -1 && PyErr_Occurred()) throw py::error_already_set();

@@ -1,7 +1,8 @@
 """Fuzz campaign for lucent_native and the file readers (issue 17); see tests/fuzz/README.md.
 
-    fuzz.py --seed 1 -n 10000 [--sanitized] [--out DIR] [--only read_vdb,bake]
+    fuzz.py --seed 1 -n 10000 [--sanitized] [--out DIR] [--only read_vdb,bake | --skip cache.lookup]
     fuzz.py --seed 1 --replay 1234           # rerun one input in this process, print its outcome
+    fuzz.py --merge OUT1 OUT2 ... [--out merged.json]   # one table (and summary) of several runs
 
 Input i of seed S is generated from numpy's Generator([S, i]) alone (generators.py), so (S, i) is a
 reproducer. Inputs run in a worker process, one after another; the worker announces each input
@@ -11,12 +12,15 @@ it under DIR/findings/, and starts a new worker at the next input. Outcome class
   ok            the call returned
   typed_error   ValueError, MemoryError, OSError, lucent_native.Cancelled or KeyboardInterrupt
   callback      the hostile callback's own FuzzCallbackError came back to the caller, as it should
-  type_error    TypeError from pybind11's argument conversion (a wrong Python type for a parameter)
+  type_error    a TypeError (pybind11's "incompatible function arguments" before the bindings named
+                the argument as a ValueError): a defect of the contract
+  no_message    a documented type with an empty message (KeyboardInterrupt excepted): a defect
   other_error   any other exception (RuntimeError, SystemError, ...): a defect of the contract
   crash         the worker died with a signal or a nonzero status
   sanitizer     the worker died with an AddressSanitizer / UndefinedBehaviorSanitizer report
   hang          no answer within HANG_S seconds
-Exit status 0 when there is no crash, sanitizer report, hang or other_error; 1 otherwise.
+Exit status 0 when there is no crash, sanitizer report, hang, type_error, no_message or other_error;
+1 otherwise.
 """
 import argparse
 import collections
@@ -35,7 +39,7 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 HANG_S = 10.0
 DOCUMENTED = ('ValueError', 'MemoryError', 'OSError', 'Cancelled', 'KeyboardInterrupt', 'FileNotFoundError',
               'PermissionError', 'IsADirectoryError', 'NotADirectoryError')
-BAD_CLASSES = ('crash', 'sanitizer', 'hang', 'other_error')
+BAD_CLASSES = ('crash', 'sanitizer', 'hang', 'other_error', 'type_error', 'no_message')
 SANITIZER_MARKS = ('AddressSanitizer', 'UndefinedBehaviorSanitizer', 'runtime error:', 'LeakSanitizer')
 
 
@@ -87,6 +91,8 @@ def run_one(call, gen):
             raise
         cls, name = classify(e, gen)
         msg = str(e).replace('\n', ' ')[:300]
+        if cls == 'typed_error' and not msg.strip() and not isinstance(e, KeyboardInterrupt):
+            cls = 'no_message'
         return cls, name, msg
 
 
@@ -94,7 +100,12 @@ def worker(args):
     """Reads nothing; runs inputs [start, end) and writes 'S i name' / 'E i class type msg' lines."""
     import generators as gen
     ln = load_module()
-    out = sys.stdout
+    # The protocol gets a private copy of fd 1, and fd 1 itself goes to stderr (the parent's log): a
+    # library that writes to stdout without a newline would otherwise glue its text to an 'E' line,
+    # and that input went uncounted (seed 303 of the campaign: 14,999 of 15,000 counted, no finding).
+    out = os.fdopen(os.dup(1), 'w')
+    sys.stdout.flush()
+    os.dup2(2, 1)
     with tempfile.TemporaryDirectory(prefix='lucent_fuzz_') as tmp:
         ctx = gen.Context(ln, tmp)
         only = args.only.split(',') if args.only else None
@@ -160,6 +171,7 @@ def campaign(args):
     errors = collections.defaultdict(collections.Counter)  # function -> 'Type: message head' samples
     seconds = collections.Counter()  # function -> seconds spent in its calls
     slowest = collections.Counter()
+    over = collections.Counter()  # function -> calls that answered, but after more than 10 s (HANG_S)
     bad = []
     t0 = time.time()
     i = args.start
@@ -172,7 +184,7 @@ def campaign(args):
     signal.signal(signal.SIGTERM, stop)  # a timeout still gets the summary of what ran
     workers = []
     try:
-        run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, status_every, t0, workers)
+        run_workers(args, i, end, counts, errors, seconds, (slowest, over), bad, findings, status_every, t0, workers)
     except KeyboardInterrupt:
         interrupted = True
         for p in workers:
@@ -181,23 +193,30 @@ def campaign(args):
                 p.wait()
     elapsed = time.time() - t0
     done = sum(sum(c.values()) for c in counts.values())
+    if not interrupted and done != args.n:  # an input with no outcome line: the harness must say so
+        bad.append({'class': 'uncounted', 'function': 'harness', 'index': -1, 'file': '',
+                    'detail': f'{args.n - done} of {args.n} inputs have no recorded outcome'})
     summary = {'seed': args.seed, 'start': args.start, 'n': done, 'asked': args.n, 'interrupted': interrupted,
                'sanitized': args.sanitized, 'seconds': round(elapsed, 1), 'module': native_dir(),
                'counts': {k: dict(v) for k, v in sorted(counts.items())},
                'errors': {k: dict(v.most_common(12)) for k, v in sorted(errors.items())},
                'call_seconds': {k: round(v, 2) for k, v in sorted(seconds.items())},
                'slowest_call_seconds': {k: round(v, 3) for k, v in sorted(slowest.items())},
+               'calls_over_10s': {k: v for k, v in sorted(over.items()) if v},
                'findings': bad}
     with open(os.path.join(out_dir, 'summary.json'), 'w') as f:
         json.dump(summary, f, indent=1, sort_keys=True)
     print(table(summary))
+    print(f'calls that answered after more than {HANG_S:.0f} s: {dict(summary["calls_over_10s"]) or "none"}')
     print(f'{done} inputs in {elapsed:.0f} s{" (interrupted)" if interrupted else ""}; {len(bad)} findings '
           f'(details in {out_dir})')
     return 1 if bad or interrupted else 0
 
 
-def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, status_every, t0, workers):
-    """Runs workers from input i until end, restarting after each crash or hang; returns where it stopped."""
+def run_workers(args, i, end, counts, errors, seconds, slow, bad, findings, status_every, t0, workers):
+    """Runs workers from input i until end, restarting after each crash or hang; returns where it stopped.
+    slow: (function -> slowest call in s, function -> calls over HANG_S that still answered)."""
+    slowest, over = slow
     while i < end:
         log = tempfile.TemporaryFile(mode='w+b')
         cmd = [sys.executable, os.path.abspath(__file__), '--worker', '--seed', str(args.seed),
@@ -227,7 +246,8 @@ def run_workers(args, i, end, counts, errors, seconds, slowest, bad, findings, s
                         counts[fn][cls] += 1
                         seconds[fn] += float(parts[4]) / 1e3
                         slowest[fn] = max(slowest[fn], float(parts[4]) / 1e3)
-                        if cls in ('typed_error', 'type_error', 'other_error', 'callback'):
+                        over[fn] += float(parts[4]) > HANG_S * 1e3
+                        if cls in ('typed_error', 'type_error', 'other_error', 'callback', 'no_message'):
                             head = parts[5][:90] if len(parts) > 5 else ''
                             errors[fn][f'{parts[3]}: {head}'] += 1
                         if cls in BAD_CLASSES or cls == 'generator_error':
@@ -281,7 +301,8 @@ def record(findings, args, index, name, cls, detail, stderr):
 
 
 def table(summary):
-    classes = ['ok', 'typed_error', 'callback', 'type_error', 'other_error', 'crash', 'sanitizer', 'hang']
+    classes = ['ok', 'typed_error', 'callback', 'type_error', 'no_message', 'other_error', 'crash', 'sanitizer',
+               'hang']
     rows = ['| function | inputs | ' + ' | '.join(classes) + ' |', '|---' * (len(classes) + 2) + '|']
     total = collections.Counter()
     for fn, c in summary['counts'].items():
@@ -292,6 +313,45 @@ def table(summary):
     return '\n'.join(rows)
 
 
+def merge(dirs, out=None):
+    """The counts of several runs' summary.json (a campaign in chunks of different seeds), as one table;
+    with out, also one merged summary there (a JSON file: counts, runs, findings, error samples)."""
+    counts = collections.defaultdict(collections.Counter)
+    errors = collections.defaultdict(collections.Counter)
+    slowest, over = collections.Counter(), collections.Counter()
+    runs, seconds, findings = [], 0.0, []
+    for d in dirs:
+        with open(os.path.join(d, 'summary.json')) as f:
+            s = json.load(f)
+        for fn, c in s['counts'].items():
+            counts[fn].update(c)
+        for fn, e in s.get('errors', {}).items():
+            errors[fn].update(e)
+        for fn, t in s.get('slowest_call_seconds', {}).items():
+            slowest[fn] = max(slowest[fn], t)
+        over.update(s.get('calls_over_10s', {}))
+        seconds += s['seconds']
+        findings += [dict(b, seed=s['seed']) for b in s['findings']]
+        runs.append({k: s[k] for k in ('seed', 'start', 'n', 'asked', 'interrupted', 'sanitized', 'seconds')})
+    merged = {'counts': {k: dict(v) for k, v in sorted(counts.items())}, 'runs': runs, 'seconds': round(seconds, 1),
+              'n': sum(r['n'] for r in runs), 'findings': findings,
+              'slowest_call_seconds': dict(sorted(slowest.items())),
+              'calls_over_10s': {k: v for k, v in sorted(over.items()) if v},
+              'errors': {k: dict(v.most_common(5)) for k, v in sorted(errors.items())}}
+    print(table(merged))
+    for r in runs:
+        print(f'seed {r["seed"]}: {r["n"]} inputs from {r["start"]} in {r["seconds"]:.0f} s'
+              + (' (interrupted)' if r['interrupted'] else '') + (' sanitized' if r['sanitized'] else ''))
+    print(f'{merged["n"]} inputs; slowest call: {max(slowest.values(), default=0):.2f} s; {len(findings)} findings; '
+          f'{seconds:.0f} s of runs in all')
+    for b in findings:
+        print(f'  {b["class"]} {b["function"]} seed {b["seed"]} #{b["index"]}: {b["detail"]}')
+    if out:
+        with open(out, 'w') as f:
+            json.dump(merged, f, indent=1, sort_keys=True)
+    return 1 if findings else 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--seed', type=int, default=1)
@@ -300,17 +360,27 @@ def main():
     ap.add_argument('--end', type=int, default=0)
     ap.add_argument('--out')
     ap.add_argument('--only', help='comma-separated generator names (generators.GENERATORS)')
+    ap.add_argument('--skip', help='comma-separated generator names to leave out (the rest run, as --only)')
     ap.add_argument('--sanitized', action='store_true', help='the module is the ASan/UBSan build (recorded only)')
     ap.add_argument('--quiet', action='store_true')
     ap.add_argument('--hang-seconds', type=float, default=0.0,
                     help=f'no answer this long is a hang (default {HANG_S:.0f} s; 30 s with --sanitized, where '
-                    'instrumented code runs about 3 times slower and the VDB reader\'s deadline is tripled)')
+                    'instrumented code runs about 3 times slower; calls that answer after 10 s are counted in the '
+                    'summary\'s calls_over_10s either way)')
+    ap.add_argument('--merge', nargs='+', metavar='OUT', help='print one table of these runs\' summaries')
     ap.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     ap.add_argument('--replay', type=int)
     ap.add_argument('--describe', type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.skip:
+        sys.path.insert(0, HERE)
+        import generators as gen
+        args.only = ','.join(sorted(set(args.only.split(',') if args.only else gen.GENERATORS) -
+                                    set(args.skip.split(','))))
     if not args.hang_seconds:
         args.hang_seconds = 30.0 if args.sanitized else HANG_S
+    if args.merge:
+        return merge(args.merge, args.out)
     if args.worker:
         worker(args)
         return 0

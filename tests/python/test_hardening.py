@@ -243,7 +243,59 @@ def test_material_coords_can_be_cancelled(ln):
         ln.carry_vertex_field(v, t, np.ones(900, np.float32), (0.0, 0.0, 0.0), 0.00025, mask, progress=lambda f: True)
 
 
+def test_file_bytes_in_messages_and_names_are_escaped(ln, tmp_path):
+    # Fuzz seed 101 input 231: a map type name whose length field was damaged ran into the file's
+    # binary data; the message was not UTF-8, and PyErr_SetString raised a bare OSError() instead.
+    path = str(tmp_path / "g.vdb")
+    write_zip_vdb(ln, path)
+    good = open(path, "rb").read()
+    at = good.find(b"UniformScaleTranslateMap")
+    assert at > 4 and good[at - 4:at] == (24).to_bytes(4, "little")
+    bad = tmp_path / "map.vdb"
+    bad.write_bytes(good[:at - 4] + (24 + 40).to_bytes(4, "little") + good[at:])
+    for read in (ln.list_vdb_grids, ln.read_vdb):
+        with pytest.raises(OSError, match=r"could not read .*map\.vdb: .*UniformScaleTranslateMap") as e:
+            read(str(bad))
+        assert e.value.args and "\\x" in str(e.value)
+    # A grid name that is not UTF-8 comes back escaped (pybind11's cast raised UnicodeDecodeError).
+    odd = tmp_path / "name.vdb"
+    odd.write_bytes(good.replace(b"density", b"dens\xffty"))  # same length: the name's every copy
+    assert [g["name"] for g in ln.list_vdb_grids(str(odd))] == ["dens\\xffty"]
+    assert ln.read_vdb(str(odd))["name"] == "dens\\xffty"
+
+
+def test_arrays_for_integers_are_named(ln):
+    # numpy's own TypeError ("only integer scalar arrays can be converted to a scalar index") came
+    # through for an array where an integer belongs (fuzz seed 101, Light, render_rsm, bake).
+    with pytest.raises(ValueError, match="Light.area_samples must be an integer, got ndarray"):
+        ln.Light(type="AREA", area_samples=np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="resolution must be an integer, got ndarray"):
+        ln.BakeParams(resolution=np.array([1.5]))
+
+
 def test_huge_integers_are_range_errors(ln):
     # area_samples=2**70 overflowed pybind11's cast: "Unable to cast Python instance" (RuntimeError).
     with pytest.raises(ValueError, match="area_samples is out of the int range"):
         ln.Light(type="AREA", area_samples=2**70)
+
+
+def test_uv_rasterizer_limits(ln):
+    # Fuzz reproducers for the UV export's rasterizer: UVs of 1e30 (UBSan float-cast-overflow in the
+    # bounding box), fill_seams with rings=2**31-1 (the whole image scanned that many times: a hang),
+    # and T overlapping full-image triangles (T * size^2 work) that Ctrl-C and the callback now stop.
+    uv = np.array([[[-1e30, -1e30], [1e30, -1e30], [0, 1e30]]], np.float32)
+    values, covered = ln.rasterize_uv(uv, np.ones((1, 3, 1), np.float32), 8)
+    assert covered.all() and np.allclose(values, 1.0)
+    image = np.zeros((64, 64, 1), np.float32)
+    image[3, 5] = 2.0
+    mask = np.zeros((64, 64), bool)
+    mask[3, 5] = True
+    np.testing.assert_array_equal(ln.fill_seams(image, mask, rings=2**31 - 1), ln.fill_seams(image, mask, rings=128))
+    assert (ln.fill_seams(image, mask, rings=2**31 - 1) == 2.0).all()
+    with pytest.raises(ValueError, match="rings must be >= 0"):
+        ln.fill_seams(image, mask, rings=-1)
+    many = np.tile(np.array([[[0, 0], [2, 0], [0, 2]]], np.float32), (64, 1, 1))
+    with pytest.raises(ln.Cancelled):
+        ln.rasterize_uv(many, np.ones((64, 3, 1), np.float32), 512, progress=lambda f: True)
+    with pytest.raises(ValueError, match="corner_values must have 1 to 64 channels"):
+        ln.rasterize_uv(many, np.ones((64, 3, 65), np.float32), 8)
