@@ -502,7 +502,12 @@ def g_types(rng, ctx):
     ln = ctx.ln
     if not hasattr(ln, 'BakeParams'):
         return Call('calibrated_params', ln.calibrated_params)
-    k = rng.integers(4)
+    k = rng.integers(6)
+    if k == 4 and hasattr(ln, 'BakeWorkspace'):  # issue 16: its cap, hostile values included
+        cap = [1.0, 2.0**31, 0.0, -1.0, np.nan, 2.0**70, 'x'][rng.integers(7)]
+        return Call('BakeWorkspace', ln.BakeWorkspace, (), {'cap_bytes': cap} if rng.random() < 0.8 else {})
+    if k == 5 and hasattr(ln, 'DiffusionState'):
+        return Call('DiffusionState', ln.DiffusionState, (), {})
     if k == 0:
         d = light(rng)
         return Call('Light', ln.Light, (), d if isinstance(d, dict) else {'type': d})
@@ -767,4 +772,4 @@ COVERED = {'voxelize', 'shortest_paths', 'fresnel_transmittance', 'diffuse_trans
            'read_vdb', 'voxelize_on', 'write_vdb', 'write_exr', 'calibrated_edge_sigma', 'calibrated_normalization',
            'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff', 'gpu_info',
            'Light', 'Medium', 'BakeParams', 'MediumSource', 'pad_grid', 'slice_atlas', 'pack_slices',
-           'write_exr_half', 'rasterize_uv', 'fill_seams'}
+           'write_exr_half', 'rasterize_uv', 'fill_seams', 'BakeWorkspace', 'DiffusionState'}
