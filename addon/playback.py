@@ -120,13 +120,6 @@ def sequence_check(context, scene, depsgraph, root, frame):
     _state["checked"] = frame
     if all(v == "hit" for v in report.values()) or (moved and not scene.lucent.live_preview):
         preview_sequence.show_sequence(scene)
-        if not scene.lucent.live_preview:
-            # The sequence's frame of an object whose inputs changed is not this frame's light:
-            # shown as nothing, and reported (cache_status.check_current), never as current.
-            # (An "error: ..." has no key to judge by, e.g. lights hidden for a render: kept.)
-            for name, status in report.items():
-                if status in ("stale", "topology", "corrupt"):
-                    volume_texture.hide_grid(scene.objects[name])
     return report
 
 
