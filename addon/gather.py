@@ -226,17 +226,21 @@ def skip_reason(ob, view_layer=None):
 def light_objects(scene, depsgraph, for_render=False, notes=None):
     """The scene's light objects that count (skip_reason), in scene order; notes gets one line
     per light left out. for_render is kept for the callers: the rule is the same."""
-    view_layer = getattr(depsgraph, 'view_layer', None)
-    obs = []
-    for ob in scene.objects:
-        if ob.type != 'LIGHT':
-            continue
+    lights = [ob for ob in scene.objects if ob.type == 'LIGHT']
+    return _counted(lights, getattr(depsgraph, 'view_layer', None), notes, "light ")
+
+
+def _counted(obs, view_layer, notes, what=""):
+    """The objects of obs that count (skip_reason); notes gets "<what>'name' is <why>: skipped"
+    for each one left out."""
+    kept = []
+    for ob in obs:
         why = skip_reason(ob, view_layer)
         if why is None:
-            obs.append(ob)
+            kept.append(ob)
         elif notes is not None:
-            notes.append(f"light '{ob.name}' is {why}: skipped")
-    return obs
+            notes.append(f"{what}'{ob.name}' is {why}: skipped")
+    return kept
 
 
 def scene_lights(scene, depsgraph, for_render=False):
@@ -344,14 +348,7 @@ def lucent_objects(scene):
 def enabled_objects(scene, notes=None, view_layer=None):
     """The Lucent objects that are baked: lucent_objects that count (skip_reason). notes gets one
     line per object left out."""
-    obs = []
-    for ob in lucent_objects(scene):
-        why = skip_reason(ob, view_layer)
-        if why is None:
-            obs.append(ob)
-        elif notes is not None:
-            notes.append(f"'{ob.name}' is {why}: skipped")
-    return obs
+    return _counted(lucent_objects(scene), view_layer, notes)
 
 
 def bake_settings(scene, ob=None, prefs=None, overrides=None):
