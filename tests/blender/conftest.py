@@ -67,6 +67,17 @@ def add_sun(name="sun", energy=10.0, rotation=(0.0, 0.0, 0.0)):
     return ob
 
 
+def bare_material(name):
+    """A node material holding only its Material Output; returns (material, output node)."""
+    m = bpy.data.materials.new(name)
+    m.use_nodes = True
+    t = m.node_tree
+    for n in list(t.nodes):
+        if n.bl_idname != 'ShaderNodeOutputMaterial':
+            t.nodes.remove(n)
+    return m, t.nodes['Material Output']
+
+
 def translucent_material(name="wax", radius=(0.03, 0.015, 0.008), subsurface=1.0):
     m = bpy.data.materials.new(name)
     m.use_nodes = True

@@ -7,19 +7,14 @@ import bpy
 import pytest
 import numpy as np
 
-from conftest import add_sphere, add_sun, translucent_material
+from conftest import add_sphere, add_sun, bare_material, translucent_material
 
 
 def _material(name, kind):
     """A material whose Surface is a single shader node of bl_idname kind; returns (material, node)."""
-    m = bpy.data.materials.new(name)
-    m.use_nodes = True
-    t = m.node_tree
-    for n in list(t.nodes):
-        if n.bl_idname != 'ShaderNodeOutputMaterial':
-            t.nodes.remove(n)
-    node = t.nodes.new(kind)
-    t.links.new(node.outputs[0], t.nodes['Material Output'].inputs['Surface'])
+    m, out = bare_material(name)
+    node = m.node_tree.nodes.new(kind)
+    m.node_tree.links.new(node.outputs[0], out.inputs['Surface'])
     return m, node
 
 

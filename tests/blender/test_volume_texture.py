@@ -10,6 +10,7 @@ import tempfile
 import numpy as np
 import pytest
 from _grid_reference import pack
+from conftest import bare_material
 
 bpy = pytest.importorskip("bpy")
 
@@ -75,13 +76,8 @@ def _render(scene, name):
 def _grid_material(name, base_emission=None):
     """A material whose surface is the preview group alone (or on top of an emission shader)."""
     from lucent import volume_texture as vt
-    m = bpy.data.materials.new(name)
-    m.use_nodes = True
+    m, out = bare_material(name)
     t = m.node_tree
-    for n in list(t.nodes):
-        if n.bl_idname != 'ShaderNodeOutputMaterial':
-            t.nodes.remove(n)
-    out = t.nodes['Material Output']
     node = t.nodes.new('ShaderNodeGroup')
     node.node_tree = vt.preview_group()
     node.inputs['Strength'].default_value = 1.0
@@ -178,7 +174,7 @@ def test_linked_duplicates_show_their_own_grids(scene, engine):
     render their own values."""
     from lucent import volume_texture as vt
     vals = [(0.2, 0.6, 0.1), (0.9, 0.3, 0.5)]
-    m = _grid_material('shared')
+    m = _grid_material('one material')
     a = _xz_plane(0.2, 0.0, m)
     a.location.x = -0.15
     b = bpy.data.objects.new('dup', a.data)  # linked duplicate: same mesh, same material
