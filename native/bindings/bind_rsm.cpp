@@ -77,14 +77,23 @@ void bind_rsm(py::module_& m) {
         py::ssize_t n = static_cast<py::ssize_t>(texels.size());
         py::array_t<float> pos({n, py::ssize_t(3)}), nrm({n, py::ssize_t(3)}), flux({n, py::ssize_t(3)}), cs(n);
         py::array_t<std::int32_t> tri(n);
-        for (py::ssize_t i = 0; i < n; ++i) {
-          for (int c = 0; c < 3; ++c) {
-            pos.mutable_at(i, c) = texels[i].position[c];
-            nrm.mutable_at(i, c) = texels[i].normal[c];
-            flux.mutable_at(i, c) = texels[i].flux[c];
+        // Fresh C-contiguous arrays, written through their pointers: a full shadow map holds
+        // millions of texels, and a bounds-checked element access each cost seconds under ASan.
+        float *out_pos = pos.mutable_data(), *out_nrm = nrm.mutable_data(), *out_flux = flux.mutable_data();
+        float* out_cos = cs.mutable_data();
+        std::int32_t* out_tri = tri.mutable_data();
+        {
+          py::gil_scoped_release release;
+          for (std::size_t i = 0; i < texels.size(); ++i) {
+            const RsmTexel& x = texels[i];
+            for (int j = 0; j < 3; ++j) {
+              out_pos[3 * i + j] = x.position[j];
+              out_nrm[3 * i + j] = x.normal[j];
+              out_flux[3 * i + j] = x.flux[j];
+            }
+            out_cos[i] = x.cos_theta;
+            out_tri[i] = x.triangle;
           }
-          cs.mutable_at(i) = texels[i].cos_theta;
-          tri.mutable_at(i) = texels[i].triangle;
         }
         py::dict d;
         d["position"] = pos;

@@ -76,7 +76,8 @@ mask: (nx,ny,nz) bool, True = medium. Returns a padded float32 copy of volume's 
       },
       py::arg("dims"), py::arg("border") = 1, py::arg("max_size") = 16384,
       R"doc(The z-slice atlas layout of slice_atlas.h for a grid of dims (nx, ny, nz): dict with dims,
-border, tile_width, tile_height, columns, rows, width, height. MemoryError when it does not fit max_size.)doc");
+border, tile_width, tile_height, columns, rows, width, height. MemoryError when it does not fit max_size,
+ValueError for a border outside [0, 16] (only the GPU filter's one texel needs a border).)doc");
 
   m.def(
       "pack_slices",

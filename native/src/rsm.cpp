@@ -21,12 +21,16 @@
 #include "lucent/errors.h"
 #include "lucent/resources.h"
 #include "lucent/rsm_views.h"
+#include "populated_allocator.h"
 
 namespace lucent {
 
 namespace {
 
 constexpr std::uint64_t kEmpty = ~std::uint64_t(0);
+// The depth keys of one view: up to max_texels (2^25) of them, 256 MiB. Mapped in huge pages up
+// front (populated_allocator.h): faulted in 4 KiB pages they were a third of a full map's time.
+using KeyBuffer = std::vector<std::uint64_t, PopulatedAllocator<std::uint64_t>>;
 // Loops shorter than this run on the calling thread: a parallel region costs a barrier, which on a
 // busy machine (a descheduled worker) can cost more than the loop. Results never depend on it.
 constexpr std::int64_t kParallelMin = 1 << 16;
@@ -48,7 +52,7 @@ int thread_count(int threads) {
 // tolerance of 1e-7 texel so that no centre on a shared edge falls between two triangles, and
 // takes its depth from the exact ray-plane hit. A perspective triangle reaching behind the eye is
 // clipped to the plane just in front of it first.
-void rasterize(const MeshView& mesh, const RsmView& view, int threads, std::vector<std::uint64_t>& keys) {
+void rasterize(const MeshView& mesh, const RsmView& view, int threads, KeyBuffer& keys) {
   keys.assign(static_cast<std::size_t>(view.w) * view.h, kEmpty);
   const std::int64_t nv = mesh.num_vertices;
   std::vector<glm::dvec3> pv(static_cast<std::size_t>(nv));  // texel x, texel y, depth
@@ -167,12 +171,47 @@ void rasterize(const MeshView& mesh, const RsmView& view, int threads, std::vect
   guard.rethrow();
 }
 
-// Turns the winners of one view into texels; weight(dir, a, b) gives the RGB flux of texel (a, b)
-// whose ray travels along dir (0 drops it). Rows are gathered in parallel chunks and concatenated
-// in row order.
+// RsmView::solid_angle with each corner's F computed once: the rows of corners below and above
+// the current texel row, filled when first asked (NaN = not yet). Moving to the next row keeps the
+// shared one. A texel needs four atan2 alone; in a lit run of texels this is one per texel, and the
+// values are the same bits, since a corner's F depends only on its lattice coordinates.
+class CornerRows {
+ public:
+  explicit CornerRows(const RsmView& v) : v_(v) {}
+  double solid_angle(int a, int b) {
+    if (lo_.empty()) {
+      lo_.assign(static_cast<std::size_t>(v_.w) + 1, kUnset);
+      hi_.assign(lo_.size(), kUnset);
+    } else if (b == row_ + 1) {
+      lo_.swap(hi_);
+      std::fill(hi_.begin(), hi_.end(), kUnset);
+    } else if (b != row_) {
+      std::fill(lo_.begin(), lo_.end(), kUnset);
+      std::fill(hi_.begin(), hi_.end(), kUnset);
+    }
+    row_ = b;
+    const double ya = v_.y0 + b * v_.dy, yb = v_.y0 + (b + 1) * v_.dy;
+    return at(hi_, a + 1, yb) - at(hi_, a, yb) - at(lo_, a + 1, ya) + at(lo_, a, ya);
+  }
+
+ private:
+  static constexpr double kUnset = std::numeric_limits<double>::quiet_NaN();
+  double at(std::vector<double>& r, int a, double y) {
+    double& s = r[static_cast<std::size_t>(a)];
+    if (std::isnan(s)) s = RsmView::corner_integral(v_.x0 + a * v_.dx, y);
+    return s;
+  }
+  const RsmView& v_;
+  int row_ = -2;
+  std::vector<double> lo_, hi_;
+};
+
+// Turns the winners of one view into texels; weight(dir, a, b, corners) gives the RGB flux of
+// texel (a, b) whose ray travels along dir (0 drops it), drawing its solid angle from corners. Rows
+// are gathered in parallel chunks and concatenated in row order.
 template <class Weight>
-void gather(const MeshView& mesh, const RsmView& view, const std::vector<std::uint64_t>& keys, int threads,
-            Weight&& weight, std::vector<RsmTexel>& out) {
+void gather(const MeshView& mesh, const RsmView& view, const KeyBuffer& keys, int threads, Weight&& weight,
+            std::vector<RsmTexel>& out) {
   const int chunk_rows = 16;
   const int chunks = (view.h + chunk_rows - 1) / chunk_rows;
   std::vector<std::vector<RsmTexel>> parts(chunks);
@@ -180,6 +219,7 @@ void gather(const MeshView& mesh, const RsmView& view, const std::vector<std::ui
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (double(view.w) * view.h > kParallelMin)
   for (int c = 0; c < chunks; ++c) {
     guard.run([&] {
+      CornerRows corners(view);
       for (int b = c * chunk_rows; b < std::min(view.h, (c + 1) * chunk_rows); ++b)
         for (int a = 0; a < view.w; ++a) {
           std::uint64_t key = keys[static_cast<std::size_t>(b) * view.w + a];
@@ -195,7 +235,7 @@ void gather(const MeshView& mesh, const RsmView& view, const std::vector<std::ui
             dn = -dn;
           }                         // the normal faces the light
           if (!(dn < 0)) continue;  // a ray in the triangle's plane carries no flux
-          glm::dvec3 flux = weight(rd, a, b);
+          glm::dvec3 flux = weight(rd, a, b, corners);
           if (!(flux.x > 0 || flux.y > 0 || flux.z > 0)) continue;
           double t = glm::dot(n, v0 - ro) / dn;  // exact plane hit, not the float key
           const glm::dvec3 hit = ro + t * rd;
@@ -236,7 +276,7 @@ std::vector<RsmTexel> render_rsm(const MeshView& mesh, const Light& light, const
     throw InvalidArgument("render_rsm: too many triangles");
   const int threads = thread_count(params.threads);
   std::vector<RsmTexel> out;
-  std::vector<std::uint64_t> keys;
+  KeyBuffer keys;
   // The views (rsm_views.h) are shared with the GPU rasterizer, so both see the same texels.
   const std::vector<RsmView> views = rsm_views(light, grid, params.factor, params.max_texels);
   for (std::size_t i = 0; i < views.size(); ++i) {
@@ -245,12 +285,14 @@ std::vector<RsmTexel> render_rsm(const MeshView& mesh, const Light& light, const
     rasterize(mesh, v, threads, keys);
     gather(
         mesh, v, keys, threads,
-        [&](const glm::dvec3& dir, int a, int b) {
-          if (v.ortho) return v.flux;      // E * texel cross-section, W
-          double w = v.solid_angle(a, b);  // I * dOmega, W (flux holds I per eye)
-          if (light.type == LightType::Spot) w *= spot_factor(light, v.axis, dir);
-          if (light.type == LightType::Area) w *= std::max(0.0, glm::dot(dir, v.axis));  // Lambert emitter
-          return v.flux * w;
+        [&](const glm::dvec3& dir, int a, int b, CornerRows& corners) {
+          if (v.ortho) return v.flux;  // E * texel cross-section, W
+          // The cone or the emitter's cosine first: a texel outside it costs no solid angle.
+          double w = 1.0;
+          if (light.type == LightType::Spot) w = v.cone(dir);
+          if (light.type == LightType::Area) w = std::max(0.0, glm::dot(dir, v.axis));  // Lambert emitter
+          if (!(w > 0)) return glm::dvec3(0.0);
+          return v.flux * (corners.solid_angle(a, b) * w);  // I * dOmega, W (flux holds I per eye)
         },
         out);
   }

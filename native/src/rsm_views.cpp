@@ -124,16 +124,8 @@ double perspective_dt(const glm::dvec3& eye, const GridSpec& grid, double pitch)
 // off axis it is dimmer by cos(angle), which the add-on's Cycles renders confirm
 // (tests/blender/test_lights_units.py: 0.928 at 22 degrees, 0.802 at 37).
 double spot_factor(const Light& l, const glm::dvec3& axis, const glm::dvec3& dir) {
-  double cos_half = std::cos(0.5 * l.spot_angle);
-  double c = glm::dot(dir, axis);
-  if (c <= cos_half) return 0.0;
-  double smooth = (1.0 - cos_half) * l.spot_blend;
-  double t = c - cos_half;
-  if (smooth > 0 && t < smooth) {
-    double s = t / smooth;
-    return c * s * s * (3.0 - 2.0 * s);
-  }
-  return c;
+  const double cos_half = std::cos(0.5 * l.spot_angle);
+  return spot_cone(glm::dot(dir, axis), cos_half, (1.0 - cos_half) * l.spot_blend);
 }
 
 std::vector<RsmView> rsm_views(const Light& light, const GridSpec& grid, int factor, std::size_t max_texels) {

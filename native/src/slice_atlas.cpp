@@ -13,7 +13,12 @@ namespace lucent {
 
 SliceAtlas slice_atlas_layout(const glm::ivec3& dims, int border, int max_size) {
   if (dims.x < 1 || dims.y < 1 || dims.z < 1) throw InvalidArgument("slice_atlas_layout: grid has no voxels");
-  if (border < 0) throw InvalidArgument("slice_atlas_layout: border must be >= 0");
+  // The border only repeats edge texels for the GPU's bilinear filter (slice_atlas.h), which reads one
+  // texel beyond the tile; a wider one only multiplies the atlas (a 64-voxel grid with a border of
+  // 10^4 filled gigabytes, 14 s under ASan: issue 17).
+  if (border < 0 || border > kMaxAtlasBorder)
+    throw InvalidArgument("slice_atlas_layout: border must be in [0, " + std::to_string(kMaxAtlasBorder) + "], got " +
+                          std::to_string(border));
   if (max_size < 1) throw InvalidArgument("slice_atlas_layout: max_size must be >= 1");
   // A tile wider than the atlas cannot fit; checked in int64 first, since dims + 2 * border overflows
   // int for a border near 2^30 (UBSan signed-integer-overflow; issue 17).

@@ -108,6 +108,7 @@ SurfaceMap map_to_surface(const MeshView& mesh, const GridSpec& spec, const std:
           j1 = std::min(j1, std::ceil(std::max(ta, tb)));
         }
         if (!(j0 <= j1)) continue;
+        __atomic_fetch_add(&out.samples, std::uint64_t(j1 - j0 + 1), __ATOMIC_RELAXED);
         for (int j = int(j0); j <= int(j1); ++j) {
           glm::dvec3 p = a + (b - a) * (double(i) / s) + (c - a) * (double(j) / s);
           // Every voxel whose CLOSED box holds the sample: a face lying exactly on a voxel

@@ -129,12 +129,10 @@ def test_a_medium_over_the_budget_is_refused_before_it_is_built(scene, tmp_path,
         before = blend_data(sc)
         root = str(tmp_path / "cache")
         job = sequence.SequenceJob(bpy.context, [1], cache_root=root, overrides={"resolution": 512}).prepare()
-        t = time.perf_counter()
-        with pytest.raises(sequence.JobError) as e:
+        with pytest.raises(sequence.JobError) as e:  # refused, not computed: evaluate_field above raises
             job.run()
         assert e.value.code == sequence.EXIT_BAKE
         assert "Suzanne" in str(e.value) and "over the memory budget" in str(e.value), str(e.value)
-        assert time.perf_counter() - t < 30  # refused, not computed
         assert cache.cached_frames(root) == [] and not [n for _, _, ns in os.walk(root) for n in ns]
         assert blend_data(sc) == before
         # The error is a MemoryError where it is raised.

@@ -192,10 +192,12 @@ TEST(Resources, SurfaceMapWorkIsBoundedByTheGrid) {
   g.voxel_size = 0.00025;
   g.origin = {0, 0, 0};
   std::vector<std::uint8_t> mask(g.count(), 1);
-  auto t0 = std::chrono::steady_clock::now();
   SurfaceMap map = map_to_surface(m.view(), g, mask.data());
-  double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  EXPECT_LT(s, 10.0);
+  // Unclipped, each triangle took (s + 1)(s + 2) / 2 samples with s = 4096 (edge / half a voxel,
+  // capped): 8.4e9 in all. Clipped to the grid's box grown by a voxel (6 voxels, 12 half-voxel
+  // steps a side), a row keeps at most about 14 samples and only rows crossing the box remain.
+  EXPECT_GT(map.samples, 0u);
+  EXPECT_LT(map.samples, std::uint64_t(1000) * 16 * 4097);
   std::size_t hit = 0;
   for (auto f : map.triangle) hit += f >= 0;
   EXPECT_EQ(hit, g.count());  // every voxel still finds its triangle

@@ -115,9 +115,13 @@ TEST(SliceAtlas, BadInputThrows) {
 // Fuzz reproducers (issue 17): a border near 2^30 overflowed dims + 2 * border (UBSan), and a deep
 // grid with a large max_size looped over every column count.
 TEST(SliceAtlas, HugeBordersAndDepthsAreRefusedOrBounded) {
-  EXPECT_THROW(slice_atlas_layout({4, 4, 4}, 1 << 30, 1 << 30), BudgetExceeded);
+  EXPECT_THROW(slice_atlas_layout({4, 4, 4}, 1 << 30, 1 << 30), InvalidArgument);
   EXPECT_THROW(slice_atlas_layout({4, 4, 4}, std::numeric_limits<int>::max(), std::numeric_limits<int>::max()),
-               BudgetExceeded);
+               InvalidArgument);
+  EXPECT_THROW(slice_atlas_layout({4, 4, 4}, kMaxAtlasBorder + 1), InvalidArgument);  // only multiplies the atlas
+  EXPECT_EQ(slice_atlas_layout({4, 4, 4}, kMaxAtlasBorder).tile_width, 4 + 2 * kMaxAtlasBorder);
+  // A tile wider than max_size is still a budget error.
+  EXPECT_THROW(slice_atlas_layout({5000, 4, 4}, 1, 4096), BudgetExceeded);
   SliceAtlas deep = slice_atlas_layout({1, 1, std::numeric_limits<int>::max()}, 0, 1 << 20);
   EXPECT_LE(deep.width, 1 << 20);
   EXPECT_GE(std::int64_t(deep.columns) * deep.rows, std::numeric_limits<int>::max());

@@ -3,7 +3,6 @@
 #include <openvdb/openvdb.h>
 
 #include <unistd.h>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -186,11 +185,11 @@ TEST(VdbRead, DamagedFilesEndQuicklyWithTypedErrors) {
   const std::string bpath = temp_path("dmg_bad.vdb");
   for (std::size_t c = 0; c < cases.size(); ++c) {
     write_bytes(bpath, cases[c]);
-    auto t0 = std::chrono::steady_clock::now();
+    // Each read ends by itself or at its 8 s deadline, when the child is killed: a read that loops
+    // past it hangs this test, which ctest's --timeout ends.
     expect_typed([&] { io::read_vdb_grid(bpath, "", std::size_t(64) << 20, nullptr, 8.0); },
                  "case " + std::to_string(c));
     expect_typed([&] { io::list_vdb_grids(bpath, nullptr, 8.0); }, "list case " + std::to_string(c));
-    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 20.0) << c;
   }
   std::filesystem::remove(path);
   std::filesystem::remove(bpath);

@@ -4,7 +4,6 @@ Cancelled with a message naming what was wrong) instead of the crash, the abort 
 answer the campaign saw. tests/native/test_resources.cpp and test_vdb_read.cpp hold the C++ side."""
 
 import os
-import time
 
 import numpy as np
 import pytest
@@ -75,16 +74,16 @@ def test_non_finite_grid_origins(ln, bad):
         ln.sample_points(np.ones((4, 4, 4), np.float32), mask, origin, 0.3, np.zeros((2, 3), np.float32))
 
 
-def test_surface_map_of_big_triangles_on_a_tiny_grid_is_quick(ln):
+def test_surface_map_of_big_triangles_on_a_tiny_grid_ends(ln):
     # 1,000 triangles of 2 m on a 1 mm grid took 3.5 minutes (every triangle sampled at half a voxel).
     tri = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], np.float32)
     v = np.concatenate([tri + [0, 0, 0.0005 + 1e-7 * i] for i in range(1000)]).astype(np.float32)
     t = np.arange(3000, dtype=np.int32).reshape(1000, 3)
     mask = np.ones((4, 4, 4), bool)
-    start = time.perf_counter()
+    # The work bound itself is checked in C++ (Resources.SurfaceMapWorkIsBoundedByTheGrid counts the
+    # samples); a regression would hang this test until pytest's caller gives up.
     out = ln.carry_vertex_field(v, t, np.ones(3000, np.float32), (0.0, 0.0, 0.0), 0.00025, mask)
     coords = ln.material_coords(v, t, v, (0.0, 0.0, 0.0), 0.00025, mask)
-    assert time.perf_counter() - start < 20.0
     assert np.all(out == 1.0)
     assert np.all(coords["triangle"] >= 0)
 
@@ -94,7 +93,7 @@ def write_zip_vdb(ln, path):
     ln.write_vdb(path, {"density": g}, (0.0, 0.0, 0.0), 0.1)
 
 
-def test_damaged_vdb_files_give_oserror_quickly(ln, tmp_path):
+def test_damaged_vdb_files_give_typed_errors(ln, tmp_path):
     # Truncated or bit-flipped files made OpenVDB run for up to 57 s and grow to 9 GB, or corrupt
     # the heap; the reader now runs in a child process with limits and a deadline.
     path = str(tmp_path / "good.vdb")
@@ -111,13 +110,11 @@ def test_damaged_vdb_files_give_oserror_quickly(ln, tmp_path):
     for data in damaged:
         with open(bad, "wb") as f:
             f.write(data)
-        start = time.perf_counter()
         for call in (lambda: ln.read_vdb(bad, max_bytes=64e6), lambda: ln.list_vdb_grids(bad)):
             try:
                 call()
             except (OSError, ValueError, MemoryError) as e:
                 assert str(e), "an error must say what was wrong"
-        assert time.perf_counter() - start < 30.0
     assert ln.read_vdb(path)["data"].shape == (32, 32, 32)  # and this process is fine
 
 

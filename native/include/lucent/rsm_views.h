@@ -4,6 +4,7 @@
 // same texel lattice.
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <vector>
 
@@ -13,6 +14,18 @@
 #include "lucent/lights.h"
 
 namespace lucent {
+
+// The spot cone at cosine c to the axis (spot_factor below): zero outside the half angle, c itself
+// inside, times a smoothstep over the blend zone of width smooth (in cosine).
+inline double spot_cone(double c, double cos_half, double smooth) {
+  if (c <= cos_half) return 0.0;
+  const double t = c - cos_half;
+  if (smooth > 0 && t < smooth) {
+    const double s = t / smooth;
+    return c * s * s * (3.0 - 2.0 * s);
+  }
+  return c;
+}
 
 // One view: texel (a, b) has its ray from origin(a, b) along dir(a, b).
 struct RsmView {
@@ -41,11 +54,15 @@ struct RsmView {
   // Solid angle of a perspective texel, exact: the integral of dA / (1 + x^2 + y^2)^{3/2} over the
   // texel on the plane at depth 1 is F(x1,y1) - F(x0,y1) - F(x1,y0) + F(x0,y0) with
   // F(x, y) = atan(x y / sqrt(1 + x^2 + y^2)); the six faces of a cube sum to 4 pi.
+  // The corners are the lattice x0 + i dx, y0 + j dy, so neighbouring texels share their F values
+  // bit for bit (rsm.cpp's gather computes each corner once per row).
+  static double corner_integral(double x, double y) { return std::atan2(x * y, std::sqrt(1.0 + x * x + y * y)); }
   double solid_angle(int a, int b) const {
-    auto F = [](double x, double y) { return std::atan2(x * y, std::sqrt(1.0 + x * x + y * y)); };
-    double xa = x0 + a * dx, xb = xa + dx, ya = y0 + b * dy, yb = ya + dy;
-    return F(xb, yb) - F(xa, yb) - F(xb, ya) + F(xa, ya);
+    double xa = x0 + a * dx, xb = x0 + (a + 1) * dx, ya = y0 + b * dy, yb = y0 + (b + 1) * dy;
+    return corner_integral(xb, yb) - corner_integral(xa, yb) - corner_integral(xb, ya) + corner_integral(xa, ya);
   }
+  // The spot cone of spot_factor with this view's cos_half and smooth, computed once per view.
+  double cone(const glm::dvec3& dir) const { return spot_cone(glm::dot(dir, axis), cos_half, smooth); }
 };
 
 // The views of light over grid at texel pitch voxel_size / factor, at most max_texels texels in all:

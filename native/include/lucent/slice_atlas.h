@@ -28,9 +28,13 @@ struct SliceAtlas {
   int width = 0, height = 0;  // image size in texels: columns*tile_width by rows*tile_height
 };
 
+// The widest border slice_atlas_layout takes, in texels.
+constexpr int kMaxAtlasBorder = 16;
+
 // Chooses the columns that make the image closest to square without exceeding max_size on either
-// side. Throws InvalidArgument for empty dims, border < 0 or max_size < 1, and BudgetExceeded when
-// no layout fits in max_size (16384 is the largest texture Blender's GPU module accepts).
+// side. Throws InvalidArgument for empty dims, a border outside [0, kMaxAtlasBorder] or max_size < 1,
+// and BudgetExceeded when no layout fits in max_size (16384 is the largest texture Blender's GPU
+// module accepts).
 SliceAtlas slice_atlas_layout(const glm::ivec3& dims, int border = 1, int max_size = 16384);
 
 // data: dims.x*dims.y*dims.z*channels channels-last values (grid.h order), channels 1 or 3.

@@ -20,6 +20,9 @@ struct SurfaceMap {
   // spec.count() voxel indices of the surface voxel each voxel was reached from (itself for a
   // surface voxel); -1 where triangle is -1.
   std::vector<std::int64_t> source;
+  // Surface samples taken in step 1 (those inside the grid's box grown by a voxel): the work, which
+  // the clipping keeps bounded by the grid rather than by the triangles' size.
+  std::uint64_t samples = 0;
 };
 
 // Each mask voxel that a triangle passes through takes the triangle whose closest point is nearest
