@@ -501,5 +501,10 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
         raise GatherMemoryError(str(e)) from e
     except media.MediaError as e:
         raise GatherError(str(e)) from e
+    if settings.model == 'DIFFUSION':
+        # Volume media decay as the transport equation does, not as diffusion (docs/model.md, "Volume media").
+        for i, info in enumerate(infos[:len(job.media)]):
+            if info['kind'] == 'VOLUME':
+                job.media[i] = materials.diffusion_volume_medium(job.media[i], contract.WALK_CAP_FLOOR)
     job.points = verts
     return job

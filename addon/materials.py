@@ -465,3 +465,61 @@ def volume_medium(desc, unit_scale=1.0):
               'albedo': tuple(min(max(s / unit_scale / t, 0.0), 1.0) if t > 0.0 else 0.0 for s, t in zip(ss, st)),
               'anisotropy': min(max(g, -G_MAX), G_MAX), 'ior': 1.0}
     return medium, notes
+
+
+# ---------------------------------------------------------------------------------------------
+# Volume media under the diffusion model (issue 12, docs/model.md "Volume media"). Cycles' volume
+# path tracing solves the transport equation; deep inside a medium its light decays as exp(-kappa x)
+# with kappa the transport (Case) eigenvalue, while diffusion decays at sigma_tr = sqrt(3 sigma_a
+# sigma_t'), which is too fast once the albedo is below ~0.99 (alpha 0.85: 0.671 against 0.630 sigma_t),
+# and the bake adds the subsurface walk-cap floor b to 1 - albedo on top. The effective albedo below
+# makes the engine's own decay, with its floor, the transport one.
+
+def transport_decay(albedo, g=0.0):
+    """kappa / sigma_t: the asymptotic decay rate of the one-speed transport equation, for isotropic
+    scattering the root of (a / (2 k)) ln((1 + k) / (1 - k)) = 1 (Case and Zweifel 1967), with the
+    similarity albedo a = albedo (1 - g) / (1 - albedo g) in units of sigma_t' = sigma_t (1 - albedo g)
+    for anisotropic scattering. 1 for albedo 0, 0 for albedo 1."""
+    albedo = min(max(float(albedo), 0.0), 1.0)
+    if albedo >= 1.0:
+        return 0.0
+    a = albedo * (1.0 - g) / (1.0 - albedo * g)
+    if a <= 0.0:
+        return 1.0 - albedo * g
+    lo, hi = 0.0, 1.0
+    for _ in range(60):  # a ln((1 + k) / (1 - k)) / (2 k) rises from a (k -> 0) to inf (k -> 1)
+        k = 0.5 * (lo + hi)
+        if k >= 1.0:  # small albedo: kappa = 1 - O(exp(-2 / a)), closer to 1 than a double resolves
+            break
+        if a * math.log((1.0 + k) / (1.0 - k)) / (2.0 * k) < 1.0:
+            lo = k
+        else:
+            hi = k
+    return 0.5 * (lo + hi) * (1.0 - albedo * g)
+
+
+def diffusion_volume_albedo(albedo, g, floor):
+    """The albedo u in [0, 1] whose diffusion decay in the bake, sqrt(3 (1 - u + floor)(1 + floor - g u))
+    sigma_t (diffusion_media.h: sigma_a = sigma_t (1 - u + b), sigma_s' = sigma_t u (1 - g)), equals
+    transport_decay(albedo, g) sigma_t. The left side falls with u for |g| < 1, so bisection; u = 1
+    when even u = 1 decays faster (albedo so close to 1 that the floor dominates)."""
+    target = transport_decay(albedo, g) ** 2
+    if 3.0 * floor * (1.0 + floor - g) >= target:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        u = 0.5 * (lo + hi)
+        if 3.0 * (1.0 - u + floor) * (1.0 + floor - g * u) > target:
+            lo = u
+        else:
+            hi = u
+    return 0.5 * (lo + hi)
+
+
+def diffusion_volume_medium(medium, floor):
+    """A volume medium (volume_medium) as the diffusion bake should see it: sigma_t, g and ior kept,
+    each channel's albedo replaced by diffusion_volume_albedo (floor: the bake's walk-cap floor b)."""
+    g = medium['anisotropy']
+    out = dict(medium)
+    out['albedo'] = tuple(diffusion_volume_albedo(a, g, floor) for a in medium['albedo'])
+    return out

@@ -155,7 +155,7 @@ def build_volume(film):
     c = sc.cycles
     c.max_bounces = c.volume_bounces = 256  # converged multiple scattering (Cycles' default volume_bounces is 0)
     c.transparent_max_bounces = 16
-    return ob, 512
+    return ob, 2048
 
 
 def _sss(name, radius):
@@ -184,7 +184,7 @@ def build_marble(film):
     t.links.new(wave.outputs['Fac'], ramp.inputs['Fac'])
     t.links.new(ramp.outputs['Color'], p.inputs['Subsurface Color'])
     ob.data.materials.append(m)
-    return ob, 1024
+    return ob, 2048
 
 
 def skin_image(size=128, seed=3):
@@ -227,7 +227,7 @@ def build_skin(film):
     t.links.new(tex.outputs['Color'], p.inputs['Subsurface Color'])
     t.links.new(tex.outputs['Color'], p.inputs['Base Color'])
     ob.data.materials.append(m)
-    return ob, 1024
+    return ob, 2048
 
 
 BUILDERS = {'volume': build_volume, 'marble': build_marble, 'skin': build_skin}

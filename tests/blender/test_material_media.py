@@ -311,14 +311,22 @@ def _volume_material(name='fog', textured=False):
     return m, pv, noise
 
 
-def test_volume_shader_is_the_medium(scene):
-    from lucent import materials
+@pytest.mark.parametrize('model', ['PAPER', 'DIFFUSION'])
+def test_volume_shader_is_the_medium(scene, model):
+    """Cycles' conversion; under the diffusion model each albedo becomes the one whose diffusion
+    decays at the transport rate (docs/model.md, "Volume media"), sigma_t, g and ior kept."""
+    from lucent import contract, materials
     add_sun(energy=10.0)
+    scene.lucent.model = model
     m, pv, _ = _volume_material()
     job, res = _bake_sphere(scene, m)
     expected, _ = materials.volume_medium({'kind': 'PRINCIPLED_VOLUME', 'name': pv.name,
                                            'inputs': {'Density': 40.0, 'Color': (0.9, 0.7, 0.5),
                                                       'Absorption Color': (0.0, 0.0, 0.0), 'Anisotropy': 0.2}})
+    np.testing.assert_allclose(expected['albedo'], (0.9, 0.7, 0.5), rtol=1e-6)
+    if model == 'DIFFUSION':
+        expected = materials.diffusion_volume_medium(expected, contract.WALK_CAP_FLOOR)
+        assert all(a > b for a, b in zip(expected['albedo'], (0.9, 0.7, 0.5)))
     med = job.media[0]
     np.testing.assert_allclose(med['sigma_t'], expected['sigma_t'], rtol=1e-6)
     np.testing.assert_allclose(med['albedo'], expected['albedo'], rtol=1e-6)
