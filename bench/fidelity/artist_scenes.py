@@ -55,6 +55,7 @@ def _args():
     p.add_argument('--film', type=int, nargs=2, default=(80, 60))
     p.add_argument('--doc', action='store_true', help='write the table into docs/fidelity_hetero.md')
     p.add_argument('--json', default='', help='also write the rows here')
+    p.add_argument('--per-pixel-colour', action='store_true', help='the diagnostic of per_pixel_colour()')
     return p.parse_args(argv)
 
 
@@ -330,6 +331,66 @@ def compare(luc, ref):
                 hue=metrics.hue_error(lb, rb, mask))
 
 
+def _swap(ob, m):
+    ob.data.materials.clear()
+    ob.data.materials.append(m)
+
+
+def colour_image(sc, ob, m):
+    """What Cycles' Subsurface Color is at each pixel: its texture chain as Emission, no bounces."""
+    own = ob.data.materials[0]
+    m2 = m.copy()
+    t = m2.node_tree
+    src = t.nodes['Principled BSDF'].inputs['Subsurface Color'].links[0].from_socket
+    em = t.nodes.new('ShaderNodeEmission')
+    t.links.new(src, em.inputs['Color'])
+    t.links.new(em.outputs['Emission'], t.nodes['Material Output'].inputs['Surface'])
+    _swap(ob, m2)
+    bounces = sc.cycles.max_bounces
+    sc.cycles.max_bounces = 0
+    px, _ = _render(sc, 16, os.path.join(CACHE, 'artist_colour.tmp.exr'))
+    sc.cycles.max_bounces = bounces
+    _swap(ob, own)
+    return px
+
+
+def per_pixel_colour(sc, ob, ref, quantiles=(0.02, 0.25, 0.5, 0.75, 0.98)):
+    """Diagnostic (docs/fidelity_hetero.md): Cycles' random walk starts at the camera's shading point
+    and uses that point's Subsurface Color for the whole walk, so a back-lit pixel is the homogeneous
+    material of its own colour. Bake the material homogeneous at the colours of the quantiles of the
+    pixels' colours (unlinked, every other input kept), and give each pixel and channel the bake of
+    its own colour, interpolated in ln L between the two nearest. Returns compare() of that image."""
+    m = ob.data.materials[0]
+    col = colour_image(sc, ob, m)[..., :3]
+    mask = metrics.lit_mask(ref)
+    levels = np.quantile(col[mask], quantiles, axis=0)  # (K, 3)
+    bakes = []
+    for c in levels:
+        mk = m.copy()
+        p = mk.node_tree.nodes['Principled BSDF']
+        for sock in ('Subsurface Color', 'Base Color'):
+            for link in list(p.inputs[sock].links):
+                mk.node_tree.links.remove(link)
+            p.inputs[sock].default_value = tuple(float(x) for x in c) + (1.0,)
+        _swap(ob, mk)
+        bakes.append(lucent(sc, ob)[0])
+    _swap(ob, m)
+    stack = np.log(np.maximum(np.stack(bakes)[..., :3], 1e-12))  # (K, H, W, 3)
+    out = bakes[0].copy()
+    for ch in range(3):
+        x = np.clip(col[..., ch], levels[0, ch], levels[-1, ch])
+        k = np.clip(np.searchsorted(levels[:, ch], x) - 1, 0, len(levels) - 2)
+        x0, x1 = levels[k, ch], levels[k + 1, ch]
+        w = np.where(x1 > x0, (x - x0) / np.maximum(x1 - x0, 1e-12), 0.0)
+        lo = np.take_along_axis(stack[..., ch], k[None], 0)[0]
+        hi = np.take_along_axis(stack[..., ch], (k + 1)[None], 0)[0]
+        out[..., ch] = np.exp(lo + w * (hi - lo))
+    np.save(os.path.join(CACHE, 'artist_per_pixel_colour.npy'), out)
+    e = compare(out, ref)
+    return {'rel_l1': e['rel_l1'], 'si_rel_l1': e['si_rel_l1'], 'scale': e['scale'], 'level': e['level'],
+            'levels': levels.tolist()}
+
+
 def run(name, args):
     _clear()
     ob, samples = BUILDERS[name](tuple(args.film))
@@ -343,6 +404,8 @@ def run(name, args):
     row = dict(scene=name, samples=samples, film=list(args.film), cycles_s=ref_s, notes=notes,
                **times, **compare(luc, ref))
     row['exposure_stops'] = math.log2(row['scale']) if row['scale'] > 0 else float('nan')
+    if args.per_pixel_colour and name in ('marble', 'skin'):
+        row['per_pixel_colour'] = per_pixel_colour(sc, ob, ref)
     print('[artist]', json.dumps(row), flush=True)
     return row
 
@@ -364,6 +427,16 @@ def table(rows, args):
                      f"{', '.join(f'{v:.2f}' for v in r['level'])} | {r['corr']:.3f} | {r['hue']:.1f} | "
                      f"{r['samples']} | {r['cycles_s']:.1f} | {r['operator_ms']:.0f} | {r['engine_ms']:.0f} | "
                      f"{r['pixels']} |")
+    diag = [r for r in rows if 'per_pixel_colour' in r]
+    if diag:
+        lines += ['', 'Diagnostic (`--per-pixel-colour`, `per_pixel_colour()`): each pixel and channel given the '
+                  'homogeneous bake of its own Subsurface Color (5 bakes at the 2/25/50/75/98 % quantiles of the '
+                  'pixels\' colours, interpolated in ln L):', '',
+                  '| scene | rel-L1 | rel-L1 best exposure | level R, G, B |', '|---|---|---|---|']
+        for r in diag:
+            d = r['per_pixel_colour']
+            lines.append(f"| {r['scene']} | {d['rel_l1']:.3f} | {d['si_rel_l1']:.3f} | "
+                         f"{', '.join(f'{v:.2f}' for v in d['level'])} |")
     lines += ['', END]
     return '\n'.join(lines)
 

@@ -338,8 +338,15 @@ def main():
               '  the medium is thin); the calibrated model halves the exaggeration (scaled L1 0.59 -> 0.38).',
               '* Absolute levels (unscaled L1) are off by a factor of 3-8 for every row, heterogeneous or not:',
               '  that is the radiance normalization (issue 4), not this issue.']
+    # The artist-built scenes' section (artist_scenes.py, issue 12) is that script's: keep it.
+    keep = ''
+    if os.path.exists(args.out):
+        with open(args.out) as f:
+            old = f.read()
+        if '## Artist-built scenes' in old:
+            keep = '\n' + old[old.index('## Artist-built scenes'):]
     with open(args.out, 'w') as f:
-        f.write('\n'.join(lines) + '\n')
+        f.write('\n'.join(lines) + '\n' + keep)
     print('\n'.join(lines))
 
 
