@@ -56,6 +56,8 @@ def _args():
     p.add_argument('--doc', action='store_true', help='write the table into docs/fidelity_hetero.md')
     p.add_argument('--json', default='', help='also write the rows here')
     p.add_argument('--per-pixel-colour', action='store_true', help='the diagnostic of per_pixel_colour()')
+    p.add_argument('--levels', type=float, nargs='+', default=[0.02, 0.25, 0.5, 0.75, 0.98],
+                   help='quantiles of the pixels\' colours baked by the diagnostic')
     return p.parse_args(argv)
 
 
@@ -405,7 +407,7 @@ def run(name, args):
                **times, **compare(luc, ref))
     row['exposure_stops'] = math.log2(row['scale']) if row['scale'] > 0 else float('nan')
     if args.per_pixel_colour and name in ('marble', 'skin'):
-        row['per_pixel_colour'] = per_pixel_colour(sc, ob, ref)
+        row['per_pixel_colour'] = per_pixel_colour(sc, ob, ref, tuple(args.levels))
     print('[artist]', json.dumps(row), flush=True)
     return row
 
