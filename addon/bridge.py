@@ -1,14 +1,17 @@
 """The only module that imports the native engine (lucent_native, next to __init__.py). No bpy.
 
-bake() turns one contract.BakeJob and its contract.BakeSettings into exactly one engine call, and
-maps the engine's errors onto the add-on's: BridgeError (a message for the user) and Cancelled.
-Worker threads may call bake()."""
+bake() turns one contract.BakeJob and its contract.BakeSettings into one engine call (one per colour
+level for a textured colour, material_field.combine_levels), and maps the engine's errors onto the
+add-on's: BridgeError (a message for the user) and Cancelled. Worker threads may call bake()."""
 
+import dataclasses
 import importlib
 import os
 import re
 import sys
 import threading
+
+from . import material_field
 
 _MODULE = None
 # object name -> (ln.BakeWorkspace, its lock): the engine's memory kept between one object's bakes
@@ -165,7 +168,8 @@ def diffusion_state():
 
 
 def bake(job, settings, progress=None, diffusion_state=None):
-    """One engine bake of one gathered object: ln.bake(...) once.
+    """One engine bake of one gathered object: ln.bake(...) once, or once per colour level when
+    job.colour_levels is set (_bake_levels).
 
     job: contract.BakeJob with vertices, triangles, points, media, triangle_media, lights and
     medium (a MediumSpec or None). settings: contract.BakeSettings (validated where it was made).
@@ -174,6 +178,52 @@ def bake(job, settings, progress=None, diffusion_state=None):
     Returns the engine's result dict ('radiance' (P,C) float32, 'times', 'grid', and with
     settings.return_volume 'volume' and 'paths', and 'density' when there is a medium).
     Raises Cancelled, or BridgeError with the engine's message."""
+    if job.colour_levels is not None:
+        return _bake_levels(job, settings, progress)
+    return _bake_once(job, settings, progress, diffusion_state)
+
+
+def _bake_levels(job, settings, progress):
+    """A textured colour (contract.BakeJob.colour_levels, material_field.combine_levels): one bake
+    per level medium in media[0]'s place, then per point and per voxel the levels' ln L at that
+    element's own colour. The times are summed over the bakes; the rest of the result is the
+    middle level's. No warm start (each level is another medium)."""
+    m = _load()
+    cl = job.colour_levels
+    k = len(cl['media'])
+    results = []
+    for i, medium in enumerate(cl['media']):
+        def sub(f, i=i):
+            return bool(progress((i + f) / k)) if progress else False
+        level = dataclasses.replace(job, media=[dict(medium)] + list(job.media[1:]), colour_levels=None)
+        results.append(_bake_once(level, settings, sub, None))
+    out = dict(results[k // 2])
+    out['times'] = {key: sum(float(r['times'].get(key, 0.0)) for r in results) for key in results[0]['times']}
+    try:
+        if 'vertex' in cl:
+            points = cl['vertex']
+        else:
+            points = m.sample_grid(cl['grid'], cl['index_to_world'], job.medium.rest_vertices)
+        out['radiance'] = material_field.combine_levels([r['radiance'] for r in results], points, cl['levels'])
+        if 'volume' in out:
+            g = out['grid']
+            mask = g.solid | g.surface
+            if 'vertex' in cl:
+                voxels = m.carry_vertex_field(job.vertices, job.triangles, cl['vertex'], g.origin, g.voxel_size, mask)
+            else:
+                rest = m.material_coords(job.vertices, job.triangles, job.medium.rest_vertices, g.origin,
+                                         g.voxel_size, mask)['coords']
+                voxels = m.sample_grid(cl['grid'], cl['index_to_world'], rest.reshape(-1, 3)).reshape(rest.shape)
+            out['volume'] = material_field.combine_levels([r['volume'] for r in results], voxels, cl['levels'])
+    except MemoryError as e:
+        raise BridgeError(f"not enough memory for this bake ({e}); lower the resolution or raise the memory "
+                          f"budget in the add-on preferences") from e
+    except (ValueError, TypeError, RuntimeError) as e:
+        raise BridgeError(str(e)) from e
+    return out
+
+
+def _bake_once(job, settings, progress, diffusion_state):
     m = _load()
     names = job.medium.inclusion_names if job.medium is not None else []
     # The object's kept workspace, unless another bake of the same object holds it (then this one

@@ -230,7 +230,11 @@ class BakeJob:
     a MediumSpec or None; medium_key: the JSON-able description of the medium's inputs that the
     hash covers; num_points: the evaluated mesh's vertex count (the points); hash:
     gather.input_hash of the inputs; unchanged: the inputs hash to the result the object already
-    holds (nothing else gathered); settings: the BakeSettings this object bakes with."""
+    holds (nothing else gathered); settings: the BakeSettings this object bakes with.
+    colour_levels: None, or for a textured colour (media.py, material_field.combine_levels) a dict:
+    'media' the K media that take media[0]'s place in K bakes, 'levels' (K,3) their colours, and
+    the colour field: 'grid' (nx,ny,nz,3) float32 with 'index_to_world' (4,4) (a REST_FIELD, through
+    medium.rest_vertices) or 'vertex' (V,3) per bake vertex (carried inward)."""
     object: str
     mesh: str
     vertices: object
@@ -249,3 +253,4 @@ class BakeJob:
     settings: BakeSettings = None
     medium_source_ms: float = 0.0  # add-on time spent describing the medium (media.py)
     medium_cached: bool = False    # media.py's cache answered (no Geometry Nodes or VDB read)
+    colour_levels: dict = None

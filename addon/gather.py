@@ -395,6 +395,21 @@ def _host_sigma(media_list):
     return np.maximum(np.asarray(media_list[0]['sigma_t'], np.float64).reshape(-1)[:3] * np.ones(3), 1e-9)
 
 
+def _colour_levels(colour, spec, density_scale):
+    """contract.BakeJob.colour_levels of media.describe's colour (material_field.medium_and_ratio)
+    on the spec's field: the level media scaled as the host is, and the colour as the spec's kind
+    of field (bridge.bake samples it at the points and voxels)."""
+    level_media = [dict(m, sigma_t=tuple(min(x * density_scale, materials.SIGMA_T_OPAQUE) for x in m['sigma_t']))
+                   for m in colour['media']]
+    out = {'media': level_media, 'levels': np.asarray(colour['levels'], np.float64)}
+    values = np.ascontiguousarray(colour['values'], np.float32)
+    if spec.kind == 'VERTEX_FIELD':
+        out['vertex'] = values
+    else:
+        out.update(grid=values, index_to_world=np.asarray(spec.index_to_world, np.float64))
+    return out
+
+
 def _medium(job, ob, depsgraph, settings, version, textured=None):
     """job.medium: ob's medium source and inclusions as a MediumSpec (None when homogeneous).
     textured: media.textured_material's info; its ratio field is the source and its host medium
@@ -409,6 +424,8 @@ def _medium(job, ob, depsgraph, settings, version, textured=None):
         k = ob.lucent.density_scale
         host['sigma_t'] = tuple(min(x * k, materials.SIGMA_T_OPAQUE) for x in host['sigma_t'])
         job.media[0] = host
+        if material.get('colour') is not None:
+            job.colour_levels = _colour_levels(material['colour'], spec, k)
     host = _host_sigma(job.media)
     for o in inclusions:
         Vi, Ti, _ = mesh_arrays(o.evaluated_get(depsgraph), job.unit_scale)

@@ -190,14 +190,67 @@ def ratio_to_host(sigma_t, alpha, g, host, model, absorption_floor=0.0):
 
 
 def medium_and_ratio(sss, version, unit_scale, model, absorption_floor=0.0):
-    """(host medium dict, notes, ratio (n,3) float32): host is the medium of the mean inputs (the albedo,
-    g and ior every voxel keeps), ratio each point's attenuation over the host's."""
+    """(host medium dict, notes, ratio (n,3) float32, colour): host is the medium of the mean inputs
+    (the albedo, g and ior every voxel keeps), ratio each point's attenuation over the host's.
+    colour: None, or when the colour (sss['albedo']) varies, {'values': (n,3) each point's colour,
+    'levels': (K,3), 'media': the K level media} for colour_levels, and the ratio is then taken
+    at the mean colour (the levels carry the colour)."""
     mean = {k: (np.mean(v, axis=0, keepdims=True) if k != 'method' else v) for k, v in sss.items()}
-    host, notes = materials.medium_from_subsurface(
-        tuple(mean['albedo'][0]), tuple(mean['radius'][0]), float(mean['anisotropy'][0]), float(mean['ior'][0]),
-        sss['method'], version, unit_scale)
+
+    def medium(albedo):
+        return materials.medium_from_subsurface(
+            tuple(float(a) for a in albedo), tuple(mean['radius'][0]), float(mean['anisotropy'][0]),
+            float(mean['ior'][0]), sss['method'], version, unit_scale)
+    host, notes = medium(mean['albedo'][0])
+    colour = _unit(sss['albedo'])
+    lo, hi = np.quantile(colour, LEVEL_RANGE, axis=0)
+    levels = lo + np.linspace(0.0, 1.0, LEVELS)[:, None] * (hi - lo)
+    varies = float(np.max(hi - lo)) > LEVEL_MIN_SPREAD
+    if varies:
+        sss = dict(sss, albedo=np.broadcast_to(mean['albedo'], colour.shape))
     st, al, g, _ = coefficients(sss, version, unit_scale)
-    return host, notes, ratio_to_host(st, al, g, host, model, absorption_floor)
+    ratio = ratio_to_host(st, al, g, host, model, absorption_floor)
+    if not varies:
+        return host, notes, ratio, None
+    level_media = [medium(c)[0] for c in levels]
+    return host, notes, ratio, {'values': np.ascontiguousarray(colour, np.float32), 'levels': levels,
+                                'media': level_media}
+
+
+# Colour levels (docs/media.md, "Textured colour"). Cycles' random walk takes the Subsurface Color of
+# the point where the path enters (the camera's shading point) for the whole walk, so each point
+# shows the homogeneous material of its own colour. The bake is run once per level colour (LEVELS
+# evenly spaced per channel between these quantiles of the points' colours) and each result element
+# takes, per channel, the level bakes' ln L interpolated at its own colour. The level is not
+# monotonic in the colour at a fixed radius (docs/fidelity_hetero.md: the walk cap darkens the
+# palest colours), so the two ends alone are not enough: 3 levels gave the marble 0.696, 5 give 0.29.
+LEVELS = 5
+LEVEL_RANGE = (0.02, 0.98)
+LEVEL_MIN_SPREAD = 1e-3  # colours closer than this bake once, as homogeneous
+
+
+def combine_levels(results, colour, levels):
+    """(..., 3) float32: per element and channel, exp of the level results' ln L interpolated
+    piecewise linearly at the element's colour (clamped to the levels' range); 0 where the middle
+    level is 0 (outside the medium). results: K arrays of the same shape (..., 3) (radiance per point
+    or the radiance volume); colour: (..., 3) each element's colour; levels: (K, 3), increasing per
+    channel (quantiles)."""
+    stack = np.stack([np.asarray(r, np.float64) for r in results])
+    logs = np.log(np.maximum(stack, 1e-30))
+    levels = np.asarray(levels, np.float64)
+    colour = np.asarray(colour, np.float64)
+    out = np.empty(stack.shape[1:], np.float64)
+    for c in range(stack.shape[-1]):
+        lv = levels[:, c]
+        x = np.clip(colour[..., c], lv[0], lv[-1])
+        k = np.clip(np.searchsorted(lv, x, side='right') - 1, 0, len(lv) - 2)
+        x0, x1 = lv[k], lv[k + 1]
+        w = np.where(x1 > x0, (x - x0) / np.maximum(x1 - x0, 1e-12), 0.0)
+        lo = np.take_along_axis(logs[..., c], k[None], 0)[0]
+        hi = np.take_along_axis(logs[..., c], (k + 1)[None], 0)[0]
+        out[..., c] = np.exp(lo + w * (hi - lo))
+    out[stack[len(results) // 2] <= 0.0] = 0.0
+    return out.astype(np.float32)
 
 
 def volume_arrays(inputs, n, unit_scale=1.0):

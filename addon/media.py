@@ -284,12 +284,13 @@ def material_key(info):
 
 
 def _material_medium(kind, node, values, n, version, unit_scale, model):
-    """(host medium, conversion notes, ratio (n,3)) from n points' evaluated input values."""
+    """(host medium, conversion notes, ratio (n,3), colour levels or None (material_field.medium_and_ratio))
+    from n points' evaluated input values."""
     inputs, _ = material_tree.socket_values(node)
     inputs.update(values)
     floor = 0.0 if model == 'PAPER' else float(bridge.native().calibrated_params()['absorption_floor'])
     if kind == 'VOLUME':
-        return material_field.volume_medium_and_ratio(inputs, n, unit_scale, model, floor)
+        return material_field.volume_medium_and_ratio(inputs, n, unit_scale, model, floor) + (None,)
     method = node.subsurface_method if kind == 'PRINCIPLED' else node.falloff
     sss = material_field.subsurface_arrays(kind, inputs, method, version, n)
     return material_field.medium_and_ratio(sss, version, unit_scale, model, floor)
@@ -306,30 +307,39 @@ def material_lattice(ob, info, rest, resolution, version, unit_scale, model, bud
         P, dims, M = lattice_points(rest, resolution, budget)
         where = f"material '{mat.name}'"
         values, notes = shader_fields.evaluate_inputs(kind, node, me, P, where)
-        host, conv, ratio = _material_medium(kind, node, values, len(P), version, unit_scale, model)
+        host, conv, ratio, colour = _material_medium(kind, node, values, len(P), version, unit_scale, model)
         if values:
             notes.append(f"{where}: {', '.join(values)} evaluated from textures on a "
-                         f"{' x '.join(map(str, dims))} rest-pose lattice (albedo and g stay those of the mean)")
+                         f"{' x '.join(map(str, dims))} rest-pose lattice ({_kept(colour)})")
         notes += [f"{where}: {n}" for n in conv]
-        return (ratio.reshape(tuple(dims) + (3,)), M), host, notes
+        if colour is not None:
+            colour = dict(colour, values=colour['values'].reshape(tuple(dims) + (3,)))
+        return (ratio.reshape(tuple(dims) + (3,)), M), host, notes, colour
     key = signatures.digest('material', material_key(info), rest, int(resolution), list(version), unit_scale, model,
                             list(me.texspace_location), list(me.texspace_size))
     return _cached(key, make)
 
 
+def _kept(colour):
+    if colour is None:
+        return "albedo and g stay those of the mean"
+    return f"the colour baked at {len(colour['levels'])} levels, g that of the mean"
+
+
 def material_vertex_values(ob, info, version, unit_scale, model):
-    """(ratio (V,3) float32 per vertex of ob's mesh, host medium, notes): the textured inputs
+    """(ratio (V,3) float32 per vertex of ob's mesh, host medium, notes, colour levels or None): the textured inputs
     evaluated on the mesh itself (UV maps, attributes: shader_fields.needs_surface), for the
     engine to carry inward from the surface like a painted attribute. Not cached: UV and
     attribute edits are not in the node tree's signature."""
     mat, node, kind = info['material'], info['node'], info['kind']
     where = f"material '{mat.name}'"
     values, notes = shader_fields.evaluate_inputs(kind, node, ob.data, None, where)
-    host, conv, ratio = _material_medium(kind, node, values, len(ob.data.vertices), version, unit_scale, model)
+    host, conv, ratio, colour = _material_medium(kind, node, values, len(ob.data.vertices), version, unit_scale,
+                                                 model)
     if values:
         notes.append(f"{where}: {', '.join(values)} evaluated from textures at the {len(ob.data.vertices)} vertices "
-                     f"(UV and attributes: the mean of each vertex's corners), carried inward")
-    return ratio, host, notes + [f"{where}: {n}" for n in conv]
+                     f"(UV and attributes: the mean of each vertex's corners), carried inward ({_kept(colour)})")
+    return ratio, host, notes + [f"{where}: {n}" for n in conv], colour
 
 
 def _volume_key(vol, depsgraph, grid_name):
@@ -374,9 +384,10 @@ def _describe(ob, depsgraph, V, scale, resolution, budget, material=None):
     M = _matrix(ob.matrix_world)
     if s.medium_source == 'NONE' and shader_fields.needs_surface(material['info']['kind'], material['info']['node']):
         if len(ob.data.vertices) == len(V):
-            ratio, host, more = material_vertex_values(ob, material['info'], material['version'], scale,
-                                                       material['model'])
+            ratio, host, more, colour = material_vertex_values(ob, material['info'], material['version'], scale,
+                                                               material['model'])
             material['medium'] = dict(host)
+            material['colour'] = colour
             spec.kind, spec.strength = 'VERTEX_FIELD', 1.0
             spec.values = ratio
             return spec, notes + more, False
@@ -411,9 +422,10 @@ def _describe(ob, depsgraph, V, scale, resolution, budget, material=None):
                                    @ np.asarray(grid['index_to_local'], np.float64))
             spec.background = float(grid['background'])
         elif s.medium_source == 'NONE':  # the material's textured inputs (textured_material)
-            ((data, lattice), host, more), cached = material_lattice(
+            ((data, lattice), host, more, colour), cached = material_lattice(
                 ob, material['info'], rest, resolution, material['version'], scale, material['model'], budget)
             material['medium'] = dict(host)
+            material['colour'] = colour
             notes += more
             spec.strength = 1.0  # Medium Strength scales a medium source, not the material
             spec.data = data

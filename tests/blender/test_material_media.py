@@ -200,20 +200,26 @@ def _bake_sphere(scene, m, resolution=24):
 
 
 def test_texture_change_changes_the_bake(scene):
+    """A textured Subsurface Color is baked at colour levels (docs/media.md, "Textured colour"): the
+    radiance varies over the surface and inside with the texture, and a texture edit re-bakes."""
+    from lucent import material_field
     add_sun(energy=10.0)
     m, _, wave = _textured_wax()
     job, res = _bake_sphere(scene, m)
     assert job.medium is not None and job.medium.kind == 'REST_FIELD'
-    assert any("Subsurface Color evaluated from textures" in n for n in job.notes), job.notes
-    dens = res['density']
+    assert any("Subsurface Color evaluated from textures" in n and "levels" in n for n in job.notes), job.notes
+    cl = job.colour_levels
+    assert cl is not None and len(cl['media']) == material_field.LEVELS and cl['grid'].std() > 0.02
+    assert res['times']['total_ms'] > 0
     mask = res['grid'].solid | res['grid'].surface
-    inside = dens[mask]
-    assert inside.std() > 0.02 * inside.mean()  # the texture varies the medium
+    vol = res['volume'][mask]
+    assert np.isfinite(vol).all() and vol.std() > 0.02 * vol.mean()
     wave.inputs['Scale'].default_value = 7.0
     job2, res2 = _bake_sphere(scene, m)
     assert job2.hash != job.hash  # the live preview re-bakes a texture edit
-    assert np.abs(res2['density'][mask] - inside).max() > 0.05
+    assert np.abs(job2.colour_levels['grid'] - cl['grid']).max() > 0.05
     assert np.abs(res2['radiance'] - res['radiance']).max() > 1e-3 * res['radiance'].max()
+    assert np.abs(res2['volume'][mask] - vol).max() > 1e-3 * vol.max()
 
 
 def test_unsupported_node_gives_its_message(scene):
@@ -267,15 +273,46 @@ def test_image_texture_by_uv_is_evaluated_on_the_surface(scene):
     u = np.zeros(len(ob.data.vertices))
     np.add.at(u, vi, uv[0::2])
     u /= np.bincount(vi, minlength=len(u))
-    r = job.medium.values[:, 0]
+    r = job.colour_levels['vertex'][:, 0]  # each vertex's colour (linear: the image is float)
     left, right = r[u < 0.4], r[u > 0.6]
-    assert len(left) and len(right) and abs(left.mean() - right.mean()) > 0.05 * r.mean(), (left.mean(), right.mean())
+    np.testing.assert_allclose(left, 0.9, atol=1e-4)
+    np.testing.assert_allclose(right, 0.3, atol=1e-4)
     tex.image = image('freckles2', (0.3, 0.1, 0.1, 1.0), (0.9, 0.6, 0.5, 1.0))
     job2, res2 = _bake_sphere(scene, m)
     assert job2.hash != job.hash
-    r2 = job2.medium.values[:, 0]
+    r2 = job2.colour_levels['vertex'][:, 0]
     assert (r2[u < 0.4].mean() - r2[u > 0.6].mean()) * (left.mean() - right.mean()) < 0.0  # the sides swap
     assert np.abs(res2['radiance'] - res['radiance']).max() > 1e-3 * res['radiance'].max()
+
+
+def test_each_point_shows_the_homogeneous_bake_of_its_own_colour(scene):
+    """Cycles' walk keeps the Subsurface Color of the point it starts from, so a point of colour c
+    shows the homogeneous material of colour c: two image halves of two colours bake, on each half,
+    what the untextured material of that half's colour bakes (the levels span exactly the two)."""
+    add_sun(energy=10.0)
+    colours = ((0.9, 0.6, 0.5), (0.4, 0.25, 0.2))
+    img = bpy.data.images.new('halves', 8, 8, float_buffer=True)
+    px = np.ones((8, 8, 4), np.float32)
+    px[:, :4, :3], px[:, 4:, :3] = colours
+    img.pixels[:] = px.ravel()
+    m = translucent_material('skin')
+    t = m.node_tree
+    tex = t.nodes.new('ShaderNodeTexImage')
+    tex.image, tex.interpolation = img, 'Closest'
+    t.links.new(tex.outputs['Color'], t.nodes['Principled BSDF'].inputs['Subsurface Color'])
+    job, res = _bake_sphere(scene, m)
+    cl = job.colour_levels
+    np.testing.assert_allclose(cl['levels'][0], colours[1], atol=1e-4)
+    np.testing.assert_allclose(cl['levels'][-1], colours[0], atol=1e-4)
+    for colour in colours:
+        t.links.remove(t.nodes['Principled BSDF'].inputs['Subsurface Color'].links[0])
+        t.nodes['Principled BSDF'].inputs['Subsurface Color'].default_value = colour + (1.0,)
+        flat_job, flat = _bake_sphere(scene, m)
+        assert flat_job.colour_levels is None and flat_job.medium is None
+        here = np.all(np.abs(cl['vertex'] - colour) < 1e-4, axis=1)
+        assert here.sum() > 10
+        np.testing.assert_allclose(res['radiance'][here], flat['radiance'][here], rtol=1e-3, atol=1e-6)
+        t.links.new(tex.outputs['Color'], t.nodes['Principled BSDF'].inputs['Subsurface Color'])
 
 
 # ---------------------------------------------------------------------------------------------

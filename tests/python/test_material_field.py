@@ -1,6 +1,8 @@
 """addon/material_field.py without Blender: the vectorized BSSRDF conversion equals the scalar one
 of materials.py point by point, and the density ratio follows a textured input (issue 12)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -61,31 +63,61 @@ def test_sss_node_arrays_match_scalar():
         np.testing.assert_allclose(al[i], med['albedo'], rtol=1e-9)
 
 
-def test_ratio_follows_a_textured_colour():
-    """With a fixed radius (sigma_t does not depend on the colour) a darker Subsurface Color
-    absorbs more: its points attenuate faster than the host (the mean colour). A uniform texture
-    gives ratio 1 and the untextured medium."""
-    n = 3
-    colour = np.array([[0.2, 0.2, 0.2], [0.5, 0.5, 0.5], [0.8, 0.8, 0.8]])
-    inputs = {'Subsurface': 1.0, 'Subsurface Color': colour, 'Subsurface Radius': (0.1, 0.1, 0.1)}
-    fixed = F.subsurface_arrays('PRINCIPLED', inputs, 'RANDOM_WALK_FIXED_RADIUS', (3, 4), n)
-    _, _, ratio = F.medium_and_ratio(fixed, (3, 4), 1.0, 'CALIBRATED', 0.004)
-    assert ratio[0, 0] > ratio[1, 0] > ratio[2, 0] > 0.0
-    # 3.4's Random Walk adjusts the radius to the colour (d = r sqrt(3 (1 - alpha'))), so the
-    # attenuation changes less, and the other way: still not flat.
+def test_textured_colour_is_baked_at_levels():
+    """A textured Subsurface Color: the ratio is taken at the mean colour (1 when nothing else is
+    textured), and the colour goes to LEVELS media evenly spaced between the 2 % and 98 % quantiles
+    of the points' colours, each the conversion of that colour (Cycles' walk keeps the colour of its
+    start). A uniform colour gives no levels."""
+    n = 101
+    colour = np.linspace(0.2, 0.8, n)[:, None] * np.array([1.0, 0.9, 0.8])
+    inputs = {'Subsurface': 1.0, 'Subsurface Color': colour, 'Subsurface Radius': (0.1, 0.05, 0.02)}
     sss = F.subsurface_arrays('PRINCIPLED', inputs, 'RANDOM_WALK', (3, 4), n)
-    host, _, ratio = F.medium_and_ratio(sss, (3, 4), 1.0, 'CALIBRATED', 0.004)
-    assert abs(ratio[0, 0] - 1.0) > 0.1 and abs(ratio[2, 0] - 1.0) > 0.05, ratio
-    assert np.allclose(ratio[1], 1.0, atol=1e-6)  # the mean colour is the host
+    host, _, ratio, levels = F.medium_and_ratio(sss, (3, 4), 1.0, 'CALIBRATED', 0.004)
+    np.testing.assert_allclose(ratio, 1.0, rtol=1e-6)
+    np.testing.assert_allclose(levels['values'], colour, rtol=1e-6)
+    lo, hi = np.quantile(colour, (0.02, 0.98), axis=0)
+    assert levels['levels'].shape == (F.LEVELS, 3)
+    np.testing.assert_allclose(levels['levels'][0], lo)
+    np.testing.assert_allclose(levels['levels'][-1], hi)
+    np.testing.assert_allclose(np.diff(levels['levels'], axis=0), np.tile((hi - lo) / (F.LEVELS - 1), (F.LEVELS - 1, 1)))
+    for c, med in zip(levels['levels'], levels['media']):
+        ref, _ = M.medium_from_subsurface(tuple(c), (0.1, 0.05, 0.02), 0.0, 1.4, sss['method'], (3, 4))
+        np.testing.assert_allclose(med['sigma_t'], ref['sigma_t'], rtol=1e-9)
+        np.testing.assert_allclose(med['albedo'], ref['albedo'], rtol=1e-9)
     flat = F.subsurface_arrays('PRINCIPLED', dict(inputs, **{'Subsurface Color': (0.5, 0.5, 0.5, 1.0)}),
                                'RANDOM_WALK', (3, 4), n)
-    host2, _, ratio2 = F.medium_and_ratio(flat, (3, 4), 1.0, 'CALIBRATED', 0.004)
-    np.testing.assert_allclose(ratio2, 1.0, rtol=1e-6)
-    np.testing.assert_allclose(host2['sigma_t'], host['sigma_t'], rtol=1e-9)
-    # Under the paper model the ratio is that of sigma_t alone.
-    _, _, paper = F.medium_and_ratio(sss, (3, 4), 1.0, 'PAPER')
+    assert F.medium_and_ratio(flat, (3, 4), 1.0, 'CALIBRATED', 0.004)[3] is None
+
+
+def test_ratio_follows_a_textured_radius():
+    """A textured radius with one colour: no levels, and the ratio is each point's attenuation over
+    the host's (the mean radius): a shorter radius attenuates faster; under the paper model the
+    ratio of sigma_t alone."""
+    n = 3
+    radius = np.array([[0.05] * 3, [0.1] * 3, [0.15] * 3])
+    inputs = {'Subsurface': 1.0, 'Subsurface Color': (0.7, 0.7, 0.7, 1.0), 'Subsurface Radius': radius}
+    sss = F.subsurface_arrays('PRINCIPLED', inputs, 'RANDOM_WALK', (3, 4), n)
+    host, _, ratio, levels = F.medium_and_ratio(sss, (3, 4), 1.0, 'CALIBRATED', 0.004)
+    assert levels is None
+    assert ratio[0, 0] > ratio[1, 0] > ratio[2, 0] > 0.0
+    np.testing.assert_allclose(ratio[1], 1.0, rtol=1e-6)  # the mean radius is the host's
+    _, _, paper, _ = F.medium_and_ratio(sss, (3, 4), 1.0, 'PAPER')
     st, _, _, _ = F.coefficients(sss, (3, 4))
     np.testing.assert_allclose(paper[:, 0], st[:, 0] / st[1, 0], rtol=1e-5)
+
+
+def test_combine_levels_interpolates_ln_radiance_at_each_colour():
+    levels = np.array([[0.2, 0.2, 0.2], [0.5, 0.5, 0.5], [0.8, 0.8, 0.8]])
+    results = [np.full((4, 3), v, np.float32) for v in (1.0, 4.0, 2.0)]  # not monotonic in the colour
+    results[1][3] = 0.0  # outside the medium in the middle level: stays 0
+    colour = np.array([[0.2, 0.5, 0.8], [0.35, 0.65, 0.1], [0.9, 0.5, 0.5], [0.5, 0.5, 0.5]])
+    out = F.combine_levels(results, colour, levels)
+    np.testing.assert_allclose(out[0], (1.0, 4.0, 2.0), rtol=1e-6)        # at the levels: those bakes
+    np.testing.assert_allclose(out[1], (2.0, math.sqrt(8.0), 1.0), rtol=1e-6)  # halfway in ln L; clamped below
+    np.testing.assert_allclose(out[2], (2.0, 4.0, 4.0), rtol=1e-6)        # clamped above
+    assert (out[3] == 0.0).all()
+    vol = F.combine_levels([r.reshape(2, 2, 1, 3) for r in results], colour.reshape(2, 2, 1, 3), levels)
+    np.testing.assert_allclose(vol.reshape(4, 3), out)
 
 
 def test_textured_volume_density_is_an_exact_ratio():
