@@ -11,6 +11,8 @@ import re
 import sys
 import threading
 
+import numpy as np
+
 from . import material_field
 
 _MODULE = None
@@ -211,8 +213,9 @@ def _bake_levels(job, settings, progress):
             if 'vertex' in cl:
                 voxels = m.carry_vertex_field(job.vertices, job.triangles, cl['vertex'], g.origin, g.voxel_size, mask)
             else:
-                rest = m.material_coords(job.vertices, job.triangles, job.medium.rest_vertices, g.origin,
-                                         g.voxel_size, mask)['coords']
+                mc = m.material_coords(job.vertices, job.triangles, job.medium.rest_vertices, g.origin,
+                                       g.voxel_size, mask)
+                rest = _onto_surface(mc['coords'], mc['triangle'], job.medium.rest_vertices, job.triangles, mask)
                 voxels = m.sample_grid(cl['grid'], cl['index_to_world'], rest.reshape(-1, 3)).reshape(rest.shape)
             out['volume'] = material_field.combine_levels([r['volume'] for r in results], voxels, cl['levels'])
     except MemoryError as e:
@@ -221,6 +224,23 @@ def _bake_levels(job, settings, progress):
     except (ValueError, TypeError, RuntimeError) as e:
         raise BridgeError(str(e)) from e
     return out
+
+
+def _onto_surface(coords, triangle, rest_vertices, triangles, mask):
+    """Each masked voxel's rest point moved along its rest triangle's normal onto that triangle's
+    plane: the colour a voxel carries is that of the surface above it, as Cycles' walk carries its
+    starting point's colour inward. coords (nx,ny,nz,3), triangle (nx,ny,nz) ids (< 0: none)."""
+    out = np.array(coords, np.float64)
+    t = np.asarray(triangle)
+    sel = mask & (t >= 0)
+    tri = np.asarray(triangles)[t[sel]]
+    r = np.asarray(rest_vertices, np.float64)
+    a, b, c = r[tri[:, 0]], r[tri[:, 1]], r[tri[:, 2]]
+    n = np.cross(b - a, c - a)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
+    p = out[sel]
+    out[sel] = p - np.sum((p - a) * n, axis=1, keepdims=True) * n
+    return out.astype(np.float32)
 
 
 def _bake_once(job, settings, progress, diffusion_state):

@@ -55,6 +55,8 @@ def _args():
     p.add_argument('--film', type=int, nargs=2, default=(80, 60))
     p.add_argument('--doc', action='store_true', help='write the table into docs/fidelity_hetero.md')
     p.add_argument('--json', default='', help='also write the rows here')
+    p.add_argument('--presets', nargs='+', default=['default'],
+                   help="'default' (Scene > Lucent untouched: the goal runs) and/or quality presets (e.g. FINAL)")
     p.add_argument('--per-pixel-colour', action='store_true', help='the diagnostic of per_pixel_colour()')
     p.add_argument('--levels', type=float, nargs='+', default=[0.02, 0.25, 0.5, 0.75, 0.98],
                    help='quantiles of the pixels\' colours baked by the diagnostic')
@@ -393,20 +395,24 @@ def per_pixel_colour(sc, ob, ref, quantiles=(0.02, 0.25, 0.5, 0.75, 0.98)):
             'levels': levels.tolist()}
 
 
-def run(name, args):
+def run(name, args, preset):
     _clear()
     ob, samples = BUILDERS[name](tuple(args.film))
     samples = args.samples or samples
     sc = bpy.context.scene
     ref, ref_s = reference(name, sc, samples, tuple(args.film))
+    if preset != 'default':
+        sc.lucent.preset = preset
+    elif sc.lucent.preset != 'PREVIEW':  # a preset run went first in this process: not the defaults any more
+        raise RuntimeError("run the 'default' rows before the presets' (--presets default FINAL)")
     luc, times, notes, job = lucent(sc, ob)
     print('[artist] medium', job.media, job.medium.kind if job.medium is not None else None, flush=True)
     np.save(os.path.join(CACHE, f"artist_{name}_lucent.npy"), luc)  # the last run's images, to look at
     np.save(os.path.join(CACHE, f"artist_{name}_cycles.npy"), ref)
-    row = dict(scene=name, samples=samples, film=list(args.film), cycles_s=ref_s, notes=notes,
+    row = dict(scene=name, preset=preset, samples=samples, film=list(args.film), cycles_s=ref_s, notes=notes,
                **times, **compare(luc, ref))
     row['exposure_stops'] = math.log2(row['scale']) if row['scale'] > 0 else float('nan')
-    if args.per_pixel_colour and name in ('marble', 'skin'):
+    if args.per_pixel_colour and name in ('marble', 'skin') and preset == 'default':
         row['per_pixel_colour'] = per_pixel_colour(sc, ob, ref, tuple(args.levels))
     print('[artist]', json.dumps(row), flush=True)
     return row
@@ -417,15 +423,16 @@ def table(rows, args):
     lines = [BEGIN, '',
              f"Blender {bpy.app.version_string}, Cycles CPU (2 threads), {args.film[0]}x{args.film[1]} px, errors on "
              "2 x 2 bins of the lit pixels (docs/fidelity.md's metrics); Lucent "
-             f"{'.'.join(map(str, lucent.bl_info['version']))} at its defaults (Preview: diffusion, 64 voxels, per "
-             "pixel). Exposure: log2 of the best scale (stops Lucent's image needs). Level: Cycles / Lucent summed "
+             f"{'.'.join(map(str, lucent.bl_info['version']))}: 'default' is Scene > Lucent untouched (Preview: "
+             "diffusion, 64 voxels, per pixel; the goal rows), FINAL the Final preset (128 voxels). Exposure: log2 of the best scale (stops Lucent's image needs). Level: Cycles / Lucent summed "
              "per channel (R, G, B). Times: Cycles' render, Lucent's Bake Frame operator (wall) and the engine's "
              "total, on the shared 2-core machine.", '',
-             '| scene | rel-L1 | rel-L1 best exposure | exposure (stops) | level R, G, B | pixel corr. | hue (deg) | '
-             'Cycles spp | Cycles (s) | Bake Frame (ms) | engine (ms) | pixels |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '| scene | Lucent | rel-L1 | rel-L1 best exposure | exposure (stops) | level R, G, B | pixel corr. | '
+             'hue (deg) | Cycles spp | Cycles (s) | Bake Frame (ms) | engine (ms) | pixels |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['rel_l1']:.3f} | {r['si_rel_l1']:.3f} | {r['exposure_stops']:+.2f} | "
+        lines.append(f"| {r['scene']} | {r['preset']} | {r['rel_l1']:.3f} | {r['si_rel_l1']:.3f} | "
+                     f"{r['exposure_stops']:+.2f} | "
                      f"{', '.join(f'{v:.2f}' for v in r['level'])} | {r['corr']:.3f} | {r['hue']:.1f} | "
                      f"{r['samples']} | {r['cycles_s']:.1f} | {r['operator_ms']:.0f} | {r['engine_ms']:.0f} | "
                      f"{r['pixels']} |")
@@ -457,7 +464,7 @@ def write_doc(text):
 def main():
     args = _args()
     _enable_addon()
-    rows = [run(name, args) for name in args.scenes]
+    rows = [run(name, args, preset) for preset in args.presets for name in args.scenes]
     text = table(rows, args)
     print(text)
     if args.json:
