@@ -174,7 +174,7 @@ def _sss(name, radius):
 
 
 def build_marble(film):
-    sc = _stage(film, 0.1)
+    _stage(film, 0.1)
     bpy.ops.mesh.primitive_cube_add(size=1.0)
     ob = bpy.context.active_object
     ob.scale = (0.08, 0.02, 0.08)  # the tile faces the camera (-y)
@@ -217,7 +217,7 @@ def skin_image(size=128, seed=3):
 
 
 def build_skin(film):
-    sc = _stage(film, 0.075)
+    _stage(film, 0.075)
     bpy.ops.mesh.primitive_monkey_add(size=0.06 / 1.367)  # 6 cm wide; Suzanne faces -y, the camera
     ob = bpy.context.active_object
     bpy.ops.object.mode_set(mode='EDIT')
@@ -424,8 +424,9 @@ def table(rows, args):
              f"Blender {bpy.app.version_string}, Cycles CPU (2 threads), {args.film[0]}x{args.film[1]} px, errors on "
              "2 x 2 bins of the lit pixels (docs/fidelity.md's metrics); Lucent "
              f"{'.'.join(map(str, lucent.bl_info['version']))}: 'default' is Scene > Lucent untouched (Preview: "
-             "diffusion, 64 voxels, per pixel; the goal rows), FINAL the Final preset (128 voxels). Exposure: log2 of the best scale (stops Lucent's image needs). Level: Cycles / Lucent summed "
-             "per channel (R, G, B). Times: Cycles' render, Lucent's Bake Frame operator (wall) and the engine's "
+             "diffusion, 64 voxels, per pixel; the goal rows), FINAL the Final preset (128 voxels). Exposure: "
+             "log2 of the best scale (stops Lucent's image needs). Level: Cycles / Lucent summed per channel (R, G, "
+             "B). Times: Cycles' render, Lucent's Bake Frame operator (wall) and the engine's "
              "total, on the shared 2-core machine.", '',
              '| scene | Lucent | rel-L1 | rel-L1 best exposure | exposure (stops) | level R, G, B | pixel corr. | '
              'hue (deg) | Cycles spp | Cycles (s) | Bake Frame (ms) | engine (ms) | pixels |',

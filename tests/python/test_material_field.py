@@ -79,7 +79,8 @@ def test_textured_colour_is_baked_at_levels():
     assert levels['levels'].shape == (F.LEVELS, 3)
     np.testing.assert_allclose(levels['levels'][0], lo)
     np.testing.assert_allclose(levels['levels'][-1], hi)
-    np.testing.assert_allclose(np.diff(levels['levels'], axis=0), np.tile((hi - lo) / (F.LEVELS - 1), (F.LEVELS - 1, 1)))
+    step = np.tile((hi - lo) / (F.LEVELS - 1), (F.LEVELS - 1, 1))
+    np.testing.assert_allclose(np.diff(levels['levels'], axis=0), step)
     for c, med in zip(levels['levels'], levels['media']):
         ref, _ = M.medium_from_subsurface(tuple(c), (0.1, 0.05, 0.02), 0.0, 1.4, sss['method'], (3, 4))
         np.testing.assert_allclose(med['sigma_t'], ref['sigma_t'], rtol=1e-9)
