@@ -198,7 +198,10 @@ def _bake_levels(job, settings, progress):
         def sub(f, i=i):
             return bool(progress((i + f) / k)) if progress else False
         level = dataclasses.replace(job, media=[dict(medium)] + list(job.media[1:]), colour_levels=None)
-        results.append(_bake_once(level, settings, sub, None))
+        r = _bake_once(level, settings, sub, None)
+        if i != k // 2:  # only the middle level's paths are returned: do not hold k of them
+            r.pop('paths', None)
+        results.append(r)
     out = dict(results[k // 2])
     out['times'] = {key: sum(float(r['times'].get(key, 0.0)) for r in results) for key in results[0]['times']}
     try:

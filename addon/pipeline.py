@@ -7,7 +7,8 @@ line, cli.py and batch.py). Cache playback (playback.py) writes cached radiance 
 write_back() without running the engine.
 
   gather_frame  bpy: the scene's lights once, then one contract.BakeJob per object (gather.py)
-  run_engine    no bpy: one bridge.bake per job (one ln.bake call each), errors kept per object
+  run_engine    no bpy: one bridge.bake per job (one ln.bake call each; one per colour level for a
+                textured colour, bridge._bake_levels), errors kept per object
   write_back    bpy: the radiance into the scene's grid atlas and each object's placement (surface
                 'PIXEL', volume_texture.py) or onto each object's evaluated geometry (surface
                 'VERTEX', writeback.py and vertex_proxy.py), only once all baked
