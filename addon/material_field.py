@@ -230,15 +230,18 @@ LEVEL_MIN_SPREAD = 1e-3  # colours closer than this bake once, as homogeneous
 
 
 def combine_levels(results, colour, levels):
-    """(..., 3) float32: per element and channel, exp of the level results' ln L interpolated
+    """(..., C) float32: per element and channel, exp of the level results' ln L interpolated
     piecewise linearly at the element's colour (clamped to the levels' range); 0 where the middle
-    level is 0 (outside the medium). results: K arrays of the same shape (..., 3) (radiance per point
-    or the radiance volume); colour: (..., 3) each element's colour; levels: (K, 3), increasing per
-    channel (quantiles)."""
+    level is 0 (outside the medium). results: K arrays of the same shape (..., C), C = 3 or 1 (then
+    the colours' luminance is used), radiance per point or the radiance volume; colour: (..., 3) each
+    element's colour; levels: (K, 3), increasing per channel."""
     stack = np.stack([np.asarray(r, np.float64) for r in results])
     logs = np.log(np.maximum(stack, 1e-30))
     levels = np.asarray(levels, np.float64)
     colour = np.asarray(colour, np.float64)
+    if stack.shape[-1] == 1:  # a one-channel bake: the colours' Rec. 709 luminance, as the engine's
+        y = np.array([0.2126, 0.7152, 0.0722])
+        levels, colour = (levels @ y)[:, None], (colour @ y)[..., None]
     out = np.empty(stack.shape[1:], np.float64)
     for c in range(stack.shape[-1]):
         lv = levels[:, c]

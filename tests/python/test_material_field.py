@@ -119,6 +119,8 @@ def test_combine_levels_interpolates_ln_radiance_at_each_colour():
     assert (out[3] == 0.0).all()
     vol = F.combine_levels([r.reshape(2, 2, 1, 3) for r in results], colour.reshape(2, 2, 1, 3), levels)
     np.testing.assert_allclose(vol.reshape(4, 3), out)
+    grey = F.combine_levels([r[:, :1] for r in results], np.full((4, 3), 0.35), levels)  # one channel: luminance
+    np.testing.assert_allclose(grey[:3, 0], 2.0, rtol=1e-6)
 
 
 def test_textured_volume_density_is_an_exact_ratio():
