@@ -364,7 +364,8 @@ def describe(ob, depsgraph, vertices, unit_scale, resolution, budget=None, mater
     MediaError and a MemoryError) for one over the budget. material: {'info': textured_material()'s
     info, 'version', 'model'} when ob's material has textured inputs (its source is then NONE): the
     spec is their ratio field, and describe sets material['medium'] to the host medium the ratios
-    refer to."""
+    refer to and material['colour'] to the colour levels of a textured colour (None without one;
+    material_field.medium_and_ratio)."""
     try:
         return _describe(ob, depsgraph, vertices, unit_scale, resolution, budget, material)
     except MediaError:
