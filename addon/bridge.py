@@ -13,7 +13,7 @@ import threading
 
 import numpy as np
 
-from . import material_field
+from . import material_field, memory
 
 _MODULE = None
 # object name -> (ln.BakeWorkspace, its lock): the engine's memory kept between one object's bakes
@@ -199,6 +199,13 @@ def _bake_levels(job, settings, progress):
             return bool(progress((i + f) / k)) if progress else False
         level = dataclasses.replace(job, media=[dict(medium)] + list(job.media[1:]), colour_levels=None)
         r = _bake_once(level, settings, sub, None)
+        if i == 0 and 'volume' in r:
+            # The k levels' radiance grids are all held until they are combined: refused here,
+            # before the other k - 1 bakes allocate theirs, if they do not fit the one budget.
+            try:
+                memory.check(k * r['volume'].nbytes, settings.memory_budget, f"{k} colour levels' radiance grids")
+            except memory.BudgetError as e:
+                raise BridgeError(str(e)) from e
         if i != k // 2:  # only the middle level's paths are returned: do not hold k of them
             r.pop('paths', None)
         results.append(r)
