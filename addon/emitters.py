@@ -41,6 +41,26 @@ def triangle_frames(vertices, triangles):
     return 0.5 * twice, normals, (a + b + c) / 3.0
 
 
+def _subdivide(vertices, triangles, radiance, count):
+    """Midpoint-splits every triangle into four until there are at least `count` triangles (at most
+    four rounds), so that a one-quad lamp (two triangles) still becomes `count` patches: otherwise
+    its light would come from two squares at the triangles' centroids, too far from the edges that
+    lie closest to the lit object. radiance (T,3) follows its triangles. Area and power are kept."""
+    V, F, L = vertices, triangles, radiance
+    for _ in range(4):
+        if len(F) >= count:
+            break
+        a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+        n = len(V)
+        m = len(F)
+        ab, bc, ca = np.arange(m) + n, np.arange(m) + n + m, np.arange(m) + n + 2 * m
+        V = np.concatenate([V, 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)])
+        F = np.concatenate([np.stack(t, 1) for t in ((F[:, 0], ab, ca), (ab, F[:, 1], bc), (ca, bc, F[:, 2]),
+                                                     (ab, bc, ca))])
+        L = np.concatenate([L] * 4)
+    return V, F, L
+
+
 def _cut(order, weights, positions, count):
     """Splits the index list `order` into `count` groups of about equal weight (median cut)."""
     groups = [order]
@@ -76,6 +96,9 @@ def mesh_lights(vertices, triangles, radiance, count, name='Emitter'):
         raise EmitterError("emitted radiance must be finite and >= 0")
     if count < 1:
         raise EmitterError("the number of lights per emissive mesh must be >= 1")
+    if len(areas) < count:
+        V, F, L = _subdivide(np.asarray(vertices, np.float64), np.asarray(triangles, np.int64), L, count)
+        areas, normals, centres = triangle_frames(V, F)
     power = L * areas[:, None]  # intensity along the normal, W/sr per channel
     weights = power @ LUMINANCE
     live = np.flatnonzero(weights > 0.0)

@@ -2,8 +2,11 @@
 
 Whatever the world's node tree is (a plain colour, an Environment Texture behind a Mapping node,
 a Sky Texture, mixes of them), Cycles itself evaluates it: a temporary scene that holds only the
-world and a panoramic equirectangular camera at the origin renders it, one sample per pixel being
-exact for a background (no noise: every camera ray hits the world). With the camera turned by
+world and a panoramic equirectangular camera at the origin renders it. Each pixel is the average
+of CAPTURE_SAMPLES rays spread over its area (a box filter one pixel wide), so a light smaller than a
+pixel keeps its energy: a Nishita sun (0.545 degrees, about 1/30 of a 128 x 64 pixel, and 80 % of the
+sky's irradiance) is either missed or counted 30 times by a ray through the pixel centre alone
+(docs/fidelity_world.md measures both). With the camera turned by
 (90, 0, -90) degrees the panorama's pixel (u, v) sees exactly the direction of the world's own
 equirectangular mapping (environment.py), which tests/blender/test_world.py checks pixel for pixel.
 
@@ -27,6 +30,10 @@ _cache = {}  # signature -> (H, W, 3) float32 radiance
 stats = {'renders': 0}
 
 CAMERA_ROTATION = (math.radians(90.0), 0.0, math.radians(-90.0))
+# Rays per pixel of the capture. Cycles evaluates a background alone at about 10 M rays/s here, so a
+# 128 x 64 map at 1024 costs 0.6-0.8 s; the Nishita sun's energy then comes within 4 % of a 2048 x 1024
+# map's (measured at four sun positions), where 256 rays were 16 % off and 64 rays 20 %.
+CAPTURE_SAMPLES = 1024
 
 
 def clear_cache():
@@ -81,10 +88,12 @@ def _render(world, width, height):
         scene.view_settings.gamma = 1.0
         c = scene.cycles
         c.device = 'CPU'
-        c.samples = 1               # every camera ray sees the background: exact with one sample
+        c.samples = CAPTURE_SAMPLES
+        c.use_adaptive_sampling = False
+        c.seed = 0                  # the same map for the same world: the preview does not flicker
         c.use_denoising = False
         c.pixel_filter_type = 'BOX'
-        c.filter_width = 0.01       # the pixel centre's direction, as environment.pixel_directions
+        c.filter_width = 1.0        # the average over the pixel's area: its radiance times solid angle
         bpy.ops.render.render(write_still=True, scene=scene.name)
         stats['renders'] += 1
         image = bpy.data.images.load(path, check_existing=False)

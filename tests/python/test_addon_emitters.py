@@ -84,3 +84,16 @@ def test_nothing_emits():
 def test_bad_input_is_refused(args):
     with pytest.raises(em.EmitterError):
         em.mesh_lights(*args)
+
+
+def test_a_single_quad_is_split_into_the_lights_asked_for():
+    # One quad (two triangles): the patches come from its subdivision, so a lamp made of one face
+    # still has `count` lights spread over it, with its power and area kept.
+    V = np.array([[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]])
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    lights = em.mesh_lights(V, F, np.array([1.0, 1.0, 1.0]), 8)
+    assert len(lights) == 8
+    assert sum(li['strength'] for li in lights) == pytest.approx(0.04, rel=1e-12)
+    assert sum(4 * np.linalg.norm(li['area_u']) * np.linalg.norm(li['area_v']) for li in lights) == pytest.approx(0.04)
+    P = np.array([li['position'] for li in lights])
+    assert np.ptp(P[:, 0]) > 0.09 and np.ptp(P[:, 1]) > 0.09  # spread over the quad, not two centroids
