@@ -6,14 +6,17 @@ docs/fidelity_world.md (relative L1 against Cycles, times, and what the world be
         --python bench/fidelity/world_scenes.py -- [--samples 1024] [--film 64 48] [--scenes constant hdri ...]
 LUCENT_ADDON_PATH: the assembled add-on (default build/addon, made by `make build`).
 
-The subject is the harness's sphere_side (scenes.py: r = 2 cm, Subsurface 1, Random Walk, Specular 0),
-seen from +z, with no lamp. Scenes:
+Two subjects, with no lamp: the harness's sphere_side (scenes.py: r = 2 cm, Subsurface 1, Random Walk,
+Specular 0), seen from +z, and its shell_ear (a 3 mm thick spherical cap, convex side to the camera,
+where light crosses the shell). Scenes:
   * constant: a Background of one colour (0.8, 0.9, 1.0), strength 1.
   * hdri: an equirectangular OpenEXR that this script writes (256 x 128: a sky gradient and one
     bright disc of 4 degrees radius, 35 degrees up, towards +x -y), through an Environment Texture.
   * sky: Blender's Nishita Sky Texture, sun 30 degrees up, strength 0.05.
   * emitter: a black world and a 4 x 4 cm Emission plane (strength 30) 3 cm beside the sphere,
     facing it, outside the camera's view (a mesh light of another object on the translucent one).
+  * sun (the control): a black world and the subject's own harness sun lamp (scenes.py), lit through
+    Lucent's lamp path: what the model gives the same subject without the world or emitter paths.
 Lucent: the default preset (Preview), surface per vertex, World Light on (World Suns at its default),
 or Emissive Meshes on for the emitter scene; its radiance is rendered as emission (Cycles, no
 bounces), as blender_driver.py does. Relative L1 over the pixels the sphere covers in both images.
@@ -36,7 +39,7 @@ sys.path.insert(0, HERE)
 import blender_driver  # noqa: E402  (scene building, Cycles/EEVEE set-up, render-and-read)
 import scenes  # noqa: E402
 
-SCENES = ('constant', 'hdri', 'sky', 'emitter')
+SCENES = ('constant', 'hdri', 'sky', 'emitter', 'sun')
 DISC = {'radius_deg': 4.0, 'elevation_deg': 35.0, 'azimuth_deg': -40.0, 'radiance': 60.0}
 
 
@@ -47,6 +50,7 @@ def _args():
     p.add_argument('--eevee-samples', type=int, default=64)
     p.add_argument('--film', type=int, nargs=2, default=(64, 48))
     p.add_argument('--scenes', nargs='+', default=list(SCENES))
+    p.add_argument('--subjects', nargs='+', default=['sphere', 'shell'], choices=('sphere', 'shell'))
     p.add_argument('--out', default=os.path.join(ROOT, 'docs', 'fidelity_world.md'))
     p.add_argument('--save', default=None, help='folder for the images as .npy (optional)')
     return p.parse_args(argv)
@@ -103,7 +107,7 @@ def _world(kind, tmp):
         sky.sun_rotation = math.radians(60.0)
         nt.links.new(sky.outputs['Color'], bg.inputs['Color'])
         bg.inputs['Strength'].default_value = 0.05
-    elif kind == 'emitter':
+    elif kind in ('emitter', 'sun'):
         bg.inputs['Strength'].default_value = 0.0
     return w
 
@@ -127,10 +131,12 @@ def _emitter(sc):
     return ob
 
 
-def build(kind, film, tmp):
-    desc = dict(scenes.sphere_side(), name=f'world_{kind}', film=tuple(film))
+def build(kind, subject, film, tmp):
+    base = scenes.sphere_side() if subject == 'sphere' else scenes.shell_ear()
+    desc = dict(base, name=f'world_{kind}_{subject}', film=tuple(film))
     sc, ob, lo = blender_driver.build_scene(desc)
-    bpy.data.objects.remove(lo)  # no lamp: the world or the emitter is the only light
+    if kind != 'sun':
+        bpy.data.objects.remove(lo)  # no lamp: the world or the emitter is the only light
     sc.world = _world(kind, tmp)
     if kind == 'emitter':
         _emitter(sc)
@@ -144,7 +150,7 @@ def lucent(sc, ob, kind):
     s = sc.lucent
     s.preset = 'PREVIEW'
     s.surface = 'VERTEX'
-    s.use_world = kind != 'emitter'
+    s.use_world = kind not in ('emitter', 'sun')
     s.use_emitters = kind == 'emitter'
     ob.lucent.enabled = True
     dg = bpy.context.evaluated_depsgraph_get()
@@ -163,9 +169,9 @@ def rel_l1(a, b, m):
     return float(np.abs(a[m, :3] - b[m, :3]).sum() / max(np.abs(b[m, :3]).sum(), 1e-12))
 
 
-def run(kind, args, tmp):
-    row = {'scene': kind}
-    sc, ob = build(kind, args.film, tmp)
+def run(kind, subject, args, tmp):
+    row = {'scene': kind, 'subject': subject}
+    sc, ob = build(kind, subject, args.film, tmp)
     _addon()  # read_factory_settings in build() resets the add-ons
     blender_driver.setup_cycles(sc, args.samples)
     ref, row['cycles_s'] = blender_driver.render_pixels(sc, os.path.join(tmp, 'ref.exr'))
@@ -195,7 +201,7 @@ def run(kind, args, tmp):
     if args.save:
         os.makedirs(args.save, exist_ok=True)
         for name, img in (('cycles', ref), ('eevee', eevee), ('lucent', luc)):
-            np.save(os.path.join(args.save, f'{kind}_{name}.npy'), img)
+            np.save(os.path.join(args.save, f'{kind}_{subject}_{name}.npy'), img)
     print('[world]', row, flush=True)
     return row
 
@@ -203,19 +209,19 @@ def run(kind, args, tmp):
 def write(rows, args):
     lines = [
         '# Fidelity: world and emissive-mesh light (issue 14)', '',
-        'Written by `bench/fidelity/world_scenes.py` (its docstring lists the scenes). The subject is the',
-        'harness sphere (r = 2 cm, Subsurface 1, Random Walk, Specular 0) with no lamp; Cycles '
+        'Written by `bench/fidelity/world_scenes.py` (its docstring lists the scenes). Subjects: the harness',
+        'sphere (r = 2 cm) and shell (3 mm thick cap), Subsurface 1, Random Walk, Specular 0, no lamp; Cycles '
         f'{args.samples} samples (CPU, 4 bounces), EEVEE {args.eevee_samples} samples with its own translucency '
         '(its world probe lights the SSS), ',
         f'Lucent at the default preset (Preview) per vertex, {args.film[0]}x{args.film[1]} px. Relative L1 against '
         'Cycles over the sphere\'s pixels; "Cycles noise" is the',
         f'reference at {args.samples // 4} samples against itself at {args.samples}; "level" is the image mean over '
         'Cycles\'; "scaled" is Lucent after its single best scale.', '',
-        '| scene | lights | Lucent rel. L1 | EEVEE rel. L1 | Lucent level | EEVEE level | Lucent scaled | '
+        '| scene | subject | lights | Lucent rel. L1 | EEVEE rel. L1 | Lucent level | EEVEE level | Lucent scaled | '
         'Cycles noise | Cycles (s) | Lucent frame (s) | bake (ms) | RSM (ms) |',
-        '|---|---|---|---|---|---|---|---|---|---|---|---|']
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
-        lines.append(f"| {r['scene']} | {r['lights']} | {r['lucent']:.3f} | {r['eevee']:.3f} | {r['level']:.3f} | "
+        lines.append(f"| {r['scene']} | {r['subject']} | {r['lights']} | {r['lucent']:.3f} | {r['eevee']:.3f} | {r['level']:.3f} | "
                      f"{r['eevee_level']:.3f} | {r['lucent_scaled']:.3f} | {r['noise']:.3f} | {r['cycles_s']:.1f} | "
                      f"{r['lucent_s']:.2f} | {r['bake_ms']:.0f} | {r['rsm_ms']:.0f} |")
     with open(args.out, 'w') as f:
@@ -225,7 +231,7 @@ def write(rows, args):
 def main():
     args = _args()
     tmp = tempfile.mkdtemp(prefix='lucent_world_fid_')
-    rows = [run(k, args, tmp) for k in args.scenes]
+    rows = [run(k, subject, args, tmp) for subject in args.subjects for k in args.scenes]
     write(rows, args)
     print('[world] wrote', args.out, flush=True)
 

@@ -12,6 +12,7 @@ void bind_voxelize(pybind11::module_& m);   // bind_voxelize.cpp: voxelize
 void bind_paths(pybind11::module_& m);      // bind_paths.cpp
 void bind_radiance(pybind11::module_& m);   // bind_rsm.cpp: Fresnel, sample_points
 void bind_rsm(pybind11::module_& m);        // bind_rsm.cpp: render_rsm
+void bind_rsm_batch(pybind11::module_& m);  // bind_rsm_batch.cpp: render_rsm_batch
 void bind_media(pybind11::module_& m);      // bind_media.cpp: media helpers
 void bind_bake(pybind11::module_& m);       // bind_bake.cpp: MediumSource, bake
 void bind_io(pybind11::module_& m);         // bind_io.cpp

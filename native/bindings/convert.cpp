@@ -411,4 +411,29 @@ py::dict times_dict(const StageTimes& t) {
   return d;
 }
 
+py::dict texels_dict(const std::vector<RsmTexel>& texels) {
+  const py::ssize_t n = static_cast<py::ssize_t>(texels.size());
+  py::array_t<float> pos({n, py::ssize_t(3)}), nrm({n, py::ssize_t(3)}), flux({n, py::ssize_t(3)}), cs(n);
+  py::array_t<std::int32_t> tri(n);
+  float *p = pos.mutable_data(), *q = nrm.mutable_data(), *f = flux.mutable_data(), *c = cs.mutable_data();
+  std::int32_t* k = tri.mutable_data();
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const RsmTexel& x = texels[i];
+    for (int j = 0; j < 3; ++j) {
+      p[3 * i + j] = x.position[j];
+      q[3 * i + j] = x.normal[j];
+      f[3 * i + j] = x.flux[j];
+    }
+    c[i] = x.cos_theta;
+    k[i] = x.triangle;
+  }
+  py::dict d;
+  d["position"] = pos;
+  d["normal"] = nrm;
+  d["flux"] = flux;
+  d["cos_theta"] = cs;
+  d["triangle"] = tri;
+  return d;
+}
+
 }  // namespace lucent::bindings

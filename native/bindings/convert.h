@@ -21,6 +21,7 @@
 #include "lucent/medium.h"
 #include "lucent/mesh.h"
 #include "lucent/resources.h"
+#include "lucent/rsm.h"
 #include "lucent/voxelize.h"
 
 namespace lucent::bindings {
@@ -107,6 +108,8 @@ Light light_from(py::handle obj, const std::string& what);
 Medium medium_from(py::handle obj, const std::string& what);
 
 py::dict times_dict(const StageTimes& t);
+// Shadow-map texels as render_rsm returns them: position, normal, flux (T,3), cos_theta, triangle (T,).
+py::dict texels_dict(const std::vector<RsmTexel>& texels);
 
 // A thread count for the core: negative is a ValueError; more than the hardware has is clamped to
 // it (libgomp exits the process when it cannot create 40,000 threads) with a RuntimeWarning.

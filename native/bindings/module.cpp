@@ -18,6 +18,7 @@ PYBIND11_MODULE(lucent_native, m) {
   bind_paths(m);
   bind_radiance(m);
   bind_rsm(m);
+  bind_rsm_batch(m);
   bind_media(m);
   bind_bake(m);
   bind_io(m);

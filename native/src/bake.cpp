@@ -20,6 +20,7 @@
 #include "lucent/radiance.h"
 #include "lucent/resources.h"
 #include "lucent/rsm.h"
+#include "lucent/rsm_batch.h"
 #include "lucent/shortest_paths.h"
 #include "lucent/workspace.h"
 
@@ -140,16 +141,21 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   RsmParams rp;
   rp.factor = params.rsm_factor;
   rp.threads = params.threads;
-  for (std::size_t li = 0; li < lights.size(); ++li) {
-    t = Clock::now();
-    std::vector<RsmTexel> texels = render_rsm(mesh, lights[li], spec, rp, interrupter);
-    r.times.rsm_ms += ms_since(t);
-    t = Clock::now();
-    collect_irradiance(texels, spec, mask, params.rsm_factor, eta, several ? triangle_eta.data() : nullptr,
-                       triangle_eta.size(), Ci, P);
-    r.times.inject_ms += ms_since(t);
-    check_interrupt(interrupter, 0.3 + 0.2 * double(li + 1) / lights.size());
-  }
+  // Every light's map in one batch (rsm_batch.h: render_rsm's texels, light by light, in order).
+  t = Clock::now();
+  double inject_ms = 0.0;
+  render_rsm_batch(
+      mesh, lights, spec, rp,
+      [&](std::size_t li, std::vector<RsmTexel>& texels) {
+        const auto ti = Clock::now();
+        collect_irradiance(texels, spec, mask, params.rsm_factor, eta, several ? triangle_eta.data() : nullptr,
+                           triangle_eta.size(), Ci, P);
+        inject_ms += ms_since(ti);
+        check_interrupt(interrupter, 0.3 + 0.2 * double(li + 1) / lights.size());
+      },
+      interrupter);
+  r.times.rsm_ms += ms_since(t) - inject_ms;
+  r.times.inject_ms += inject_ms;
   t = Clock::now();
   reduce_irradiance(P);
   if (params.model == Model::Calibrated) {

@@ -6,6 +6,7 @@
 #include "lucent/errors.h"
 #include "lucent/model.h"
 #include "lucent/rsm.h"
+#include "lucent/rsm_batch.h"
 
 namespace lucent {
 namespace {
@@ -57,14 +58,21 @@ DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionPar
   RsmParams rp;
   rp.factor = in.rsm_factor;
   rp.threads = params.threads;
-  for (const Light& light : *in.lights) {
-    t = Clock::now();
-    const std::vector<RsmTexel> texels = render_rsm(*in.mesh, light, in.spec, rp, interrupter);
-    T.rsm_ms += ms_since(t);
-    t = Clock::now();
-    diffusion_sources(texels, m, in.triangle_eta, in.triangle_eta ? std::size_t(in.mesh->num_triangles) : 0, q.data());
-    T.sources_ms += ms_since(t);
-  }
+  // Every light's map in one batch (rsm_batch.h: the texels render_rsm gives, light by light, in order),
+  // its sources added as each light's texels arrive.
+  t = Clock::now();
+  double sources_ms = 0.0;
+  render_rsm_batch(
+      *in.mesh, *in.lights, in.spec, rp,
+      [&](std::size_t, std::vector<RsmTexel>& texels) {
+        const auto ts = Clock::now();
+        diffusion_sources(texels, m, in.triangle_eta, in.triangle_eta ? std::size_t(in.mesh->num_triangles) : 0,
+                          q.data());
+        sources_ms += ms_since(ts);
+      },
+      interrupter);
+  T.rsm_ms += ms_since(t) - sources_ms;
+  T.sources_ms += sources_ms;
   t = Clock::now();
   DiffusionSolver local;
   const DiffusionStats stats = (solver ? *solver : local).solve(m, q.data(), phi, warm_start, params, interrupter);

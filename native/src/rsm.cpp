@@ -20,6 +20,7 @@
 
 #include "lucent/errors.h"
 #include "lucent/resources.h"
+#include "lucent/rsm_batch.h"
 #include "lucent/rsm_views.h"
 
 namespace lucent {
@@ -255,6 +256,23 @@ std::vector<RsmTexel> render_rsm(const MeshView& mesh, const Light& light, const
         out);
   }
   return out;
+}
+
+// The batched maps' gather (rsm_batch.cpp). The flux per texel is render_rsm's own, written out again
+// here so that render_rsm stays as it is: keep the two in step (the RsmBatch tests compare them bit
+// for bit, test_rsm.cpp and tests/python/test_rsm.py).
+void detail::gather_rsm_view(const MeshView& mesh, const Light& light, const RsmView& v,
+                             const std::vector<std::uint64_t>& keys, int threads, std::vector<RsmTexel>& out) {
+  gather(
+      mesh, v, keys, threads,
+      [&](const glm::dvec3& dir, int a, int b) {
+        if (v.ortho) return v.flux;      // E * texel cross-section, W
+        double w = v.solid_angle(a, b);  // I * dOmega, W (flux holds I per eye)
+        if (light.type == LightType::Spot) w *= spot_factor(light, v.axis, dir);
+        if (light.type == LightType::Area) w *= std::max(0.0, glm::dot(dir, v.axis));  // Lambert emitter
+        return v.flux * w;
+      },
+      out);
 }
 
 }  // namespace lucent

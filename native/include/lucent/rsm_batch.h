@@ -1,0 +1,49 @@
+// The reflective shadow maps of many lights at once (issue 14): a world sampled into K suns costs K
+// maps, each a few views of the same mesh. Batched, the views of all the lights share one triangle
+// set-up (the plane normal of every triangle, computed once instead of once per view) and one
+// parallel region: vertices are projected once per view, and the work items (view, block of
+// triangles) of all views are spread over the threads together, so K small views no longer run one
+// after another on one thread (render_rsm parallelizes only inside a view, and only a large one).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "lucent/rsm.h"
+#include "lucent/rsm_views.h"
+
+namespace lucent {
+
+// Receives the texels of one light, in light order: exactly what render_rsm(mesh, lights[light],
+// grid, params) returns, bit for bit and in the same order. It may keep them (std::move).
+using RsmSink = std::function<void(std::size_t light, std::vector<RsmTexel>& texels)>;
+
+struct RsmBatchParams {
+  // Working memory of one batch (8 bytes per texel of its views, 24 per vertex per view): lights are
+  // taken in light order while they fit, at least one at a time. Results never depend on it.
+  std::size_t max_bytes = std::size_t(1) << 28;
+};
+
+// The maps of every light, handed to sink light by light. Throws as render_rsm does (InvalidArgument,
+// BudgetExceeded for a sun over params.max_texels, Cancelled), before any sink call for a bad
+// argument or an over-budget light; an exception the sink throws passes through.
+void render_rsm_batch(const MeshView& mesh, const std::vector<Light>& lights, const GridSpec& grid,
+                      const RsmParams& params, const RsmSink& sink, Interrupter* interrupter = nullptr,
+                      const RsmBatchParams& batch = RsmBatchParams());
+
+// The same, every light's texels returned together (lights.size() lists).
+std::vector<std::vector<RsmTexel>> render_rsm_batch(const MeshView& mesh, const std::vector<Light>& lights,
+                                                    const GridSpec& grid, const RsmParams& params,
+                                                    Interrupter* interrupter = nullptr);
+
+namespace detail {
+// Appends the lit texels of one rasterized view (keys: the view's w*h depth keys, as rsm.cpp's
+// rasterizer leaves them) to out, as render_rsm does for that view; `threads` threads (1 inside a
+// parallel region). Defined in rsm.cpp, beside the gather it runs, so both share one flux rule.
+void gather_rsm_view(const MeshView& mesh, const Light& light, const RsmView& view,
+                     const std::vector<std::uint64_t>& keys, int threads, std::vector<RsmTexel>& out);
+}  // namespace detail
+
+}  // namespace lucent
