@@ -40,11 +40,11 @@ def clear_cache():
     _cache.clear()
 
 
-def world_signature(world, width, height):
+def world_signature(world, width, height, samples=None):
     if world is None:
         return None
     tree = world.node_tree if world.use_nodes else None
-    return signatures.digest('world', world.name, list(world.color), width, height,
+    return signatures.digest('world', world.name, list(world.color), width, height, samples,
                              signatures.tree_signature(tree))
 
 
@@ -57,8 +57,9 @@ def _constant(world, width, height):
     return None
 
 
-def _render(world, width, height):
-    """Renders the world alone through a panoramic equirectangular camera; (H, W, 3) float32."""
+def _render(world, width, height, samples=CAPTURE_SAMPLES):
+    """Renders the world alone through a panoramic equirectangular camera; (H, W, 3) float32. samples = 1:
+    the ray through each pixel's centre only (exactly environment.pixel_directions, for tests)."""
     scene = bpy.data.scenes.new('lucent_world_capture')
     cam_data = bpy.data.cameras.new('lucent_world_capture')
     cam = bpy.data.objects.new('lucent_world_capture', cam_data)
@@ -88,12 +89,13 @@ def _render(world, width, height):
         scene.view_settings.gamma = 1.0
         c = scene.cycles
         c.device = 'CPU'
-        c.samples = CAPTURE_SAMPLES
+        c.samples = samples
         c.use_adaptive_sampling = False
         c.seed = 0                  # the same map for the same world: the preview does not flicker
         c.use_denoising = False
         c.pixel_filter_type = 'BOX'
-        c.filter_width = 1.0        # the average over the pixel's area: its radiance times solid angle
+        # The average over the pixel's area (its radiance times solid angle), or its centre's ray.
+        c.filter_width = 1.0 if samples > 1 else 0.01
         bpy.ops.render.render(write_still=True, scene=scene.name)
         stats['renders'] += 1
         image = bpy.data.images.load(path, check_existing=False)
@@ -113,15 +115,15 @@ def _render(world, width, height):
             pass
 
 
-def capture(world, width=128, height=64):
+def capture(world, width=128, height=64, samples=CAPTURE_SAMPLES):
     """(H, W, 3) float32 linear radiance of the world, rows from the bottom (environment.py's order)."""
-    key = world_signature(world, width, height)
+    key = world_signature(world, width, height, samples)
     hit = _cache.get(key)
     if hit is not None:
         return hit
     img = _constant(world, width, height)
     if img is None:
-        img = _render(world, width, height)
+        img = _render(world, width, height, samples)
     if len(_cache) >= _CACHE_SIZE:
         _cache.pop(next(iter(_cache)))
     _cache[key] = img

@@ -55,7 +55,9 @@ def test_capture_matches_the_equirectangular_convention(lucent, world):
     world_capture.clear_cache()
     img, expected = uv_image(64, 32)
     environment_world(world, img)
-    got = world_capture.capture(world, 64, 32)
+    # One ray through each pixel centre: the direction convention exactly (the default capture
+    # averages each pixel's area, which blends texels at the pixel's edges).
+    got = world_capture.capture(world, 64, 32, samples=1)
     assert got.shape == (32, 64, 3)
     np.testing.assert_allclose(got, expected, atol=1e-5)
 
@@ -109,3 +111,39 @@ def test_constant_and_black_worlds_need_no_render(lucent, world):
     np.testing.assert_allclose(total, 4 * math.pi * np.array([0.2, 0.3, 0.4]), rtol=1e-5)
     world.color = (0.0, 0.0, 0.0)
     assert environment.world_lights(world_capture.capture(world, 16, 8), 8) == []
+
+
+def test_a_constant_node_world_conserves_irradiance_through_the_capture(lucent, world):
+    # A Background of colour C and strength 2 through Cycles' capture (the node path, not the shortcut
+    # for worlds without nodes): the suns carry 4 pi (2 C) within 2 %, the integral over the sphere.
+    from lucent import world as world_capture
+    world_capture.clear_cache()
+    world.use_nodes = True
+    bg = world.node_tree.nodes['Background']
+    bg.inputs['Color'].default_value = (0.2, 0.5, 0.8, 1.0)
+    bg.inputs['Strength'].default_value = 2.0
+    lights, notes = world_capture.lights(world, 32)
+    assert len(lights) == 32 and not notes
+    total = sum(np.array(li['color']) * li['strength'] for li in lights)
+    np.testing.assert_allclose(total, 4 * math.pi * 2.0 * np.array([0.2, 0.5, 0.8]), rtol=0.02)
+
+
+def test_a_sun_smaller_than_a_capture_pixel_keeps_its_energy(lucent, world):
+    # A disc of 0.6 degrees radius (a seventh of a 128 x 64 capture pixel) in a 1024 x 512 map: the
+    # capture averages each pixel's area, so the world's integral comes within 5 % of the map's own;
+    # a ray through each pixel centre alone would miss the disc or count it seven times over.
+    from lucent import environment, world as world_capture
+    world_capture.clear_cache()
+    w, h = 1024, 512
+    img = bpy.data.images.new('lucent_test_small_sun', w, h, float_buffer=True)
+    d = environment.pixel_directions(h, w)
+    t = np.array([0.3, -0.5, 0.6]) / np.linalg.norm([0.3, -0.5, 0.6])
+    px = np.full((h, w, 4), 0.05, np.float32)
+    px[..., 3] = 1.0
+    px[d @ t > math.cos(math.radians(0.6)), :3] = 2.0e4
+    img.pixels.foreach_set(px.ravel())
+    environment_world(world, img)  # Closest: the map is constant over each of its pixels
+    want = environment.total_irradiance(px[..., :3])
+    assert want[0] > 5 * 4 * math.pi * 0.05  # the disc dominates the sky's integral
+    got = environment.total_irradiance(world_capture.capture(world, 128, 64))
+    np.testing.assert_allclose(got, want, rtol=0.05)
