@@ -119,6 +119,13 @@ if(LUCENT_TESTS)
   target_compile_definitions(lucent_bench_diffusion PRIVATE LUCENT_MESH_DIR="${LUCENT_TEST_MESH_DIR}")
   add_dependencies(lucent_bench_diffusion lucent_test_meshes)
 
+  # K sun shadow maps, separate against batched (bench/bench_rsm_batch.cpp, run by bench/bench_world.py).
+  add_executable(lucent_bench_rsm_batch ${LUCENT_ROOT}/bench/bench_rsm_batch.cpp)
+  target_link_libraries(lucent_bench_rsm_batch PRIVATE lucent_core)
+  target_include_directories(lucent_bench_rsm_batch PRIVATE ${LUCENT_ROOT}/tests/native)
+  target_compile_definitions(lucent_bench_rsm_batch PRIVATE LUCENT_MESH_DIR="${LUCENT_TEST_MESH_DIR}")
+  add_dependencies(lucent_bench_rsm_batch lucent_test_meshes)
+
   # The voxelizer against OpenVDB's meshToVolume (bench/bench_vdb.cpp, run by bench/bench_engine.py).
   add_executable(lucent_bench_vdb ${LUCENT_ROOT}/bench/bench_vdb.cpp)
   target_link_libraries(lucent_bench_vdb PRIVATE lucent_core OpenVDB::openvdb)

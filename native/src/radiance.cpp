@@ -53,7 +53,11 @@ void collect_irradiance(const std::vector<RsmTexel>& texels, const GridSpec& spe
   // not depend on N. Ft(eta, cos_i) sits inside the sum, per texel (docs/model.md says why).
   const double pitch = spec.voxel_size / rsm_factor;
   const double scale = 1.0 / (pitch * pitch) / (double(rsm_factor) * rsm_factor);
-  out.reserve(out.size() + texels.size() * channels);
+  // Geometric growth: the bake calls this once per light into one vector, and an exact reserve per
+  // call copied all earlier lights' entries each time (K suns of a world: 128 lights took 2.8-6.2 s
+  // in this memmove on the bunny at 64, issue 14).
+  const std::size_t need = out.size() + texels.size() * channels;
+  if (need > out.capacity()) out.reserve(std::max(need, 2 * out.capacity()));
   for (const RsmTexel& t : texels) {
     glm::dvec3 p(t.position), n(t.normal);
     int i, j, k;
