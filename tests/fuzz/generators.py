@@ -411,6 +411,20 @@ def g_render_rsm(rng, ctx):
                 {'factor': integer(rng, (1, 4))} if rng.random() < 0.5 else {})
 
 
+def g_render_rsm_batch(rng, ctx):
+    v, t = mesh(rng)
+    lights = [light(rng) for _ in range(int(rng.integers(0, 5)))]
+    if rng.random() < 0.1:
+        lights = any_value(rng)  # not a list of lights
+    kw = {}
+    if rng.random() < 0.5:
+        kw['factor'] = integer(rng, (1, 4))
+    if rng.random() < 0.3:
+        kw['threads'] = integer(rng, (0, 4))
+    return Call('render_rsm_batch', ctx.ln.render_rsm_batch,
+                (v, t, lights, origin(rng), positive(rng, 0.1), dims(rng, (1, 16))), kw)
+
+
 def _rgb(rng):
     return [float(x) for x in rng.uniform(0, 1, 3)]
 
@@ -746,6 +760,7 @@ GENERATORS = {
     'fresnel': g_fresnel,
     'sample_points': g_sample_points,
     'render_rsm': g_render_rsm,
+    'render_rsm_batch': g_render_rsm_batch,
     'bake': g_bake,
     'material_coords': g_material_coords,
     'carry_vertex_field': g_carry_vertex_field,
@@ -768,7 +783,7 @@ WEIGHTS = {'gpu_info': 0.02, 'bake': 1.5, 'read_vdb': 1.5, 'list_vdb_grids': 1.0
 
 # Functions of the module that a generator above covers (under its own or a group's name).
 COVERED = {'voxelize', 'shortest_paths', 'fresnel_transmittance', 'diffuse_transmittance', 'sample_points',
-           'render_rsm', 'bake', 'material_coords', 'carry_vertex_field', 'sample_grid', 'list_vdb_grids',
+           'render_rsm', 'render_rsm_batch', 'bake', 'material_coords', 'carry_vertex_field', 'sample_grid', 'list_vdb_grids',
            'read_vdb', 'voxelize_on', 'write_vdb', 'write_exr', 'calibrated_edge_sigma', 'calibrated_normalization',
            'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff', 'gpu_info',
            'Light', 'Medium', 'BakeParams', 'MediumSource', 'pad_grid', 'slice_atlas', 'pack_slices',
