@@ -160,69 +160,70 @@ struct Batch {
   std::vector<const RsmView*> views;
 };
 
-// Rasterizes and gathers the views of one batch: one parallel region for the key buffers, the
-// projections and all (view, triangle block) items; then each view's gather. parts[i] gets view i's
-// texels.
+// One view from start to end on the calling thread: its projection and key buffers are the caller's
+// (reused from view to view, no allocation once they are large enough), then its gather.
+void one_view(const MeshView& mesh, const Light& light, const RsmView& view, const std::vector<glm::dvec3>& normals,
+              std::vector<glm::dvec3>& pv, std::vector<std::uint64_t>& keys, std::vector<RsmTexel>& out) {
+  keys.assign(static_cast<std::size_t>(view.w) * view.h, kEmpty);
+  pv.resize(static_cast<std::size_t>(mesh.num_vertices));
+  for (std::int64_t k = 0; k < mesh.num_vertices; ++k) pv[k] = project(view, mesh.vertex(k));
+  for (std::int64_t f = 0; f < mesh.num_triangles; ++f) raster_triangle(mesh, view, pv.data(), normals[f], f, keys.data());
+  detail::gather_rsm_view(mesh, light, view, keys, 1, out);
+}
+
+// The views of one batch; parts[i] gets view i's texels. Enough views for every thread: one parallel
+// region in which each thread takes whole views (dynamic order; each view's own work is serial and
+// ordered, so the texels do not depend on which thread took it). Fewer views (a lamp or two on a
+// large mesh): view after view, each spread over the threads by blocks of vertices and triangles
+// (the atomic minimum keeps the winners), as render_rsm does.
 void run_batch(const MeshView& mesh, const std::vector<Light>& lights, const Batch& batch,
                const std::vector<glm::dvec3>& normals, int threads, Interrupter* interrupter,
                std::vector<std::vector<RsmTexel>>& parts) {
   const std::int64_t nv = mesh.num_vertices, nt = mesh.num_triangles;
   const std::int64_t views = std::int64_t(batch.views.size());
-  std::vector<std::vector<std::uint64_t>> keys(static_cast<std::size_t>(views));
-  std::vector<std::vector<glm::dvec3>> pv(static_cast<std::size_t>(views));
-  const std::int64_t vblocks = (nv + kVertexBlock - 1) / kVertexBlock;
-  const std::int64_t tblocks = (nt + kTriangleBlock - 1) / kTriangleBlock;
+  parts.assign(static_cast<std::size_t>(views), {});
   std::int64_t work = views * (nv + nt);
   for (const RsmView* v : batch.views) work += std::int64_t(v->w) * v->h;
   RegionGuard guard(interrupter);
-#pragma omp parallel num_threads(threads) if (work > kParallelMin)
-  {
-#pragma omp for schedule(static)
-    for (std::int64_t i = 0; i < views; ++i) {
-      guard.run([&] {
-        keys[i].assign(static_cast<std::size_t>(batch.views[i]->w) * batch.views[i]->h, kEmpty);
-        pv[i].resize(static_cast<std::size_t>(nv));
-      });
-    }
-#pragma omp for schedule(static)
-    for (std::int64_t item = 0; item < views * vblocks; ++item) {
-      guard.run([&] {
-        const std::int64_t i = item / vblocks, lo = (item % vblocks) * kVertexBlock;
-        const RsmView& view = *batch.views[i];
-        for (std::int64_t k = lo; k < std::min(nv, lo + kVertexBlock); ++k) pv[i][k] = project(view, mesh.vertex(k));
-      });
-    }
-    std::int64_t mine = 0;  // items this thread took
-#pragma omp for schedule(dynamic, 1)
-    for (std::int64_t item = 0; item < views * tblocks; ++item) {
-      // The caller's thread polls, every 64 of its items (the interrupter may call into Python).
-      if (omp_get_thread_num() == 0 && mine++ % 64 == 0) guard.poll(double(item) / double(views * tblocks));
-      guard.run([&] {
-        const std::int64_t i = item / tblocks, lo = (item % tblocks) * kTriangleBlock;
-        const RsmView& view = *batch.views[i];
-        for (std::int64_t f = lo; f < std::min(nt, lo + kTriangleBlock); ++f)
-          raster_triangle(mesh, view, pv[i].data(), normals[f], f, keys[i].data());
-      });
-    }
-  }
-  guard.rethrow();
-  std::vector<std::vector<glm::dvec3>>().swap(pv);
-  // Gather: many views, one thread each (a view's gather is serial and ordered); few views, each
-  // with all the threads, as render_rsm does.
-  parts.assign(static_cast<std::size_t>(views), {});
   if (views >= 2 * threads && work > kParallelMin) {
-    RegionGuard g(nullptr);
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-    for (std::int64_t i = 0; i < views; ++i) {
-      g.run([&] {
-        detail::gather_rsm_view(mesh, lights[batch.view_light[i]], *batch.views[i], keys[i], 1, parts[i]);
-        std::vector<std::uint64_t>().swap(keys[i]);
-      });
+#pragma omp parallel num_threads(threads)
+    {
+      std::vector<glm::dvec3> pv;
+      std::vector<std::uint64_t> keys;
+#pragma omp for schedule(dynamic, 1)
+      for (std::int64_t i = 0; i < views; ++i) {
+        if (omp_get_thread_num() == 0) guard.poll(double(i) / double(views));  // the caller's thread
+        guard.run([&] {
+          one_view(mesh, lights[batch.view_light[i]], *batch.views[i], normals, pv, keys, parts[i]);
+        });
+      }
     }
-    g.rethrow();
-  } else {
-    for (std::int64_t i = 0; i < views; ++i)
-      detail::gather_rsm_view(mesh, lights[batch.view_light[i]], *batch.views[i], keys[i], threads, parts[i]);
+    guard.rethrow();
+    return;
+  }
+  std::vector<glm::dvec3> pv(static_cast<std::size_t>(nv));
+  std::vector<std::uint64_t> keys;
+  const std::int64_t vblocks = (nv + kVertexBlock - 1) / kVertexBlock;
+  const std::int64_t tblocks = (nt + kTriangleBlock - 1) / kTriangleBlock;
+  for (std::int64_t i = 0; i < views; ++i) {
+    check_interrupt(interrupter, double(i) / double(views));
+    const RsmView& view = *batch.views[i];
+    keys.assign(static_cast<std::size_t>(view.w) * view.h, kEmpty);
+#pragma omp parallel num_threads(threads) if (nv + nt > kParallelMin)
+    {
+#pragma omp for schedule(static)
+      for (std::int64_t b = 0; b < vblocks; ++b)
+        for (std::int64_t k = b * kVertexBlock; k < std::min(nv, (b + 1) * kVertexBlock); ++k)
+          pv[k] = project(view, mesh.vertex(k));
+#pragma omp for schedule(dynamic, 4)
+      for (std::int64_t b = 0; b < tblocks; ++b)
+        guard.run([&] {
+          for (std::int64_t f = b * kTriangleBlock; f < std::min(nt, (b + 1) * kTriangleBlock); ++f)
+            raster_triangle(mesh, view, pv.data(), normals[f], f, keys.data());
+        });
+    }
+    guard.rethrow();
+    detail::gather_rsm_view(mesh, lights[batch.view_light[i]], view, keys, threads, parts[i]);
   }
 }
 
@@ -254,11 +255,11 @@ void render_rsm_batch(const MeshView& mesh, const std::vector<Light>& lights, co
     Batch b;
     b.first_light = li;
     std::size_t bytes = 0;
-    // Lights in order while they fit (at least one): keys at 8 bytes a texel, projections at 24 a vertex.
+    // Lights in order while their texels fit (at least one light): what a batch holds until its
+    // lights go to the sink is the texels (36 bytes each, at most one per key of 8 bytes).
     while (li < lights.size()) {
       std::size_t need = 0;
-      for (const RsmView& v : views[li])
-        need += 8 * std::size_t(v.w) * std::size_t(v.h) + 24 * std::size_t(mesh.num_vertices);
+      for (const RsmView& v : views[li]) need += 40 * std::size_t(v.w) * std::size_t(v.h);
       if (li > b.first_light && bytes + need > batch_params.max_bytes) break;
       bytes += need;
       for (const RsmView& v : views[li]) {

@@ -1,9 +1,9 @@
 // The reflective shadow maps of many lights at once (issue 14): a world sampled into K suns costs K
 // maps, each a few views of the same mesh. Batched, the views of all the lights share one triangle
 // set-up (the plane normal of every triangle, computed once instead of once per view) and one
-// parallel region: vertices are projected once per view, and the work items (view, block of
-// triangles) of all views are spread over the threads together, so K small views no longer run one
-// after another on one thread (render_rsm parallelizes only inside a view, and only a large one).
+// parallel region in which each thread rasterizes whole views (vertices projected once per view,
+// into buffers it reuses), so K small views no longer run one after another on one thread
+// (render_rsm parallelizes only inside a view, and only a large one).
 #pragma once
 
 #include <cstddef>
@@ -21,8 +21,9 @@ namespace lucent {
 using RsmSink = std::function<void(std::size_t light, std::vector<RsmTexel>& texels)>;
 
 struct RsmBatchParams {
-  // Working memory of one batch (8 bytes per texel of its views, 24 per vertex per view): lights are
-  // taken in light order while they fit, at least one at a time. Results never depend on it.
+  // Texels one batch may hold before its lights go to the sink (counted at 40 bytes per texel of
+  // their views): lights are taken in light order while they fit, at least one at a time. Results
+  // never depend on it.
   std::size_t max_bytes = std::size_t(1) << 28;
 };
 
