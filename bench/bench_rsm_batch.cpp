@@ -1,8 +1,13 @@
 // Cost of K sun shadow maps (issue 14: a world sampled into K suns), separate against batched, on the
 // CPU core: K calls of render_rsm against one render_rsm_batch (rsm_batch.h), the same texels. Built as
 // lucent_bench_rsm_batch; bench/bench_world.py runs it. Prints one line per K:
-//   K separate_ms batched_ms texels   (medians over the repeats, per frame = all K maps)
+//   K separate_ms batched_ms texels texels sep_cpu_ms bat_cpu_ms sep_min_ms bat_min_ms
+// (per frame = all K maps; wall medians over the repeats, the process's CPU time medians (all its
+// threads: robust to being descheduled on a shared machine), wall minima; separate and batched
+// alternate which goes first from repeat to repeat)
 //   build/native/lucent_bench_rsm_batch [mesh.ply|sphere] [resolution] [factor] [repeats] [threads] [K...]
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -19,6 +24,12 @@ using namespace lucent;
 using namespace lucent::testing;
 
 namespace {
+
+double cpu_ms() {
+  timespec t;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return 1e3 * double(t.tv_sec) + 1e-6 * double(t.tv_nsec);
+}
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -68,21 +79,28 @@ int main(int argc, char** argv) {
   using Clock = std::chrono::steady_clock;
   for (int k : ks) {
     const std::vector<Light> lights = suns(k);
-    std::vector<double> sep, bat;
+    std::vector<double> sep, bat, sep_cpu, bat_cpu;
     std::size_t texels_sep = 0, texels_bat = 0;
     for (int r = 0; r < repeats; ++r) {
-      auto t0 = Clock::now();
-      texels_sep = 0;
-      for (const Light& l : lights) texels_sep += render_rsm(mesh, l, spec, p).size();
-      auto t1 = Clock::now();
-      texels_bat = 0;
-      render_rsm_batch(mesh, lights, spec, p, [&](std::size_t, std::vector<RsmTexel>& t) { texels_bat += t.size(); });
-      auto t2 = Clock::now();
-      sep.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-      bat.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+      // Alternate which goes first, so that neither always meets the heap and caches the other left.
+      for (int pass = 0; pass < 2; ++pass) {
+        const bool batched = (pass == 1) != (r % 2 == 1);
+        const double c0 = cpu_ms();
+        const auto t0 = Clock::now();
+        std::size_t n = 0;
+        if (batched)
+          render_rsm_batch(mesh, lights, spec, p, [&](std::size_t, std::vector<RsmTexel>& t) { n += t.size(); });
+        else
+          for (const Light& l : lights) n += render_rsm(mesh, l, spec, p).size();
+        const double wall = std::chrono::duration<double, std::milli>(Clock::now() - t0).count(), cpu = cpu_ms() - c0;
+        (batched ? bat : sep).push_back(wall);
+        (batched ? bat_cpu : sep_cpu).push_back(cpu);
+        (batched ? texels_bat : texels_sep) = n;
+      }
     }
-    std::printf("K %d separate_ms %.3f batched_ms %.3f texels %zu %zu\n", k, median(sep), median(bat), texels_sep,
-                texels_bat);
+    std::printf("K %d separate_ms %.3f batched_ms %.3f texels %zu %zu %.3f %.3f %.3f %.3f\n", k, median(sep), median(bat),
+                texels_sep, texels_bat, median(sep_cpu), median(bat_cpu), *std::min_element(sep.begin(), sep.end()),
+                *std::min_element(bat.begin(), bat.end()));
     std::fflush(stdout);
   }
   return 0;

@@ -275,6 +275,11 @@ void render_rsm_batch(const MeshView& mesh, const std::vector<Light>& lights, co
     for (std::size_t l = b.first_light; l < b.end_light; ++l) {
       std::size_t total = 0, q = p;
       for (; q < parts.size() && b.view_light[q] == l; ++q) total += parts[q].size();
+      if (q == p + 1) {  // one view (a sun): its texels as they are, no copy
+        sink(l, parts[p]);
+        std::vector<RsmTexel>().swap(parts[p++]);
+        continue;
+      }
       std::vector<RsmTexel> out;
       out.reserve(total);
       for (; p < q; ++p) {

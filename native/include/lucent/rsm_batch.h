@@ -22,9 +22,12 @@ using RsmSink = std::function<void(std::size_t light, std::vector<RsmTexel>& tex
 
 struct RsmBatchParams {
   // Texels one batch may hold before its lights go to the sink (counted at 40 bytes per texel of
-  // their views): lights are taken in light order while they fit, at least one at a time. Results
-  // never depend on it.
-  std::size_t max_bytes = std::size_t(1) << 28;
+  // their views): lights are taken in light order while they fit, at least one at a time. Small, so
+  // that batch after batch reuses the same memory: at 16 MB (all 128 suns of the bunny at once)
+  // every frame touched fresh pages, whose faults on this VM cost more than the batching saved
+  // (2x slower than separate calls at one thread); at 4 MB it was 20-25 % faster in the same run
+  // (bench/results_world.md). Results never depend on it.
+  std::size_t max_bytes = std::size_t(1) << 22;
 };
 
 // The maps of every light, handed to sink light by light. Throws as render_rsm does (InvalidArgument,
