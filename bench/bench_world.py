@@ -7,7 +7,8 @@ at K = 8, 32, 128, on the CPU core and on the GPU (GLSL) path. Writes bench/resu
 CPU core (build/native/lucent_bench_rsm_batch, C++; no Python in the timed part): K render_rsm calls
 against one render_rsm_batch for K suns spread over the sphere, the same texels (the program counts
 them both), at 64 voxels, RSM factor 2 (the Preview preset), with the default threads and with one.
-Medians over --repeat frames. Then the whole frame as the engine runs it (lucent_native.bake, the
+Medians over --repeat frames, the two alternating which goes first; wall time and the process's CPU
+time (all threads). Then the whole frame as the engine runs it (lucent_native.bake, the
 Diffusion model of the presets, K suns from environment.world_lights of a synthetic sky with a sun):
 rsm_ms and total_ms, medians.
 GPU path: lucent_native.bake(backend='gpu'). Its rasterizer (rsm_raster.comp) takes every light's
@@ -17,7 +18,6 @@ CPU rasterizer: those rows measure the GLSL path, not a GPU. Not part of `make t
 """
 
 import argparse
-import glob
 import importlib.util
 import os
 import platform
@@ -61,7 +61,7 @@ def cpu_core(build, mesh, repeat, threads):
         if f and f[0] == 'K':
             k, sep, bat, ts, tb = int(f[1]), float(f[3]), float(f[5]), int(f[7]), int(f[8])
             assert ts == tb, line  # the same maps
-            rows.append((k, sep, bat, ts))
+            rows.append((k, sep, bat, ts, float(f[9]), float(f[10])))
     return out[0], rows
 
 
@@ -83,22 +83,25 @@ def main():
     import lucent_native as ln
     meshes = {m: os.path.join(a.build, 'native', 'test_meshes', f'{m}.ply') for m in a.meshes}
     lines = ['# World light: K suns, batched against separate shadow maps (issue 14)', '',
-             f'`bench/bench_world.py` (its docstring says what is timed), {time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}, '
+             f'`bench/bench_world.py` (its docstring says what is timed), '
+             f'{time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}, '
              f'{platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs shared with other work; '
              f'GL: {ln.gpu_info()}.', f'Load average at the start: {load()}.', '',
              '## CPU core: K render_rsm against one render_rsm_batch (64 voxels, factor 2)', '',
              '| mesh | threads | K | separate ms/frame | batched ms/frame | separate ms/view | batched ms/view | '
-             'speed-up | texels | load |', '|---|---|---|---|---|---|---|---|---|---|']
+             'speed-up (wall) | separate CPU ms/frame | batched CPU ms/frame | texels | load |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for name, path in meshes.items():
         for threads in (0, 1):
             head, rows = cpu_core(a.build, os.path.basename(path), a.repeat, threads)
             print(head, flush=True)
-            for k, sep, bat, tx in rows:
+            for k, sep, bat, tx, sc, bc in rows:
                 lines.append(f'| {name} | {threads or "default (2)"} | {k} | {sep:.1f} | {bat:.1f} | {sep / k:.2f} | '
-                             f'{bat / k:.2f} | {sep / bat:.2f}x | {tx} | {load()} |')
+                             f'{bat / k:.2f} | {sep / bat:.2f}x | {sc:.1f} | {bc:.1f} | {tx} | {load()} |')
                 print(lines[-1], flush=True)
     lines += ['', '## Whole frame (lucent_native.bake, Diffusion, 64 voxels): the batched maps inside the engine', '',
-              '| mesh | backend | K | rsm ms/frame (batched) | rsm ms/view | separate: sum of rsm ms over K one-sun bakes | '
+              '| mesh | backend | K | rsm ms/frame (batched) | rsm ms/view | '
+              'separate: sum of rsm ms over K one-sun bakes | '
               'total ms/frame | load |', '|---|---|---|---|---|---|---|---|']
     for name, path in meshes.items():
         v, t = read_ply(path)

@@ -167,7 +167,8 @@ void one_view(const MeshView& mesh, const Light& light, const RsmView& view, con
   keys.assign(static_cast<std::size_t>(view.w) * view.h, kEmpty);
   pv.resize(static_cast<std::size_t>(mesh.num_vertices));
   for (std::int64_t k = 0; k < mesh.num_vertices; ++k) pv[k] = project(view, mesh.vertex(k));
-  for (std::int64_t f = 0; f < mesh.num_triangles; ++f) raster_triangle(mesh, view, pv.data(), normals[f], f, keys.data());
+  for (std::int64_t f = 0; f < mesh.num_triangles; ++f)
+    raster_triangle(mesh, view, pv.data(), normals[f], f, keys.data());
   detail::gather_rsm_view(mesh, light, view, keys, 1, out);
 }
 
@@ -193,9 +194,7 @@ void run_batch(const MeshView& mesh, const std::vector<Light>& lights, const Bat
 #pragma omp for schedule(dynamic, 1)
       for (std::int64_t i = 0; i < views; ++i) {
         if (omp_get_thread_num() == 0) guard.poll(double(i) / double(views));  // the caller's thread
-        guard.run([&] {
-          one_view(mesh, lights[batch.view_light[i]], *batch.views[i], normals, pv, keys, parts[i]);
-        });
+        guard.run([&] { one_view(mesh, lights[batch.view_light[i]], *batch.views[i], normals, pv, keys, parts[i]); });
       }
     }
     guard.rethrow();
@@ -296,8 +295,7 @@ std::vector<std::vector<RsmTexel>> render_rsm_batch(const MeshView& mesh, const 
                                                     Interrupter* interrupter) {
   std::vector<std::vector<RsmTexel>> out(lights.size());
   render_rsm_batch(
-      mesh, lights, grid, params, [&](std::size_t l, std::vector<RsmTexel>& t) { out[l] = std::move(t); },
-      interrupter);
+      mesh, lights, grid, params, [&](std::size_t l, std::vector<RsmTexel>& t) { out[l] = std::move(t); }, interrupter);
   return out;
 }
 

@@ -783,8 +783,8 @@ WEIGHTS = {'gpu_info': 0.02, 'bake': 1.5, 'read_vdb': 1.5, 'list_vdb_grids': 1.0
 
 # Functions of the module that a generator above covers (under its own or a group's name).
 COVERED = {'voxelize', 'shortest_paths', 'fresnel_transmittance', 'diffuse_transmittance', 'sample_points',
-           'render_rsm', 'render_rsm_batch', 'bake', 'material_coords', 'carry_vertex_field', 'sample_grid', 'list_vdb_grids',
-           'read_vdb', 'voxelize_on', 'write_vdb', 'write_exr', 'calibrated_edge_sigma', 'calibrated_normalization',
-           'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff', 'gpu_info',
-           'Light', 'Medium', 'BakeParams', 'MediumSource', 'pad_grid', 'slice_atlas', 'pack_slices',
+           'render_rsm', 'render_rsm_batch', 'bake', 'material_coords', 'carry_vertex_field', 'sample_grid',
+           'list_vdb_grids', 'read_vdb', 'voxelize_on', 'write_vdb', 'write_exr', 'calibrated_edge_sigma',
+           'calibrated_normalization', 'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff',
+           'gpu_info', 'Light', 'Medium', 'BakeParams', 'MediumSource', 'pad_grid', 'slice_atlas', 'pack_slices',
            'write_exr_half', 'rasterize_uv', 'fill_seams', 'BakeWorkspace', 'DiffusionState'}

@@ -90,9 +90,9 @@ bool same_bits(const std::vector<RsmTexel>& x, const std::vector<RsmTexel>& y) {
   if (x.size() != y.size()) return false;
   for (std::size_t i = 0; i < x.size(); ++i) {
     const RsmTexel &a = x[i], &b = y[i];
-    if (std::memcmp(&a.position, &b.position, sizeof a.position) || std::memcmp(&a.normal, &b.normal, sizeof a.normal) ||
-        std::memcmp(&a.flux, &b.flux, sizeof a.flux) || std::memcmp(&a.cos_theta, &b.cos_theta, sizeof a.cos_theta) ||
-        a.triangle != b.triangle)
+    if (std::memcmp(&a.position, &b.position, sizeof a.position) ||
+        std::memcmp(&a.normal, &b.normal, sizeof a.normal) || std::memcmp(&a.flux, &b.flux, sizeof a.flux) ||
+        std::memcmp(&a.cos_theta, &b.cos_theta, sizeof a.cos_theta) || a.triangle != b.triangle)
       return false;
   }
   return true;
