@@ -13,8 +13,10 @@ Diffusion model of the presets, K suns from environment.world_lights of a synthe
 rsm_ms and total_ms, medians.
 GPU path: lucent_native.bake(backend='gpu'). Its rasterizer (rsm_raster.comp) takes every light's
 views in one dispatch set already, so "batched" is one bake with the K suns and "separate" the sum
-of rsm_ms over K bakes of one sun each (one frame each). Here the GL device is Mesa's llvmpipe, a
-CPU rasterizer: those rows measure the GLSL path, not a GPU. Not part of `make test`.
+over K bakes of one sun each. Its Diffusion bake times the maps and their sources as one job
+(gpu_diffusion.cpp), so the rows compare rsm + sources (rsm_ms + inject_ms) on both backends. Here
+the GL device is Mesa's llvmpipe, a CPU rasterizer: those rows measure the GLSL path, not a GPU.
+Not part of `make test`.
 """
 
 import argparse
@@ -68,7 +70,9 @@ def cpu_core(build, mesh, repeat, threads):
 def frame(ln, v, t, lights, backend, repeat, media):
     times = [bake_kw(ln, v, t, lights, media=media, resolution=64, rsm_factor=2, model='diffusion',
                      backend=backend)['times'] for _ in range(repeat)]
-    return {k: statistics.median(x[k] for x in times) for k in ('rsm_ms', 'total_ms')}
+    out = {k: statistics.median(x[k] for x in times) for k in ('rsm_ms', 'inject_ms', 'total_ms')}
+    out['maps_ms'] = statistics.median(x['rsm_ms'] + x['inject_ms'] for x in times)
+    return out
 
 
 def main():
@@ -100,9 +104,9 @@ def main():
                              f'{bat / k:.2f} | {sep / bat:.2f}x | {sc:.1f} | {bc:.1f} | {tx} | {load()} |')
                 print(lines[-1], flush=True)
     lines += ['', '## Whole frame (lucent_native.bake, Diffusion, 64 voxels): the batched maps inside the engine', '',
-              '| mesh | backend | K | rsm ms/frame (batched) | rsm ms/view | '
-              'separate: sum of rsm ms over K one-sun bakes | '
-              'total ms/frame | load |', '|---|---|---|---|---|---|---|---|']
+              '| mesh | backend | K | rsm ms/frame | rsm + sources ms/frame | rsm + sources ms/view | '
+              'separate: rsm + sources summed over K one-sun bakes | total ms/frame | load |',
+              '|---|---|---|---|---|---|---|---|---|']
     for name, path in meshes.items():
         v, t = read_ply(path)
         ext = float((v.max(0) - v.min(0)).max())
@@ -113,9 +117,10 @@ def main():
             for k in KS:
                 suns = sky_suns(k)
                 f = frame(ln, v, t, suns, backend, rep, media)
-                sep = sum(frame(ln, v, t, [s], backend, 1, media)['rsm_ms'] for s in suns)
-                lines.append(f'| {name} | {label} | {k} | {f["rsm_ms"]:.1f} | {f["rsm_ms"] / k:.2f} | {sep:.1f} | '
-                             f'{f["total_ms"]:.0f} | {load()} |')
+                sep = sum(frame(ln, v, t, [s], backend, 1, media)['maps_ms'] for s in suns)
+                rsm = f'{f["rsm_ms"]:.1f}' if backend == 'cpu' else 'in the sources job'
+                lines.append(f'| {name} | {label} | {k} | {rsm} | {f["maps_ms"]:.1f} | {f["maps_ms"] / k:.2f} | '
+                             f'{sep:.1f} | {f["total_ms"]:.0f} | {load()} |')
                 print(lines[-1], flush=True)
     lines += ['', f'Load average at the end: {load()}.']
     with open(a.out, 'w') as fh:
