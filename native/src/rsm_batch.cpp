@@ -255,7 +255,8 @@ void render_rsm_batch(const MeshView& mesh, const std::vector<Light>& lights, co
     b.first_light = li;
     std::size_t bytes = 0;
     // Lights in order while their texels fit (at least one light): what a batch holds until its
-    // lights go to the sink is the texels (36 bytes each, at most one per key of 8 bytes).
+    // lights go to the sink is their texels (44 bytes each, at most one per texel of a view; counted
+    // at 40 per view texel, since a view is never all lit).
     while (li < lights.size()) {
       std::size_t need = 0;
       for (const RsmView& v : views[li]) need += 40 * std::size_t(v.w) * std::size_t(v.h);
