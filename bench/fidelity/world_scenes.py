@@ -242,9 +242,10 @@ def write(rows, args):
         f'{args.samples} samples (CPU, 4 bounces), EEVEE {args.eevee_samples} samples with its own translucency '
         '(its world probe lights the SSS), ',
         f'Lucent at the default preset (Preview) per vertex, {args.film[0]}x{args.film[1]} px. Relative L1 against '
-        'Cycles over the sphere\'s pixels; "Cycles noise" is the',
+        'Cycles over the subject\'s pixels; "Cycles noise" is the',
         f'reference at {args.samples // 4} samples against itself at {args.samples}; "level" is the image mean over '
-        'Cycles\'; "scaled" is Lucent after its single best scale.', '',
+        'Cycles\'; "scaled" is Lucent after its single best scale. Times are wall times on a shared 2-core '
+        'machine (other jobs ran beside it).', '',
         '| scene | subject | lights | Lucent rel. L1 | EEVEE rel. L1 | Lucent level | EEVEE level | Lucent scaled | '
         'Cycles noise | Cycles (s) | Lucent frame (s) | bake (ms) | RSM (ms) |',
         '|---|---|---|---|---|---|---|---|---|---|---|---|---|']

@@ -20,9 +20,9 @@
 
 #include "lucent/errors.h"
 #include "lucent/resources.h"
-#include "lucent/rsm_batch.h"
 #include "lucent/rsm_views.h"
 #include "populated_allocator.h"
+#include "rsm_gather.h"
 
 namespace lucent {
 
@@ -300,19 +300,20 @@ std::vector<RsmTexel> render_rsm(const MeshView& mesh, const Light& light, const
   return out;
 }
 
-// The batched maps' gather (rsm_batch.cpp). The flux per texel is render_rsm's own, written out again
-// here so that render_rsm stays as it is: keep the two in step (the RsmBatch tests compare them bit
-// for bit, test_rsm.cpp and tests/python/test_rsm.py).
-void detail::gather_rsm_view(const MeshView& mesh, const Light& light, const RsmView& v,
-                             const std::vector<std::uint64_t>& keys, int threads, std::vector<RsmTexel>& out) {
+// The batched maps' gather (rsm_gather.h, rsm_batch.cpp). The flux per texel is render_rsm's own,
+// written out again here so that render_rsm stays as it is: keep the two in step (the RsmBatch tests,
+// tests/native/test_rsm_batch.cpp and tests/python/test_rsm_batch.py, compare them bit for bit).
+void detail::gather_rsm_view(const MeshView& mesh, const Light& light, const RsmView& v, const RsmKeyBuffer& keys,
+                             int threads, std::vector<RsmTexel>& out) {
   gather(
       mesh, v, keys, threads,
-      [&](const glm::dvec3& dir, int a, int b) {
-        if (v.ortho) return v.flux;      // E * texel cross-section, W
-        double w = v.solid_angle(a, b);  // I * dOmega, W (flux holds I per eye)
-        if (light.type == LightType::Spot) w *= spot_factor(light, v.axis, dir);
-        if (light.type == LightType::Area) w *= std::max(0.0, glm::dot(dir, v.axis));  // Lambert emitter
-        return v.flux * w;
+      [&](const glm::dvec3& dir, int a, int b, CornerRows& corners) {
+        if (v.ortho) return v.flux;  // E * texel cross-section, W
+        double w = 1.0;              // the cone or the emitter's cosine first, as render_rsm
+        if (light.type == LightType::Spot) w = v.cone(dir);
+        if (light.type == LightType::Area) w = std::max(0.0, glm::dot(dir, v.axis));  // Lambert emitter
+        if (!(w > 0)) return glm::dvec3(0.0);
+        return v.flux * (corners.solid_angle(a, b) * w);  // I * dOmega, W (flux holds I per eye)
       },
       out);
 }

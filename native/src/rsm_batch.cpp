@@ -17,6 +17,7 @@
 
 #include "lucent/errors.h"
 #include "lucent/resources.h"
+#include "rsm_gather.h"
 
 namespace lucent {
 
@@ -163,7 +164,7 @@ struct Batch {
 // One view from start to end on the calling thread: its projection and key buffers are the caller's
 // (reused from view to view, no allocation once they are large enough), then its gather.
 void one_view(const MeshView& mesh, const Light& light, const RsmView& view, const std::vector<glm::dvec3>& normals,
-              std::vector<glm::dvec3>& pv, std::vector<std::uint64_t>& keys, std::vector<RsmTexel>& out) {
+              std::vector<glm::dvec3>& pv, detail::RsmKeyBuffer& keys, std::vector<RsmTexel>& out) {
   keys.assign(static_cast<std::size_t>(view.w) * view.h, kEmpty);
   pv.resize(static_cast<std::size_t>(mesh.num_vertices));
   for (std::int64_t k = 0; k < mesh.num_vertices; ++k) pv[k] = project(view, mesh.vertex(k));
@@ -190,7 +191,7 @@ void run_batch(const MeshView& mesh, const std::vector<Light>& lights, const Bat
 #pragma omp parallel num_threads(threads)
     {
       std::vector<glm::dvec3> pv;
-      std::vector<std::uint64_t> keys;
+      detail::RsmKeyBuffer keys;
 #pragma omp for schedule(dynamic, 1)
       for (std::int64_t i = 0; i < views; ++i) {
         if (omp_get_thread_num() == 0) guard.poll(double(i) / double(views));  // the caller's thread
@@ -201,7 +202,7 @@ void run_batch(const MeshView& mesh, const std::vector<Light>& lights, const Bat
     return;
   }
   std::vector<glm::dvec3> pv(static_cast<std::size_t>(nv));
-  std::vector<std::uint64_t> keys;
+  detail::RsmKeyBuffer keys;
   const std::int64_t vblocks = (nv + kVertexBlock - 1) / kVertexBlock;
   const std::int64_t tblocks = (nt + kTriangleBlock - 1) / kTriangleBlock;
   for (std::int64_t i = 0; i < views; ++i) {

@@ -7,7 +7,6 @@
 #pragma once
 
 #include <cstddef>
-#include <cstdint>
 #include <functional>
 #include <vector>
 
@@ -41,13 +40,5 @@ void render_rsm_batch(const MeshView& mesh, const std::vector<Light>& lights, co
 std::vector<std::vector<RsmTexel>> render_rsm_batch(const MeshView& mesh, const std::vector<Light>& lights,
                                                     const GridSpec& grid, const RsmParams& params,
                                                     Interrupter* interrupter = nullptr);
-
-namespace detail {
-// Appends the lit texels of one rasterized view (keys: the view's w*h depth keys, as rsm.cpp's
-// rasterizer leaves them) to out, as render_rsm does for that view; `threads` threads (1 inside a
-// parallel region). Defined in rsm.cpp, beside the gather it runs, so both share one flux rule.
-void gather_rsm_view(const MeshView& mesh, const Light& light, const RsmView& view,
-                     const std::vector<std::uint64_t>& keys, int threads, std::vector<RsmTexel>& out);
-}  // namespace detail
 
 }  // namespace lucent
