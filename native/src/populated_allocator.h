@@ -10,7 +10,9 @@
 #include <sys/mman.h>
 
 #include <cstddef>
+#include <cstdint>
 #include <new>
+#include <vector>
 
 #ifndef MADV_POPULATE_WRITE
 #define MADV_POPULATE_WRITE 23  // Linux 5.14 uapi value; an older kernel answers EINVAL, which is ignored
@@ -38,6 +40,20 @@ inline void* map_pages(std::size_t bytes) {
 
 inline void unmap_pages(void* p, std::size_t bytes) {
   if (p) munmap(p, mapped_size(bytes));
+}
+
+// For a std::vector about to be filled (assign): its storage reserved, and the whole 2 MiB pages
+// inside it advised as huge, so the fill faults once per 2 MiB instead of once per 4 KiB. The type
+// stays a plain std::vector (public structs such as SolidGrid hold them).
+template <class T>
+void reserve_huge(std::vector<T>& v, std::size_t n) {
+  v.reserve(n);
+#ifdef MADV_HUGEPAGE
+  constexpr std::uintptr_t kHuge = std::uintptr_t(2) << 20;
+  const auto begin = reinterpret_cast<std::uintptr_t>(v.data());
+  const std::uintptr_t lo = (begin + kHuge - 1) / kHuge * kHuge, hi = (begin + n * sizeof(T)) / kHuge * kHuge;
+  if (hi > lo) madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // advice only
+#endif
 }
 
 template <class T>

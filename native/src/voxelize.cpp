@@ -25,6 +25,7 @@
 #include "lucent/resources.h"
 #include "lucent/triangle_box.h"
 #include "lucent/winding_number.h"
+#include "populated_allocator.h"
 
 // Stage timings on stderr when built with -DLUCENT_VOX_PROFILE (bench only; never in the library).
 #ifdef LUCENT_VOX_PROFILE
@@ -297,6 +298,24 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
     tris.push_back(static_cast<std::int32_t>(t));
   }
   const std::int64_t nt = static_cast<std::int64_t>(tris.size());
+  // The voxels any crossing bit or surface flag can land on: the used vertices' box (first_above
+  // gives at most floor(max) + 1, the surface floor(max + 1/2)), padded by a voxel, in the grid.
+  // Outside it every column has no crossing there, so every voxel is outside: the prefix and
+  // decision passes visit only this box (a 3-triangle mesh on a 29 x 4096 x 4096 grid spent 2.9 s,
+  // over 10 s under ASan, on empty voxels; issue 17).
+  glm::ivec3 box_lo(0), box_hi(-1);
+  if (nt > 0) {
+    glm::dvec3 lo(INFINITY), hi(-INFINITY);
+    for (std::int32_t t : tris)
+      for (int c = 0; c < 3; ++c) {
+        lo = glm::min(lo, g[mesh.triangles[3 * std::int64_t(t) + c]]);
+        hi = glm::max(hi, g[mesh.triangles[3 * std::int64_t(t) + c]]);
+      }
+    for (int a = 0; a < 3; ++a) {
+      box_lo[a] = static_cast<int>(std::clamp(std::floor(lo[a]) - 1.0, 0.0, double(spec.dims[a] - 1)));
+      box_hi[a] = static_cast<int>(std::clamp(std::floor(hi[a]) + 2.0, 0.0, double(spec.dims[a] - 1)));
+    }
+  }
   const int threads = std::max(1, omp_get_max_threads());
   // Chunks only balance the load: the result does not depend on them.
   const int chunk = std::max(1, (nx + 4 * threads - 1) / (4 * threads));
@@ -316,6 +335,8 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   check_interrupt(interrupter, 0.15);
 
   std::vector<std::uint8_t>& bits = out.solid;  // parity bits first, 0/1 flags at the end
+  reserve_huge(bits, count);  // two bytes a voxel, faulted in 2 MiB pages (about a third of a big grid's time)
+  reserve_huge(out.surface, count);
   bits.assign(count, 0);
   out.surface.assign(count, 0);
   const bool columns_z = mode != InsideTest::WindingNumber;
@@ -393,36 +414,38 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   check_interrupt(interrupter, 0.5);
 
   // Stage 3: prefix XOR along z and y (per x slab), then along x (per range of the yz plane).
-  if (columns_z) {
-#pragma omp parallel for schedule(static) if (count > kParallelVoxels)
-    for (int i = 0; i < nx; ++i) {
-      for (int j = 0; j < ny; ++j) {
+  // Parity keeps whole z rows: a column through a hole (inside='parity' on an open mesh) stays odd
+  // above the box up to the grid's top, as it always did. Vote needs the box alone: such a column
+  // does not vote, and outside the box the other two columns are even and empty.
+  const int z0 = vote ? box_lo.z : 0, z1 = vote ? box_hi.z : nz - 1;
+  if (columns_z && box_lo.x <= box_hi.x) {
+    const std::size_t boxed = std::size_t(box_hi.x - box_lo.x + 1) * (box_hi.y - box_lo.y + 1) * (z1 - z0 + 1);
+#pragma omp parallel for schedule(static) if (boxed > kParallelVoxels)
+    for (int i = box_lo.x; i <= box_hi.x; ++i) {
+      for (int j = box_lo.y; j <= box_hi.y; ++j) {
         std::uint8_t* row = bits.data() + spec.index(i, j, 0);
-        prefix_xor_row(row, nz);
-        if (vote && j > 0) {
+        prefix_xor_row(row + z0, z1 - z0 + 1);
+        if (vote && j > box_lo.y) {
           const std::uint8_t* prev = row - nz;
-          for (int k = 0; k < nz; ++k) row[k] ^= prev[k] & kBitY;
+          for (int k = z0; k <= z1; ++k) row[k] ^= prev[k] & kBitY;
         }
       }
     }
   }
-  if (vote) {
-    const std::size_t block = 4096;
-    const std::int64_t blocks = static_cast<std::int64_t>((plane + block - 1) / block);
+  if (vote && box_lo.x <= box_hi.x) {
 #pragma omp parallel for schedule(static) if (count > kParallelVoxels)
-    for (std::int64_t b = 0; b < blocks; ++b) {
-      std::size_t s0 = b * block, s1 = std::min(plane, s0 + block);
-      for (int i = 1; i < nx; ++i) {
-        std::uint8_t* cur = bits.data() + static_cast<std::size_t>(i) * plane;
+    for (int j = box_lo.y; j <= box_hi.y; ++j)
+      for (int i = box_lo.x + 1; i <= box_hi.x; ++i) {
+        std::uint8_t* cur = bits.data() + spec.index(i, j, 0);
         const std::uint8_t* prev = cur - plane;
-        for (std::size_t s = s0; s < s1; ++s) cur[s] ^= prev[s] & kBitX;
+        for (int k = z0; k <= z1; ++k) cur[k] ^= prev[k] & kBitX;
       }
-    }
   }
-  // Parity of each x column's crossing count: the prefix at its last voxel, plus those beyond.
+  // Parity of each x column's crossing count: the prefix at its last voxel with a crossing (the
+  // box's last slab: none lies beyond it), plus those beyond the grid.
   std::vector<std::uint8_t> odd_x(vote ? plane : 0, 0);
   if (vote) {
-    const std::uint8_t* last = bits.data() + static_cast<std::size_t>(nx - 1) * plane;
+    const std::uint8_t* last = bits.data() + static_cast<std::size_t>(std::max(box_hi.x, 0)) * plane;
     for (std::size_t s = 0; s < plane; ++s)
       odd_x[s] = static_cast<std::uint8_t>(((last[s] & kBitX) != 0) ^ beyond_x[s]);
   }
@@ -435,13 +458,14 @@ SolidGrid voxelize_validated(const MeshView& mesh, const GridSpec& spec, InsideT
   } else if (vote) {
     // Majority of the columns whose crossing count is even; a column with an odd count passed
     // through a hole and its parity is wrong past the hole, so it does not vote.
+    // Outside the box every column is even and empty there, so every voxel is outside (0 already).
     std::vector<std::vector<std::size_t>> tied(static_cast<std::size_t>(nx));
 #pragma omp parallel for schedule(static) if (count > kParallelVoxels)
-    for (int i = 0; i < nx; ++i) {
-      for (int j = 0; j < ny; ++j) {
+    for (int i = box_lo.x; i <= box_hi.x; ++i) {
+      for (int j = box_lo.y; j <= box_hi.y; ++j) {
         std::size_t base = spec.index(i, j, 0);
         bool vz = !odd_z[static_cast<std::size_t>(i) * ny + j];
-        for (int k = 0; k < nz; ++k) {
+        for (int k = box_lo.z; k <= box_hi.z; ++k) {
           std::uint8_t p = bits[base + k];
           bool vy = !odd_y[static_cast<std::size_t>(i) * nz + k], vx = !odd_x[static_cast<std::size_t>(j) * nz + k];
           int valid = vz + vy + vx;

@@ -298,6 +298,47 @@ TEST(VoxelizeContract, CroppedGridEqualsCropOfFullGrid) {
   }
 }
 
+// The prefix and decision passes visit only the mesh's box (issue 17: a 3-triangle mesh on a
+// 29 x 4096 x 4096 grid spent seconds on empty voxels). A grid grown by 15 voxels on every side must
+// hold the same voxels inside and, for vote, nothing outside: an open teapot (odd columns) at 40.
+TEST(VoxelizeContract, GrownGridIsTheGridWithOutsideAround) {
+  TestMesh m;
+  ASSERT_TRUE(testing::read_ply(testing::mesh_path("teapot.ply"), m));
+  VoxelizeParams p;
+  p.resolution = 40;
+  // A power-of-two voxel and origins on its lattice: both grids' grid coordinates are then exactly
+  // the same up to the shift (a rounded shift moved one voxel on a face across the tie rule).
+  const GridSpec fit = fit_grid(m.view(), p);
+  GridSpec tight = fit;
+  tight.voxel_size = std::exp2(std::round(std::log2(fit.voxel_size)));
+  tight.origin = glm::floor(fit.origin / tight.voxel_size) * tight.voxel_size;
+  tight.dims = glm::ivec3(glm::ceil(glm::dvec3(fit.dims) * fit.voxel_size / tight.voxel_size)) + 2;
+  const int pad = 16;
+  GridSpec grown = tight;
+  grown.origin -= glm::dvec3(pad) * tight.voxel_size;
+  grown.dims += 2 * pad;
+  for (InsideTest t : {InsideTest::Parity, InsideTest::Vote}) {
+    SolidGrid a = voxelize_on(m.view(), tight, t), b = voxelize_on(m.view(), grown, t);
+    std::size_t inner = 0, outer_solid = 0, outer_surface = 0;
+    for (int i = 0; i < grown.dims.x; ++i)
+      for (int j = 0; j < grown.dims.y; ++j)
+        for (int k = 0; k < grown.dims.z; ++k) {
+          const std::size_t v = grown.index(i, j, k);
+          const glm::ivec3 q = glm::ivec3(i, j, k) - pad;
+          if (tight.contains(q.x, q.y, q.z)) {
+            const std::size_t u = tight.index(q.x, q.y, q.z);
+            inner += (a.solid[u] != b.solid[v]) + (a.surface[u] != b.surface[v]);
+          } else {
+            outer_solid += b.solid[v];
+            outer_surface += b.surface[v];
+          }
+        }
+    EXPECT_EQ(inner, 0u) << "mode " << int(t);
+    EXPECT_EQ(outer_surface, 0u) << "mode " << int(t);
+    if (t == InsideTest::Vote) EXPECT_EQ(outer_solid, 0u);
+  }
+}
+
 struct CancelAfter : Interrupter {
   int calls = 0, limit;
   explicit CancelAfter(int n) : limit(n) {}
