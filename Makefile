@@ -105,10 +105,12 @@ test-asan: asan
 	  --seed 1 -n $(ASAN_FUZZ_N) --sanitized --skip cache.lookup --out $(ASAN_BUILD)/fuzz
 
 # The long campaign on the release build (make fuzz N=... [SEED=...] [FUZZ_OUT=...]); add SANITIZED=1 to run
-# it on build/asan. Chunks of different seeds in different FUZZ_OUT folders: tests/fuzz/fuzz.py --merge.
+# it on build/asan, HANG=10 for issue 17's limit (no answer in HANG s is a hang; by default 10 s, 30 s
+# sanitized). Chunks of different seeds in different FUZZ_OUT folders: tests/fuzz/fuzz.py --merge.
 fuzz: $(if $(SANITIZED),asan,native)
 	@$(if $(SANITIZED),$(ASAN_ENV) LUCENT_NATIVE_DIR=$(abspath $(ASAN_BUILD)),LUCENT_NATIVE_DIR=$(abspath $(NATIVE))) \
-	  $(PYTHON) tests/fuzz/fuzz.py --seed $${SEED:-1} -n $(N) $(if $(SANITIZED),--sanitized) --out $(FUZZ_OUT)
+	  $(PYTHON) tests/fuzz/fuzz.py --seed $${SEED:-1} -n $(N) $(if $(SANITIZED),--sanitized) \
+	  $(if $(HANG),--hang-seconds $(HANG)) --out $(FUZZ_OUT)
 
 demo: deps build
 	@$(BLENDER_RUN) --python $(BUILD)/addon/lucent/cli.py -- --demo --frames 1-24 --out $(BUILD)/demo --render --render-size 512 --sheet docs/images/demo_contact_sheet.png
