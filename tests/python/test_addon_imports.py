@@ -19,7 +19,7 @@ MODULES = sorted(f[:-3] for f in os.listdir(ADDON) if f.endswith('.py'))
 # The format layer: plain Python and numpy (and the engine, through bridge). farm.py joins it
 # where it exists (a render-farm front end that another branch adds).
 NO_BPY = [m for m in ('contract', 'materials', 'units', 'bridge', 'cache', 'export', 'signatures', 'emitters',
-                        'environment', 'frames', 'files', 'farm', 'material_field') if m in MODULES]
+                        'environment', 'frames', 'files', 'farm', 'material_field', 'memory') if m in MODULES]
 BLENDER_ONLY = ('bpy', 'mathutils', 'bmesh', 'addon_utils', 'gpu', 'bgl', 'blf')
 
 
