@@ -61,11 +61,7 @@ void bind_rsm(py::module_& m) {
         auto t = as_index(triangles, "triangles");
         MeshView mesh = mesh_view(v, t);
         Light l = light_from(light, "light");
-        GridSpec spec;
-        spec.origin = to_vec3(origin, "origin");
-        require(std::isfinite(voxel_size) && voxel_size > 0, "voxel_size must be finite and > 0");
-        spec.voxel_size = voxel_size;
-        spec.dims = {dims[0], dims[1], dims[2]};
+        GridSpec spec = spec_from(origin, voxel_size, {dims[0], dims[1], dims[2]});
         RsmParams p;
         p.factor = factor;
         std::vector<RsmTexel> texels;
@@ -74,34 +70,7 @@ void bind_rsm(py::module_& m) {
           validate_mesh(mesh);
           texels = render_rsm(mesh, l, spec, p);
         }
-        py::ssize_t n = static_cast<py::ssize_t>(texels.size());
-        py::array_t<float> pos({n, py::ssize_t(3)}), nrm({n, py::ssize_t(3)}), flux({n, py::ssize_t(3)}), cs(n);
-        py::array_t<std::int32_t> tri(n);
-        // Fresh C-contiguous arrays, written through their pointers: a full shadow map holds
-        // millions of texels, and a bounds-checked element access each cost seconds under ASan.
-        float *out_pos = pos.mutable_data(), *out_nrm = nrm.mutable_data(), *out_flux = flux.mutable_data();
-        float* out_cos = cs.mutable_data();
-        std::int32_t* out_tri = tri.mutable_data();
-        {
-          py::gil_scoped_release release;
-          for (std::size_t i = 0; i < texels.size(); ++i) {
-            const RsmTexel& x = texels[i];
-            for (int j = 0; j < 3; ++j) {
-              out_pos[3 * i + j] = x.position[j];
-              out_nrm[3 * i + j] = x.normal[j];
-              out_flux[3 * i + j] = x.flux[j];
-            }
-            out_cos[i] = x.cos_theta;
-            out_tri[i] = x.triangle;
-          }
-        }
-        py::dict d;
-        d["position"] = pos;
-        d["normal"] = nrm;
-        d["flux"] = flux;
-        d["cos_theta"] = cs;
-        d["triangle"] = tri;
-        return d;
+        return texels_dict(texels);
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("light"), py::arg("origin"), py::arg("voxel_size"),
       py::arg("dims"), py::arg("factor") = 2,

@@ -26,11 +26,7 @@ void bind_rsm_batch(py::module_& m) {
         std::vector<Light> lights;
         for (auto l : py::reinterpret_borrow<py::sequence>(lights_obj))
           lights.push_back(light_from(l, "lights[" + std::to_string(lights.size()) + "]"));
-        GridSpec spec;
-        spec.origin = to_vec3(origin, "origin");
-        require(std::isfinite(voxel_size) && voxel_size > 0, "voxel_size must be finite and > 0");
-        spec.voxel_size = voxel_size;
-        spec.dims = {dims[0], dims[1], dims[2]};
+        GridSpec spec = spec_from(origin, voxel_size, {dims[0], dims[1], dims[2]});
         RsmParams p;
         p.factor = factor;
         p.threads = threads_from(threads, "threads");

@@ -1,11 +1,11 @@
-// Reflective shadow maps of many lights in one pass (rsm_batch.h; issue 14, K suns of a world).
+// Reflective shadow maps of many lights in one pass (rsm_batch.h; issue 14, K suns of a world), and
+// the rasterizer of every map: render_rsm (rsm.cpp) is a batch of one light.
 //
-// The texel lattice of every view is rsm_views' (the one render_rsm and the GPU use), the depth test
-// is render_rsm's: an atomic minimum of (float bits of t) << 32 | triangle, a total order, so each
-// texel's winner does not depend on which thread or work item offered it. The texels are therefore
-// render_rsm's bit for bit: the same candidates (the same projection and edge tests, the same
-// ray-plane depth from the same triangle normal, in the same double arithmetic), the same winners,
-// and the same gather (detail::gather_rsm_view in rsm.cpp).
+// The texel lattice of every view is rsm_views' (the one the GPU uses too). The depth test is an
+// atomic minimum of (float bits of t) << 32 | triangle, a total order, so each texel's winner does
+// not depend on which thread or work item offered it: a light's texels are the same bits whether it
+// is batched with others or alone, whatever the thread count. rsm.cpp gathers the winners
+// (detail::gather_rsm_view).
 #include "lucent/rsm_batch.h"
 
 #include <omp.h>
@@ -23,7 +23,6 @@ namespace lucent {
 
 namespace {
 
-constexpr std::uint64_t kEmpty = ~std::uint64_t(0);
 constexpr std::int64_t kParallelMin = 1 << 16;  // work (texel tests, vertices) below which one thread runs it
 constexpr std::int64_t kVertexBlock = 4096;
 constexpr std::int64_t kTriangleBlock = 1024;
@@ -34,8 +33,7 @@ inline void atomic_min(std::uint64_t* slot, std::uint64_t key) {
   }
 }
 
-// The per-triangle set-up every view shares: the unnormalized plane normal (v1 - v0) x (v2 - v0),
-// the same expression rsm.cpp evaluates per view.
+// The per-triangle set-up every view shares: the unnormalized plane normal (v1 - v0) x (v2 - v0).
 std::vector<glm::dvec3> triangle_normals(const MeshView& mesh, int threads) {
   std::vector<glm::dvec3> n(static_cast<std::size_t>(mesh.num_triangles));
 #pragma omp parallel for schedule(static) num_threads(threads) if (mesh.num_triangles > kParallelMin)
@@ -47,7 +45,7 @@ std::vector<glm::dvec3> triangle_normals(const MeshView& mesh, int threads) {
   return n;
 }
 
-// One view's vertex projection (texel x, texel y, depth), as rsm.cpp's rasterize.
+// One view's vertex projection: texel x, texel y (texel centres at integers), depth.
 inline glm::dvec3 project(const RsmView& view, const glm::dvec3& p) {
   glm::dvec3 r = p - view.o;
   double x = glm::dot(r, view.e1), y = glm::dot(r, view.e2), z = glm::dot(r, view.d);
@@ -58,7 +56,7 @@ inline glm::dvec3 project(const RsmView& view, const glm::dvec3& p) {
   return {(x - view.x0) / view.dx - 0.5, (y - view.y0) / view.dy - 0.5, z};
 }
 
-// Offers triangle f to the texel centres of view it covers (rsm.cpp's rasterize, one triangle):
+// Offers triangle f to the texel centres of view it covers:
 // 2D edge functions inclusive within 1e-7 texel, depth from the exact ray-plane hit, a perspective
 // triangle reaching behind the eye clipped to just in front of it first.
 void raster_triangle(const MeshView& mesh, const RsmView& view, const glm::dvec3* pv, const glm::dvec3& n,
@@ -165,7 +163,7 @@ struct Batch {
 // (reused from view to view, no allocation once they are large enough), then its gather.
 void one_view(const MeshView& mesh, const Light& light, const RsmView& view, const std::vector<glm::dvec3>& normals,
               std::vector<glm::dvec3>& pv, detail::RsmKeyBuffer& keys, std::vector<RsmTexel>& out) {
-  keys.assign(static_cast<std::size_t>(view.w) * view.h, kEmpty);
+  keys.assign(static_cast<std::size_t>(view.w) * view.h, detail::kNoHit);
   pv.resize(static_cast<std::size_t>(mesh.num_vertices));
   for (std::int64_t k = 0; k < mesh.num_vertices; ++k) pv[k] = project(view, mesh.vertex(k));
   for (std::int64_t f = 0; f < mesh.num_triangles; ++f)
@@ -177,7 +175,7 @@ void one_view(const MeshView& mesh, const Light& light, const RsmView& view, con
 // region in which each thread takes whole views (dynamic order; each view's own work is serial and
 // ordered, so the texels do not depend on which thread took it). Fewer views (a lamp or two on a
 // large mesh): view after view, each spread over the threads by blocks of vertices and triangles
-// (the atomic minimum keeps the winners), as render_rsm does.
+// (the atomic minimum keeps the winners).
 void run_batch(const MeshView& mesh, const std::vector<Light>& lights, const Batch& batch,
                const std::vector<glm::dvec3>& normals, int threads, Interrupter* interrupter,
                std::vector<std::vector<RsmTexel>>& parts) {
@@ -208,7 +206,7 @@ void run_batch(const MeshView& mesh, const std::vector<Light>& lights, const Bat
   for (std::int64_t i = 0; i < views; ++i) {
     check_interrupt(interrupter, double(i) / double(views));
     const RsmView& view = *batch.views[i];
-    keys.assign(static_cast<std::size_t>(view.w) * view.h, kEmpty);
+    keys.assign(static_cast<std::size_t>(view.w) * view.h, detail::kNoHit);
 #pragma omp parallel num_threads(threads) if (nv + nt > kParallelMin)
     {
 #pragma omp for schedule(static)
@@ -232,7 +230,7 @@ void run_batch(const MeshView& mesh, const std::vector<Light>& lights, const Bat
 void render_rsm_batch(const MeshView& mesh, const std::vector<Light>& lights, const GridSpec& grid,
                       const RsmParams& params, const RsmSink& sink, Interrupter* interrupter,
                       const RsmBatchParams& batch_params) {
-  // render_rsm's own checks, in its order.
+  // The checks of render_rsm (rsm.h), before any work.
   if (params.factor < 1 || params.factor > 16) throw InvalidArgument("rsm factor N must be in [1, 16]");
   if (!(grid.voxel_size > 0) || !std::isfinite(grid.voxel_size) || grid.dims.x < 1 || grid.dims.y < 1 ||
       grid.dims.z < 1)

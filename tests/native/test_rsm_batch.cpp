@@ -1,5 +1,7 @@
 // The batched shadow maps (rsm_batch.h) against render_rsm light by light: bit for bit, for any thread
-// count and any batch memory, with render_rsm's errors.
+// count and any batch memory, with render_rsm's errors. render_rsm is a batch of one light, so these
+// show that batching lights together changes nothing; what the texels are, rasterizer and gather,
+// is shown by test_rsm.cpp and, for the clipped path, by the floor's solid angle below.
 #include "lucent/rsm_batch.h"
 
 #include <gtest/gtest.h>
@@ -141,6 +143,17 @@ TEST(RsmBatch, TrianglesClippedBehindTheEyeAreRenderRsms) {
     EXPECT_TRUE(same_bits(one, batch[l])) << "light " << l;
     EXPECT_GT(one.size(), 100u);
   }
+  // A point light 2 cm above the floor's centre: its texels carry I dOmega, so their flux sums to I
+  // times the floor's solid angle, 4 atan(a b / (h sqrt(a^2 + b^2 + h^2))) = 6.057 sr for a = b =
+  // 0.5, h = 0.02. Almost all of it is seen by the cube's side faces, through clipped triangles.
+  Light point;
+  point.type = LightType::Point;
+  point.position = {0.0, 0.0, 0.02};
+  double sum = 0;
+  for (const RsmTexel& t : render_rsm(m.view(), point, g, p)) sum += t.flux.x;
+  const double a = 0.5, h = 0.02;
+  const double omega = 4 * std::atan(a * a / (h * std::sqrt(2 * a * a + h * h)));
+  EXPECT_NEAR(sum / (point.color.x * point.strength), omega, 0.02 * omega);
 }
 
 TEST(RsmBatch, BatchMemoryAndOrderOfSinkCallsDoNotChangeTheTexels) {
