@@ -11,38 +11,28 @@
 #include <vector>
 
 #include "lucent/errors.h"
+#include "voxel_test_meshes.h"
 
 namespace lucent {
 
 namespace {
 
-struct Sphere {
-  std::vector<float> v;
-  std::vector<std::int32_t> t;
-  MeshView view() const {
-    MeshView m;
-    m.vertices = v.data();
-    m.num_vertices = std::int64_t(v.size() / 3);
-    m.triangles = t.data();
-    m.num_triangles = std::int64_t(t.size() / 3);
-    return m;
-  }
-};
+using testing::TestMesh;  // voxel_test_meshes.h
 
 // A UV sphere of radius r (rings x 2 rings quads, two triangles each, poles included).
-Sphere uv_sphere(double r, int rings) {
-  Sphere s;
+TestMesh uv_sphere(double r, int rings) {
+  TestMesh s;
   const int seg = 2 * rings;
   for (int i = 0; i <= rings; ++i)
     for (int j = 0; j < seg; ++j) {
       double th = M_PI * i / rings, ph = 2 * M_PI * j / seg;
-      s.v.insert(s.v.end(), {float(r * std::sin(th) * std::cos(ph)), float(r * std::sin(th) * std::sin(ph)),
-                             float(r * std::cos(th))});
+      s.vertices.insert(s.vertices.end(), {float(r * std::sin(th) * std::cos(ph)),
+                                           float(r * std::sin(th) * std::sin(ph)), float(r * std::cos(th))});
     }
   for (int i = 0; i < rings; ++i)
     for (int j = 0; j < seg; ++j) {
       int a = i * seg + j, b = i * seg + (j + 1) % seg, c = a + seg, d = b + seg;
-      s.t.insert(s.t.end(), {a, c, b, b, c, d});
+      s.triangles.insert(s.triangles.end(), {a, c, b, b, c, d});
     }
   return s;
 }
@@ -103,7 +93,7 @@ bool same_bits(const std::vector<RsmTexel>& x, const std::vector<RsmTexel>& y) {
 }  // namespace
 
 TEST(RsmBatch, EveryLightsTexelsAreRenderRsmsBitForBit) {
-  Sphere m = uv_sphere(0.05, 24);
+  TestMesh m = uv_sphere(0.05, 24);
   GridSpec g = grid_around(0.05, 0.1 / 40);
   std::vector<Light> lights = many_lights(24);
   for (int threads : {1, 2}) {
@@ -124,9 +114,9 @@ TEST(RsmBatch, EveryLightsTexelsAreRenderRsmsBitForBit) {
 TEST(RsmBatch, TrianglesClippedBehindTheEyeAreRenderRsms) {
   // Two triangles of a 1 m floor under lights 2 cm above it: the side faces of each cube map see the
   // floor through triangles that reach behind their eye, the clipped path of the rasterizer.
-  Sphere m;
-  m.v = {-0.5f, -0.5f, 0.f, 0.5f, -0.5f, 0.f, 0.5f, 0.5f, 0.f, -0.5f, 0.5f, 0.f};
-  m.t = {0, 1, 2, 0, 2, 3};
+  TestMesh m;
+  m.vertices = {-0.5f, -0.5f, 0.f, 0.5f, -0.5f, 0.f, 0.5f, 0.5f, 0.f, -0.5f, 0.5f, 0.f};
+  m.triangles = {0, 1, 2, 0, 2, 3};
   GridSpec g;
   g.voxel_size = 1.0 / 32;
   g.origin = {-0.55, -0.55, -0.05};
@@ -157,7 +147,7 @@ TEST(RsmBatch, TrianglesClippedBehindTheEyeAreRenderRsms) {
 }
 
 TEST(RsmBatch, BatchMemoryAndOrderOfSinkCallsDoNotChangeTheTexels) {
-  Sphere m = uv_sphere(0.05, 16);
+  TestMesh m = uv_sphere(0.05, 16);
   GridSpec g = grid_around(0.05, 0.1 / 32);
   std::vector<Light> lights = many_lights(10);
   RsmParams p;
@@ -181,7 +171,7 @@ TEST(RsmBatch, BatchMemoryAndOrderOfSinkCallsDoNotChangeTheTexels) {
 }
 
 TEST(RsmBatch, RefusesWhatRenderRsmRefusesBeforeAnySinkCall) {
-  Sphere m = uv_sphere(0.05, 8);
+  TestMesh m = uv_sphere(0.05, 8);
   GridSpec g = grid_around(0.05, 0.1 / 32);
   std::vector<Light> lights = many_lights(3);
   int calls = 0;
