@@ -41,6 +41,7 @@ CACHE = os.environ.get('LUCENT_FID_CACHE', os.path.join(HERE, 'cache'))
 DOC = os.path.join(ROOT, 'docs', 'fidelity_hetero.md')
 BEGIN, END = '<!-- artist_scenes.py: begin -->', '<!-- artist_scenes.py: end -->'
 sys.path.insert(0, HERE)
+import blender_driver  # noqa: E402  (the harness's render-and-read helper)
 import metrics  # noqa: E402  (numpy only)
 
 SUN = 10.0  # W/m^2
@@ -249,17 +250,7 @@ def _render(sc, samples, path):
     c.use_adaptive_sampling = False
     c.use_denoising = False
     c.seed = 0
-    sc.render.filepath = path
-    t0 = time.perf_counter()
-    bpy.ops.render.render(write_still=True)
-    dt = time.perf_counter() - t0
-    img = bpy.data.images.load(path)
-    w, h = img.size
-    px = np.empty(w * h * 4, np.float32)
-    img.pixels.foreach_get(px)
-    bpy.data.images.remove(img)
-    os.remove(path)
-    return px.reshape(h, w, 4)[::-1].copy(), dt  # row 0 at the top
+    return blender_driver.render_pixels(sc, path)
 
 
 def _key(name, samples, film):
