@@ -108,7 +108,8 @@ def summary():
         e = [rel_l1(data[n][2][lab], data[n][0], data[n][1]) for n in names]
         best = min((np.mean([rel_l1(c * data[n][2][lab], data[n][0], data[n][1]) for n in names]), c)
                    for c in np.exp(np.linspace(np.log(0.3), np.log(2.0), 60)))
-        print(f"| {lab} | " + ' | '.join(f'{v:.2f}' for v in e) + f" | {np.mean(e):.3f} | {best[0]:.3f} ({best[1]:.2f}) |")
+        cells = ' | '.join(f'{v:.2f}' for v in e)
+        print(f"| {lab} | {cells} | {np.mean(e):.3f} | {best[0]:.3f} ({best[1]:.2f}) |")
     floors = [f'b={b:.5f}' for b in FLOORS]
     slabs = [n for n in names if n.startswith('slab')]
     for m in (2, 3):
