@@ -28,9 +28,10 @@ MODELS = ('paper', 'calibrated', 'diffusion')
 # The cache key holds the scene and the bake's settings, not the engine: a change of the engine that
 # changes a model's image gets a new tag here. diffusion v2: the walk-cap absorption floor and the
 # 1e-3 tolerance of bake_stage_settings (diffusion_stage.h); v3: the staircase factor of
-# diffusion_radiance (diffusion.h). The v1 renders (b = 0, no staircase factor) stay as
+# diffusion_radiance (diffusion.h); v4: the bake's index-matched boundary and no staircase factor
+# (diffusion_stage.h). The v1 renders (b = 0, no staircase factor, the IOR's boundary) stay as
 # 'diffusion_b0', the measurement of what the floor does.
-ENGINE_TAG = {'diffusion': 'diffusion-v3'}
+ENGINE_TAG = {'diffusion': 'diffusion-v4'}
 LABELS = MODELS + ('diffusion_b0',)
 RESOLUTIONS = (32, 48, 64, 96, 128)
 COLOURS = {'paper': 'C1', 'calibrated': 'C0', 'diffusion': 'C2', 'diffusion_b0': 'C7'}
@@ -237,6 +238,9 @@ def pareto_plot(per):
     print("| setting | mean ms | mean rel. L1 |\n|---|---|---|")
     for name, ms, e in front(pareto_points(per)):
         print(f"| {name} | {ms:.0f} | {e:.2f} |")
+    thick = groups['thick (bunny, dragon, slab 10/16 mm, skin_ears)']
+    print("\nThick scenes, every setting (mean ms, mean rel. L1): " +
+          ', '.join(f"{name} {ms:.0f} / {e:.2f}" for name, ms, e in sorted(pareto_points(thick))))
 
 
 def side_by_side(names=('bunny', 'dragon', 'sphere_side', 'skin_ears', 'candle', 'bunny_side', 'shell_ear')):

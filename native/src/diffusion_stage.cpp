@@ -16,10 +16,13 @@ double ms_since(Clock::time_point t) { return std::chrono::duration<double, std:
 
 void bake_stage_settings(const BakeParams& params, DiffusionStageInput& in, DiffusionParams& dp) {
   in.absorption_floor = fitted_calibrated_params().absorption_floor;
+  in.index_matched = true;
   in.rsm_factor = params.rsm_factor;
   dp.threads = params.threads;
   dp.tolerance = 1e-3;
 }
+
+const float* stage_entry_eta(const DiffusionStageInput& in) { return in.index_matched ? nullptr : in.triangle_eta; }
 
 StageMedium stage_medium(const DiffusionStageInput& in) {
   if (!in.mesh || !in.lights || !in.media || !in.mask) throw InvalidArgument("diffusion_stage: missing input");
@@ -28,17 +31,17 @@ StageMedium stage_medium(const DiffusionStageInput& in) {
   StageMedium s;
   s.sigma_a.resize(count * C);
   s.sigma_s.resize(count * C);
-  s.eta.resize(count);
+  if (!in.index_matched) s.eta.resize(count);
   diffusion_coefficients(*in.media, in.voxel_media, in.density, in.spec, in.mask, C, in.absorption_floor,
-                         s.sigma_a.data(), s.sigma_s.data(), s.eta.data());
+                         s.sigma_a.data(), s.sigma_s.data(), in.index_matched ? nullptr : s.eta.data());
   DiffusionMedium& m = s.medium;
   m.spec = in.spec;
   m.channels = C;
   m.mask = in.mask;
   m.sigma_a = s.sigma_a.data();
   m.sigma_s = s.sigma_s.data();
-  m.eta = in.voxel_media ? s.eta.data() : nullptr;  // one medium: one IOR
-  m.eta_uniform = (*in.media)[0].ior;
+  m.eta = in.voxel_media && !in.index_matched ? s.eta.data() : nullptr;  // one medium: one IOR
+  m.eta_uniform = in.index_matched ? 1.0 : (*in.media)[0].ior;
   return s;  // moved: the vectors keep their buffers, so the view stays valid
 }
 
@@ -66,7 +69,7 @@ DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionPar
       *in.mesh, *in.lights, in.spec, rp,
       [&](std::size_t, std::vector<RsmTexel>& texels) {
         const auto ts = Clock::now();
-        diffusion_sources(texels, m, in.triangle_eta, in.triangle_eta ? std::size_t(in.mesh->num_triangles) : 0,
+        diffusion_sources(texels, m, stage_entry_eta(in), stage_entry_eta(in) ? std::size_t(in.mesh->num_triangles) : 0,
                           q.data());
         sources_ms += ms_since(ts);
       },

@@ -505,28 +505,69 @@ TEST(Diffusion, CoefficientsFromMedia) {
   EXPECT_FLOAT_EQ(eta[7], 1.5f);
 }
 
-// The staircase factor of diffusion_radiance (diffusion.h): for the same fluence, a voxel on a face
-// cut at 45 degrees to two axes emits sqrt 2 times what a voxel on an axis-aligned face emits (the
-// staircase has sqrt 2 times the area of the plane it stands for), and a voxel deep inside 1 time.
-TEST(Diffusion, RadianceCarriesTheStaircaseFactor) {
-  const double h = 1e-3, sa = 10, ss = 1000;
-  const int n = 16;
-  auto emitted = [&](bool diagonal, int i, int j, int k) {
-    Problem pb({n, n, n}, h);
-    for (int a = 0; a < n; ++a)
-      for (int b = 0; b < n; ++b)
-        for (int c = 0; c < n; ++c)
-          if (diagonal ? a + b < n : a < n / 2) pb.set(a, b, c, sa, ss);
-    std::fill(pb.phi.begin(), pb.phi.end(), 1.f);
-    std::vector<float> L(pb.spec.count());
-    diffusion_radiance(pb.medium(), pb.phi.data(), L.data());
-    return double(L[pb.spec.index(i, j, k)]);
+// The exitance does not depend on how the surface lies on the grid (diffusion.h, "No staircase
+// factor"). A back-lit 40 x 40 x 8 mm slab, tilted about x by 15, 30 and 45 degrees with the sun
+// tilted with it, goes through the bake's stage (index-matched boundary, 64 voxels) and is sampled
+// at points on its lit and unlit faces, against the axis-aligned slab. Measured (2026-12-22):
+// lit 0.92-1.03, unlit 0.97-1.14 (the most at 45 degrees). The staircase factor |n|_1 that this
+// replaces gave 1.22-1.47, and an IOR of 1.4 in the Robin condition without it 0.80-0.88.
+TEST(Diffusion, TiltedSlabEmitsAsTheAlignedOne) {
+  const double sa = 30, ss = 1000;
+  Medium med;
+  med.sigma_t = {float(sa + ss), float(sa + ss), float(sa + ss)};
+  med.albedo = {float(ss / (sa + ss)), float(ss / (sa + ss)), float(ss / (sa + ss))};
+  med.ior = 1.4f;
+  const std::vector<Medium> media = {med};
+  auto emitted = [&](double degrees) {
+    const double a = degrees * kPi / 180, c = std::cos(a), s = std::sin(a);
+    auto turn = [&](glm::dvec3 p) { return glm::dvec3(p.x, c * p.y - s * p.z, s * p.y + c * p.z); };
+    testing::TestMesh box = testing::box_mesh(glm::dvec3(-0.02, -0.02, -0.004), glm::dvec3(0.02, 0.02, 0.004));
+    for (std::size_t i = 0; i < box.vertices.size(); i += 3) {
+      const glm::dvec3 p = turn({box.vertices[i], box.vertices[i + 1], box.vertices[i + 2]});
+      box.vertices[i] = float(p.x), box.vertices[i + 1] = float(p.y), box.vertices[i + 2] = float(p.z);
+    }
+    VoxelizeParams vp;
+    vp.resolution = 64;
+    const SolidGrid grid = voxelize(box.view(), vp);
+    std::vector<std::uint8_t> mask(grid.spec.count());
+    for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = grid.solid[v] | grid.surface[v];
+    Light sun;
+    const glm::dvec3 d = turn({0, 0, -1});
+    sun.direction = {float(d.x), float(d.y), float(d.z)};
+    sun.strength = 5.0f;
+    const std::vector<Light> lights = {sun};
+    const MeshView mv = box.view();
+    DiffusionStageInput in;
+    in.mesh = &mv;
+    in.lights = &lights;
+    in.media = &media;
+    in.spec = grid.spec;
+    in.mask = mask.data();
+    in.channels = 1;
+    in.index_matched = true;
+    DiffusionParams p;
+    p.tolerance = 1e-5;
+    p.threads = 1;
+    std::vector<float> phi(mask.size(), 0.f), L(mask.size(), 0.f);
+    EXPECT_TRUE(diffusion_stage(in, p, nullptr, phi.data(), false, L.data()).converged);
+    const glm::dvec3 at[4] = {{0, 0, 0.004}, {0.005, 0.003, 0.004}, {0, 0, -0.004}, {-0.004, 0.006, -0.004}};
+    float points[12], out[4];
+    for (int q = 0; q < 4; ++q) {
+      const glm::dvec3 w = turn(at[q]);
+      points[3 * q] = float(w.x), points[3 * q + 1] = float(w.y), points[3 * q + 2] = float(w.z);
+    }
+    sample_points(grid.spec, 1, L.data(), mask.data(), points, 4, out);
+    return std::vector<double>(out, out + 4);
   };
-  const double D = diffusion_coefficient(sa, ss, h);
-  const double face = 2 * D / (h + 4 * robin_coefficient(1.0) * D) / kPi;   // J / pi per unit phi, eta 1
-  EXPECT_NEAR(emitted(false, n / 2 - 1, n / 2, n / 2), face, 1e-6 * face);  // on the x face
-  EXPECT_NEAR(emitted(false, 2, n / 2, n / 2), face, 1e-6 * face);          // deep inside
-  EXPECT_NEAR(emitted(true, n / 2, n / 2 - 1, n / 2), std::sqrt(2.0) * face, 1e-6 * face);  // on x + y = n - 1
+  const std::vector<double> flat = emitted(0);
+  for (double L : flat) ASSERT_GT(L, 0);
+  for (double degrees : {15.0, 30.0, 45.0}) {
+    const std::vector<double> tilted = emitted(degrees);
+    std::printf("tilt %.0f: lit %.3f %.3f, unlit %.3f %.3f of the aligned slab\n", degrees, tilted[0] / flat[0],
+                tilted[1] / flat[1], tilted[2] / flat[2], tilted[3] / flat[3]);
+    for (int q = 0; q < 2; ++q) EXPECT_NEAR(tilted[q] / flat[q], 1.0, 0.10) << degrees << " lit " << q;
+    for (int q = 2; q < 4; ++q) EXPECT_NEAR(tilted[q] / flat[q], 1.0, 0.18) << degrees << " unlit " << q;
+  }
 }
 
 }  // namespace

@@ -24,10 +24,10 @@ def _fresnel_t(eta, cos_i=1.0):
     return 1 - 0.5 * (rs * rs + rp * rp)
 
 
-def _slab(thickness, z0, sa=SA):
+def _slab(thickness, z0, sa=SA, eta=ETA):
     """R and T of -D phi'' + sigma_a phi = delta(z - z0) on [0, thickness] with phi = 2AD|phi'| at both
     faces: the Green's function u1(min) u2(max) / (D W), exitance phi / (2A) (diffusion.h)."""
-    fdr = -1.440 / ETA ** 2 + 0.710 / ETA + 0.668 + 0.0636 * ETA
+    fdr = -1.440 / eta ** 2 + 0.710 / eta + 0.668 + 0.0636 * eta
     A = (1 + fdr) / (1 - fdr)
     D = 1 / (3 * (sa + SS))
     k, zb = np.sqrt(sa / D), 2 * A * D
@@ -61,12 +61,12 @@ def test_back_lit_slab_matches_the_closed_form(ln, backend):
     ks = np.nonzero(medium[g.shape[0] // 2, g.shape[1] // 2])[0]
     top = g.origin[2] + (ks.max() + 1) * g.voxel_size
     bottom = g.origin[2] + ks.min() * g.voxel_size
-    # The bake adds the walk-cap absorption floor b sigma_t to sigma_a (diffusion_stage.h,
-    # bake_stage_settings: b of the calibrated model).
+    # The bake adds the walk-cap absorption floor b sigma_t to sigma_a, and its boundary is
+    # index-matched whatever the medium's IOR (diffusion_stage.h, bake_stage_settings): A and Ft of eta 1.
     sa = SA + ln.calibrated_params()['absorption_floor'] * (SA + SS)
     # The discrete slab spans whole voxels; the texels land on the mesh's top face, inside the top voxel.
-    R, T = _slab(top - bottom, (top - 0.010) + 1 / (sa + SS), sa)
-    S = _fresnel_t(ETA) * E
+    R, T = _slab(top - bottom, (top - 0.010) + 1 / (sa + SS), sa, eta=1.0)
+    S = _fresnel_t(1.0) * E
     np.testing.assert_allclose(L[0], S * R / np.pi, rtol=0.02)  # lit face: reflection
     np.testing.assert_allclose(L[1], S * T / np.pi, rtol=0.02)  # far face: transmission
     assert (r['volume'][~medium] == 0).all() and (r['paths'][~medium] == 0).all()
@@ -80,7 +80,10 @@ def test_backends_agree(ln):
     except RuntimeError:
         pytest.skip('no GPU context')
     gpu = _bake(ln, 'gpu')['radiance']
-    np.testing.assert_allclose(gpu, cpu, rtol=2e-3)
+    # Each solves to the bake's 1e-3 residual by its own method (CG in double refinement, float
+    # V-cycles). Measured under the index-matched boundary: lit face 5e-4 apart, far face (5 % of
+    # the lit one) 4e-3, each within 0.3 % of the closed form of the test above.
+    np.testing.assert_allclose(gpu, cpu, rtol=5e-3)
     with pytest.raises(ValueError, match="'paper', 'calibrated' or 'diffusion'"):
         ln.BakeParams(model='exact')
 

@@ -11,7 +11,9 @@ every comparison scene at 64 (PREVIEW, per pixel), against the cached Cycles 102
     enters with a cosine lobe and ends at the first surface hit (subsurface_random_walk.h).
 
 The engine changes are experiment-only environment switches in cap_boundary_engine.patch (apply it
-to a scratch checkout, build it, point LUCENT_BUILD at that build). Run from bench/fidelity:
+to a scratch checkout of commit 6f41854, build it, point LUCENT_BUILD at that build). 'default' is
+models.py's current diffusion tag: the table in docs/fidelity.md was measured with diffusion-v3, the
+model before the index-matched boundary that this experiment led to. Run from bench/fidelity:
   LUCENT_BUILD=/path/to/patched/build /usr/bin/python3 experiments/cap_boundary.py [render] [report]
 Results: docs/fidelity.md, "The walk cap and the boundary, three alternatives measured"."""
 import itertools

@@ -25,12 +25,12 @@
 // voxels half a voxel inside, sees a smooth field (a bias of order h |grad L| that vanishes as the
 // grid is refined).
 //
-// Staircase: on the grid a smooth surface with unit normal n is a staircase of voxel faces with
-// |n_x| + |n_y| + |n_z| times its area, and each face carries J h^2. Spread over the true surface
-// the exitance is J |n|_1, so L = |n|_1 J_v / pi, with n from the mask's gradient over the 3x3x3
-// neighbourhood (1 on axis-aligned faces and deep inside; up to sqrt 3). Without it a curved
-// object came out darker than Cycles by about the mean |n|_1 of what the camera sees (1.2-1.4 on
-// the harness's spheres and scans, docs/fidelity.md), which no grid refinement removes.
+// No staircase factor: a smooth surface is a staircase of voxel faces, but the exitance per unit of
+// true surface is set by the fluence gradient inside, not by the number of faces, once the
+// boundary is close to Dirichlet (4 A D << h, as under the bake's index-matched boundary,
+// diffusion_stage.h). Measured on a back-lit 8 mm slab tilted 15-45 degrees, the exitance stays
+// within 13 % of the axis-aligned slab's without a factor, and is 22-47 % too high with
+// |n_x| + |n_y| + |n_z| (test_diffusion.cpp, TiltedSlabEmitsAsTheAlignedOne; docs/model.md).
 #pragma once
 
 #include <cstddef>

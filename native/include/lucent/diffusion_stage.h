@@ -26,6 +26,10 @@ struct DiffusionStageInput {
   int channels = 3;                            // 1 (luminance) or 3
   int rsm_factor = 2;                          // N, RSM texels per voxel along each axis
   double absorption_floor = 0.0;               // b of diffusion_coefficients
+  // true: the boundary of Cycles' random walk, which enters through a cosine lobe and ends at its
+  // first surface hit with no internal reflection: Robin A = 1 and entry Ft = 1 whatever the IOR.
+  // false: the media's IORs set A and Ft (the analytic tests' boundary).
+  bool index_matched = false;
 };
 
 // The bake's settings of the stage, one place for both backends (issue 11, docs/fidelity.md):
@@ -33,6 +37,9 @@ struct DiffusionStageInput {
 //    random walk after 256 scattering events (BSSRDF_MAX_BOUNCES), which acts as ~1/256 extra
 //    absorption per event (docs/model.md); at the albedos of skin and wax (1 - alpha ~ 1e-3) it is
 //    what makes light die in thick parts, and the harness measures the model with and without it.
+//  * index-matched boundary: Cycles 3.4's subsurface_random_walk samples its entry direction from
+//    a cosine lobe and stops at the first surface hit (no Fresnel inside), so its walks see eta 1;
+//    it also makes the exitance independent of the surface's tilt to the grid (diffusion.h).
 //  * solver tolerance 1e-3 (relative residual): bench_diffusion measures the radiance within
 //    2e-4 (rel. L1) of a 1e-7 solve, a tenth of an 8-bit display step, for one CG iteration less.
 void bake_stage_settings(const BakeParams& params, DiffusionStageInput& in, DiffusionParams& dp);
@@ -45,6 +52,10 @@ struct StageMedium {
   DiffusionMedium medium;
 };
 StageMedium stage_medium(const DiffusionStageInput& in);
+
+// The per-triangle IORs the sources' entry Fresnel uses: in.triangle_eta, or nullptr (the medium's
+// eta, 1 when index-matched) under the index-matched boundary.
+const float* stage_entry_eta(const DiffusionStageInput& in);
 
 struct DiffusionStageTimes {
   double medium_ms = 0, rsm_ms = 0, sources_ms = 0, solve_ms = 0, radiance_ms = 0;

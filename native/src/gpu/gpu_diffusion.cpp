@@ -318,7 +318,7 @@ DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionPar
   T.medium_ms += since(t);
   t = Clock::now();
   std::vector<float> q(count * C, 0.f);
-  gpu::diffusion_sources(*in.mesh, *in.lights, m, in.rsm_factor, in.triangle_eta, q.data(), interrupter);
+  gpu::diffusion_sources(*in.mesh, *in.lights, m, in.rsm_factor, lucent::stage_entry_eta(in), q.data(), interrupter);
   T.sources_ms += since(t);  // RSMs included
   t = Clock::now();
   const DiffusionStats stats = gpu::solve_diffusion(m, q.data(), phi, warm_start, params, interrupter);
