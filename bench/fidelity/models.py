@@ -29,9 +29,10 @@ MODELS = ('paper', 'calibrated', 'diffusion')
 # changes a model's image gets a new tag here. diffusion v2: the walk-cap absorption floor and the
 # 1e-3 tolerance of bake_stage_settings (diffusion_stage.h); v3: the staircase factor of
 # diffusion_radiance (diffusion.h); v4: the bake's index-matched boundary and no staircase factor
-# (diffusion_stage.h). The v1 renders (b = 0, no staircase factor, the IOR's boundary) stay as
+# (diffusion_stage.h); v5: the staircase factor back where D / h > 0.4 (staircase_weight, diffusion.cpp).
+# The v1 renders (b = 0, no staircase factor, the IOR's boundary) stay as
 # 'diffusion_b0', the measurement of what the floor does.
-ENGINE_TAG = {'diffusion': 'diffusion-v4'}
+ENGINE_TAG = {'diffusion': 'diffusion-v5'}
 LABELS = MODELS + ('diffusion_b0',)
 RESOLUTIONS = (32, 48, 64, 96, 128)
 COLOURS = {'paper': 'C1', 'calibrated': 'C0', 'diffusion': 'C2', 'diffusion_b0': 'C7'}

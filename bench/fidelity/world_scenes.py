@@ -205,33 +205,20 @@ def run(kind, subject, args, tmp):
     return row
 
 
-READING = """## Reading (of the run recorded when this file was committed; a rerun refreshes the table above)
+READING = """## Reading
 
-* **Goal rel. L1 <= 0.3**: met by all five sphere rows (0.23-0.24). The shell is at the line or just over
-  it (0.30 constant, 0.33 HDRI, 0.34 sky and emitter).
-* **Lower than EEVEE**: met where EEVEE has no light to show: the Nishita sky (EEVEE's level is 0.13
-  of Cycles': its world lighting does not carry the sun disc, which holds most of the sky's energy)
-  and the emissive mesh (EEVEE Legacy does not light from emissive meshes: black, rel. L1 1.0).
-  Missed on the constant world and the HDRI (sphere 0.23 against 0.07 and 0.13; shell 0.30 and 0.33
-  against 0.13): a convex, front-lit subject under smooth light is EEVEE's best case (0.07 under a sun
-  for the same sphere in fidelity.md).
-* **Why Lucent misses there: the level, not the world path.** Lucent's image is 0.66-0.77 of Cycles'
-  mean in every row, and after its best single scale the error is 0.12-0.20. The control row lights
-  the same sphere with the harness's own sun lamp through the lamp path: the same level (0.77) and the
-  same error (0.23), so the deficit is the Diffusion model's on front-lit light (fidelity.md: 0.24 for
-  sphere_side at Preview), not the world's sampling: the suns put 0.999 of the analytic flux of a
-  constant world on a sphere (tests/python/test_rsm_batch.py), and the capture keeps a constant
-  world's integral within 2 % (tests/blender/test_world.py). The shell's control is back-lit (its
-  harness sun is behind it), so it is not the same lighting and is not a control for the shell rows.
-* **Fixed in the world and emitter paths, measured**: (1) the capture traced one ray through each
-  pixel centre; a Nishita sun (0.545 degrees) is 1/30 of a 128 x 64 pixel and most of the sky's
-  energy, so the sky row was 0.877 (level 0.12; against a 32-sample reference); averaging 1024 rays
-  over each pixel's area gave 0.242 (64-sample reference) and 0.241 here. (2) A one-quad emitter has
-  two triangles, so it became two AREA lights at their centroids; splitting it into the 8 lights asked
-  for took the emitter row from 0.268 to 0.240 (32- and 64-sample references) and 0.231 here.
-* "Cycles noise" (the reference at a quarter of its samples against itself) is 0.02-0.06: the
-  differences above are not the reference's noise. Not varied here: the number of suns (World Suns at
-  its default, 32) and the film size."""
+(Write what this run shows here: a rerun keeps the Reading of the file it replaces.)"""
+
+
+def reading(path):
+    """The hand-written Reading of the file at path (from its '## Reading' heading on), or the
+    placeholder when there is none: a rerun refreshes the table and keeps the analysis."""
+    if os.path.exists(path):
+        with open(path) as f:
+            text = f.read()
+        if '## Reading' in text:
+            return text[text.index('## Reading'):].rstrip('\n')
+    return READING
 
 
 def write(rows, args):
@@ -253,7 +240,7 @@ def write(rows, args):
         lines.append(f"| {r['scene']} | {r['subject']} | {r['lights']} | {r['lucent']:.3f} | {r['eevee']:.3f} | "
                      f"{r['level']:.3f} | {r['eevee_level']:.3f} | {r['lucent_scaled']:.3f} | {r['noise']:.3f} | "
                      f"{r['cycles_s']:.1f} | {r['lucent_s']:.2f} | {r['bake_ms']:.0f} | {r['rsm_ms']:.0f} |")
-    lines += ['', READING]
+    lines += ['', reading(args.out)]
     with open(args.out, 'w') as f:
         f.write('\n'.join(lines) + '\n')
 

@@ -23,6 +23,63 @@ double eta_at(const DiffusionMedium& m, std::size_t v) { return m.eta ? m.eta[v]
 // Exitance per unit area and per unit fluence of a boundary face: J / phi_v = 2 D / (h + 4 A D).
 double boundary_conductance(double D, double A, double h) { return 2.0 * D / (h + 4.0 * A * D); }
 
+// |n|_1 = |n_x| + |n_y| + |n_z| of the surface normal at every voxel (spec.count() values), with
+// n along the mask's gradient over the 3x3x3 neighbourhood, g = sum over the 27 neighbours of
+// mask * offset (outside the grid counts as outside); 1 where g vanishes (deep inside, or a
+// symmetric thin part). See the staircase note in diffusion.h. Separable: g_x(i,j,k) =
+// P_x(i+1,j,k) - P_x(i-1,j,k) with P_x the 3x3 sum of the mask in the (y, z) plane, and likewise
+// for y and z, so each voxel reads 18 plane sums instead of 27 neighbours three times.
+std::vector<float> staircase_factors(const DiffusionMedium& m) {
+  const GridSpec& s = m.spec;
+  const int nx = s.dims.x, ny = s.dims.y, nz = s.dims.z;
+  const std::size_t n = s.count();
+  auto at = [&](const std::vector<std::uint8_t>& a, int i, int j, int k) -> int {
+    return i < 0 || j < 0 || k < 0 || i >= nx || j >= ny || k >= nz ? 0 : a[s.index(i, j, k)];
+  };
+  // 1D box sums of the mask along y and z (values 0..3), then the plane sums from them.
+  std::vector<std::uint8_t> mask(m.mask, m.mask + n), by(n), bz(n);
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j)
+      for (int k = 0; k < nz; ++k) {
+        const std::size_t v = s.index(i, j, k);
+        by[v] = std::uint8_t(at(mask, i, j - 1, k) + mask[v] + at(mask, i, j + 1, k));
+        bz[v] = std::uint8_t(at(mask, i, j, k - 1) + mask[v] + at(mask, i, j, k + 1));
+      }
+  // P_x = box_y(box_z), P_y = box_x(box_z), P_z = box_x(box_y): 3x3 sums in the planes normal to x, y, z.
+  std::vector<std::uint8_t> px(n), py(n), pz(n);
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j)
+      for (int k = 0; k < nz; ++k) {
+        const std::size_t v = s.index(i, j, k);
+        px[v] = std::uint8_t(at(bz, i, j - 1, k) + bz[v] + at(bz, i, j + 1, k));
+        py[v] = std::uint8_t(at(bz, i - 1, j, k) + bz[v] + at(bz, i + 1, j, k));
+        pz[v] = std::uint8_t(at(by, i - 1, j, k) + by[v] + at(by, i + 1, j, k));
+      }
+  std::vector<float> f(n, 0.f);
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j)
+      for (int k = 0; k < nz; ++k) {
+        const std::size_t v = s.index(i, j, k);
+        if (!mask[v]) continue;
+        const int gx = at(px, i + 1, j, k) - at(px, i - 1, j, k), gy = at(py, i, j + 1, k) - at(py, i, j - 1, k),
+                  gz = at(pz, i, j, k + 1) - at(pz, i, j, k - 1);
+        const double n2 = double(gx) * gx + double(gy) * gy + double(gz) * gz;
+        f[v] = n2 > 0 ? float((std::abs(gx) + std::abs(gy) + std::abs(gz)) / std::sqrt(n2)) : 1.f;
+      }
+  return f;
+}
+
+// How much of the staircase factor applies, from D / h: none below 0.4, all above 1.2, smoothstep
+// between (diffusion.h, "Staircase"). Where D << h the fluence falls to nearly zero within the
+// boundary voxel (close to Dirichlet), and the flux per unit of true surface follows the gradient
+// inside, not the number of faces; where D >~ h it is nearly uniform across the staircase, and each
+// face leaks its share, so the exitance per unit of true surface is |n|_1 J. The two ends are where
+// the tilted-slab test holds in each regime (test_diffusion.cpp, TiltedSlabEmitsAsTheAlignedOne).
+double staircase_weight(double D, double h) {
+  const double t = std::clamp((D / h - 0.4) / 0.8, 0.0, 1.0);
+  return t * t * (3.0 - 2.0 * t);
+}
+
 int medium_neighbours(const DiffusionMedium& m, int i, int j, int k) {
   static const int off[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
   int n = 0;
@@ -408,12 +465,14 @@ void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radia
   const GridSpec& s = m.spec;
   const int C = m.channels;
   const double h = s.voxel_size;
+  const std::vector<float> stairs = staircase_factors(m);
   for (std::size_t v = 0; v < s.count(); ++v) {
     for (int c = 0; c < C; ++c) {
       float L = 0.f;
       if (m.mask[v]) {
         const double D = diffusion_coefficient(m.sigma_a[v * C + c], m.sigma_s[v * C + c], h);
-        const double J = boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
+        const double stair = 1.0 + staircase_weight(D, h) * (stairs[v] - 1.0);
+        const double J = stair * boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
         // A slightly negative iterate (solver tolerance) or a non-finite one emits nothing.
         L = std::isfinite(J) ? static_cast<float>(std::min(std::max(J / kPi, 0.0), 3.4e38)) : 0.f;
         if (L < kFltMin) L = 0.f;

@@ -505,23 +505,28 @@ TEST(Diffusion, CoefficientsFromMedia) {
   EXPECT_FLOAT_EQ(eta[7], 1.5f);
 }
 
-// The exitance does not depend on how the surface lies on the grid (diffusion.h, "No staircase
-// factor"). A back-lit 40 x 40 x 8 mm slab, tilted about x by 15, 30 and 45 degrees with the sun
-// tilted with it, goes through the bake's stage (index-matched boundary, 64 voxels) and is sampled
-// at points on its lit and unlit faces, against the axis-aligned slab. Measured (2026-12-22):
-// lit 0.92-1.03, unlit 0.97-1.14 (the most at 45 degrees). The staircase factor |n|_1 that this
-// replaces gave 1.22-1.47, and an IOR of 1.4 in the Robin condition without it 0.80-0.88.
+// The exitance does not depend on how the surface lies on the grid (diffusion.h, "Staircase"). A
+// back-lit slab, tilted about x by 15, 30 and 45 degrees with the sun tilted with it, goes through
+// the bake's stage (index-matched boundary, 64 voxels) and is sampled at two points on its lit face
+// and two on its unlit face, against the axis-aligned slab. Two regimes:
+//  * subsurface-like, D << h: 40 x 40 x 8 mm, sigma_a 30, sigma_s' 1000 /m (D / h = 0.5). Each point
+//    is checked. Measured (2026-12-22): lit 0.94-1.05, unlit 0.99-1.16. The full staircase factor
+//    (weight 1) gives 1.23-1.37 at 15 degrees, and the IOR 1.4 boundary without it 0.80-0.88.
+//  * volume-like, D > h: 100 x 100 x 30 mm, sigma_t 88 /m, albedo 0.95 (D / h = 2.4). The mean of the
+//    four points is checked, because a long staircase step at 15 degrees scatters single points by
+//    +-20 %. Measured: means 1.12, 1.05, 1.11. Without the factor (weight 0) they are 0.91, 0.82 and
+//    0.79.
 TEST(Diffusion, TiltedSlabEmitsAsTheAlignedOne) {
-  const double sa = 30, ss = 1000;
-  Medium med;
-  med.sigma_t = {float(sa + ss), float(sa + ss), float(sa + ss)};
-  med.albedo = {float(ss / (sa + ss)), float(ss / (sa + ss)), float(ss / (sa + ss))};
-  med.ior = 1.4f;
-  const std::vector<Medium> media = {med};
-  auto emitted = [&](double degrees) {
+  auto emitted = [&](double sa, double ss, double half_width, double half_thickness, double degrees) {
+    Medium med;
+    med.sigma_t = {float(sa + ss), float(sa + ss), float(sa + ss)};
+    med.albedo = {float(ss / (sa + ss)), float(ss / (sa + ss)), float(ss / (sa + ss))};
+    med.ior = 1.4f;
+    const std::vector<Medium> media = {med};
     const double a = degrees * kPi / 180, c = std::cos(a), s = std::sin(a);
     auto turn = [&](glm::dvec3 p) { return glm::dvec3(p.x, c * p.y - s * p.z, s * p.y + c * p.z); };
-    testing::TestMesh box = testing::box_mesh(glm::dvec3(-0.02, -0.02, -0.004), glm::dvec3(0.02, 0.02, 0.004));
+    const double W = half_width, T = half_thickness;
+    testing::TestMesh box = testing::box_mesh(glm::dvec3(-W, -W, -T), glm::dvec3(W, W, T));
     for (std::size_t i = 0; i < box.vertices.size(); i += 3) {
       const glm::dvec3 p = turn({box.vertices[i], box.vertices[i + 1], box.vertices[i + 2]});
       box.vertices[i] = float(p.x), box.vertices[i + 1] = float(p.y), box.vertices[i + 2] = float(p.z);
@@ -550,7 +555,7 @@ TEST(Diffusion, TiltedSlabEmitsAsTheAlignedOne) {
     p.threads = 1;
     std::vector<float> phi(mask.size(), 0.f), L(mask.size(), 0.f);
     EXPECT_TRUE(diffusion_stage(in, p, nullptr, phi.data(), false, L.data()).converged);
-    const glm::dvec3 at[4] = {{0, 0, 0.004}, {0.005, 0.003, 0.004}, {0, 0, -0.004}, {-0.004, 0.006, -0.004}};
+    const glm::dvec3 at[4] = {{0, 0, T}, {W / 4, 0.15 * W, T}, {0, 0, -T}, {-W / 5, 0.3 * W, -T}};
     float points[12], out[4];
     for (int q = 0; q < 4; ++q) {
       const glm::dvec3 w = turn(at[q]);
@@ -559,14 +564,20 @@ TEST(Diffusion, TiltedSlabEmitsAsTheAlignedOne) {
     sample_points(grid.spec, 1, L.data(), mask.data(), points, 4, out);
     return std::vector<double>(out, out + 4);
   };
-  const std::vector<double> flat = emitted(0);
+  const std::vector<double> flat = emitted(30, 1000, 0.02, 0.004, 0), thick = emitted(4.4, 83.6, 0.05, 0.015, 0);
   for (double L : flat) ASSERT_GT(L, 0);
+  for (double L : thick) ASSERT_GT(L, 0);
   for (double degrees : {15.0, 30.0, 45.0}) {
-    const std::vector<double> tilted = emitted(degrees);
-    std::printf("tilt %.0f: lit %.3f %.3f, unlit %.3f %.3f of the aligned slab\n", degrees, tilted[0] / flat[0],
+    const std::vector<double> tilted = emitted(30, 1000, 0.02, 0.004, degrees);
+    std::printf("D << h, tilt %.0f: lit %.3f %.3f, unlit %.3f %.3f of the aligned slab\n", degrees, tilted[0] / flat[0],
                 tilted[1] / flat[1], tilted[2] / flat[2], tilted[3] / flat[3]);
     for (int q = 0; q < 2; ++q) EXPECT_NEAR(tilted[q] / flat[q], 1.0, 0.10) << degrees << " lit " << q;
     for (int q = 2; q < 4; ++q) EXPECT_NEAR(tilted[q] / flat[q], 1.0, 0.18) << degrees << " unlit " << q;
+    const std::vector<double> vol = emitted(4.4, 83.6, 0.05, 0.015, degrees);
+    double mean = 0;
+    for (int q = 0; q < 4; ++q) mean += vol[q] / thick[q] / 4;
+    std::printf("D > h, tilt %.0f: mean of the four points %.3f of the aligned slab\n", degrees, mean);
+    EXPECT_NEAR(mean, 1.0, 0.15) << degrees << " volume-like";
   }
 }
 

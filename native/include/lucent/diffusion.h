@@ -25,12 +25,15 @@
 // voxels half a voxel inside, sees a smooth field (a bias of order h |grad L| that vanishes as the
 // grid is refined).
 //
-// No staircase factor: a smooth surface is a staircase of voxel faces, but the exitance per unit of
-// true surface is set by the fluence gradient inside, not by the number of faces, once the
-// boundary is close to Dirichlet (4 A D << h, as under the bake's index-matched boundary,
-// diffusion_stage.h). Measured on a back-lit 8 mm slab tilted 15-45 degrees, the exitance stays
-// within 13 % of the axis-aligned slab's without a factor, and is 22-47 % too high with
-// |n_x| + |n_y| + |n_z| (test_diffusion.cpp, TiltedSlabEmitsAsTheAlignedOne; docs/model.md).
+// Staircase: on the grid a smooth surface with unit normal n is a staircase of voxel faces with
+// |n|_1 = |n_x| + |n_y| + |n_z| times its area (n from the mask's gradient over the 3x3x3
+// neighbourhood; 1 on axis-aligned faces and deep inside, up to sqrt 3). Where the fluence is nearly
+// uniform across a boundary voxel (D >~ h: volumes, long radii at fine grids) each face leaks its
+// share and the exitance per unit of true surface is |n|_1 J_v. Where D << h the boundary is close
+// to Dirichlet, the flux follows the gradient inside rather than the number of faces, and |n|_1
+// makes a tilted surface 22-47 % too bright. So L = (1 + w (|n|_1 - 1)) J_v / pi with w from D / h:
+// 0 below 0.4, 1 above 1.2 (staircase_weight). Measured on a back-lit slab tilted 15-45 degrees in
+// both regimes (test_diffusion.cpp, TiltedSlabEmitsAsTheAlignedOne; docs/model.md).
 #pragma once
 
 #include <cstddef>
