@@ -465,13 +465,21 @@ void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radia
   const GridSpec& s = m.spec;
   const int C = m.channels;
   const double h = s.voxel_size;
-  const std::vector<float> stairs = staircase_factors(m);
+  // The staircase factors cost a pass over the grid; skip them where no voxel takes any of them (the
+  // subsurface media of a typical bake, D << h).
+  // staircase_weight(D, h) > 0 is D / h > 0.4, that is sigma_t' < 1 / (1.2 h) (diffusion_coefficient).
+  const float thin = static_cast<float>(1.0 / (1.2 * h));
+  bool any_stair = false;
+  for (std::size_t v = 0; v < s.count() && !any_stair; ++v)
+    if (m.mask[v])
+      for (int c = 0; c < C; ++c) any_stair |= m.sigma_a[v * C + c] + m.sigma_s[v * C + c] < thin;
+  const std::vector<float> stairs = any_stair ? staircase_factors(m) : std::vector<float>();
   for (std::size_t v = 0; v < s.count(); ++v) {
     for (int c = 0; c < C; ++c) {
       float L = 0.f;
       if (m.mask[v]) {
         const double D = diffusion_coefficient(m.sigma_a[v * C + c], m.sigma_s[v * C + c], h);
-        const double stair = 1.0 + staircase_weight(D, h) * (stairs[v] - 1.0);
+        const double stair = any_stair ? 1.0 + staircase_weight(D, h) * (stairs[v] - 1.0) : 1.0;
         const double J = stair * boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
         // A slightly negative iterate (solver tolerance) or a non-finite one emits nothing.
         L = std::isfinite(J) ? static_cast<float>(std::min(std::max(J / kPi, 0.0), 3.4e38)) : 0.f;
