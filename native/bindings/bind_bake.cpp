@@ -248,16 +248,13 @@ inclusions: list of (vertices (N,3) world metres, triangles (M,3), ratio (3,)): 
             intr, [&] { return engine::bake(mesh, lights, media, tm, src, pp, np, params, &intr, workspace, state); });
 
         py::dict out;
-        py::array_t<float> rad({static_cast<py::ssize_t>(np), static_cast<py::ssize_t>(r.channels)});
-        // No points (points=np.zeros((0,3))): an empty vector's data() may be null, not for memcpy.
-        if (!r.point_radiance.empty())
-          std::memcpy(rad.mutable_data(), r.point_radiance.data(), r.point_radiance.size() * sizeof(float));
-        out["radiance"] = rad;
+        out["radiance"] = owned_array(std::move(r.point_radiance),
+                                      {static_cast<py::ssize_t>(np), static_cast<py::ssize_t>(r.channels)});
         out["times"] = times_dict(r.times);
         if (params.return_volume) {
-          out["volume"] = make_field(r.volume, r.grid.spec.dims, r.channels);
-          out["paths"] = make_field(r.paths, r.grid.spec.dims, r.channels);
-          if (src) out["density"] = make_field(r.density, r.grid.spec.dims, r.density_channels);
+          out["volume"] = make_field(std::move(r.volume), r.grid.spec.dims, r.channels);
+          out["paths"] = make_field(std::move(r.paths), r.grid.spec.dims, r.channels);
+          if (src) out["density"] = make_field(std::move(r.density), r.grid.spec.dims, r.density_channels);
         }
         out["grid"] = py::cast(std::move(r.grid));
         return out;

@@ -55,7 +55,7 @@ void bind_io(py::module_& m) {
         io::VdbDense g = run_released(intr, [&] { return io::read_vdb_grid(path, name, budget, &intr); });
         py::dict out;
         out["name"] = text_from(g.name);
-        out["data"] = make_field(g.data, g.dims, g.channels);
+        out["data"] = make_field(std::move(g.data), g.dims, g.channels);
         out["index_to_local"] = mat4_to_numpy(g.index_to_local);
         out["background"] = g.background;
         return out;

@@ -42,7 +42,7 @@ void bind_media(py::module_& m) {
           return 0;
         });
         py::dict out;
-        out["coords"] = make_field(coords, spec.dims, 3);
+        out["coords"] = make_field(std::move(coords), spec.dims, 3);
         py::array_t<std::int32_t> ta({spec.dims.x, spec.dims.y, spec.dims.z});
         std::memcpy(ta.mutable_data(), tri.data(), tri.size() * sizeof(std::int32_t));
         out["triangle"] = ta;
@@ -80,7 +80,7 @@ progress: optional callable(fraction) -> bool; True cancels (Cancelled). MemoryE
           out = carry_vertex_field(mesh, map, spec, vals.data(), C, outside, &intr);
           return 0;
         });
-        return make_field(out, spec.dims, C);
+        return make_field(std::move(out), spec.dims, C);
       },
       py::arg("vertices"), py::arg("triangles"), py::arg("values"), py::arg("origin"), py::arg("voxel_size"),
       py::arg("mask"), py::arg("outside") = 0.f, py::arg("progress") = py::none(),

@@ -60,7 +60,7 @@ void bind_texture(py::module_& m) {
           py::gil_scoped_release release;
           out = pad_grid(spec, channels, volume.data(), mask.data(), rings);
         }
-        return make_field(out, dims, channels);
+        return make_field(std::move(out), dims, channels);
       },
       py::arg("volume"), py::arg("mask"), py::arg("rings") = 1,
       R"doc(Pad a grid outward from its medium (grid_pad.h): every empty voxel within `rings`

@@ -104,13 +104,20 @@ void field_shape(const py::array& a, const char* name, glm::ivec3& dims, int& ch
   require(channels >= 1 && channels <= 16, std::string(name) + " must have 1 to 16 channels");
 }
 
-py::array_t<float> make_field(const std::vector<float>& data, const glm::ivec3& dims, int channels) {
+py::array_t<float> owned_array(std::vector<float>&& data, std::vector<py::ssize_t> shape) {
+  py::ssize_t n = 1;
+  for (py::ssize_t d : shape) n *= d;
+  require(data.size() == std::size_t(n), "internal: a result has the wrong size");
+  if (data.empty()) return py::array_t<float>(shape);  // data() may be null
+  auto* owned = new std::vector<float>(std::move(data));
+  py::capsule free_with_array(owned, [](void* p) { delete static_cast<std::vector<float>*>(p); });
+  return py::array_t<float>(shape, owned->data(), free_with_array);
+}
+
+py::array_t<float> make_field(std::vector<float>&& data, const glm::ivec3& dims, int channels) {
   std::vector<py::ssize_t> shape{dims.x, dims.y, dims.z};
   if (channels > 1) shape.push_back(channels);
-  py::array_t<float> out(shape);
-  require(data.size() == std::size_t(out.size()), "internal: a result has the wrong size");
-  if (!data.empty()) std::memcpy(out.mutable_data(), data.data(), data.size() * sizeof(float));
-  return out;
+  return owned_array(std::move(data), std::move(shape));
 }
 
 py::array_t<bool> make_flags(const std::vector<std::uint8_t>& flags, const glm::ivec3& dims) {

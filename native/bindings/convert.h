@@ -72,7 +72,11 @@ void require_rows(const py::array& a, py::ssize_t cols, const char* name);
 MeshView mesh_view(const FloatArray& v, const IntArray& t);
 // A (nx,ny,nz) or (nx,ny,nz,C) field; returns dims and channel count (1..16).
 void field_shape(const py::array& a, const char* name, glm::ivec3& dims, int& channels);
-py::array_t<float> make_field(const std::vector<float>& data, const glm::ivec3& dims, int channels);
+// A float array of `shape` that owns `data` (moved in: no copy, and no fresh pages to fault in
+// outside the engine's timed region); numpy frees it with the array.
+py::array_t<float> owned_array(std::vector<float>&& data, std::vector<py::ssize_t> shape);
+// The (nx,ny,nz) or (nx,ny,nz,C) field that owns `data` (owned_array).
+py::array_t<float> make_field(std::vector<float>&& data, const glm::ivec3& dims, int channels);
 py::array_t<bool> make_flags(const std::vector<std::uint8_t>& flags, const glm::ivec3& dims);
 std::vector<std::uint8_t> mask_from(py::handle obj, const glm::ivec3& dims, const char* name);
 glm::ivec3 mask_dims(py::handle mask);
