@@ -270,12 +270,22 @@ def scene_lights(scene, depsgraph, for_render=False):
         else:
             notes.append(f"light '{ob.name}' has zero energy or a black colour: it adds no light")
     s = scene.lucent
-    if s.use_world:
+    # When no lamp lights the objects, the world and the emissive meshes do, as they do in Cycles,
+    # whether or not their switches are on. With lamps they are used only when switched on, because
+    # each of their lights costs a shadow map (docs/lights.md).
+    auto = not lights
+    if s.use_world or auto:
         wl, wn = world.lights(scene.world, s.world_lights)
+        if wl and not s.use_world:
+            notes.append(f"no lamp lights the objects: the world lights them ({len(wl)} suns; "
+                         f"Scene > Lucent > World Light)")
         lights.extend(wl)
         notes.extend(wn)
-    if s.use_emitters:
+    if s.use_emitters or auto:
         el, en = emitter_lights(scene, depsgraph, s.emitter_lights, for_render)
+        if el and not s.use_emitters:
+            notes.append(f"no lamp lights the objects: emissive meshes light them ({len(el)} lights; "
+                         f"Scene > Lucent > Emissive Meshes)")
         lights.extend(el)
         notes.extend(en)
     return lights, notes

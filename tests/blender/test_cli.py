@@ -14,13 +14,15 @@ from lucent import cache, sequence  # noqa: E402
 
 @pytest.fixture(scope="module")
 def blends(tmp_path_factory):
-    """Three saved scenes: the demo, the demo without lights, the demo with Lucent disabled."""
+    """Three saved scenes: the demo, the demo without lights or world (a lamp-less scene is lit by its
+    world, gather.scene_lights), the demo with Lucent disabled."""
     d = tmp_path_factory.mktemp("blends")
     C.demo_scene()
     paths = {"demo": str(d / "demo.blend")}
     bpy.ops.wm.save_as_mainfile(filepath=paths["demo"], copy=True)
     for o in [o for o in bpy.context.scene.objects if o.type == "LIGHT"]:
         bpy.data.objects.remove(o)
+    bpy.context.scene.world = None
     paths["dark"] = str(d / "dark.blend")
     bpy.ops.wm.save_as_mainfile(filepath=paths["dark"], copy=True)
     C.demo_scene()

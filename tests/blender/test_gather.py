@@ -211,5 +211,6 @@ def test_no_lights_is_an_error(scene):
     from lucent import gather, pipeline
     a = add_sphere(material=translucent_material())
     a.lucent.enabled = True
+    scene.world = None  # a world would light a lamp-less scene (test_scene_lights.py)
     with pytest.raises(gather.GatherError, match='no visible lights'):
         pipeline.gather_frame(scene, bpy.context.evaluated_depsgraph_get())

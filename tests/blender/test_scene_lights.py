@@ -1,7 +1,8 @@
-"""Lights beyond lamps (issue 14, opt-in): the world as suns and emissive meshes as area lights, in
-the frame pipeline. A world-lit object is lit on the side the HDRI's sun faces, rotating the
-environment moves the lit side, a black world adds nothing, and an emissive plane lights a
-translucent object with no lamp in the scene."""
+"""Lights beyond lamps (issue 14): the world as suns and emissive meshes as area lights, in the frame
+pipeline. They are used when switched on, and by themselves when no lamp lights the objects. A
+world-lit object is lit on the side the HDRI's sun faces, rotating the environment moves the lit
+side, a black world adds nothing, and an emissive plane lights a translucent object with no lamp in
+the scene."""
 
 import math
 
@@ -72,6 +73,27 @@ def test_world_light_comes_from_the_hdri_sun_and_follows_its_rotation(world_scen
     assert minus_x2 > 5 * plus_x2  # turned half round: now the -X side
 
 
+def test_with_no_lamp_the_world_lights_the_objects_by_itself(world_scene):
+    """An artist's HDRI-only scene, Scene > Lucent untouched (World Light off): the world lights the
+    object, with a note. Add a lamp and the world is left out again (its suns cost shadow maps)."""
+    from conftest import add_sun
+    from lucent import gather
+    scene = world_scene
+    assert not scene.lucent.use_world
+    ob = add_sphere(radius=0.05, material=translucent_material())
+    ob.lucent.enabled = True
+    scene.lucent.world_lights = 8
+    sun_hdri(scene.world)
+    lights, notes = gather.scene_lights(scene, bpy.context.evaluated_depsgraph_get())
+    assert len(lights) == 8 and all(li['type'] == 'SUN' for li in lights)
+    assert any('the world lights them' in n for n in notes)
+    plus_x, minus_x = bake_sides(scene, ob)
+    assert plus_x > 5 * minus_x
+    add_sun()
+    lights, notes = gather.scene_lights(scene, bpy.context.evaluated_depsgraph_get())
+    assert len(lights) == 1 and not any('the world lights them' in n for n in notes)
+
+
 def test_black_world_gives_no_light(world_scene):
     from lucent import gather
     scene = world_scene
@@ -97,10 +119,13 @@ def test_an_emissive_plane_lights_a_translucent_object(scene):
     em.inputs['Strength'].default_value = 50.0
     nt.links.new(em.outputs['Emission'], nt.nodes['Material Output'].inputs['Surface'])
     plane.data.materials.append(m)
+    scene.world = None
     dg = bpy.context.evaluated_depsgraph_get()
     scene.lucent.use_world = False
     scene.lucent.use_emitters = False
-    assert gather.scene_lights(scene, dg)[0] == []
+    # No lamp lights the sphere, so the plane does with its switch off, with a note saying so.
+    lights, notes = gather.scene_lights(scene, dg)
+    assert len(lights) == scene.lucent.emitter_lights and any('emissive meshes light them' in n for n in notes)
     scene.lucent.use_emitters = True
     scene.lucent.emitter_lights = 4
     lights, _ = gather.scene_lights(scene, dg)

@@ -130,6 +130,9 @@ def test_prepare_refuses_bad_jobs_before_baking(demo, tmp_path):
     assert code(root=str(blocker / "cache")) == sequence.EXIT_UNWRITABLE
     for ob in [o for o in scene.objects if o.type == "LIGHT"]:
         ob.hide_render = True
+    if scene.world is not None:  # with no lamp, a world lights the objects (gather.scene_lights)
+        sequence.SequenceJob(bpy.context, [1], cache_root=str(tmp_path)).prepare()
+    scene.world = None
     assert code() == sequence.EXIT_NO_LIGHTS
     bpy.data.objects["Suzanne"].lucent.enabled = False
     assert code() == sequence.EXIT_NO_OBJECTS

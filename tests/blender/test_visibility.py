@@ -65,6 +65,7 @@ def test_a_zero_energy_light_is_reported_as_such(scene):
     ob = add_sphere(material=translucent_material())
     ob.lucent.enabled = True
     add_sun('dark', energy=0.0)
+    scene.world = None  # no lamp lights the object, so a world would (gather.scene_lights)
     with pytest.raises(gather.NoLightsError, match="light 'dark' has zero energy") as e:
         pipeline.gather_frame(scene, bpy.context.evaluated_depsgraph_get())
     assert 'no visible lights' not in str(e.value)
