@@ -75,8 +75,9 @@ std::vector<float> staircase_factors(const DiffusionMedium& m) {
 // inside, not the number of faces; where D >~ h it is nearly uniform across the staircase, and each
 // face leaks its share, so the exitance per unit of true surface is |n|_1 J. The two ends are where
 // the tilted-slab test holds in each regime (test_diffusion.cpp, TiltedSlabEmitsAsTheAlignedOne).
+constexpr double kStairFrom = 0.4, kStairFull = 1.2;  // D / h
 double staircase_weight(double D, double h) {
-  const double t = std::clamp((D / h - 0.4) / 0.8, 0.0, 1.0);
+  const double t = std::clamp((D / h - kStairFrom) / (kStairFull - kStairFrom), 0.0, 1.0);
   return t * t * (3.0 - 2.0 * t);
 }
 
@@ -467,8 +468,9 @@ void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radia
   const double h = s.voxel_size;
   // The staircase factors cost a pass over the grid; skip them where no voxel takes any of them (the
   // subsurface media of a typical bake, D << h).
-  // staircase_weight(D, h) > 0 is D / h > 0.4, that is sigma_t' < 1 / (1.2 h) (diffusion_coefficient).
-  const float thin = static_cast<float>(1.0 / (1.2 * h));
+  // staircase_weight(D, h) > 0 is D / h > kStairFrom, that is sigma_t' < 1 / (3 kStairFrom h) with
+  // D = 1 / (3 sigma_t') (diffusion_coefficient; its floor 1e-3 / h lies far below this).
+  const float thin = static_cast<float>(1.0 / (3.0 * kStairFrom * h));
   bool any_stair = false;
   for (std::size_t v = 0; v < s.count() && !any_stair; ++v)
     if (m.mask[v])

@@ -65,12 +65,13 @@ DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionPar
   // its sources added as each light's texels arrive.
   t = Clock::now();
   double sources_ms = 0.0;
+  const float* entry_eta = stage_entry_eta(in);
+  const std::size_t num_eta = entry_eta ? std::size_t(in.mesh->num_triangles) : 0;
   render_rsm_batch(
       *in.mesh, *in.lights, in.spec, rp,
       [&](std::size_t, std::vector<RsmTexel>& texels) {
         const auto ts = Clock::now();
-        diffusion_sources(texels, m, stage_entry_eta(in), stage_entry_eta(in) ? std::size_t(in.mesh->num_triangles) : 0,
-                          q.data());
+        diffusion_sources(texels, m, entry_eta, num_eta, q.data());
         sources_ms += ms_since(ts);
       },
       interrupter);

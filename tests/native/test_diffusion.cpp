@@ -24,6 +24,15 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
+// One grey medium of absorption sa and reduced scattering ss (1/m, g = 0) and IOR eta.
+Medium grey_medium(double sa, double ss, double eta) {
+  Medium med;
+  med.sigma_t = {float(sa + ss), float(sa + ss), float(sa + ss)};
+  med.albedo = {float(ss / (sa + ss)), float(ss / (sa + ss)), float(ss / (sa + ss))};
+  med.ior = float(eta);
+  return med;
+}
+
 // A grid with per-voxel coefficients owned by the test.
 struct Problem {
   GridSpec spec;
@@ -437,11 +446,7 @@ TEST(Diffusion, BackLitBoxThroughThePipeline) {
   EXPECT_NEAR(out[1], L_bottom, 0.02 * L_bottom);
 
   // The same through diffusion_stage, from a Medium (sigma_t, albedo): the same volume.
-  Medium med;
-  med.sigma_t = {float(sa + ss), float(sa + ss), float(sa + ss)};
-  med.albedo = {float(ss / (sa + ss)), float(ss / (sa + ss)), float(ss / (sa + ss))};
-  med.ior = float(eta);
-  const std::vector<Medium> media = {med};
+  const std::vector<Medium> media = {grey_medium(sa, ss, eta)};
   const std::vector<Light> lights = {sun};
   const MeshView mv = box.view();
   DiffusionStageInput in;
@@ -518,11 +523,7 @@ TEST(Diffusion, CoefficientsFromMedia) {
 //    0.79.
 TEST(Diffusion, TiltedSlabEmitsAsTheAlignedOne) {
   auto emitted = [&](double sa, double ss, double half_width, double half_thickness, double degrees) {
-    Medium med;
-    med.sigma_t = {float(sa + ss), float(sa + ss), float(sa + ss)};
-    med.albedo = {float(ss / (sa + ss)), float(ss / (sa + ss)), float(ss / (sa + ss))};
-    med.ior = 1.4f;
-    const std::vector<Medium> media = {med};
+    const std::vector<Medium> media = {grey_medium(sa, ss, 1.4)};
     const double a = degrees * kPi / 180, c = std::cos(a), s = std::sin(a);
     auto turn = [&](glm::dvec3 p) { return glm::dvec3(p.x, c * p.y - s * p.z, s * p.y + c * p.z); };
     const double W = half_width, T = half_thickness;
@@ -534,8 +535,7 @@ TEST(Diffusion, TiltedSlabEmitsAsTheAlignedOne) {
     VoxelizeParams vp;
     vp.resolution = 64;
     const SolidGrid grid = voxelize(box.view(), vp);
-    std::vector<std::uint8_t> mask(grid.spec.count());
-    for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = grid.solid[v] | grid.surface[v];
+    const std::vector<std::uint8_t> mask = testing::medium_mask(grid);
     Light sun;
     const glm::dvec3 d = turn({0, 0, -1});
     sun.direction = {float(d.x), float(d.y), float(d.z)};

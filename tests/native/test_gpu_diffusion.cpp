@@ -109,8 +109,7 @@ TEST(GpuDiffusion, SourcesMatchCpu) {
   const SolidGrid grid = voxelize(box.view(), vp);
   const GridSpec& spec = grid.spec;
   const int C = 3;
-  std::vector<std::uint8_t> mask(spec.count());
-  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = grid.solid[v] | grid.surface[v];
+  const std::vector<std::uint8_t> mask = testing::medium_mask(grid);
   std::vector<float> sa(spec.count() * C), ss(spec.count() * C), eta(spec.count());
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> umfp(0.2f, 3.f), ue(1.f, 1.6f);
@@ -166,8 +165,7 @@ TEST(GpuDiffusion, StageMatchesCpu) {
   vp.resolution = 20;
   const SolidGrid grid = voxelize(box.view(), vp);
   const GridSpec& spec = grid.spec;
-  std::vector<std::uint8_t> mask(spec.count());
-  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = grid.solid[v] | grid.surface[v];
+  const std::vector<std::uint8_t> mask = testing::medium_mask(grid);
   Medium a, b;
   a.sigma_t = {900.f, 1500.f, 2500.f};
   a.albedo = {0.99f, 0.97f, 0.9f};

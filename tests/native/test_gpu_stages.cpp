@@ -157,12 +157,6 @@ SeedDiff compare_seeds(const TestMesh& m, const std::vector<Light>& lights, cons
   return d;
 }
 
-std::vector<std::uint8_t> mask_of(const SolidGrid& g) {
-  std::vector<std::uint8_t> m(g.solid.size());
-  for (std::size_t v = 0; v < m.size(); ++v) m[v] = g.solid[v] | g.surface[v];
-  return m;
-}
-
 TEST(GpuInject, SlabLitBySunMatchesCpu) {
   REQUIRE_GPU();
   // Analytic: a slab under a sun straight down; every texel lands on the top face, P = Ft(1) E.
@@ -174,13 +168,13 @@ TEST(GpuInject, SlabLitBySunMatchesCpu) {
   Light sun;
   sun.direction = {0.0, 0.0, -1.0};
   sun.strength = 3.0;
-  SeedDiff d = compare_seeds(slab, {sun}, g.spec, mask_of(g), 2, 1);
+  SeedDiff d = compare_seeds(slab, {sun}, g.spec, testing::medium_mask(g), 2, 1);
   EXPECT_GT(d.lit, 32u * 32u / 2);
   EXPECT_EQ(d.only_one, 0u);
   EXPECT_LE(d.max_rel, 1e-6);
   // A tilted sun reaches two faces.
   sun.direction = glm::normalize(glm::dvec3(0.3, -0.2, -1.0));
-  d = compare_seeds(slab, {sun}, g.spec, mask_of(g), 3, 3);
+  d = compare_seeds(slab, {sun}, g.spec, testing::medium_mask(g), 3, 3);
   EXPECT_LE(d.only_one, d.lit / 1000);
   EXPECT_LE(d.max_rel, 1e-6);
 }
@@ -211,7 +205,7 @@ TEST(GpuInject, EveryLightTypeOnTheBunnyMatchesCpu) {
   area.area_v = {0, 0.2 * R, 0};
   area.area_samples = 2;
   for (const Light& l : {sun, point, spot, area}) {
-    SeedDiff d = compare_seeds(bunny, {l}, g.spec, mask_of(g), 2, 3);
+    SeedDiff d = compare_seeds(bunny, {l}, g.spec, testing::medium_mask(g), 2, 3);
     SCOPED_TRACE("light type " + std::to_string(int(l.type)));
     std::printf("light type %d: lit %zu, lit on one side only %zu, |dn0| > 1e-5: %zu, worst %.3g\n", int(l.type), d.lit,
                 d.only_one, d.off, d.max_rel);
@@ -221,7 +215,7 @@ TEST(GpuInject, EveryLightTypeOnTheBunnyMatchesCpu) {
     EXPECT_LE(d.max_rel, 1e-4);
   }
   // All four together: the fixed-point sum over lights.
-  SeedDiff d = compare_seeds(bunny, {sun, point, spot, area}, g.spec, mask_of(g), 2, 3);
+  SeedDiff d = compare_seeds(bunny, {sun, point, spot, area}, g.spec, testing::medium_mask(g), 2, 3);
   EXPECT_LE(double(d.only_one), 0.002 * d.lit);
   EXPECT_LE(d.max_rel, 1e-4);
 }

@@ -29,8 +29,7 @@ TEST(MaterialCoords, RigidMotionIsInvertedExactly) {
   VoxelizeParams p;
   p.resolution = 24;
   SolidGrid g = voxelize(def.view(), p);
-  std::vector<std::uint8_t> mask(g.spec.count());
-  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = g.solid[v] | g.surface[v];
+  const std::vector<std::uint8_t> mask = testing::medium_mask(g);
   SurfaceMap map = map_to_surface(def.view(), g.spec, mask.data());
   std::vector<float> mc = material_coords(def.view(), rest.vertices.data(), map, g.spec);
   std::size_t n = 0;

@@ -19,18 +19,12 @@ struct Box : testing::TestMesh {
   Box(glm::dvec3 lo, glm::dvec3 hi) : TestMesh(testing::box_mesh(lo, hi)) {}
 };
 
-std::vector<std::uint8_t> medium_mask(const SolidGrid& g) {
-  std::vector<std::uint8_t> m(g.spec.count());
-  for (std::size_t v = 0; v < m.size(); ++v) m[v] = g.solid[v] | g.surface[v];
-  return m;
-}
-
 TEST(MediumSource, InclusionSetsItsRatioInsideAndOneElsewhere) {
   Box host({0, 0, 0}, {1, 1, 1}), core({0.3, 0.3, 0.3}, {0.7, 0.7, 0.7});
   VoxelizeParams p;
   p.resolution = 20;
   SolidGrid g = voxelize(host.view(), p);
-  auto mask = medium_mask(g);
+  auto mask = testing::medium_mask(g);
   MediumSource s;
   s.inclusions.push_back({core.view(), {0.5f, 2.f, 4.f}});
   ASSERT_EQ(density_channels(s), 3);
@@ -52,7 +46,7 @@ TEST(MediumSource, VertexFieldIsClampedAndScaled) {
   VoxelizeParams p;
   p.resolution = 12;
   SolidGrid g = voxelize(host.view(), p);
-  auto mask = medium_mask(g);
+  auto mask = testing::medium_mask(g);
   std::vector<float> values(host.view().num_vertices, -2.f);
   values[0] = 3.f;
   MediumSource s;
@@ -77,7 +71,7 @@ TEST(MediumSource, OpenInclusionIsNamed) {
   VoxelizeParams p;
   p.resolution = 12;
   SolidGrid g = voxelize(host.view(), p);
-  auto mask = medium_mask(g);
+  auto mask = testing::medium_mask(g);
   MediumSource s;
   s.inclusions.push_back({core.view(), {1, 1, 1}});
   s.inclusions.push_back({core.view(), {1, 1, 1}});

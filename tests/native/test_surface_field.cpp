@@ -43,8 +43,7 @@ TEST(SurfaceField, LinearAttributeIsCarriedInward) {
   VoxelizeParams p;
   p.resolution = 40;
   SolidGrid g = voxelize(box.view(), p);
-  std::vector<std::uint8_t> mask(g.spec.count());
-  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = g.solid[v] | g.surface[v];
+  const std::vector<std::uint8_t> mask = testing::medium_mask(g);
   SurfaceMap map = map_to_surface(box.view(), g.spec, mask.data());
   std::vector<float> values;
   for (std::size_t i = 0; i < box.vertices.size(); i += 3) values.push_back(box.vertices[i]);
@@ -76,8 +75,7 @@ TEST(SurfaceField, MapDoesNotDependOnThreadCount) {
   VoxelizeParams p;
   p.resolution = 40;
   SolidGrid g = voxelize(sphere.view(), p);
-  std::vector<std::uint8_t> mask(g.spec.count());
-  for (std::size_t v = 0; v < mask.size(); ++v) mask[v] = g.solid[v] | g.surface[v];
+  const std::vector<std::uint8_t> mask = testing::medium_mask(g);
   int saved = omp_get_max_threads();
   omp_set_num_threads(1);
   SurfaceMap one = map_to_surface(sphere.view(), g.spec, mask.data());

@@ -11,8 +11,17 @@
 #include <glm/glm.hpp>
 
 #include "lucent/mesh.h"
+#include "lucent/voxelize.h"
 
 namespace lucent::testing {
+
+// The medium voxels of a voxelized mesh (solid | surface), one flag per voxel: what the bake's
+// stages take as their mask.
+inline std::vector<std::uint8_t> medium_mask(const SolidGrid& g) {
+  std::vector<std::uint8_t> m(g.spec.count());
+  for (std::size_t v = 0; v < m.size(); ++v) m[v] = g.solid[v] | g.surface[v];
+  return m;
+}
 
 struct TestMesh {
   std::vector<float> vertices;          // V by 3
