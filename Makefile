@@ -11,7 +11,7 @@ export CCACHE_BASEDIR := $(abspath .)
 BLENDER_ENV := env -u DISPLAY -u WAYLAND_DISPLAY EGL_PLATFORM=surfaceless
 BLENDER_RUN := $(BLENDER_ENV) $(BLENDER) -b --factory-startup -noaudio --python-exit-code 1
 
-DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev \
+DEB_PACKAGES := blender cmake g++ make zip pybind11-dev python3-dev python3-pybind11 libglm-dev libxxhash-dev \
   libopenexr-dev libopenvdb-dev libboost-iostreams-dev libgtest-dev libegl-dev libgl-dev libgles-dev libomp-dev \
   python3-numpy python3-scipy python3-pytest python3-skimage python3-matplotlib \
   clang-format nodejs xz-utils patchelf slurm-wlm munge

@@ -73,6 +73,11 @@ def native():
     return _load()
 
 
+def digest():
+    """A new lucent_native.Digest: XXH3-128 of the bytes it is fed (gather.input_hash)."""
+    return _load().Digest()
+
+
 def has_grid_texture():
     """True when the engine has the grid-texture functions (pad_grid, pack_slices, write_exr_half)."""
     m = _load()

@@ -19,7 +19,6 @@ Per enabled mesh object, each frame:
 The result is a contract.BakeJob; the engine is not called here (bridge.py does that).
 """
 
-import hashlib
 import json
 import math
 import time
@@ -27,7 +26,7 @@ import time
 import bpy
 import numpy as np
 
-from . import contract, emitters, material_tree, materials, media, units, world
+from . import bridge, contract, emitters, material_tree, materials, media, units, world
 
 # The preview groups (writeback.GROUP per vertex, volume_texture.GROUP per pixel): the medium is
 # found through them (material_tree.py walks the shader tree).
@@ -58,14 +57,23 @@ def unit_scale(scene):
 
 def _transform(co, matrix, scale, key=None):
     m = np.array(matrix, dtype=np.float64)
-    # (co @ R^T + t) * scale in float64, in buffers kept per object (_scratch): the same operations
-    # in the same order as with fresh temporaries, without their page faults.
-    c64 = _scratch(key, 'co64', co.shape, np.float64)
-    c64[...] = co
-    world = np.matmul(c64, m[:3, :3].T, out=_scratch(key, 'world', co.shape, np.float64))
-    world += m[:3, 3]
-    world *= scale
-    return world.astype(np.float32), float(np.linalg.det(m[:3, :3]))
+    # world_i = (((x R_i0 + y R_i1) + z R_i2) + t_i) * scale in float64, a column at a time: numpy's
+    # matmul of (N,3) by 3x3 took 1.4 ms on the dragon's 100k vertices, the columns 0.7 ms, and both
+    # give the same float32 bits (issue 16). Two float64 columns are kept per object (_scratch).
+    n = len(co)
+    acc = _scratch(key, 'acc64', n, np.float64)
+    term = _scratch(key, 'term64', n, np.float64)
+    world = np.empty((n, 3), np.float32)  # handed out: never a kept buffer
+    for i in range(3):
+        np.multiply(co[:, 0], m[i, 0], out=acc, dtype=np.float64)
+        np.multiply(co[:, 1], m[i, 1], out=term, dtype=np.float64)
+        acc += term
+        np.multiply(co[:, 2], m[i, 2], out=term, dtype=np.float64)
+        acc += term
+        acc += m[i, 3]
+        acc *= scale
+        world[:, i] = acc
+    return world, float(np.linalg.det(m[:3, :3]))
 
 
 # object name -> (polygon sizes, loop vertex indices, triangles (T,3) int32, polygon of each triangle
@@ -384,17 +392,20 @@ def input_hash(job, settings):
     evaluated geometry, materials, lights, the medium source's inputs (media.source_key), the
     settings that change the result (BakeSettings.result_dict: not threads or the memory budget).
     The sample points are not hashed: they are the evaluated vertices, which are. That lets the live
-    preview decide "unchanged" before paying for the medium."""
-    h = hashlib.blake2b(digest_size=16)
+    preview decide "unchanged" before paying for the medium.
+
+    The digest is the engine's XXH3-128 (bridge.digest): the live preview hashes 3.6 MB of the
+    dragon's geometry every frame, which blake2b took 3.3-4.4 ms to do and XXH3 does in 0.15 ms
+    (issue 16). It needs stability across runs, not resistance to chosen collisions."""
+    h = bridge.digest()
     h.update(f"points:{job.num_points}".encode())
     for key in ('vertices', 'triangles', 'triangle_media'):
         a = getattr(job, key)
         if a is not None:
             h.update(key.encode())
-            h.update(str(a.shape).encode())
-            # The array's own bytes through the buffer protocol: tobytes() made a copy of a few MB
-            # (fresh pages: about 10 ms a frame on the dragon); the digest is the same.
-            h.update(memoryview(np.ascontiguousarray(a)).cast('B'))
+            h.update(f"{a.dtype.str}{a.shape}".encode())
+            # The array's own bytes through the buffer protocol, no copy (tobytes() cost fresh pages).
+            h.update(np.ascontiguousarray(a))
     h.update(json.dumps([job.lights, job.media, settings.result_dict()], sort_keys=True, default=str).encode())
     if job.medium_key is not None:
         h.update(json.dumps(job.medium_key, sort_keys=True, default=str).encode())
@@ -492,8 +503,8 @@ def gather_object(ob, scene, depsgraph, lights=None, version=None, settings=None
     verts, tris, mat_index = mesh_arrays(ob_eval, scale, topology_key=ob.name)
     if len(tris) == 0:
         raise GatherError(f"'{ob.name}' has no faces after its modifiers")
-    bad = ~np.isfinite(verts).all(axis=1)
-    if bad.any():
+    if not np.isfinite(verts).all():  # one flat pass (0.04 ms); the per-row form took 0.8 ms a frame
+        bad = ~np.isfinite(verts).all(axis=1)
         raise GatherError(f"'{ob.name}': {int(bad.sum())} of its {len(verts)} vertices are NaN or infinite after its "
                           f"modifiers (the first is vertex {int(np.argmax(bad))})")
     if len(tris) < 4:  # a tetrahedron is the smallest closed mesh

@@ -41,6 +41,8 @@ if(NOT OpenVDB_FOUND)
   find_package(OpenVDB REQUIRED)
 endif()
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+# xxHash (libxxhash-dev), header-only (XXH_INLINE_ALL in src/digest.cpp): the add-on's input digest.
+find_path(LUCENT_XXHASH_INCLUDE xxhash.h REQUIRED)
 
 set(LUCENT_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
 
@@ -48,6 +50,7 @@ set(LUCENT_ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
 file(GLOB LUCENT_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(lucent_core STATIC ${LUCENT_CORE_SOURCES})
 target_include_directories(lucent_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(lucent_core PRIVATE ${LUCENT_XXHASH_INCLUDE})
 target_link_libraries(lucent_core PUBLIC OpenMP::OpenMP_CXX glm::glm)
 target_compile_options(lucent_core PRIVATE -Wall -Wextra -march=x86-64-v2)
 

@@ -48,11 +48,12 @@ def bake(scene, kw, repeat=REPEAT, **extra):
 
 
 def gather_module():
-    """addon/gather.py with a stub bpy: input_hash is plain numpy + json."""
+    """addon/gather.py with a stub bpy: input_hash is numpy, json and the engine's digest."""
     sys.modules.setdefault('bpy', types.ModuleType('bpy'))
     pkg = types.ModuleType('lucent_addon')
     pkg.__path__ = [os.path.join(harness.ROOT, 'addon')]
     sys.modules['lucent_addon'] = pkg
+    sys.modules['lucent_addon.lucent_native'] = ln  # bridge.digest (input_hash) finds the engine loaded here
     path = os.path.join(harness.ROOT, 'addon', 'gather.py')
     spec = importlib.util.spec_from_file_location('lucent_addon.gather', path)
     mod = importlib.util.module_from_spec(spec)

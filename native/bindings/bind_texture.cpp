@@ -53,12 +53,12 @@ void bind_texture(py::module_& m) {
         std::vector<std::uint8_t> mask = mask_from(mask_obj, dims, "mask");
         GridSpec spec;
         spec.dims = dims;
-        // The padded copy and pad_grid's per-voxel work arrays (two masks, near, tmp, an int64 source).
-        check_budget(double(spec.count()) * (4.0 * channels + 12.0), 0, "pad_grid");
-        std::vector<float> out;
+        // The padded copy and pad_grid's per-voxel work arrays (four masks).
+        check_budget(double(spec.count()) * (4.0 * channels + 4.0), 0, "pad_grid");
+        std::vector<float> out(spec.count() * static_cast<std::size_t>(channels));
         {
           py::gil_scoped_release release;
-          out = pad_grid(spec, channels, volume.data(), mask.data(), rings);
+          pad_grid_into(spec, channels, volume.data(), mask.data(), rings, out.data());
         }
         return make_field(std::move(out), dims, channels);
       },

@@ -21,5 +21,6 @@ void bind_gpu(pybind11::module_& m);        // bind_gpu.cpp
 void bind_texture(pybind11::module_& m);    // bind_texture.cpp: pad_grid, slice_atlas, pack_slices, write_exr_half
 void bind_uv_raster(pybind11::module_& m);  // bind_uv_raster.cpp: rasterize_uv, fill_seams
 void bind_workspace(pybind11::module_& m);  // bind_workspace.cpp: BakeWorkspace
+void bind_digest(pybind11::module_& m);     // bind_digest.cpp: Digest
 
 }  // namespace lucent::bindings

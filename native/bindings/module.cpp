@@ -27,5 +27,6 @@ PYBIND11_MODULE(lucent_native, m) {
   bind_texture(m);
   bind_uv_raster(m);
   bind_workspace(m);
+  bind_digest(m);
   name_argument_errors(m);  // last: it wraps the functions bound above
 }

@@ -2,6 +2,7 @@
 #include "lucent/grid_pad.h"
 
 #include <cstdint>
+#include <cstring>
 
 #include "lucent/errors.h"
 
@@ -9,40 +10,62 @@ namespace lucent {
 
 namespace {
 
+// Grids smaller than this are padded on one thread: a parallel region costs more than the work
+// (a 64^3 preview grid pads in well under a millisecond; issue 16 keeps small loops serial).
+constexpr std::size_t kParallelVoxels = std::size_t(1) << 21;
+
 // out = in dilated by one voxel along axis (0 = x, 1 = y, 2 = z): the max over offsets -1, 0, +1.
+// Along x and y a line of the result is the OR of up to three contiguous lines of the input (an
+// x line spans ny*nz bytes, a y line nz bytes), which the compiler vectorizes; along z it is the
+// OR of the line shifted by -1, 0 and +1.
 void dilate_1d(const GridSpec& spec, const std::vector<std::uint8_t>& in, std::vector<std::uint8_t>& out, int axis) {
   const int nx = spec.dims.x, ny = spec.dims.y, nz = spec.dims.z;
   const std::size_t stride = axis == 0 ? std::size_t(ny) * nz : axis == 1 ? std::size_t(nz) : 1;
   const int len = spec.dims[axis];
-#pragma omp parallel for schedule(static)
-  for (int i = 0; i < nx; ++i)
-    for (int j = 0; j < ny; ++j)
-      for (int k = 0; k < nz; ++k) {
-        const std::size_t v = spec.index(i, j, k);
-        const int a = axis == 0 ? i : axis == 1 ? j : k;
-        std::uint8_t m = in[v];
-        if (a > 0) m |= in[v - stride];
-        if (a + 1 < len) m |= in[v + stride];
-        out[v] = m;
+  const std::uint8_t* src = in.data();
+  std::uint8_t* dst = out.data();
+  if (axis == 2) {
+#pragma omp parallel for schedule(static) if (spec.count() >= kParallelVoxels)
+    for (int i = 0; i < nx; ++i)
+      for (int j = 0; j < ny; ++j) {
+        const std::size_t row = spec.index(i, j, 0);
+        const std::uint8_t* a = src + row;
+        std::uint8_t* o = dst + row;
+        o[0] = a[0] | (nz > 1 ? a[1] : 0);
+        for (int k = 1; k + 1 < nz; ++k) o[k] = a[k - 1] | a[k] | a[k + 1];
+        if (nz > 1) o[nz - 1] = a[nz - 2] | a[nz - 1];
       }
+    return;
+  }
+  // Lines of `stride` bytes along the axis: outer index `o` runs over what lies above the axis.
+  const int outer = axis == 0 ? 1 : nx;
+#pragma omp parallel for schedule(static) if (spec.count() >= kParallelVoxels)
+  for (int o = 0; o < outer; ++o)
+    for (int a = 0; a < len; ++a) {
+      const std::size_t line = (std::size_t(o) * len + a) * stride;
+      const std::uint8_t* mid = src + line;
+      const std::uint8_t* lo = a > 0 ? mid - stride : mid;
+      const std::uint8_t* hi = a + 1 < len ? mid + stride : mid;
+      std::uint8_t* d = dst + line;
+      for (std::size_t t = 0; t < stride; ++t) d[t] = lo[t] | mid[t] | hi[t];
+    }
 }
 
 }  // namespace
 
-std::vector<float> pad_grid(const GridSpec& spec, int channels, const float* data, const std::uint8_t* mask, int rings,
-                            std::vector<std::uint8_t>* filled_mask) {
+void pad_grid_into(const GridSpec& spec, int channels, const float* data, const std::uint8_t* mask, int rings,
+                   float* out, std::vector<std::uint8_t>* filled_mask) {
   if (spec.dims.x < 1 || spec.dims.y < 1 || spec.dims.z < 1) throw InvalidArgument("pad_grid: grid has no voxels");
   if (channels < 1) throw InvalidArgument("pad_grid: channels must be >= 1");
   if (rings < 0) throw InvalidArgument("pad_grid: rings must be >= 0");
-  if (!data || !mask) throw InvalidArgument("pad_grid: null array");
+  if (!data || !mask || !out) throw InvalidArgument("pad_grid: null array");
   const std::size_t n = spec.count();
   const std::size_t C = static_cast<std::size_t>(channels);
-  std::vector<float> out(data, data + n * C);
+  if (out != data) std::memcpy(out, data, n * C * sizeof(float));
   std::vector<std::uint8_t> filled(n), next(n);
   for (std::size_t v = 0; v < n; ++v) filled[v] = mask[v] ? 1 : 0;
-  // The source of each newly filled voxel, chosen from `filled` of the previous ring only.
-  std::vector<std::int64_t> source(n, -1);
   const int nx = spec.dims.x, ny = spec.dims.y, nz = spec.dims.z;
+  const bool parallel = n >= kParallelVoxels;
   std::vector<std::uint8_t> near(n), tmp(n);
   for (int ring = 0; ring < rings; ++ring) {
     // near = filled dilated by the 3x3x3 block, as three 1D passes (z, y, x): only voxels near the
@@ -51,16 +74,19 @@ std::vector<float> pad_grid(const GridSpec& spec, int channels, const float* dat
     dilate_1d(spec, tmp, near, 1);
     dilate_1d(spec, near, tmp, 0);
     near.swap(tmp);
+    std::memcpy(next.data(), filled.data(), n);
     bool any = false;
-#pragma omp parallel for schedule(static) reduction(|| : any)
+    // A voxel filled in this ring takes its value from one filled in the previous ring (`filled`
+    // does not change during the ring), and only unfilled voxels are written: reads and writes never
+    // meet, so values go straight into out, in any order and on any thread.
+#pragma omp parallel for schedule(static) reduction(|| : any) if (parallel)
     for (int i = 0; i < nx; ++i) {
       for (int j = 0; j < ny; ++j)
         for (int k = 0; k < nz; ++k) {
           const std::size_t v = spec.index(i, j, k);
-          source[v] = -1;
           if (filled[v] || !near[v]) continue;
           int best_d2 = 4;
-          std::int64_t best = -1;
+          std::size_t best = 0;
           // Visiting neighbours in increasing linear index and keeping strictly smaller distances
           // makes ties go to the lowest index.
           for (int di = -1; di <= 1; ++di)
@@ -73,25 +99,28 @@ std::vector<float> pad_grid(const GridSpec& spec, int channels, const float* dat
                 const int d2 = di * di + dj * dj + dk * dk;
                 if (d2 < best_d2) {
                   best_d2 = d2;
-                  best = static_cast<std::int64_t>(u);
+                  best = u;
                 }
               }
-          source[v] = best;
-          any = any || best >= 0;
+          if (best_d2 == 4) continue;  // not reached: near[v] means a filled voxel in the 3x3x3 block
+          for (std::size_t ch = 0; ch < C; ++ch) out[v * C + ch] = out[best * C + ch];
+          next[v] = 1;
+          any = true;
         }
     }
     if (!any) break;
-#pragma omp parallel for schedule(static)
-    for (std::int64_t v = 0; v < static_cast<std::int64_t>(n); ++v) {
-      next[v] = filled[v];
-      if (source[v] < 0) continue;
-      const std::size_t s = static_cast<std::size_t>(source[v]);
-      for (std::size_t c = 0; c < C; ++c) out[v * C + c] = out[s * C + c];
-      next[v] = 1;
-    }
     filled.swap(next);
   }
   if (filled_mask) *filled_mask = std::move(filled);
+}
+
+std::vector<float> pad_grid(const GridSpec& spec, int channels, const float* data, const std::uint8_t* mask, int rings,
+                            std::vector<std::uint8_t>* filled_mask) {
+  if (spec.dims.x < 1 || spec.dims.y < 1 || spec.dims.z < 1) throw InvalidArgument("pad_grid: grid has no voxels");
+  if (channels < 1) throw InvalidArgument("pad_grid: channels must be >= 1");
+  if (!data) throw InvalidArgument("pad_grid: null array");
+  std::vector<float> out(spec.count() * static_cast<std::size_t>(channels));
+  pad_grid_into(spec, channels, data, mask, rings, out.data(), filled_mask);
   return out;
 }
 

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
 #include <vector>
 
 #include "lucent/errors.h"
@@ -99,6 +100,34 @@ TEST(GridPad, TrilinearLookupInsideMediumVoxelsNeverSeesTheOutside) {
       acc += w * p[s.index(i, j, k)];
     }
     EXPECT_NEAR(acc, 5.0, 1e-9) << "at " << x;
+  }
+}
+
+TEST(GridPad, InPlaceAndIntoABufferGiveTheCopy) {
+  // Non-cubic grids, one of them a single voxel thick along each axis in turn (the dilation's edge
+  // lines), a random medium, up to three rings and three channels.
+  std::mt19937 rng(11);
+  for (glm::ivec3 dims : {glm::ivec3(9, 6, 5), glm::ivec3(1, 7, 6), glm::ivec3(6, 1, 7), glm::ivec3(7, 6, 1)}) {
+    GridSpec s;
+    s.dims = dims;
+    for (int channels : {1, 3}) {
+      std::vector<float> v(s.count() * channels);
+      std::vector<std::uint8_t> m(s.count());
+      for (auto& x : v) x = std::uniform_real_distribution<float>(0.f, 1.f)(rng);
+      for (auto& x : m) x = std::uniform_int_distribution<int>(0, 9)(rng) == 0;
+      m[0] = 1, m[1] = 0;  // at least one medium voxel with an empty neighbour to pad
+      for (int rings = 0; rings <= 3; ++rings) {
+        std::vector<std::uint8_t> filled_copy, filled_into;
+        const std::vector<float> copy = pad_grid(s, channels, v.data(), m.data(), rings, &filled_copy);
+        std::vector<float> into(v.size(), -1.f), in_place = v;
+        pad_grid_into(s, channels, v.data(), m.data(), rings, into.data(), &filled_into);
+        pad_grid_into(s, channels, in_place.data(), m.data(), rings, in_place.data());
+        EXPECT_EQ(into, copy) << dims.x << "x" << dims.y << "x" << dims.z << " rings " << rings;
+        EXPECT_EQ(in_place, copy) << dims.x << "x" << dims.y << "x" << dims.z << " rings " << rings;
+        EXPECT_EQ(filled_into, filled_copy);
+        if (rings > 0) EXPECT_NE(copy, v);  // something was padded: the test exercises the rings
+      }
+    }
   }
 }
 

@@ -29,4 +29,9 @@ namespace lucent {
 std::vector<float> pad_grid(const GridSpec& spec, int channels, const float* data, const std::uint8_t* mask,
                             int rings = 1, std::vector<std::uint8_t>* filled_mask = nullptr);
 
+// The same into out (spec.count()*channels floats), which may be data itself (padding in place):
+// a caller that keeps out between frames pays no fresh pages for it (issue 16).
+void pad_grid_into(const GridSpec& spec, int channels, const float* data, const std::uint8_t* mask, int rings,
+                   float* out, std::vector<std::uint8_t>* filled_mask = nullptr);
+
 }  // namespace lucent
