@@ -29,14 +29,14 @@ typedef float lu_float;
 #define LUCENT_BIND_NEXT 3      // uint[tiles]: tile must be relaxed in the next pass
 #define LUCENT_BIND_COUNTER 4   // uint[1]: tiles that changed in this pass
 #define LUCENT_BIND_FIELD 5     // float[count*C]: a channels-last voxel field (radiance)
-#define LUCENT_BIND_VALID 6     // uint[count]: voxel may be sampled (0/1)
+#define LUCENT_BIND_VALID 6     // uint[count/4]: voxel may be sampled (0/1 bytes, four to a uint)
 #define LUCENT_BIND_POINTS 7    // float[3*P]: world-space sample points
 #define LUCENT_BIND_OUT 8       // float[...]: output of a stage
 #define LUCENT_BIND_FT 9        // float[count]: exit transmittance per voxel (several media)
 
 // Stages 1-3 (voxelize_*.comp, rsm_*.comp, seeds.comp, medium.comp). Indices stay below 16, the
 // smallest GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS an implementation may have; a stage binds at most
-// seven buffers.
+// eight buffers (medium.comp), the smallest GL_MAX_COMPUTE_SHADER_STORAGE_BLOCKS.
 #define LUCENT_BIND_VERTS 10    // float[3*V]: mesh vertices, metres
 #define LUCENT_BIND_TRIS 11     // int[3*T]: triangle vertex indices
 #define LUCENT_BIND_SOLID 12    // uint[nx*ny*wz]: solid parity bits, bit k%32 of word (i*ny+j)*wz+k/32
@@ -50,6 +50,11 @@ typedef float lu_float;
 #define LUCENT_BIND_ACCUM_HI 6  // uint[count*Ci]: the high words (two buffers: each fits a 128 MiB block at 256^3)
 #define LUCENT_BIND_TRI_ETA 9   // float[T]: IOR per triangle (several media)
 #define LUCENT_BIND_NORM 7      // float[count*Ci]: calibrated normalization N per voxel (several media)
+#define LUCENT_BIND_MEDIA 2     // int[count]: medium index per voxel (assign_media), -1 outside the mask
+#define LUCENT_BIND_TABLE 3     // float[M*K]: a per-medium table (medium.comp: sigma_t RGB; media_table.comp: any K)
+#define LUCENT_BIND_DENSITY0 5  // float[]: density channel 0 (medium.comp), or all channels interleaved
+#define LUCENT_BIND_DENSITY1 6  // float[]: density channel 1 planar (or the interleaved buffer again)
+#define LUCENT_BIND_DENSITY2 7  // float[]: density channel 2 planar (or the interleaved buffer again)
 
 #define LUCENT_LINEAR_GROUP 256   // local size of the one-dimensional stages
 #define LUCENT_TRIANGLE_GROUP 64  // local size of the per-triangle stages (voxelize_columns, rsm_raster)
@@ -75,10 +80,12 @@ LUCENT_BLOCK(RadianceParams, lu_uint count; lu_int channels; lu_int channel; lu_
 // sample.comp: renormalized trilinear sampling of a channels-last field at points (radiance.h).
 #if defined(__cplusplus) || defined(LUCENT_STAGE_SAMPLE)
 // Origin and voxel size travel as float pairs (hi + lo == the double value to ~1e-14) so the
-// shader rebuilds the CPU's double grid coordinate.
+// shader rebuilds the CPU's double grid coordinate. valid_bits: the valid mask is the GPU-resident
+// solid | surface bits (LUCENT_BIND_SOLID, LUCENT_BIND_SURFACE; wz words per column) instead of
+// the byte buffer at LUCENT_BIND_VALID.
 LUCENT_BLOCK(SampleParams, lu_int nx; lu_int ny; lu_int nz; lu_int channels; lu_uint num_points; lu_float origin_x;
              lu_float origin_y; lu_float origin_z; lu_float voxel_size; lu_float origin_lo_x; lu_float origin_lo_y;
-             lu_float origin_lo_z; lu_float voxel_size_lo; lu_float pad0; lu_float pad1; lu_float pad2;)
+             lu_float origin_lo_z; lu_float voxel_size_lo; lu_int valid_bits; lu_int wz; lu_float pad2;)
 #endif
 
 // voxelize_columns.comp and voxelize_prefix.comp. Doubles (origin, 1/h) in LUCENT_BIND_DOUBLES:
@@ -99,13 +106,24 @@ LUCENT_BLOCK(RsmViewParams, lu_int w; lu_int h; lu_int ortho; lu_int pass; lu_ui
              lu_int pad0; lu_int pad1; lu_int pad2;)
 #endif
 
-// seeds.comp (Eq. 2 from the fixed-point P, into one planar channel of the path field) and
-// medium.comp (voxel_size sigma / 2 of one channel for a uniform medium). seeds.comp's doubles:
+// seeds.comp (Eq. 2 from the fixed-point P, into one planar channel of the path field). Its doubles:
 // [0] 1/S, [1] the calibrated normalization N of this channel (1 for the paper model), used unless
 // norm_per_voxel, where N comes per voxel from LUCENT_BIND_NORM.
 #if defined(__cplusplus) || defined(LUCENT_STAGE_SEEDS)
 LUCENT_BLOCK(SeedParams, lu_uint count; lu_int channels; lu_int channel; lu_int wz; lu_int nz; lu_float cutoff;
              lu_float half_cost; lu_int norm_per_voxel;)
+#endif
+
+// medium.comp: scale * sigma of one channel in the medium mask (solid | surface bits), outside
+// elsewhere; sigma is build_sigma's (medium.cpp) from the per-medium sigma_t table (medium index
+// per voxel if per_voxel_media, else medium 0) times the density (density_channels 0: none; 1 or 3
+// channels, value c of voxel v at density_c[v * density_stride + (density_stride == 1 ? 0 : c)]).
+// is_uniform: no table, no density: sigma is the constant uniform_sigma (the host's build_sigma).
+// media_table.comp: out[v*K + k] = table[m*K + k] with m the voxel's medium (fallback if < 0).
+#if defined(__cplusplus) || defined(LUCENT_STAGE_MEDIUM)
+LUCENT_BLOCK(MediumParams, lu_uint count; lu_int nz; lu_int wz; lu_int channels; lu_int channel; lu_int is_uniform;
+             lu_int per_voxel_media; lu_int density_channels; lu_int density_stride; lu_float scale; lu_float outside;
+             lu_float uniform_sigma; lu_int table_width; lu_int fallback; lu_int pad0; lu_int pad1;)
 #endif
 
 // diffusion_*.comp: the multigrid of multigrid.h on one level (and its coarser neighbour for the

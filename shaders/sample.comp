@@ -2,7 +2,8 @@
 // Sampling of a channels-last voxel field at world points (radiance.h, sample_points): trilinear
 // between voxel centres over the corners with valid != 0, renormalized by their weights; with no
 // valid corner, the nearest valid voxel centre within two voxels (ties: lowest index); else 0.
-// One invocation per point. valid is one byte per voxel, packed four to a uint. Coordinates,
+// One invocation per point. valid is one byte per voxel, packed four to a uint, or (valid_bits, in
+// gpu::bake) the voxel bits the bake keeps on the GPU, so the mask never goes through the host. Coordinates,
 // weights and sums are double (core since GL 4.0), as on the CPU: float weights would carry an
 // error of ~1e-7 times the grid coordinate, which a small weight next to a bright corner magnifies.
 #define LUCENT_STAGE_SAMPLE
@@ -12,11 +13,17 @@ layout(local_size_x = LUCENT_LINEAR_GROUP) in;
 
 layout(std430, binding = LUCENT_BIND_FIELD) readonly buffer Field { float field[]; };
 layout(std430, binding = LUCENT_BIND_VALID) readonly buffer Valid { uint valid_bytes[]; };
+layout(std430, binding = LUCENT_BIND_SOLID) readonly buffer Solid { uint solid_bits[]; };
+layout(std430, binding = LUCENT_BIND_SURFACE) readonly buffer Surface { uint surface_bits[]; };
 layout(std430, binding = LUCENT_BIND_POINTS) readonly buffer Points { float points[]; };
 layout(std430, binding = LUCENT_BIND_OUT) writeonly buffer Out { float result[]; };
 
 bool valid_at(ivec3 c) {
   if (any(lessThan(c, ivec3(0))) || c.x >= P.nx || c.y >= P.ny || c.z >= P.nz) return false;
+  if (P.valid_bits != 0) {
+    uint w = uint(c.x * P.ny + c.y) * uint(P.wz) + (uint(c.z) >> 5u);
+    return ((solid_bits[w] | surface_bits[w]) & (1u << (uint(c.z) & 31u))) != 0u;
+  }
   uint v = uint((c.x * P.ny + c.y) * P.nz + c.z);
   return ((valid_bytes[v >> 2] >> ((v & 3u) * 8u)) & 0xFFu) != 0u;
 }

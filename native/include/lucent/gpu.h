@@ -3,9 +3,11 @@
 // tolerances in docs/gpu.md.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include "lucent/bake.h"
+#include "lucent/medium.h"
 #include "lucent/shortest_paths.h"
 #include "lucent/voxelize.h"
 
@@ -44,12 +46,37 @@ void inject_seeds(const MeshView& mesh, const std::vector<Light>& lights, const 
                   const std::uint8_t* mask, int rsm_factor, double eta, const float* triangle_eta, int channels,
                   float* seeds, Interrupter* interrupter = nullptr);
 
+// Same contract as lucent::build_sigma (medium.h), run as shaders/medium.comp: bit for bit the CPU's
+// values (float denormals aside, which a GPU may flush). What gpu::bake runs per channel.
+void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_media, const DensityField* density,
+                 const GridSpec& spec, const std::uint8_t* mask, int channels, float* sigma);
+
+// What gpu::bake may leave out of its result to save a read-back.
+struct GpuBakeOptions {
+  // false: r.grid gets its spec, closed, used and ambiguous, and solid and surface only where the
+  // host had them anyway (several media or a medium source, whose CPU stages need the mask; the CPU
+  // voxelizer); else they stay empty and the bake reads no voxel flags back.
+  bool grid_flags = true;
+};
+
 // Same contract as lucent::cpu::bake (both models, the same plan: plan.h), every stage on the GPU in
-// one job: voxelization, the RSMs and injection, the solve, radiance and sampling. The medium of a
-// bake with several media or a medium source (assign_media, evaluate_density, build_sigma) is
-// computed on the CPU from the GPU's mask and uploaded, as are the vote's tie-breaks (docs/gpu.md).
+// one job: voxelization, the RSMs and injection, the edge costs, the solve, radiance and sampling.
+// With several media or a medium source, assign_media and evaluate_density run on the CPU on the
+// GPU's mask (read back for them) and go up once; the edge costs of every channel are then built
+// on the GPU (medium.comp). The vote's tie-breaks are decided on the host too (docs/gpu.md). With
+// one medium and no source the voxel flags are read back only for r.grid, after the point values.
 BakeResult bake(const MeshView& mesh, const std::vector<Light>& lights, const std::vector<Medium>& media,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr);
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter = nullptr,
+                const GpuBakeOptions& options = {});
+
+// Read-backs from the GPU since the process started, by what they carried (tests and traces:
+// each one drains the GPU's queue, issue 16). downloads counts every buffer read-back;
+// flag_downloads the voxel-flag read-backs (solid and surface together count once);
+// counter_downloads the relaxation's changed-tile counter checks.
+struct ReadbackCounts {
+  std::uint64_t downloads = 0, flag_downloads = 0, counter_downloads = 0;
+};
+ReadbackCounts readback_counts();
 
 }  // namespace lucent::gpu

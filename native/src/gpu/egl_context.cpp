@@ -18,6 +18,7 @@
 #include <sstream>
 #include <vector>
 
+#include "lucent/gpu.h"
 #include "lucent_shaders.inc"
 
 namespace lucent::gpu::detail {
@@ -145,6 +146,11 @@ void GlContext::check_gl(const char* where) const {
     }
     throw BackendUnavailable(s.str());
   }
+}
+
+ReadbackCounters& readback_counters() {
+  static ReadbackCounters counters;  // the process's one GL thread's, as the worker itself
+  return counters;
 }
 
 GlWorker& GlWorker::instance() {
@@ -283,3 +289,16 @@ void GlWorker::run(const std::function<void(GlContext&, JobState&)>& job, Interr
 }
 
 }  // namespace lucent::gpu::detail
+
+namespace lucent::gpu {
+
+ReadbackCounts readback_counts() {
+  const detail::ReadbackCounters& c = detail::readback_counters();
+  ReadbackCounts r;
+  r.downloads = c.downloads.load(std::memory_order_relaxed);
+  r.flag_downloads = c.flag_downloads.load(std::memory_order_relaxed);
+  r.counter_downloads = c.counter_downloads.load(std::memory_order_relaxed);
+  return r;
+}
+
+}  // namespace lucent::gpu

@@ -27,6 +27,7 @@
 #include "lucent/errors.h"
 #include "lucent/interrupt.h"
 #include "lucent/lights.h"
+#include "lucent/medium.h"
 #include "lucent/mesh.h"
 #include "lucent/voxelize.h"
 #include "lucent_shared.h"
@@ -49,6 +50,14 @@ struct ContextLimits {
   GLint max_work_group_count[3] = {0, 0, 0};
   GLint max_invocations = 0;
 };
+
+// Read-backs made by the backend since the process started (gpu.h's readback_counts): every
+// Buffer::download, the voxel-flag read-backs (download_bits) and the relaxation's counter checks.
+// Each read-back drains the GPU's queue (issue 16). The GL thread adds; anyone may read.
+struct ReadbackCounters {
+  std::atomic<std::uint64_t> downloads{0}, flag_downloads{0}, counter_downloads{0};
+};
+ReadbackCounters& readback_counters();
 
 // A shader storage / uniform buffer owned by one job (GL thread only).
 struct Buffer {
@@ -76,6 +85,7 @@ struct Buffer {
     glBufferSubData(GL_SHADER_STORAGE_BUFFER, static_cast<GLintptr>(offset), static_cast<GLsizeiptr>(n), data);
   }
   void download(void* data, std::size_t n, std::size_t offset = 0) const {
+    readback_counters().downloads.fetch_add(1, std::memory_order_relaxed);
     glBindBuffer(GL_SHADER_STORAGE_BUFFER, id);
     glGetBufferSubData(GL_SHADER_STORAGE_BUFFER, static_cast<GLintptr>(offset), static_cast<GLsizeiptr>(n), data);
   }
@@ -196,6 +206,30 @@ void voxelize_gl(GlContext& gl, JobState& state, const MeshBuffers& mesh, const 
 void download_bits(const VoxelBits& bits, const GridSpec& spec, SolidGrid& out);
 // Packs host 0/1 flags (count) into bits (solid = flags, surface = 0).
 void upload_bits(const std::uint8_t* flags, const GridSpec& spec, VoxelBits& bits);
+
+// The per-voxel medium of a bake with several media or a density, uploaded once per bake
+// (gpu_medium.cpp): what medium.comp reads to write any channel's edge costs on the GPU.
+struct MediumBuffers {
+  Buffer table;                  // float[3*M]: each medium's sigma_t (RGB, 1/m)
+  Buffer media;                  // int[count]: assign_media's index per voxel (4 bytes if none)
+  std::vector<Buffer> density;   // one interleaved buffer, or one plane per channel (none: empty)
+  bool per_voxel_media = false;  // else every voxel takes medium 0
+  int density_channels = 0;      // 0 (none), 1 or 3
+  int density_stride = 1;        // floats per voxel in each density buffer (3: interleaved)
+};
+// Uploads media's sigma_t, voxel_media (count ids or nullptr: medium 0) and density (on the grid
+// of count voxels, or nullptr). A 3-channel density goes up as one interleaved buffer where that
+// fits GL_MAX_SHADER_STORAGE_BLOCK_SIZE, else as three planes (a luminance bake of a large grid).
+MediumBuffers upload_medium(GlContext& gl, const std::vector<Medium>& media, const std::int32_t* voxel_media,
+                            const DensityField* density, std::size_t count);
+// medium.comp for one channel into out (count floats): scale * sigma in the mask held by bits,
+// outside elsewhere, sigma as build_sigma(media, voxel_media, density, ..., channels) gives channel
+// `channel` of it. medium == nullptr: the uniform medium whose sigma is uniform_sigma.
+void medium_gl(GlContext& gl, Buffer& ubo, const VoxelBits& bits, const MediumBuffers* medium, float uniform_sigma,
+               const GridSpec& spec, int channels, int channel, float scale, float outside, const Buffer& out);
+// media_table.comp: out[v*width + k] = table[m*width + k], m = medium.media[v] (fallback if < 0).
+void media_table_gl(GlContext& gl, Buffer& ubo, const MediumBuffers& medium, const std::vector<float>& table, int width,
+                    int fallback, std::size_t count, const Buffer& out);
 
 // One RSM view of rsm.cpp with the light's weights (gpu_rsm.cpp).
 // The views come from lucent::rsm_views (rsm_views.h), the CPU rasterizer's own set-up.

@@ -1,13 +1,14 @@
 // gpu::bake, gpu::emit_radiance, gpu::sample_points.
 //
 // Every stage in one GL job: voxelization (gpu_voxelize.cpp), the RSMs and seed injection
-// (gpu_rsm.cpp), the solve (gpu_paths.cpp), Eq. 1 and sampling. The voxel bits, the irradiance, the
-// path field and the radiance volume stay on the GPU between stages; what comes back is the solid
-// and surface flags (the result's SolidGrid, and the mask the sampler and the CPU medium need) and
-// the point values (and the volumes, if asked). What still runs on the CPU: the per-light view set-up
-// (a few numbers), the medium of a bake with several media or a medium source (assign_media, evaluate_density,
-// build_sigma on the GPU's mask), the vote's few winding-number tie-breaks, and voxelization when
-// WindingNumber is asked for (docs/gpu.md).
+// (gpu_rsm.cpp), the edge costs (gpu_medium.cpp), the solve (gpu_paths.cpp), Eq. 1 and sampling.
+// The voxel bits, the irradiance, the medium, the path field and the radiance volume stay on the
+// GPU between stages, and the sampler reads the voxel bits there. What comes back: the point values
+// (and the volumes, if asked), then the solid and surface flags for the result's SolidGrid. What
+// still runs on the CPU: the per-light view set-up (a few numbers), assign_media and
+// evaluate_density for a bake with several media or a medium source (on the GPU's mask, read back
+// for them before injection; their results go up once), the vote's few winding-number tie-breaks,
+// and voxelization when WindingNumber is asked for (docs/gpu.md).
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -63,17 +64,22 @@ void emit_gl(detail::GlContext& gl, detail::Buffer& ubo, const detail::Buffer& d
 }
 
 // Sampling (GL thread): field (count*channels floats) at points into out (num_points*channels).
+// The valid mask: count host bytes (valid), or else the solid | surface bits already on the GPU.
 void sample_gl(detail::GlContext& gl, detail::Buffer& ubo, const GridSpec& spec, int channels,
-               const detail::Buffer& field, const std::uint8_t* valid, const float* points, std::size_t num_points,
-               float* out) {
+               const detail::Buffer& field, const std::uint8_t* valid, const detail::VoxelBits* bits,
+               const float* points, std::size_t num_points, float* out) {
   if (num_points == 0) return;
   const std::size_t count = spec.count();
   check_fits(gl, num_points * 3 * 4, "point list");
   check_fits(gl, num_points * channels * 4, "point output");
-  std::vector<std::uint8_t> packed((count + 3) / 4 * 4, 0);
-  std::memcpy(packed.data(), valid, count);
-  for (std::size_t v = 0; v < count; ++v) packed[v] = packed[v] ? 1 : 0;
-  detail::Buffer valid_buf(packed.size(), packed.data()), pts(num_points * 12, points), res(num_points * channels * 4);
+  detail::Buffer valid_buf;
+  if (valid) {
+    std::vector<std::uint8_t> packed((count + 3) / 4 * 4, 0);
+    std::memcpy(packed.data(), valid, count);
+    for (std::size_t v = 0; v < count; ++v) packed[v] = packed[v] ? 1 : 0;
+    valid_buf = detail::Buffer(packed.size(), packed.data());
+  }
+  detail::Buffer pts(num_points * 12, points), res(num_points * channels * 4);
   shared::SampleParams p{};
   p.nx = spec.dims.x;
   p.ny = spec.dims.y;
@@ -89,10 +95,15 @@ void sample_gl(detail::GlContext& gl, detail::Buffer& ubo, const GridSpec& spec,
   split(spec.origin.y, p.origin_y, p.origin_lo_y);
   split(spec.origin.z, p.origin_z, p.origin_lo_z);
   split(spec.voxel_size, p.voxel_size, p.voxel_size_lo);
+  p.valid_bits = valid ? 0 : 1;
+  p.wz = bits ? bits->wz : 0;
   glUseProgram(gl.program("sample.comp"));
   set_params(ubo, p);
   field.bind_storage(LUCENT_BIND_FIELD);
-  valid_buf.bind_storage(LUCENT_BIND_VALID);
+  // Every binding gets a buffer; the shader reads the bytes or the bits.
+  (valid ? valid_buf : field).bind_storage(LUCENT_BIND_VALID);
+  (valid ? valid_buf : bits->solid).bind_storage(LUCENT_BIND_SOLID);
+  (valid ? valid_buf : bits->surface).bind_storage(LUCENT_BIND_SURFACE);
   pts.bind_storage(LUCENT_BIND_POINTS);
   res.bind_storage(LUCENT_BIND_OUT);
   glMemoryBarrier(GL_ALL_BARRIER_BITS);
@@ -136,14 +147,15 @@ void sample_points(const GridSpec& spec, int channels, const float* field, const
       [&](detail::GlContext& gl, detail::JobState&) {
         check_fits(gl, spec.count() * channels * 4, "field");
         detail::Buffer ubo, f(spec.count() * channels * 4, field);
-        sample_gl(gl, ubo, spec, channels, f, valid, points, num_points, out);
+        sample_gl(gl, ubo, spec, channels, f, valid, nullptr, points, num_points, out);
       },
       nullptr);
 }
 
 BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const std::vector<Medium>& media_in,
                 const std::int32_t* triangle_media, const MediumSource* medium, const float* points,
-                std::size_t num_points, const BakeParams& params, Interrupter* interrupter) {
+                std::size_t num_points, const BakeParams& params, Interrupter* interrupter,
+                const GpuBakeOptions& options) {
   const auto t_total = Clock::now();
   // The same plan as lucent::cpu::bake (plan.h): checks, grid, memory estimate, the solver's media
   // under the model (the seed irradiance is scaled by plan.seed_factor below).
@@ -174,7 +186,11 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
   const bool several = plan.several;
   const int uniform_medium = plan.uniform_medium;
   const double eta = media[uniform_medium].ior;
-  const bool host_medium = several || medium;  // sigma varies per voxel: built on the CPU from the mask
+  // The medium varies per voxel: assign_media and evaluate_density (CPU code) need the host mask,
+  // so the flags are read back right after voxelization. Otherwise they are read back at the end,
+  // after the point values, and only for r.grid.
+  const bool host_medium = several || medium;
+  const bool flags_at_end = gpu_vox && !host_medium && (options.grid_flags || params.return_volume);
   std::vector<float> triangle_eta;
   if (several) {
     triangle_eta.resize(mesh.num_triangles);
@@ -188,7 +204,7 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
     one_spec.dims = {1, 1, 1};
     const std::uint8_t one_mask = 1;
     std::vector<Medium> one{media[uniform_medium]};
-    build_sigma(one, nullptr, nullptr, one_spec, &one_mask, Ci, uniform_sigma);
+    lucent::build_sigma(one, nullptr, nullptr, one_spec, &one_mask, Ci, uniform_sigma);
   }
   t = Clock::now();
   std::vector<std::vector<detail::RsmView>> views;
@@ -219,51 +235,51 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
           r.grid.spec = spec;
           r.grid.closed = closed;
           r.grid.used = mode;
-          detail::download_bits(bits, spec, r.grid);
+          if (host_medium) detail::download_bits(bits, spec, r.grid);
         }
-        mask.resize(count);
-        for (std::size_t v = 0; v < count; ++v) mask[v] = (r.grid.solid[v] | r.grid.surface[v]) ? 1 : 0;
-        if (!gpu_vox) {
-          detail::upload_bits(mask.data(), spec, bits);
-          bits.solid.bind_storage(LUCENT_BIND_SOLID);
+        if (host_medium || !gpu_vox) {
+          mask.resize(count);
+          for (std::size_t v = 0; v < count; ++v) mask[v] = (r.grid.solid[v] | r.grid.surface[v]) ? 1 : 0;
         }
+        if (!gpu_vox) detail::upload_bits(mask.data(), spec, bits);
         glFinish();
         r.times.voxelize_ms = cpu_vox_ms + ms_since(tg);
         state.progress.store(0.2, std::memory_order_relaxed);
         state.check();
 
-        // 2. Medium on the CPU where it varies per voxel (no interrupter here: this is the GL thread).
+        // 2. Where the medium varies per voxel: assign_media and evaluate_density on the CPU (no
+        // interrupter here: this is the GL thread), uploaded once with a table of the media; the
+        // edge costs of each channel are built from them on the GPU below (medium.comp), as are
+        // the per-voxel Ft and calibrated N (media_table.comp, tables of the floats per medium).
         tg = Clock::now();
-        std::vector<float> sigma;
-        std::vector<float> ft_voxel;
-        DensityField density_field;
-        if (medium) {
-          density = evaluate_density(mesh, *medium, spec, mask.data(), nullptr);
-          density_field = {spec, density_channels(*medium), density.data()};
-        }
-        const DensityField* density_ptr = medium ? &density_field : nullptr;
-        std::unique_ptr<detail::Buffer> norm_voxel;
+        detail::Buffer ubo;
+        std::unique_ptr<detail::MediumBuffers> medium_buffers;
+        std::unique_ptr<detail::Buffer> norm_voxel, ftb;
         if (host_medium) {
+          DensityField density_field;
+          if (medium) {
+            density = evaluate_density(mesh, *medium, spec, mask.data(), nullptr);
+            density_field = {spec, density_channels(*medium), density.data()};
+          }
           std::vector<std::int32_t> voxel_media;
           if (several) voxel_media = assign_media(mesh, triangle_media, int(media.size()), spec, mask.data(), nullptr);
-          if (several && calib) {
-            std::vector<float> nv(count * Ci);
-            for (std::size_t v = 0; v < count; ++v)
-              for (int c = 0; c < Ci; ++c)
-                nv[v * Ci + c] = static_cast<float>(norm_of(voxel_media[v] >= 0 ? voxel_media[v] : uniform_medium, c));
-            norm_voxel = std::make_unique<detail::Buffer>(count * Ci * 4, nv.data());
+          const std::vector<Medium> one{media[uniform_medium]};
+          medium_buffers = std::make_unique<detail::MediumBuffers>(
+              detail::upload_medium(gl, several ? media : one, several ? voxel_media.data() : nullptr,
+                                    medium ? &density_field : nullptr, count));
+          if (several && calib) {  // N of each voxel's medium, uniform_medium where none (outside the mask)
+            std::vector<float> table(media.size() * Ci);
+            for (std::size_t k = 0; k < media.size(); ++k)
+              for (int c = 0; c < Ci; ++c) table[k * Ci + c] = static_cast<float>(norm_of(int(k), c));
+            norm_voxel = std::make_unique<detail::Buffer>(count * Ci * 4);
+            detail::media_table_gl(gl, ubo, *medium_buffers, table, Ci, uniform_medium, count, *norm_voxel);
           }
-          sigma.resize(count * Ci);
-          if (several) {
-            build_sigma(media, voxel_media.data(), density_ptr, spec, mask.data(), Ci, sigma.data());
-            std::vector<double> ft(media.size());
-            for (std::size_t k = 0; k < media.size(); ++k) ft[k] = diffuse_transmittance(media[k].ior);
-            ft_voxel.resize(count);
-            for (std::size_t v = 0; v < count; ++v)
-              ft_voxel[v] = static_cast<float>(ft[voxel_media[v] >= 0 ? voxel_media[v] : 0]);
-          } else {
-            std::vector<Medium> one{media[uniform_medium]};
-            build_sigma(one, nullptr, density_ptr, spec, mask.data(), Ci, sigma.data());
+          if (several) {  // Ft of each voxel's medium, medium 0 where none
+            std::vector<float> table(media.size());
+            for (std::size_t k = 0; k < media.size(); ++k)
+              table[k] = static_cast<float>(diffuse_transmittance(media[k].ior));
+            ftb = std::make_unique<detail::Buffer>(count * 4);
+            detail::media_table_gl(gl, ubo, *medium_buffers, table, 1, 0, count, *ftb);
           }
         }
         r.times.medium_ms = ms_since(tg);
@@ -283,10 +299,8 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
         r.times.inject_ms = it.inject_ms;
 
         // 4-5. Per channel: seeds (Eq. 2), edge costs, relaxation, Eq. 1.
-        detail::Buffer ubo, dist(count * 4), half_cost(count * 4), field(count * C * 4);
-        std::unique_ptr<detail::Buffer> ftb;
-        if (several) ftb = std::make_unique<detail::Buffer>(count * 4, ft_voxel.data());
-        std::vector<float> d(count), h;
+        detail::Buffer dist(count * 4), half_cost(count * 4), field(count * C * 4);
+        std::vector<float> d;
         const float half_h = static_cast<float>(0.5 * spec.voxel_size);
         const int dm[3] = {spec.dims.x, spec.dims.y, spec.dims.z};
         double solve_ms = 0, radiance_ms = 0, seed_ms = 0, medium_gpu_ms = 0;
@@ -297,26 +311,9 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
           glFinish();
           seed_ms += ms_since(tg);
           tg = Clock::now();
-          if (host_medium) {
-            h.resize(count);
-            for (std::size_t v = 0; v < count; ++v) h[v] = mask[v] ? half_h * sigma[v * Ci + c] : -1.f;
-            half_cost.upload(h.data(), count * 4);
-          } else {
-            shared::SeedParams p{};
-            p.count = static_cast<std::uint32_t>(count);
-            p.nz = spec.dims.z;
-            p.wz = bits.wz;
-            p.half_cost = half_h * uniform_sigma[c];  // the CPU's float product
-            glUseProgram(gl.program("medium.comp"));
-            set_params(ubo, p);
-            bits.solid.bind_storage(LUCENT_BIND_SOLID);
-            bits.surface.bind_storage(LUCENT_BIND_SURFACE);
-            half_cost.bind_storage(LUCENT_BIND_HALFCOST);
-            glMemoryBarrier(GL_ALL_BARRIER_BITS);
-            detail::dispatch_linear(count);
-            glMemoryBarrier(GL_ALL_BARRIER_BITS);
-            gl.check_gl("medium");
-          }
+          // half_h * sigma in the mask (the CPU's float product), -1 outside (paths_relax.comp).
+          detail::medium_gl(gl, ubo, bits, medium_buffers.get(), uniform_sigma[c], spec, Ci, c, half_h, -1.f,
+                            half_cost);
           glFinish();
           medium_gpu_ms += ms_since(tg);
           tg = Clock::now();
@@ -331,6 +328,7 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
           glFinish();
           radiance_ms += ms_since(tg);
           if (params.return_volume) {
+            d.resize(count);
             dist.download(d.data(), count * 4);
             for (int e = e0; e <= e1; ++e)
               for (std::size_t v = 0; v < count; ++v) paths[v * C + e] = d[v];
@@ -343,9 +341,11 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
         r.times.radiance_ms = radiance_ms;
         // 6. Sampling.
         tg = Clock::now();
-        sample_gl(gl, ubo, spec, C, field, mask.data(), points, num_points, r.point_radiance.data());
+        sample_gl(gl, ubo, spec, C, field, nullptr, &bits, points, num_points, r.point_radiance.data());
         r.times.sample_ms = ms_since(tg);
         if (params.return_volume) field.download(volume.data(), count * C * 4);
+        // The flags no stage on the host needed: read back last, once the queue has drained anyway.
+        if (flags_at_end) detail::download_bits(bits, spec, r.grid);
         gl.check_gl("gpu bake");
       },
       interrupter);

@@ -74,6 +74,7 @@ int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectiv
       std::swap(active, next);
     }
     std::uint32_t changed = 0;
+    readback_counters().counter_downloads.fetch_add(1, std::memory_order_relaxed);
     counter.download(&changed, 4);
     gl.check_gl("paths_relax");
     if (changed == 0) break;

@@ -147,6 +147,7 @@ void download_bits(const VoxelBits& bits, const GridSpec& spec, SolidGrid& out) 
   const int nx = spec.dims.x, ny = spec.dims.y, nz = spec.dims.z, wz = bits.wz;
   const std::size_t words = std::size_t(nx) * ny * wz;
   std::vector<std::uint32_t> s(words), f(words);
+  readback_counters().flag_downloads.fetch_add(1, std::memory_order_relaxed);
   bits.solid.download(s.data(), words * 4);
   bits.surface.download(f.data(), words * 4);
   out.solid.assign(spec.count(), 0);
