@@ -15,9 +15,11 @@ configurations left out are listed. Parity of the two backends is checked on the
 difference of the sampled radiance) so a fast wrong answer cannot pass unnoticed.
 
 On the GPU backend every stage runs in GLSL (docs/gpu.md): voxelize (parity, voxelize_*.comp;
-its time includes reading the flags back for the result), medium (medium.comp for this uniform
-scene), rsm (rsm_raster.comp, plus the host's view set-up), inject (rsm_inject.comp and seeds.comp),
-solve, radiance and sample."""
+its time includes reading the flags back for the result, which this uniform scene does after the
+point values), medium (medium.comp), rsm (rsm_raster.comp, plus the host's view set-up), inject
+(rsm_inject.comp and seeds.comp), solve, radiance and sample. LUCENT_GPU_TRACE=1 in the
+environment prints each solve's passes and each bake's read-backs (of the voxel flags, of the
+relaxation's counter) to stderr."""
 
 import argparse
 import glob

@@ -55,7 +55,9 @@ void build_sigma(const std::vector<Medium>& media, const std::int32_t* voxel_med
 struct GpuBakeOptions {
   // false: r.grid gets its spec, closed, used and ambiguous, and solid and surface only where the
   // host had them anyway (several media or a medium source, whose CPU stages need the mask; the CPU
-  // voxelizer); else they stay empty and the bake reads no voxel flags back.
+  // voxelizer) or return_volume asks for the volume (whose users read the mask with it); else they
+  // stay empty and the bake reads no voxel flags back. The Python binding keeps true: its result
+  // exposes the grid's flags.
   bool grid_flags = true;
 };
 

@@ -13,6 +13,8 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <string>
@@ -157,6 +159,7 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
                 std::size_t num_points, const BakeParams& params, Interrupter* interrupter,
                 const GpuBakeOptions& options) {
   const auto t_total = Clock::now();
+  const ReadbackCounts readbacks_before = readback_counts();
   // The same plan as lucent::cpu::bake (plan.h): checks, grid, memory estimate, the solver's media
   // under the model (the seed irradiance is scaled by plan.seed_factor below).
   const BakePlan plan = plan_bake(mesh_in, lights, media_in, triangle_media, medium, points, num_points, params);
@@ -344,8 +347,13 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
         sample_gl(gl, ubo, spec, C, field, nullptr, &bits, points, num_points, r.point_radiance.data());
         r.times.sample_ms = ms_since(tg);
         if (params.return_volume) field.download(volume.data(), count * C * 4);
-        // The flags no stage on the host needed: read back last, once the queue has drained anyway.
-        if (flags_at_end) detail::download_bits(bits, spec, r.grid);
+        // The flags no stage on the host needed: read back last, once the queue has drained anyway
+        // (counted in the voxelize time, which included this read-back when it came first).
+        if (flags_at_end) {
+          tg = Clock::now();
+          detail::download_bits(bits, spec, r.grid);
+          r.times.voxelize_ms += ms_since(tg);
+        }
         gl.check_gl("gpu bake");
       },
       interrupter);
@@ -357,6 +365,13 @@ BakeResult bake(const MeshView& mesh_in, const std::vector<Light>& lights, const
     r.density_channels = medium ? density_channels(*medium) : 0;
   }
   r.times.total_ms = ms_since(t_total);
+  if (std::getenv("LUCENT_GPU_TRACE")) {
+    const ReadbackCounts n = readback_counts();
+    std::fprintf(stderr, "lucent gpu: bake %dx%dx%d: %llu read-backs (%llu of the voxel flags, %llu counter checks)\n",
+                 spec.dims.x, spec.dims.y, spec.dims.z, (unsigned long long)(n.downloads - readbacks_before.downloads),
+                 (unsigned long long)(n.flag_downloads - readbacks_before.flag_downloads),
+                 (unsigned long long)(n.counter_downloads - readbacks_before.counter_downloads));
+  }
   return r;
 }
 

@@ -84,8 +84,8 @@ int relax_paths(GlContext& gl, JobState& state, const int dims[3], int connectiv
     state.progress.store(progress_lo + (progress_hi - progress_lo) * f, std::memory_order_relaxed);
   }
   if (std::getenv("LUCENT_GPU_TRACE"))
-    std::fprintf(stderr, "lucent gpu: relax %dx%dx%d conn %d: %d passes\n", dims[0], dims[1], dims[2], connectivity,
-                 passes);
+    std::fprintf(stderr, "lucent gpu: relax %dx%dx%d conn %d: %d passes, %d counter read-backs\n", dims[0], dims[1],
+                 dims[2], connectivity, passes, passes / kPassesPerCheck);
   return passes;
 }
 
