@@ -127,8 +127,10 @@ struct Scene {
     points.assign(mesh.vertices.begin(), mesh.vertices.begin() + std::min<std::size_t>(mesh.vertices.size(), 3 * 2000));
   }
   BakeResult bake(Backend b, const std::vector<Medium>& media, const std::int32_t* tri_media, const MediumSource* src,
-                  bool volume, gpu::GpuBakeOptions opt = {}, int channels = 3) const {
+                  bool volume, gpu::GpuBakeOptions opt = {}, int channels = 3,
+                  InsideTest inside = InsideTest::Auto) const {
     BakeParams p;
+    p.voxelize.inside = inside;
     p.model = Model::Calibrated;  // the per-medium normalization N goes through media_table.comp
     p.voxelize.resolution = 28;
     p.backend = b;
@@ -186,6 +188,31 @@ TEST(GpuBake, PerPointUniformBakeReadsNoVoxelFlags) {
   for (float v : c.point_radiance) mx = std::max(mx, double(v));
   for (std::size_t i = 0; i < c.point_radiance.size(); ++i)
     worst = std::max(worst, std::abs(double(a.point_radiance[i]) - c.point_radiance[i]) /
+                                std::max(std::abs(double(c.point_radiance[i])), 1e-6 * mx));
+  EXPECT_GT(mx, 0);
+  EXPECT_LE(worst, 5e-5);
+}
+
+TEST(GpuBake, CpuVoxelizedBakeSamplesTheUploadedMask) {
+  REQUIRE_GPU();
+  // WindingNumber asked for: the CPU voxelizer's grid is on the host already (no flag read-back),
+  // and its mask goes up as the bits the injection and the sampler read.
+  Scene s;
+  Medium med;
+  med.sigma_t = {60.f, 90.f, 140.f};
+  gpu::GpuBakeOptions no_flags;
+  no_flags.grid_flags = false;
+  const auto t0 = gpu::readback_counts();
+  const BakeResult g = s.bake(Backend::Gpu, {med}, nullptr, nullptr, false, no_flags, 3, InsideTest::WindingNumber);
+  EXPECT_EQ(since(t0).flag_downloads, 0u);
+  const BakeResult c = s.bake(Backend::Cpu, {med}, nullptr, nullptr, false, {}, 3, InsideTest::WindingNumber);
+  EXPECT_EQ(g.grid.used, InsideTest::WindingNumber);
+  EXPECT_EQ(g.grid.solid, c.grid.solid);
+  EXPECT_EQ(g.grid.surface, c.grid.surface);
+  double worst = 0, mx = 0;
+  for (float v : c.point_radiance) mx = std::max(mx, double(v));
+  for (std::size_t i = 0; i < c.point_radiance.size(); ++i)
+    worst = std::max(worst, std::abs(double(g.point_radiance[i]) - c.point_radiance[i]) /
                                 std::max(std::abs(double(c.point_radiance[i])), 1e-6 * mx));
   EXPECT_GT(mx, 0);
   EXPECT_LE(worst, 5e-5);
