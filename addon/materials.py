@@ -443,7 +443,8 @@ def volume_coefficients(kind, inputs, weight=1.0):
 def volume_medium(desc, unit_scale=1.0):
     """(medium, notes) of a Volume output description (leaves {'kind': one of VOLUME_KINDS, 'name',
     'inputs': unlinked socket values}), or (None, notes) when it has no extinction. The medium has
-    ior 1 (no refracting boundary; the caller sets that of the surface, volume_boundary)."""
+    ior 1 (no refracting boundary; the caller sets that of the surface, volume_boundary) and
+    diffuse_entry False: light enters it along its own direction, not through a subsurface lobe."""
     if not (unit_scale > 0.0 and math.isfinite(unit_scale)):
         raise MaterialError(f"unit scale must be finite and > 0, got {unit_scale}")
     ss, sa, gs, notes = [0.0] * 3, [0.0] * 3, 0.0, []
@@ -463,7 +464,8 @@ def volume_medium(desc, unit_scale=1.0):
         notes.append(f"anisotropy {g:.3g} clamped to {math.copysign(G_MAX, g):.2f}")
     medium = {'sigma_t': tuple(min(x, SIGMA_T_OPAQUE) for x in st),
               'albedo': tuple(min(max(s / unit_scale / t, 0.0), 1.0) if t > 0.0 else 0.0 for s, t in zip(ss, st)),
-              'anisotropy': min(max(g, -G_MAX), G_MAX), 'ior': 1.0}
+              'anisotropy': min(max(g, -G_MAX), G_MAX), 'ior': 1.0,
+              'diffuse_entry': False}  # light crosses a volume's boundary unrefracted (Medium.diffuse_entry)
     return medium, notes
 
 

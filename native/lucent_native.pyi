@@ -56,8 +56,9 @@ class Medium:
     albedo: Vec3
     anisotropy: float
     ior: float
+    diffuse_entry: bool  # True: entered through a subsurface BSDF (cosine lobe); False: a volume's boundary
     def __init__(self, *, sigma_t: Union[float, ArrayLike] = 100.0, albedo: Union[float, ArrayLike] = 0.0,
-                 anisotropy: float = 0.0, ior: float = 1.4) -> None: ...
+                 anisotropy: float = 0.0, ior: float = 1.4, diffuse_entry: bool = True) -> None: ...
 
 
 class BakeParams:

@@ -2,8 +2,8 @@
 // The diffusion model's sources (diffusion.h, diffusion_sources) straight from one RSM view: the
 // texel of rsm_inject.comp (the same winner, position, normal, flux and cosine, rounded to float as
 // RsmTexel stores them, and the same landing voxel), whose power Ft(eta, cos) flux is deposited
-// one reduced mean free path 1/sigma_t' inside along -normal (sigma_t' of the landing voxel, per
-// channel; halved up to three times where that point leaves the medium, else the landing voxel's
+// 1/sigma inside along -normal (sigma: the landing voxel's sigma_t' over its entry depth, per
+// channel, from the host: DiffusionMedium::entry_depth; halved up to three times where that point leaves the medium, else the landing voxel's
 // centre), trilinearly over the medium voxels around that point, weights renormalized over them.
 // Accumulated as rsm_inject.comp does, in 64-bit fixed point (order-free, deterministic), in units
 // of power / voxel_size^2; the host divides by S and by voxel_size to get W/m^3.
@@ -22,7 +22,8 @@ layout(std430, binding = LUCENT_BIND_SURFACE) readonly buffer Surface { uint sur
 layout(std430, binding = LUCENT_BIND_ACCUM) buffer Accum { uint accum_lo[]; };
 layout(std430, binding = LUCENT_BIND_ACCUM_HI) buffer AccumHi { uint accum_hi[]; };
 layout(std430, binding = LUCENT_BIND_TRI_ETA) readonly buffer TriEta { float tri_eta[]; };
-// sigma_t' = sigma_a + sigma_s' per voxel and channel, floored at 1e-3 / h (diffusion.h), or eta
+// sigma_t' = sigma_a + sigma_s' per voxel and channel, floored at 1e-3 / h (diffusion.h) and divided by
+// the entry depth, or eta
 // per voxel after it when P.per_triangle_eta == 2 (no triangle IORs: the voxel's medium's IOR).
 layout(std430, binding = LUCENT_BIND_DF_SIGMA_T) readonly buffer SigmaT { float sigma_t[]; };
 

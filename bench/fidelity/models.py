@@ -29,10 +29,11 @@ MODELS = ('paper', 'calibrated', 'diffusion')
 # changes a model's image gets a new tag here. diffusion v2: the walk-cap absorption floor and the
 # 1e-3 tolerance of bake_stage_settings (diffusion_stage.h); v3: the staircase factor of
 # diffusion_radiance (diffusion.h); v4: the bake's index-matched boundary and no staircase factor
-# (diffusion_stage.h); v5: the staircase factor back where D / h > 0.4 (staircase_weight, diffusion.cpp).
+# (diffusion_stage.h); v5: the staircase factor back where D / h > 0.4 (staircase_weight, diffusion.cpp);
+# v6: the sources at the cosine-entry depth 2 / (3 sigma_t') (DiffusionMedium::entry_depth).
 # The v1 renders (b = 0, no staircase factor, the IOR's boundary) stay as
 # 'diffusion_b0', the measurement of what the floor does.
-ENGINE_TAG = {'diffusion': 'diffusion-v5'}
+ENGINE_TAG = {'diffusion': 'diffusion-v6'}
 LABELS = MODELS + ('diffusion_b0',)
 RESOLUTIONS = (32, 48, 64, 96, 128)
 COLOURS = {'paper': 'C1', 'calibrated': 'C0', 'diffusion': 'C2', 'diffusion_b0': 'C7'}

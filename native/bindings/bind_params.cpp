@@ -139,6 +139,9 @@ void bind_params(py::module_& m) {
       .def_property(
           "ior", [](const Medium& md) { return md.ior; },
           [](Medium& md, py::handle v) { set_medium_key(md, "ior", v); })
+      .def_property(
+          "diffuse_entry", [](const Medium& md) { return md.diffuse_entry; },
+          [](Medium& md, py::handle v) { set_medium_key(md, "diffuse_entry", v); })
       .def("__repr__", [](const Medium& md) {
         std::ostringstream s;
         s << "lucent_native.Medium(sigma_t=(" << md.sigma_t[0] << ", " << md.sigma_t[1] << ", " << md.sigma_t[2]

@@ -366,6 +366,8 @@ void set_medium_key(Medium& m, const std::string& key, py::handle v) {
     m.anisotropy = static_cast<float>(to_number(v, k));
   else if (key == "ior")
     m.ior = static_cast<float>(to_number(v, k));
+  else if (key == "diffuse_entry")
+    m.diffuse_entry = to_bool(v, k);
   else
     throw InvalidArgument("unknown medium key '" + key + "'");
 }

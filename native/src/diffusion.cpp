@@ -266,7 +266,7 @@ void diffusion_sources(const std::vector<RsmTexel>& texels, const DiffusionMediu
           C == 1 ? 0.2126 * t.flux.x + 0.7152 * t.flux.y + 0.0722 * t.flux.z : double(t.flux[std::min(c, 2)]);
       if (!(flux > 0)) continue;
       const double st = std::max(double(m.sigma_a[v0 * C + c]) + m.sigma_s[v0 * C + c], 1e-3 / h);
-      double depth = 1.0 / st;
+      double depth = (m.entry_depth ? double(m.entry_depth[v0]) : m.entry_depth_uniform) / st;
       glm::dvec3 at = s.centre(0, 0, 0);
       bool placed = false;
       std::size_t v = 0;

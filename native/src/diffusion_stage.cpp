@@ -42,6 +42,21 @@ StageMedium stage_medium(const DiffusionStageInput& in) {
   m.sigma_s = s.sigma_s.data();
   m.eta = in.voxel_media && !in.index_matched ? s.eta.data() : nullptr;  // one medium: one IOR
   m.eta_uniform = in.index_matched ? 1.0 : (*in.media)[0].ior;
+  // Sources at Cycles' cosine-entry depth in media entered through a subsurface BSDF, at one mean
+  // free path in volumes (Medium::diffuse_entry); the analytic tests' boundary keeps 1.
+  auto depth_of = [&](const Medium& md) { return in.index_matched && md.diffuse_entry ? kCosineEntryDepth : 1.0; };
+  const std::vector<Medium>& media = *in.media;
+  bool uniform = true;
+  for (const Medium& md : media) uniform = uniform && depth_of(md) == depth_of(media[0]);
+  m.entry_depth_uniform = depth_of(media[0]);
+  if (!uniform && in.voxel_media) {
+    s.entry_depth.assign(count, 1.f);
+    for (std::size_t v = 0; v < count; ++v) {
+      const std::int32_t id = in.voxel_media[v];
+      if (in.mask[v] && id >= 0 && std::size_t(id) < media.size()) s.entry_depth[v] = float(depth_of(media[id]));
+    }
+    m.entry_depth = s.entry_depth.data();
+  }
   return s;  // moved: the vectors keep their buffers, so the view stays valid
 }
 

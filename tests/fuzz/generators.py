@@ -212,6 +212,8 @@ def medium(rng):
             else:
                 d[k] = (float(rng.uniform(1.0, 1.8)) if k == 'ior' else float(rng.uniform(-0.5, 0.5))) \
                     if rng.random() < 0.7 else (number(rng) if rng.random() < 0.5 else any_value(rng))
+    if rng.random() < 0.2:
+        d['diffuse_entry'] = bool(rng.random() < 0.5) if rng.random() < 0.8 else any_value(rng)
     if rng.random() < 0.04:
         d['sigma'] = 3
     if rng.random() < 0.03:
@@ -516,7 +518,11 @@ def g_types(rng, ctx):
     ln = ctx.ln
     if not hasattr(ln, 'BakeParams'):
         return Call('calibrated_params', ln.calibrated_params)
-    k = rng.integers(6)
+    k = rng.integers(7)
+    if k == 6 and hasattr(ln, 'Digest'):  # issue 16: the input hash, fed hostile buffers
+        data = [b'', b'abc', np.arange(12, dtype=np.float32), np.arange(12, dtype=np.float32)[::2],
+                np.zeros((3, 4), np.int32).T, 'text', None, 3.5, memoryview(b'xyz')][rng.integers(9)]
+        return Call('Digest', lambda x: ln.Digest().update(x), (data,), {})
     if k == 4 and hasattr(ln, 'BakeWorkspace'):  # issue 16: its cap, hostile values included
         cap = [1.0, 2.0**31, 0.0, -1.0, np.nan, 2.0**70, 'x'][rng.integers(7)]
         return Call('BakeWorkspace', ln.BakeWorkspace, (), {'cap_bytes': cap} if rng.random() < 0.8 else {})
@@ -787,4 +793,4 @@ COVERED = {'voxelize', 'shortest_paths', 'fresnel_transmittance', 'diffuse_trans
            'list_vdb_grids', 'read_vdb', 'voxelize_on', 'write_vdb', 'write_exr', 'calibrated_edge_sigma',
            'calibrated_normalization', 'calibrated_params', 'auto_resolution', 'mean_chord_length', 'display_cutoff',
            'gpu_info', 'Light', 'Medium', 'BakeParams', 'MediumSource', 'pad_grid', 'slice_atlas', 'pack_slices',
-           'write_exr_half', 'rasterize_uv', 'fill_seams', 'BakeWorkspace', 'DiffusionState'}
+           'write_exr_half', 'rasterize_uv', 'fill_seams', 'BakeWorkspace', 'DiffusionState', 'Digest'}

@@ -137,22 +137,31 @@ TEST(GpuDiffusion, SourcesMatchCpu) {
   point.position = {0.05, 0.03, 0.04};
   point.strength = 0.2;
   const std::vector<Light> lights = {sun, point};
-  std::vector<float> cpu(spec.count() * C, 0.f), gpu_q(spec.count() * C, 0.f);
   RsmParams rp;
   rp.factor = 2;
-  for (const Light& l : lights) diffusion_sources(render_rsm(box.view(), l, spec, rp), m, nullptr, 0, cpu.data());
-  gpu::diffusion_sources(box.view(), lights, m, 2, nullptr, gpu_q.data());
-  double peak = 0, total_c = 0, total_g = 0, worst = 0;
-  for (float x : cpu) peak = std::max(peak, double(x));
-  ASSERT_GT(peak, 0);
-  for (std::size_t i = 0; i < cpu.size(); ++i) {
-    total_c += cpu[i];
-    total_g += gpu_q[i];
-    worst = std::max(worst, std::abs(double(gpu_q[i]) - cpu[i]) / peak);
+  std::vector<float> deep;  // the CPU's sources at 1 / sigma_t'
+  std::vector<float> depth(spec.count());  // per voxel: Cycles' cosine entry or a volume's 1
+  for (std::size_t v = 0; v < spec.count(); ++v) depth[v] = v % 3 ? float(kCosineEntryDepth) : 1.f;
+  for (bool cosine : {false, true}) {
+    m.entry_depth = cosine ? depth.data() : nullptr;  // the bake's depths (diffusion.h)
+    std::vector<float> cpu(spec.count() * C, 0.f), gpu_q(spec.count() * C, 0.f);
+    for (const Light& l : lights) diffusion_sources(render_rsm(box.view(), l, spec, rp), m, nullptr, 0, cpu.data());
+    gpu::diffusion_sources(box.view(), lights, m, 2, nullptr, gpu_q.data());
+    double peak = 0, total_c = 0, total_g = 0, worst = 0;
+    for (float x : cpu) peak = std::max(peak, double(x));
+    ASSERT_GT(peak, 0);
+    for (std::size_t i = 0; i < cpu.size(); ++i) {
+      total_c += cpu[i];
+      total_g += gpu_q[i];
+      worst = std::max(worst, std::abs(double(gpu_q[i]) - cpu[i]) / peak);
+    }
+    std::printf("gpu sources (entry depths %d): worst |dq| / max q = %.2e, totals %.8e vs %.8e\n", int(cosine), worst,
+                total_g, total_c);
+    EXPECT_LT(worst, 1e-5);
+    EXPECT_NEAR(total_g, total_c, 1e-6 * total_c);
+    if (!cosine) deep = cpu;
+    else EXPECT_NE(cpu, deep);  // the depth reached the deposits: the comparison covers both
   }
-  std::printf("gpu sources: worst |dq| / max q = %.2e, totals %.8e vs %.8e\n", worst, total_g, total_c);
-  EXPECT_LT(worst, 1e-5);
-  EXPECT_NEAR(total_g, total_c, 1e-6 * total_c);
 }
 
 TEST(GpuDiffusion, StageMatchesCpu) {

@@ -65,7 +65,8 @@ def test_back_lit_slab_matches_the_closed_form(ln, backend):
     # index-matched whatever the medium's IOR (diffusion_stage.h, bake_stage_settings): A and Ft of eta 1.
     sa = SA + ln.calibrated_params()['absorption_floor'] * (SA + SS)
     # The discrete slab spans whole voxels; the texels land on the mesh's top face, inside the top voxel.
-    R, T = _slab(top - bottom, (top - 0.010) + 1 / (sa + SS), sa, eta=1.0)
+    # The bake's sources sit at Cycles' cosine-entry depth, 2 / (3 sigma_t') (DiffusionMedium::cosine_entry).
+    R, T = _slab(top - bottom, (top - 0.010) + (2.0 / 3.0) / (sa + SS), sa, eta=1.0)
     S = _fresnel_t(1.0) * E
     np.testing.assert_allclose(L[0], S * R / np.pi, rtol=0.02)  # lit face: reflection
     np.testing.assert_allclose(L[1], S * T / np.pi, rtol=0.02)  # far face: transmission

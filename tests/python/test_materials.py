@@ -277,6 +277,9 @@ def test_principled_volume_coefficients():
         assert med['sigma_t'][c] == pytest.approx((ss[c] + sa[c]) / 0.5)  # 1/m: per unit / (m per unit)
         assert med['albedo'][c] == pytest.approx(ss[c] / (ss[c] + sa[c]))
     assert med['anisotropy'] == pytest.approx(0.3) and med['ior'] == 1.0 and notes == []
+    assert med['diffuse_entry'] is False  # unrefracted entry: the diffusion sources at one mean free path
+    sub, _ = M.medium_from_subsurface((0.8,) * 3, (1.0,) * 3, 0.0, 1.4, M.RW_SKIN, (3, 4, 1))
+    assert 'diffuse_entry' not in sub  # the engine's default, True: Cycles' walk enters through a cosine lobe
 
 
 def test_scatter_plus_absorption_and_mixes():

@@ -63,7 +63,9 @@ def _slab_exit(ln, medium, thickness):
                   [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]], np.int32)
     sun = ln.Light(type='SUN', direction=[0, 0, 1], strength=10.0)  # enters at z = 0
     params = ln.BakeParams(model='diffusion', voxel_size=0.001, channels=1, threads=1)
-    med = ln.Medium(sigma_t=medium['sigma_t'][0], albedo=medium['albedo'][0], anisotropy=medium['anisotropy'], ior=1.0)
+    # A volume's boundary: the sources at one mean free path (Medium.diffuse_entry False, as volume_medium sets it).
+    med = ln.Medium(sigma_t=medium['sigma_t'][0], albedo=medium['albedo'][0], anisotropy=medium['anisotropy'], ior=1.0,
+                    diffuse_entry=False)
     r = ln.bake(v, f, [sun], [med], params, points=np.array([[w / 2, w / 2, thickness]], np.float32))
     return float(r['radiance'][0, 0])
 

@@ -56,7 +56,17 @@ struct DiffusionMedium {
   const float* sigma_s = nullptr;      // spec.count()*C reduced scattering sigma_s (1 - g), 1/m, >= 0
   const float* eta = nullptr;          // spec.count() relative IORs in [1, 4], or nullptr for eta_uniform
   double eta_uniform = 1.4;
+  // The sources' depth in units of 1 / sigma_t' (diffusion_sources): entry_depth per voxel
+  // (spec.count() values in (0, 1]) or nullptr for entry_depth_uniform. Cycles' random walk starts
+  // in a cosine-distributed direction into the surface whatever the light's direction, and a free
+  // flight of mean 1 / sigma_t' along a direction of mean cosine 2/3 ends at a mean depth
+  // 2 / (3 sigma_t'): kCosineEntryDepth (docs/model.md, "Source depth").
+  const float* entry_depth = nullptr;
+  double entry_depth_uniform = 1.0;
 };
+
+// The mean depth of a cosine lobe's first event, in units of the mean free path.
+constexpr double kCosineEntryDepth = 2.0 / 3.0;
 
 struct DiffusionParams {
   double tolerance = 1e-4;  // stop when ||b - A phi||_2 <= tolerance ||b||_2 (per channel)
@@ -88,7 +98,8 @@ void validate_diffusion_medium(const DiffusionMedium& m);
 // Sources from RSM texels (W/m^3, added to q: spec.count()*C). Texel i brings the power
 // Ft(eta, cos_i) flux_i into the medium (flux per channel; its Rec. 709 luminance when C = 1);
 // the first scattering happens about one reduced mean free path inside, so it is deposited at
-// position - normal / sigma_t' (sigma_t' of the voxel the texel lands in, per channel),
+// position - normal * entry_depth / sigma_t' (sigma_t' and entry_depth of the voxel the texel lands
+// in, per channel),
 // trilinearly over the medium voxels around that point (weights renormalized over medium voxels,
 // so the power is kept exactly). Where that point is not in the medium (a part thinner than the
 // depth) the depth is halved up to three times, then the texel's own voxel is used, then half-voxel

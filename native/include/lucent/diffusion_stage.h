@@ -48,7 +48,7 @@ void bake_stage_settings(const BakeParams& params, DiffusionStageInput& in, Diff
 // DiffusionMedium that views them; both backends' stages start from it. Move it, never copy it:
 // the view points into the vectors. Throws InvalidArgument for a missing input.
 struct StageMedium {
-  std::vector<float> sigma_a, sigma_s, eta;
+  std::vector<float> sigma_a, sigma_s, eta, entry_depth;
   DiffusionMedium medium;
 };
 StageMedium stage_medium(const DiffusionStageInput& in);

@@ -20,6 +20,10 @@ struct Medium {
   std::array<float, 3> albedo{0.f, 0.f, 0.f};         // single-scattering albedo in [0,1]
   float anisotropy = 0.f;                             // Henyey-Greenstein g
   float ior = 1.4f;                                   // relative index of refraction (eta)
+  // How light crosses the boundary into it. true: through a subsurface BSDF, whose walk Cycles
+  // starts in a cosine-distributed direction (subsurface_random_walk.h); false: a volume's null
+  // boundary, which light crosses unrefracted. Used by the diffusion model's sources (diffusion.h).
+  bool diffuse_entry = true;
 };
 
 // A per-voxel density multiplier on the bake grid (what evaluate_density makes of a MediumSource,

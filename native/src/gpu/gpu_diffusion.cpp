@@ -266,13 +266,16 @@ void diffusion_sources(const MeshView& mesh, const std::vector<Light>& lights, c
   // a texel over up to eight voxels, so one voxel can collect from several landing voxels' texels:
   // 2^6 of headroom (the sum of the weights any voxel can collect is at most 27).
   const double S = detail::fixed_point_scale(views, spec, rsm_factor) / 64.0;
-  // sigma_t' floored as diffusion_coefficient does (diffusion.h), then the IORs if per voxel.
+  // sigma_t' floored as diffusion_coefficient does (diffusion.h) over the entry depth, so that the
+  // shader's 1 / sigma is diffusion_sources' depth; then the IORs if per voxel.
   const double floor_st = 1e-3 / spec.voxel_size;
   std::vector<float> sigma(count * C + (m.eta ? count : 0), 0.f);
   for (std::size_t v = 0; v < count; ++v) {
     if (!m.mask[v]) continue;
+    const double depth = m.entry_depth ? double(m.entry_depth[v]) : m.entry_depth_uniform;
     for (int c = 0; c < C; ++c)
-      sigma[v * C + c] = static_cast<float>(std::max(double(m.sigma_a[v * C + c]) + m.sigma_s[v * C + c], floor_st));
+      sigma[v * C + c] = static_cast<float>(
+          std::max(double(m.sigma_a[v * C + c]) + m.sigma_s[v * C + c], floor_st) / depth);
     if (m.eta) sigma[count * C + v] = m.eta[v];
   }
   std::vector<std::uint32_t> lo(count * C), hi(count * C);
