@@ -139,7 +139,7 @@ TEST(GpuDiffusion, SourcesMatchCpu) {
   const std::vector<Light> lights = {sun, point};
   RsmParams rp;
   rp.factor = 2;
-  std::vector<float> deep;  // the CPU's sources at 1 / sigma_t'
+  std::vector<float> deep;                 // the CPU's sources at 1 / sigma_t'
   std::vector<float> depth(spec.count());  // per voxel: Cycles' cosine entry or a volume's 1
   for (std::size_t v = 0; v < spec.count(); ++v) depth[v] = v % 3 ? float(kCosineEntryDepth) : 1.f;
   for (bool cosine : {false, true}) {
@@ -159,8 +159,10 @@ TEST(GpuDiffusion, SourcesMatchCpu) {
                 total_g, total_c);
     EXPECT_LT(worst, 1e-5);
     EXPECT_NEAR(total_g, total_c, 1e-6 * total_c);
-    if (!cosine) deep = cpu;
-    else EXPECT_NE(cpu, deep);  // the depth reached the deposits: the comparison covers both
+    if (!cosine)
+      deep = cpu;
+    else
+      EXPECT_NE(cpu, deep);  // the depth reached the deposits: the comparison covers both
   }
 }
 

@@ -274,8 +274,8 @@ void diffusion_sources(const MeshView& mesh, const std::vector<Light>& lights, c
     if (!m.mask[v]) continue;
     const double depth = m.entry_depth ? double(m.entry_depth[v]) : m.entry_depth_uniform;
     for (int c = 0; c < C; ++c)
-      sigma[v * C + c] = static_cast<float>(
-          std::max(double(m.sigma_a[v * C + c]) + m.sigma_s[v * C + c], floor_st) / depth);
+      sigma[v * C + c] =
+          static_cast<float>(std::max(double(m.sigma_a[v * C + c]) + m.sigma_s[v * C + c], floor_st) / depth);
     if (m.eta) sigma[count * C + v] = m.eta[v];
   }
   std::vector<std::uint32_t> lo(count * C), hi(count * C);
