@@ -151,7 +151,9 @@ WALK_CAP_FLOOR = 0.0044555
 # bin's preset is the cheapest whose largest measured rel. L1 over the harness scenes with X within
 # a factor 2 is within 0.05 of FINAL's there (bench/fidelity/models.py auto_table prints this table
 # and docs/fidelity.md has its measurements); outside the measured range the nearest bin holds.
-AUTO_QUALITY = ((1.22, 'FINAL'), (3.44, 'PREVIEW'), (math.inf, 'FINAL'))
+# Rederived on diffusion-v6 (2026-12-25): FINAL no longer gains 0.05 on the thick scans (PREVIEW 0.45,
+# FINAL 0.44 there), so they bake at PREVIEW; the thin slabs keep FINAL (0.27 against 0.11).
+AUTO_QUALITY = ((1.22, 'FINAL'), (math.inf, 'PREVIEW'))
 
 
 def optical_size(media, chord):
