@@ -1,0 +1,64 @@
+"""The diffusion bake's front-lit exitance against the continuous solution it discretizes, as a
+function of the diffusion length over the voxel (no Cycles needed). An 8 x 8 x 3 cm box lit straight
+on by a sun, Subsurface Color 0.9 at Radius (20, 10, 5) mm (the fit slabs' material, whose three
+channels differ only in scale), baked at 32-192 voxels; the face centre's radiance over E R / pi, R the
+1D Green's function of the finite slab with the bake's coefficients (the walk-cap floor, the
+index-matched boundary and the cosine-entry source depth: tests/python/test_diffusion.py's _slab).
+Because the channels differ only in scale, the ratio is one function of l / h, l = 1 / sigma_tr.
+    /usr/bin/python3 experiments/front_face_grid.py [path/to/build/native]"""
+import os
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))
+sys.path.insert(0, sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, 'build', 'native'))
+sys.path.insert(0, os.path.join(ROOT, 'addon'))
+import lucent_native as ln  # noqa: E402
+import materials  # noqa: E402
+
+T, W, E = 0.03, 0.08, 10.0
+
+
+def box(lo, hi):
+    v = np.array([[hi[0] if c & 1 else lo[0], hi[1] if c & 2 else lo[1], hi[2] if c & 4 else lo[2]]
+                  for c in range(8)], np.float32)
+    f = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7],
+                  [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]], np.int32)
+    return v, f
+
+
+def slab_reflectance(thickness, z0, sa, ssp, A):
+    D = 1 / (3 * (sa + ssp))
+    k, zb = np.sqrt(sa / D), 2 * A * D
+    u1 = lambda z: np.sinh(k * z) + k * zb * np.cosh(k * z)  # noqa: E731
+    u2 = lambda z: np.sinh(k * (thickness - z)) + k * zb * np.cosh(k * (thickness - z))  # noqa: E731
+    w = k * u2(0) + u1(0) * (k * np.cosh(k * thickness) + k * k * zb * np.sinh(k * thickness))
+    return u1(0) * u2(z0) / (D * w) / (2 * A)
+
+
+def main():
+    m, _ = materials.medium_from_subsurface((0.9,) * 3, (0.02, 0.01, 0.005), 0.0, 1.4, materials.RW_SKIN, (3, 4))
+    b = ln.calibrated_params()['absorption_floor']
+    st, al = np.array(m['sigma_t']), np.array(m['albedo'])
+    sa, ssp = st * (1 - al + b), st * al
+    z0 = (2.0 / 3.0) / (sa + ssp)
+    fdr = -1.440 + 0.710 + 0.668 + 0.0636  # F_dr at eta 1: the bake's index-matched boundary
+    A = (1 + fdr) / (1 - fdr)
+    R = np.array([slab_reflectance(T, z0[c], sa[c], ssp[c], A) for c in range(3)])
+    ell = 1 / np.sqrt(3 * sa * (sa + ssp))
+    v, f = box([-W / 2, -W / 2, -T / 2], [W / 2, W / 2, T / 2])
+    sun = ln.Light(type='SUN', direction=[0, 0, -1], strength=E)
+    med = ln.Medium(sigma_t=list(m['sigma_t']), albedo=list(m['albedo']), anisotropy=0.0, ior=1.4)
+    print(f"l = {np.round(ell * 1e3, 2)} mm, mean free path {np.round(1e3 / (sa + ssp), 3)} mm")
+    for res in (32, 48, 64, 96, 128, 192):
+        p = ln.BakeParams(model='diffusion', resolution=res, threads=2)
+        L = ln.bake(v, f, [sun], [med], p, points=np.array([[0, 0, T / 2]], np.float32))['radiance'][0]
+        h = W / res
+        cells = ', '.join(f"l/h {ell[c] / h:5.2f}: {L[c] / (E * R[c] / np.pi):.3f}" for c in range(3))
+        print(f"{res:4d} voxels (h {h * 1e3:.2f} mm): {cells}")
+
+
+if __name__ == '__main__':
+    main()
