@@ -1,6 +1,8 @@
 // Digest (issue 16): the add-on's input hash of a frame's geometry, at memory speed (digest.h).
 #include <pybind11/pybind11.h>
 
+#include <string>
+
 #include "bindings.h"
 #include "lucent/digest.h"
 #include "lucent/errors.h"
@@ -19,8 +21,13 @@ whole. hexdigest() gives 32 hex digits and may be called more than once.)doc")
       .def(py::init<>())
       .def(
           "update",
-          [](ContentDigest& d, const py::buffer& b) {
-            py::buffer_info info = b.request();
+          [](ContentDigest& d, const py::object& obj) {
+            // A ValueError naming what it needs, not pybind11's TypeError, for anything without the
+            // buffer protocol (str, None, numbers): the bindings' error contract.
+            if (!PyObject_CheckBuffer(obj.ptr()))
+              throw InvalidArgument("Digest.update: data must be bytes or a C-contiguous array, got " +
+                                    std::string(Py_TYPE(obj.ptr())->tp_name));
+            py::buffer_info info = py::reinterpret_borrow<py::buffer>(obj).request();
             // The bytes as they lie: a strided view would hash other memory than its elements.
             py::ssize_t expect = info.itemsize;
             for (py::ssize_t k = info.ndim - 1; k >= 0; --k) {

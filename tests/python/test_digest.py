@@ -44,3 +44,9 @@ def test_reading_does_not_consume_it(ln):
     assert d.hexdigest() == first and len(first) == 32
     d.update(b"!")
     assert d.hexdigest() == hexdigest(ln, b"lucent!")
+
+
+def test_data_without_the_buffer_protocol_is_a_value_error(ln):
+    for bad in ('text', None, 3.5, [1, 2]):
+        with pytest.raises(ValueError, match="bytes or a C-contiguous array"):
+            ln.Digest().update(bad)
