@@ -51,14 +51,19 @@ void dilate_1d(const GridSpec& spec, const std::vector<std::uint8_t>& in, std::v
     }
 }
 
+void check_inputs(const GridSpec& spec, int channels, const float* data, const std::uint8_t* mask, int rings) {
+  if (spec.dims.x < 1 || spec.dims.y < 1 || spec.dims.z < 1) throw InvalidArgument("pad_grid: grid has no voxels");
+  if (channels < 1) throw InvalidArgument("pad_grid: channels must be >= 1");
+  if (rings < 0) throw InvalidArgument("pad_grid: rings must be >= 0");
+  if (!data || !mask) throw InvalidArgument("pad_grid: null array");
+}
+
 }  // namespace
 
 void pad_grid_into(const GridSpec& spec, int channels, const float* data, const std::uint8_t* mask, int rings,
                    float* out, std::vector<std::uint8_t>* filled_mask) {
-  if (spec.dims.x < 1 || spec.dims.y < 1 || spec.dims.z < 1) throw InvalidArgument("pad_grid: grid has no voxels");
-  if (channels < 1) throw InvalidArgument("pad_grid: channels must be >= 1");
-  if (rings < 0) throw InvalidArgument("pad_grid: rings must be >= 0");
-  if (!data || !mask || !out) throw InvalidArgument("pad_grid: null array");
+  check_inputs(spec, channels, data, mask, rings);
+  if (!out) throw InvalidArgument("pad_grid: null array");
   const std::size_t n = spec.count();
   const std::size_t C = static_cast<std::size_t>(channels);
   if (out != data) std::memcpy(out, data, n * C * sizeof(float));
@@ -116,9 +121,7 @@ void pad_grid_into(const GridSpec& spec, int channels, const float* data, const 
 
 std::vector<float> pad_grid(const GridSpec& spec, int channels, const float* data, const std::uint8_t* mask, int rings,
                             std::vector<std::uint8_t>* filled_mask) {
-  if (spec.dims.x < 1 || spec.dims.y < 1 || spec.dims.z < 1) throw InvalidArgument("pad_grid: grid has no voxels");
-  if (channels < 1) throw InvalidArgument("pad_grid: channels must be >= 1");
-  if (!data) throw InvalidArgument("pad_grid: null array");
+  check_inputs(spec, channels, data, mask, rings);  // before the copy is allocated
   std::vector<float> out(spec.count() * static_cast<std::size_t>(channels));
   pad_grid_into(spec, channels, data, mask, rings, out.data(), filled_mask);
   return out;

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "gpu_test.h"
 #include "lucent/diffusion_stage.h"
 #include "lucent/errors.h"
 #include "lucent/gpu.h"
@@ -21,14 +22,8 @@
 namespace lucent {
 namespace {
 
-bool gpu_disabled() {
-  const char* e = std::getenv("LUCENT_GPU");
-  return e && (std::string(e) == "off" || std::string(e) == "0");
-}
-
 TEST(GpuDiffusion, MatchesCpuOnAHeterogeneousSphere) {
-  if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off";
-  ASSERT_NO_THROW(gpu::device_info());
+  REQUIRE_GPU();
   const int n = 20, C = 3;
   GridSpec spec;
   spec.dims = {n, n + 3, n - 2};  // not a power of two, not a cube: odd coarse levels
@@ -98,8 +93,7 @@ TEST(GpuDiffusion, MatchesCpuOnAHeterogeneousSphere) {
 }
 
 TEST(GpuDiffusion, SourcesMatchCpu) {
-  if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off";
-  ASSERT_NO_THROW(gpu::device_info());
+  REQUIRE_GPU();
   // A box lit by a slanted sun and a point light, voxelized at 24 voxels on its longest axis; a
   // medium with a per-voxel reduced mean free path from 0.2 to 3 voxels (so the depths, halvings
   // and trilinear weights all vary) and per-voxel IORs.
@@ -167,8 +161,7 @@ TEST(GpuDiffusion, SourcesMatchCpu) {
 }
 
 TEST(GpuDiffusion, StageMatchesCpu) {
-  if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off";
-  ASSERT_NO_THROW(gpu::device_info());
+  REQUIRE_GPU();
   // Two media on a box (one per half of its triangles, carried inward as the bake does), a
   // slanted sun, 3 channels, 20 voxels: the whole stage on both backends.
   const testing::TestMesh box = testing::box_mesh(glm::dvec3(0.0), glm::dvec3(0.02, 0.016, 0.008));

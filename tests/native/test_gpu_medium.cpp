@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "gpu_test.h"
 #include "lucent/bake.h"
 #include "lucent/errors.h"
 #include "lucent/gpu.h"
@@ -24,16 +25,18 @@ namespace {
 
 using testing::TestMesh;
 
-bool gpu_disabled() {
-  const char* e = std::getenv("LUCENT_GPU");
-  return e && (std::string(e) == "off" || std::string(e) == "0");
+// The GPU's point values against the CPU's: the largest error relative to each value, floored at
+// 1e-6 of the peak (docs/gpu.md's bar for sampled values in bakes), and that peak.
+struct PointError {
+  double worst = 0, peak = 0;
+};
+PointError point_error(const std::vector<float>& gpu, const std::vector<float>& cpu) {
+  PointError e;
+  for (float v : cpu) e.peak = std::max(e.peak, double(v));
+  for (std::size_t i = 0; i < cpu.size(); ++i)
+    e.worst = std::max(e.worst, std::abs(double(gpu[i]) - cpu[i]) / std::max(std::abs(double(cpu[i])), 1e-6 * e.peak));
+  return e;
 }
-
-#define REQUIRE_GPU()                                     \
-  do {                                                    \
-    if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off"; \
-    ASSERT_NO_THROW(gpu::device_info());                  \
-  } while (0)
 
 // Number of values whose bits differ (the first one reported).
 std::size_t bit_diffs(const std::vector<float>& g, const std::vector<float>& c, const char* what) {
@@ -184,13 +187,9 @@ TEST(GpuBake, PerPointUniformBakeReadsNoVoxelFlags) {
   EXPECT_EQ(bit_diffs(a.point_radiance, b.point_radiance, "points"), 0u);
   BakeResult c = s.bake(Backend::Cpu, {med}, nullptr, nullptr, false);
   EXPECT_EQ(c.grid.solid, b.grid.solid);
-  double worst = 0, mx = 0;
-  for (float v : c.point_radiance) mx = std::max(mx, double(v));
-  for (std::size_t i = 0; i < c.point_radiance.size(); ++i)
-    worst = std::max(worst, std::abs(double(a.point_radiance[i]) - c.point_radiance[i]) /
-                                std::max(std::abs(double(c.point_radiance[i])), 1e-6 * mx));
-  EXPECT_GT(mx, 0);
-  EXPECT_LE(worst, 5e-5);
+  const PointError e = point_error(a.point_radiance, c.point_radiance);
+  EXPECT_GT(e.peak, 0);
+  EXPECT_LE(e.worst, 5e-5);
 }
 
 TEST(GpuBake, CpuVoxelizedBakeSamplesTheUploadedMask) {
@@ -209,13 +208,9 @@ TEST(GpuBake, CpuVoxelizedBakeSamplesTheUploadedMask) {
   EXPECT_EQ(g.grid.used, InsideTest::WindingNumber);
   EXPECT_EQ(g.grid.solid, c.grid.solid);
   EXPECT_EQ(g.grid.surface, c.grid.surface);
-  double worst = 0, mx = 0;
-  for (float v : c.point_radiance) mx = std::max(mx, double(v));
-  for (std::size_t i = 0; i < c.point_radiance.size(); ++i)
-    worst = std::max(worst, std::abs(double(g.point_radiance[i]) - c.point_radiance[i]) /
-                                std::max(std::abs(double(c.point_radiance[i])), 1e-6 * mx));
-  EXPECT_GT(mx, 0);
-  EXPECT_LE(worst, 5e-5);
+  const PointError e = point_error(g.point_radiance, c.point_radiance);
+  EXPECT_GT(e.peak, 0);
+  EXPECT_LE(e.worst, 5e-5);
 }
 
 TEST(GpuBake, SeveralMediaAndDensityMatchTheCpuBake) {
@@ -263,13 +258,9 @@ TEST(GpuBake, SeveralMediaAndDensityMatchTheCpuBake) {
     EXPECT_GT(reach, 0u);
     EXPECT_EQ(reach_diff, 0u);
     EXPECT_LE(max_rel, 1e-5) << "path values, relative to max(1, |n|) (docs/gpu.md)";
-    double worst = 0, mx = 0;
-    for (float v : c.point_radiance) mx = std::max(mx, double(v));
-    for (std::size_t i = 0; i < c.point_radiance.size(); ++i)
-      worst = std::max(worst, std::abs(double(g.point_radiance[i]) - c.point_radiance[i]) /
-                                  std::max(std::abs(double(c.point_radiance[i])), 1e-6 * mx));
-    EXPECT_GT(mx, 0);
-    EXPECT_LE(worst, 5e-5);
+    const PointError e = point_error(g.point_radiance, c.point_radiance);
+    EXPECT_GT(e.peak, 0);
+    EXPECT_LE(e.worst, 5e-5);
     // Deterministic to the bit, and the same without the volume.
     const BakeResult g2 = s.bake(Backend::Gpu, media, tri.data(), &src, false, {}, channels);
     EXPECT_EQ(bit_diffs(g2.point_radiance, g.point_radiance, "points"), 0u);

@@ -18,21 +18,12 @@
 #include "lucent/errors.h"
 #include "lucent/shortest_paths.h"
 
+#include "gpu_test.h"
+
 namespace lucent {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
-
-bool gpu_disabled() {
-  const char* e = std::getenv("LUCENT_GPU");
-  return e && (std::string(e) == "off" || std::string(e) == "0");
-}
-
-#define REQUIRE_GPU()                                     \
-  do {                                                    \
-    if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off"; \
-    ASSERT_NO_THROW(gpu::device_info());                  \
-  } while (0)
 
 // Textbook Dijkstra in double on the graph of shortest_paths.h, one channel: the oracle that does
 // not depend on the engine's CPU solver.

@@ -12,19 +12,10 @@
 #include "lucent/gpu.h"
 #include "lucent/radiance.h"
 
+#include "gpu_test.h"
+
 namespace lucent {
 namespace {
-
-bool gpu_disabled() {
-  const char* e = std::getenv("LUCENT_GPU");
-  return e && (std::string(e) == "off" || std::string(e) == "0");
-}
-
-#define REQUIRE_GPU()                                     \
-  do {                                                    \
-    if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off"; \
-    ASSERT_NO_THROW(gpu::device_info());                  \
-  } while (0)
 
 TEST(GpuRadiance, EmitMatchesCpuIncludingTheGuards) {
   REQUIRE_GPU();

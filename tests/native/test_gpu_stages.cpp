@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "gpu_test.h"
 #include "lucent/bake.h"
 #include "lucent/errors.h"
 #include "lucent/gpu.h"
@@ -20,17 +21,6 @@ namespace lucent {
 namespace {
 
 using testing::TestMesh;
-
-bool gpu_disabled() {
-  const char* e = std::getenv("LUCENT_GPU");
-  return e && (std::string(e) == "off" || std::string(e) == "0");
-}
-
-#define REQUIRE_GPU()                                     \
-  do {                                                    \
-    if (gpu_disabled()) GTEST_SKIP() << "LUCENT_GPU=off"; \
-    ASSERT_NO_THROW(gpu::device_info());                  \
-  } while (0)
 
 TestMesh load(const std::string& name) {
   TestMesh m;

@@ -15,18 +15,13 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))
 sys.path.insert(0, sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, 'build', 'native'))
 sys.path.insert(0, os.path.join(ROOT, 'addon'))
+sys.path.insert(0, HERE)
 import lucent_native as ln  # noqa: E402
 import materials  # noqa: E402
+from box_mesh import box  # noqa: E402
 
 T, W, E = 0.03, 0.08, 10.0
 
-
-def box(lo, hi):
-    v = np.array([[hi[0] if c & 1 else lo[0], hi[1] if c & 2 else lo[1], hi[2] if c & 4 else lo[2]]
-                  for c in range(8)], np.float32)
-    f = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7],
-                  [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]], np.int32)
-    return v, f
 
 
 def slab_reflectance(thickness, z0, sa, ssp, A):
