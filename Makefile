@@ -43,7 +43,7 @@ addon: native
 	@cp -r addon/. $(BUILD)/addon/lucent/
 	@find $(BUILD)/addon/lucent -name '__pycache__' -prune -exec rm -rf {} +
 	@rm -f $(BUILD)/addon/lucent/README.md
-	@cp $(NATIVE)/lucent_native*.so $(BUILD)/addon/lucent/
+	@cp $(NATIVE)/lucent_native*.so $(NATIVE)/lucent_vdb_reader $(BUILD)/addon/lucent/
 	@cp native/lucent_native.pyi $(BUILD)/addon/lucent/
 	@cd $(BUILD)/addon && rm -f ../lucent.zip && zip -qr ../lucent.zip lucent
 

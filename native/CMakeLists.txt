@@ -59,6 +59,13 @@ file(GLOB LUCENT_IO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/io
 add_library(lucent_io STATIC ${LUCENT_IO_SOURCES})
 target_include_directories(lucent_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(lucent_io PUBLIC lucent_core PRIVATE OpenEXR::OpenEXR OpenVDB::openvdb)
+# OpenVDB's reader runs in an executable of its own (src/io/reader/vdb_reader.cpp, issue 17), which
+# lucent_io starts beside the binary it is linked into: every target that links lucent_io depends on it.
+add_executable(lucent_vdb_reader ${CMAKE_CURRENT_SOURCE_DIR}/src/io/reader/vdb_reader.cpp)
+target_include_directories(lucent_vdb_reader PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(lucent_vdb_reader PRIVATE OpenVDB::openvdb)
+target_compile_options(lucent_vdb_reader PRIVATE -Wall -Wextra)
+add_dependencies(lucent_io lucent_vdb_reader)
 
 # GLSL compute backend in a headless EGL context of its own (native/src/gpu, shaders/).
 file(GLOB LUCENT_GPU_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/gpu/*.cpp)

@@ -2,12 +2,12 @@
 
 The module from `make build` needs about twenty Debian libraries (OpenVDB, OpenEXR, TBB, Boost,
 blosc, libgomp...). This script copies the assembled add-on (build/addon/lucent) into
-build/package/lucent, bundles every shared library the module loads that is not part of the base
-system into lucent/lib/, and points the module and each bundled library at that folder with an
-$ORIGIN-relative DT_RPATH (patchelf --force-rpath: unlike RUNPATH it also governs the libraries'
-own dependencies and wins over LD_LIBRARY_PATH). What stays outside is what every Linux Blender
-runs on anyway: glibc, libstdc++/libgcc_s and the GL/EGL driver (libglvnd's libEGL, libOpenGL,
-libGLdispatch).
+build/package/lucent, bundles every shared library that the module and the VDB reader executable
+(lucent_vdb_reader) load and that is not part of the base system into lucent/lib/, and points them
+and each bundled library at that folder with an $ORIGIN-relative DT_RPATH (patchelf --force-rpath:
+unlike RUNPATH it also governs the libraries' own dependencies and wins over LD_LIBRARY_PATH). What
+stays outside is what every Linux Blender runs on anyway: glibc, libstdc++/libgcc_s and the GL/EGL
+driver (libglvnd's libEGL, libOpenGL, libGLdispatch).
 
 It writes two archives:
   build/lucent-<version>-linux-x64.zip            legacy add-on (Preferences > Add-ons > Install)
@@ -27,6 +27,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BUILD = os.path.join(ROOT, 'build')
 SOURCE = os.path.join(BUILD, 'addon', 'lucent')
 OUT = os.path.join(BUILD, 'package', 'lucent')
+READER = 'lucent_vdb_reader'
 
 # Libraries the package may take from the system: the C and C++ runtimes and the GL/EGL driver.
 SYSTEM = re.compile(r'^(linux-vdso|ld-linux|libc|libm|libdl|librt|libpthread|libstdc\+\+|libgcc_s|libEGL|'
@@ -89,13 +90,21 @@ def main():
     lib = os.path.join(OUT, 'lib')
     os.makedirs(lib)
     module = module_path(OUT)
-    bundled = sorted((name, path) for name, path in ldd(module).items() if not SYSTEM.match(name))
+    # The VDB reader (native/src/io/reader) is an executable the module starts beside itself: its
+    # libraries are bundled too (OpenVDB's are the module's as well), and it gets the same rpath.
+    reader = os.path.join(OUT, READER)
+    if not os.path.isfile(reader):
+        raise SystemExit(f"package: {reader} is missing; run make build first")
+    needed = {**ldd(module), **ldd(reader)}
+    bundled = sorted((name, path) for name, path in needed.items() if not SYSTEM.match(name))
     for name, path in bundled:
         dest = os.path.join(lib, name)
         shutil.copy2(os.path.realpath(path), dest)
         os.chmod(dest, 0o755)
         set_rpath(dest, '$ORIGIN')
     set_rpath(module, '$ORIGIN/lib')
+    set_rpath(reader, '$ORIGIN/lib')
+    os.chmod(reader, 0o755)
     v = version()
     legacy = os.path.join(BUILD, f'lucent-{v}-linux-x64.zip')
     extension = os.path.join(BUILD, f'lucent-{v}-linux-x64-extension.zip')

@@ -65,7 +65,7 @@ void bind_io(py::module_& m) {
 array over its active bounding box: {'name', 'data' float32 (nx,ny,nz[,3]), 'index_to_local' (4,4)
 row-major (dense index = voxel centre -> grid space), 'background'}. OSError for an unreadable file,
 ValueError for a missing grid, wrong type, frustum transform or empty grid, MemoryError over max_bytes.
-The file is read in a short-lived child process with a memory limit and a deadline, so a damaged or
+The file is read by a separate reader process with a memory limit and a deadline, so a damaged or
 hostile file gives OSError and cannot harm this process (docs/reliability.md); progress(fraction)
 -> True cancels.)doc");
 

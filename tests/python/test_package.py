@@ -29,9 +29,12 @@ def clean_env():
     return env
 
 
-def test_every_library_resolves_inside_the_package_or_is_a_runtime():
+@pytest.mark.parametrize('binary', ['module', 'reader'])
+def test_every_library_resolves_inside_the_package_or_is_a_runtime(binary):
+    """The module, and the VDB reader executable it starts beside itself (native/src/io/reader)."""
     lib = os.path.join(PACKAGE, 'lib')
-    out = subprocess.run(['ldd', packaged_module()], capture_output=True, text=True, check=True, env=clean_env())
+    path = packaged_module() if binary == 'module' else os.path.join(PACKAGE, package.READER)
+    out = subprocess.run(['ldd', path], capture_output=True, text=True, check=True, env=clean_env())
     outside = []
     for line in out.stdout.splitlines():
         m = re.match(r'\s*(\S+)\s+=>\s+(\S+)', line)
@@ -41,6 +44,7 @@ def test_every_library_resolves_inside_the_package_or_is_a_runtime():
     assert outside, 'ldd listed nothing outside the package: the check would not see a leak'
     leaks = [n for n in outside if not package.SYSTEM.match(n)]
     assert not leaks, f'libraries taken from the system: {leaks}'
+    assert any('libopenvdb' in line for line in out.stdout.splitlines()), out.stdout
     # The bundled libraries themselves point at their own folder.
     for so in glob.glob(os.path.join(lib, '*.so*')):
         dyn = subprocess.run(['readelf', '-d', so], capture_output=True, text=True, check=True).stdout
@@ -107,6 +111,14 @@ sun.rotation_euler = (math.radians(90), 0, 0)
 ob.lucent.enabled = True
 assert bpy.ops.lucent.bake_frame() == {"FINISHED"}
 print("BAKED", ob.lucent.last_message)
+# The VDB reader the zip installed beside the module (zipfile drops its execute bit; the module
+# restores it) reads a grid back.
+import os, tempfile
+vdb = os.path.join(tempfile.mkdtemp(), "g.vdb")
+d = np.arange(24, dtype=np.float32).reshape(4, 3, 2)
+native.write_vdb(vdb, {"density": d}, (0.0, 0.0, 0.0), 0.1)
+back = native.read_vdb(vdb, "density")
+print("VDB", int(np.array_equal(np.asarray(back["data"]).reshape(4, 3, 2), d)))
 '''
 
 
@@ -124,3 +136,4 @@ def test_installs_into_a_fresh_user_profile_and_bakes(tmp_path):
     module = next(line.split(' ', 1)[1] for line in p.stdout.splitlines() if line.startswith('MODULE '))
     assert module.startswith(str(tmp_path / 'scripts')), module
     assert 'BAKED baked' in p.stdout, p.stdout[-2000:]
+    assert 'VDB 1' in p.stdout, p.stdout[-2000:]

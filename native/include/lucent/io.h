@@ -29,11 +29,13 @@ struct VdbGridInfo {
 // The grids in a .vdb file, in file order. Throws IoError (unreadable or damaged file, or the
 // deadline passed), BudgetExceeded (reading needed more memory than the reader may take), Cancelled.
 //
-// Reading is isolated (vdb_read.cpp): OpenVDB runs in a short-lived child process with an address
-// space limit (512 MiB + 2 * max_bytes over what the process has mapped) and a deadline of timeout_s
-// (0: vdb_read_deadline below), so a hostile file cannot corrupt
-// the caller's memory (Blender's), hold it for minutes or take its memory. The interrupter is polled
-// every 50 ms while the child works; cancelling kills the child.
+// Reading is isolated (vdb_read.cpp): OpenVDB runs only in the executable lucent_vdb_reader, found
+// beside the binary this is linked into (or at $LUCENT_VDB_READER), in a process of its own with an
+// address-space limit (512 MiB + 2 * max_bytes over its loaded libraries) and a deadline of timeout_s
+// (0: vdb_read_deadline below), so a hostile file cannot corrupt the caller's memory (Blender's),
+// hold it for minutes or take its memory. One reader is kept started ahead of the next read (it
+// waits, loaded, for a request; none exists before the first read). The interrupter is polled every
+// 50 ms while the reader works; cancelling kills it. Safe to call from several threads.
 std::vector<VdbGridInfo> list_vdb_grids(const std::string& path, Interrupter* interrupter = nullptr,
                                         double timeout_s = 0);
 

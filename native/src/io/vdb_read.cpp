@@ -1,37 +1,45 @@
 // OpenVDB input behind io::read_vdb_grid / io::list_vdb_grids (issue 5, source 1): Blender 3.4 has
-// no Python voxel access and no pyopenvdb, so a Volume object's grid is read here from its file.
+// no Python voxel access and no pyopenvdb, so a Volume object's grid is read from its file.
 //
-// A .vdb is untrusted input (an artist downloads it). OpenVDB 10's reader is not safe against a
-// hostile file: one changed compressed-size field makes unzipFromStream write 3,206 bytes into a
-// 2,048-byte buffer, and a truncated or bit-flipped file can make it allocate gigabytes or loop for
-// a minute (issue 17). So OpenVDB runs only in a short-lived child process (fork), with an address
-// space limit and a deadline, and streams its result back through a pipe. The parent never parses
-// what OpenVDB parsed: it reads a small framed answer, checks its sizes against max_bytes before it
-// allocates, and can kill the child at any time (cancel, deadline). A crash in the child is an
-// IoError in the parent. Checking the stream's structure before OpenVDB decompresses it was the
-// other option; it means re-implementing the format's parser and trusting that the copy covers every
-// path OpenVDB has, which isolation does not need.
+// A .vdb is untrusted input, and OpenVDB's reader is not safe against a hostile one (issue 17), so
+// OpenVDB never runs in this process: the executable lucent_vdb_reader (reader/vdb_reader.cpp) reads
+// the file in a process of its own, under an address-space and a CPU limit, and streams a small
+// framed answer (vdb_reader_protocol.h) back through a pipe. This side never parses what OpenVDB
+// parsed: it checks the answer's sizes against max_bytes before it allocates, and kills the reader
+// at the deadline or on cancel. A crash of the reader is an IoError here.
+//
+// The reader is started with posix_spawn (a vfork-style clone and exec, nothing run in between), not
+// by fork: a forked copy of a threaded caller inherits every lock another thread held, and under ASan
+// the copy deadlocked in the allocator's (vdb_reader.cpp says more).
+#include <dlfcn.h>
 #include <fcntl.h>
-#include <openvdb/openvdb.h>
 #include <poll.h>
 #include <signal.h>
+#include <spawn.h>
 #include <sys/mman.h>
-#include <sys/prctl.h>
-#include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
 
 #include "lucent/errors.h"
 #include "lucent/io.h"
+#include "vdb_reader_protocol.h"
 
 #if defined(__SANITIZE_ADDRESS__)
 #define LUCENT_ASAN 1
@@ -41,248 +49,24 @@
 #endif
 #endif
 
+extern char** environ;
+
 namespace lucent::io {
 namespace {
 
-void init_once() {
-  static std::once_flag init;
-  std::call_once(init, [] { openvdb::initialize(); });
-}
-
-int channels_of(const openvdb::GridBase& g) {
-  if (g.isType<openvdb::FloatGrid>() || g.isType<openvdb::DoubleGrid>()) return 1;
-  if (g.isType<openvdb::Vec3SGrid>() || g.isType<openvdb::Vec3DGrid>()) return 3;
-  return 0;
-}
-
-// ---------------------------------------------------------------------------------------------
-// The child's answer: a status, a message, then the payload. Everything is length-prefixed.
-enum Status : std::int32_t { kOk = 0, kInvalid = 1, kBudget = 2, kIo = 3, kNoMemory = 4 };
-constexpr std::uint32_t kMagic = 0x4c564442;  // "LVDB"
-
-bool write_all(int fd, const void* p, std::size_t n) {
-  auto* c = static_cast<const char*>(p);
-  while (n > 0) {
-    ssize_t w = ::write(fd, c, n);
-    if (w < 0 && errno == EINTR) continue;
-    if (w <= 0) return false;
-    c += w;
-    n -= std::size_t(w);
-  }
-  return true;
-}
-
-// Small fields are gathered and written in one go (a write per field cost a context switch each).
-struct Out {
-  int fd;
-  bool ok = true;
-  bool committed = false;  // an ok header went out: an error now can only end the child
-  std::string buf;
-  template <class T>
-  void put(const T& v) {
-    buf.append(reinterpret_cast<const char*>(&v), sizeof v);
-  }
-  void put_string(const std::string& s) {
-    put<std::uint64_t>(s.size());
-    buf += s;
-  }
-  void flush() {
-    ok = ok && write_all(fd, buf.data(), buf.size());
-    buf.clear();
-  }
-};
-
-// Streams the dense values of box in grid.h order, 64k voxels at a time (the child never holds the
-// dense copy: its memory is the tree's alone).
-template <class GridT>
-void stream_dense(const GridT& grid, const openvdb::CoordBBox& box, const glm::ivec3& dims, int channels, Out& out) {
-  out.flush();
-  out.committed = true;
-  auto acc = grid.getConstAccessor();
-  const openvdb::Coord lo = box.min();
-  std::vector<float> buf;
-  buf.reserve(65536 * 3);
-  for (int i = 0; i < dims.x && out.ok; ++i)
-    for (int j = 0; j < dims.y && out.ok; ++j)
-      for (int k = 0; k < dims.z; ++k) {
-        auto x = acc.getValue(lo + openvdb::Coord(i, j, k));
-        if constexpr (std::is_arithmetic_v<decltype(x)>) {
-          buf.push_back(static_cast<float>(x));
-        } else {
-          for (int c = 0; c < 3; ++c) buf.push_back(static_cast<float>(x[c]));
-        }
-        if (buf.size() >= 65536 * std::size_t(channels)) {
-          out.ok = out.ok && write_all(out.fd, buf.data(), buf.size() * sizeof(float));
-          buf.clear();
-        }
-      }
-  if (!buf.empty()) out.ok = out.ok && write_all(out.fd, buf.data(), buf.size() * sizeof(float));
-}
-
-void child_list(const std::string& path, Out& out) {
-  openvdb::io::File file(path);
-  file.open(false);
-  auto grids = file.readAllGridMetadata();
-  file.close();
-  out.put<std::int32_t>(kOk);
-  out.put_string("");
-  out.put<std::uint64_t>(grids->size());
-  for (auto& g : *grids) {
-    out.put_string(g->getName());
-    out.put_string(g->valueType());
-    out.put<std::int32_t>(channels_of(*g));
-  }
-}
-
-void child_read(const std::string& path, const std::string& name, std::size_t max_bytes, Out& out) {
-  openvdb::GridBase::Ptr grid;
-  openvdb::io::File file(path);
-  file.open(false);
-  if (name.empty()) {
-    auto metas = file.readAllGridMetadata();
-    for (auto& g : *metas)
-      if (channels_of(*g) > 0) {
-        grid = file.readGrid(g->getName());
-        break;
-      }
-    if (!grid) throw InvalidArgument(path + " holds no float or vector grid");
-  } else {
-    if (!file.hasGrid(name)) {
-      std::string names;
-      auto metas = file.readAllGridMetadata();
-      for (auto& g : *metas) names += (names.empty() ? "" : ", ") + g->getName();
-      throw InvalidArgument(path + " has no grid named '" + name + "' (it has: " + names + ")");
-    }
-    grid = file.readGrid(name);
-  }
-  file.close();
-  const std::string gname = grid->getName();
-  const int channels = channels_of(*grid);
-  if (channels == 0)
-    throw InvalidArgument("grid '" + gname + "' has value type " + grid->valueType() +
-                          "; a density grid must be float, double or vec3");
-  if (!grid->transform().isLinear())
-    throw InvalidArgument("grid '" + gname + "' has a non-linear (frustum) transform, which is not supported");
-  openvdb::CoordBBox box = grid->evalActiveVoxelBoundingBox();
-  if (box.empty()) throw InvalidArgument("grid '" + gname + "' has no active voxels");
-  // Coord::dim() is max - min + 1 in int32: a box spanning +-2^30 wraps it negative, and the
-  // negative byte count passed the limit (issue 17). Measured in double instead.
-  double dim[3];
-  for (int a = 0; a < 3; ++a) dim[a] = double(box.max()[a]) - double(box.min()[a]) + 1.0;
-  const double bytes = dim[0] * dim[1] * dim[2] * channels * sizeof(float);
-  if (bytes > double(max_bytes))
-    throw BudgetExceeded("grid '" + gname + "' needs " + std::to_string(bytes / 1048576.0) + " MiB dense (" +
-                         std::to_string(dim[0]) + " x " + std::to_string(dim[1]) + " x " + std::to_string(dim[2]) +
-                         " voxels), over the limit of " + std::to_string(max_bytes / 1048576.0) + " MiB");
-  // Through int64, which holds any Coord span: the compiler may convert before the check above has
-  // refused a huge box, and a double -> int32 conversion out of range raises FE_INVALID.
-  const glm::ivec3 dims{static_cast<int>(static_cast<std::int64_t>(dim[0])),
-                        static_cast<int>(static_cast<std::int64_t>(dim[1])),
-                        static_cast<int>(static_cast<std::int64_t>(dim[2]))};
-  // OpenVDB maps row vectors, world = [i j k 1] * M, so glm's column-major m[c][r] = M(c, r); then
-  // shift so that dense index (0,0,0) is VDB index box.min().
-  openvdb::math::Mat4d M = grid->transform().baseMap()->getAffineMap()->getMat4();
-  glm::dmat4 m(1.0);
-  for (int c = 0; c < 4; ++c)
-    for (int r = 0; r < 4; ++r) m[c][r] = M(c, r);
-  glm::dmat4 shift(1.0);
-  shift[3] = glm::dvec4(box.min().x(), box.min().y(), box.min().z(), 1.0);
-  const glm::dmat4 index_to_local = m * shift;
-  float background = 0.f;
-  if (grid->isType<openvdb::FloatGrid>())
-    background = static_cast<const openvdb::FloatGrid&>(*grid).background();
-  else if (grid->isType<openvdb::DoubleGrid>())
-    background = static_cast<float>(static_cast<const openvdb::DoubleGrid&>(*grid).background());
-  else if (grid->isType<openvdb::Vec3SGrid>())
-    background = static_cast<const openvdb::Vec3SGrid&>(*grid).background()[0];
-  else
-    background = static_cast<float>(static_cast<const openvdb::Vec3DGrid&>(*grid).background()[0]);
-  out.put<std::int32_t>(kOk);
-  out.put_string("");
-  out.put_string(gname);
-  out.put<std::int32_t>(channels);
-  for (int a = 0; a < 3; ++a) out.put<std::int32_t>(dims[a]);
-  for (int c = 0; c < 4; ++c)
-    for (int r = 0; r < 4; ++r) out.put<double>(index_to_local[c][r]);
-  out.put<float>(background);
-  if (grid->isType<openvdb::FloatGrid>())
-    stream_dense(static_cast<const openvdb::FloatGrid&>(*grid), box, dims, channels, out);
-  else if (grid->isType<openvdb::DoubleGrid>())
-    stream_dense(static_cast<const openvdb::DoubleGrid&>(*grid), box, dims, channels, out);
-  else if (grid->isType<openvdb::Vec3SGrid>())
-    stream_dense(static_cast<const openvdb::Vec3SGrid&>(*grid), box, dims, channels, out);
-  else
-    stream_dense(static_cast<const openvdb::Vec3DGrid&>(*grid), box, dims, channels, out);
-}
-
-// Virtual memory this process has mapped now (the child inherits the parent's, Blender's included).
-std::size_t mapped_bytes() {
-  std::FILE* f = std::fopen("/proc/self/statm", "r");
-  if (!f) return 0;
-  unsigned long long pages = 0;
-  int n = std::fscanf(f, "%llu", &pages);
-  std::fclose(f);
-  return n == 1 ? std::size_t(pages) * std::size_t(sysconf(_SC_PAGESIZE)) : 0;
-}
-
-// The child: limits first, then OpenVDB; never returns.
-[[noreturn]] void child_main(int fd, int err_fd, bool list, const std::string& path, const std::string& name,
-                             std::size_t max_bytes, double seconds) {
-  prctl(PR_SET_PDEATHSIG, SIGKILL);  // never outlive the parent
-  signal(SIGINT, SIG_IGN);           // Ctrl-C is the parent's to handle (it kills us)
-  // The host's crash handlers (Blender writes a crash report, Python's faulthandler a traceback)
-  // must not run for a crash in here: the parent reports it as a damaged file.
-  for (int sig : {SIGSEGV, SIGABRT, SIGBUS, SIGFPE, SIGILL}) signal(sig, SIG_DFL);
-  if (err_fd >= 0) dup2(err_fd, 2);  // OpenVDB's and a crash's words go to the parent's message
-  rlimit cpu{rlim_t(std::ceil(seconds)) + 1, rlim_t(std::ceil(seconds)) + 2};
-  setrlimit(RLIMIT_CPU, &cpu);
-#ifndef LUCENT_ASAN
-  // ASan reserves terabytes of shadow address space, so under it only the deadline bounds the child.
-  const double allowance = 512.0 * 1048576.0 + 2.0 * double(max_bytes);
-  rlim_t as = rlim_t(std::min(double(mapped_bytes()) + allowance, 1.8e19));
-  rlimit mem{as, as};
-  setrlimit(RLIMIT_AS, &mem);
-#endif
-  Out out{fd};
-  auto fail = [&](Status s, const std::string& msg) {
-    if (out.committed) _exit(4);  // the parent sees the answer end early: IoError
-    out.put<std::int32_t>(s);
-    out.put_string(msg);
-  };
-  out.put<std::uint32_t>(kMagic);
-  out.flush();  // at once: the parent then knows the child is alive
-  try {
-    init_once();
-    if (list)
-      child_list(path, out);
-    else
-      child_read(path, name, max_bytes, out);
-  } catch (const InvalidArgument& e) {
-    fail(kInvalid, e.what());
-  } catch (const BudgetExceeded& e) {
-    fail(kBudget, e.what());
-  } catch (const std::bad_alloc&) {
-    fail(kNoMemory, "");
-  } catch (const std::exception& e) {
-    fail(kIo, e.what());
-  } catch (...) {
-    fail(kIo, "unknown error");
-  }
-  out.flush();
-  _exit(out.ok ? 0 : 3);
-}
+using namespace vdb_reader;
 
 // ---------------------------------------------------------------------------------------------
 // The parent's side: reads the framed answer with a deadline, polling the interrupter.
-class ChildReader {
+class ReaderProcess {
  public:
-  ChildReader(pid_t pid, int fd, int err_fd, const std::string& path, double seconds, Interrupter* interrupter)
+  ReaderProcess(pid_t pid, int fd, int err_fd, const std::string& path, double seconds, Interrupter* interrupter)
       : pid_(pid), fd_(fd), err_fd_(err_fd), path_(path), interrupter_(interrupter) {
     deadline_ = std::chrono::steady_clock::now() +
                 std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(seconds));
     seconds_ = seconds;
   }
-  ~ChildReader() {
+  ~ReaderProcess() {
     if (pid_ > 0) {
       kill(pid_, SIGKILL);
       int st;
@@ -293,8 +77,10 @@ class ChildReader {
     if (err_fd_ >= 0) ::close(err_fd_);
   }
 
-  void read_exact(void* p, std::size_t n) {
+  // Reads n bytes; at the pipe's end, false if nothing had come yet and may_end, else IoError.
+  bool read_exact(void* p, std::size_t n, bool may_end = false) {
     auto* c = static_cast<char*>(p);
+    const std::size_t wanted = n;
     while (n > 0) {
       pollfd pf{fd_, POLLIN, 0};
       int r = ::poll(&pf, 1, 50);
@@ -306,10 +92,20 @@ class ChildReader {
       if (r <= 0) continue;
       ssize_t got = ::read(fd_, c, n);
       if (got < 0 && errno == EINTR) continue;
+      if (got == 0 && may_end && n == wanted) return false;
       if (got <= 0) fail_child();
       c += got;
       n -= std::size_t(got);
     }
+    return true;
+  }
+  // The reader's first word: false when it ended before it took the request (a spare that was
+  // killed, or died, while it waited).
+  bool started() {
+    std::uint32_t magic = 0;
+    if (!read_exact(&magic, sizeof magic, true)) return false;
+    if (magic != kMagic) fail("the reader's answer is garbled");
+    return true;
   }
   template <class T>
   T get() {
@@ -402,28 +198,235 @@ double vdb_read_deadline(const std::string& path, std::size_t max_bytes) {
 
 namespace {
 
-// Forks the reader. The pipe's read end goes to the parent's ChildReader.
-std::unique_ptr<ChildReader> start(bool list, const std::string& path, const std::string& name, std::size_t max_bytes,
-                                   double seconds, Interrupter* interrupter) {
-  init_once();  // in the parent, so every child inherits the registry instead of building it
-  if (!(seconds > 0)) seconds = vdb_read_deadline(path, max_bytes);
-  int fds[2];
+// A descriptor closed when the scope ends (the reader's start throws at many points).
+struct Fd {
+  int fd = -1;
+  Fd() = default;
+  explicit Fd(int f) : fd(f) {}
+  Fd(Fd&& o) noexcept : fd(o.release()) {}
+  Fd& operator=(Fd&& o) noexcept {
+    if (this != &o) {
+      if (fd >= 0) ::close(fd);
+      fd = o.release();
+    }
+    return *this;
+  }
+  ~Fd() {
+    if (fd >= 0) ::close(fd);
+  }
+  int release() {
+    int f = fd;
+    fd = -1;
+    return f;
+  }
+};
+
+std::string directory_of(const std::string& file) {
+  auto slash = file.rfind('/');
+  return slash == std::string::npos ? "." : file.substr(0, slash);
+}
+
+// The folder of the binary this code was linked into: the module lucent_native*.so in an add-on,
+// the test executable in a build tree. The reader is built and shipped beside it (Makefile's addon,
+// tools/package.py).
+std::string own_directory() {
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&vdb_read_deadline), &info) != 0 && info.dli_fname && *info.dli_fname) {
+    char resolved[PATH_MAX];
+    if (::realpath(info.dli_fname, resolved)) return directory_of(resolved);
+  }
+  char exe[PATH_MAX];
+  ssize_t n = ::readlink("/proc/self/exe", exe, sizeof exe - 1);
+  if (n <= 0) return ".";
+  exe[n] = '\0';
+  return directory_of(exe);
+}
+
+// The reader's path: $LUCENT_VDB_READER, else lucent_vdb_reader beside this binary. Made executable
+// when it is not: Blender installs an add-on's zip with Python's zipfile, which drops file modes.
+std::string reader_executable(const std::string& path) {
+  const char* env = std::getenv("LUCENT_VDB_READER");
+  const std::string exe = env && *env ? std::string(env) : own_directory() + "/" + kExecutable;
+  const std::string why = "could not read " + path + ": the VDB reader " + exe;
+  struct stat sb;
+  if (::stat(exe.c_str(), &sb) != 0 || !S_ISREG(sb.st_mode))
+    throw IoError(why +
+                  " is missing (it is built and installed beside the module; LUCENT_VDB_READER names "
+                  "another)");
+  if (::access(exe.c_str(), X_OK) != 0 && ::chmod(exe.c_str(), sb.st_mode | S_IXUSR | S_IXGRP | S_IXOTH) != 0)
+    throw IoError(why + " is not executable, and making it so failed (" + std::strerror(errno) + ")");
+  return exe;
+}
+
+// A copy of fd at 10 or above, close-on-exec: the spawn's dup2 onto 1, 2 and 3 then cannot overwrite
+// one source with another (a host that closed its stdout hands out low numbers).
+int lift(int fd) {
+  int high = fcntl(fd, F_DUPFD_CLOEXEC, 10);
+  ::close(fd);
+  return high;
+}
+
+// A started reader, loaded or loading, that has not been sent its request yet.
+struct Idle {
+  pid_t pid = -1;
+  pid_t owner = -1;  // the process that started it: a fork of the host must not use or kill it
+  std::string exe;
+  Fd request, answer, log;
+};
+
+Idle spawn_reader(const std::string& exe, const std::string& path) {
+  int sv[2], fds[2];
+  if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv) != 0)
+    throw IoError("could not read " + path + ": no socket (" + std::strerror(errno) + ")");
+  Fd request(lift(sv[0])), request_r(lift(sv[1]));
   if (pipe2(fds, O_CLOEXEC) != 0) throw IoError("could not read " + path + ": no pipe (" + std::strerror(errno) + ")");
-  int err_fd = memfd_create("lucent-vdb-reader", MFD_CLOEXEC);
-  pid_t pid = fork();
-  if (pid < 0) {
-    ::close(fds[0]);
-    ::close(fds[1]);
-    if (err_fd >= 0) ::close(err_fd);
-    throw IoError("could not read " + path + ": fork failed (" + std::strerror(errno) + ")");
+  Fd answer(lift(fds[0])), answer_w(lift(fds[1]));
+  Fd log(memfd_create("lucent-vdb-reader", MFD_CLOEXEC));
+  if (log.fd >= 0) log.fd = lift(log.fd);
+  if (request.fd < 0 || request_r.fd < 0 || answer.fd < 0 || answer_w.fd < 0)
+    throw IoError("could not read " + path + ": no descriptors left");
+
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, request_r.fd, 0);
+  posix_spawn_file_actions_adddup2(&actions, answer_w.fd, kAnswerFd);
+  if (log.fd >= 0) {
+    posix_spawn_file_actions_adddup2(&actions, log.fd, 1);  // OpenVDB's and a crash's words: the message
+    posix_spawn_file_actions_adddup2(&actions, log.fd, 2);
+  } else {
+    posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_adddup2(&actions, 1, 2);
   }
-  if (pid == 0) {
-    ::close(fds[0]);
-    child_main(fds[1], err_fd, list, path, name, max_bytes, seconds);
+  posix_spawn_file_actions_addclosefrom_np(&actions, kAnswerFd + 1);  // none of the host's files
+  // Default dispositions and no blocked signals: the host's (Blender's crash handler, a Python
+  // thread's mask) are not the reader's, and a blocked SIGXCPU or SIGPIPE would let it run on.
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  sigset_t all, none;
+  sigfillset(&all);
+  sigemptyset(&none);
+  posix_spawnattr_setsigdefault(&attr, &all);
+  posix_spawnattr_setsigmask(&attr, &none);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGDEF | POSIX_SPAWN_SETSIGMASK);
+  char* argv[] = {const_cast<char*>(exe.c_str()), nullptr};
+  Idle r;
+  const int err = posix_spawn(&r.pid, exe.c_str(), &actions, &attr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  posix_spawnattr_destroy(&attr);
+  if (err != 0)
+    throw IoError("could not read " + path + ": starting the VDB reader " + exe + " failed (" + std::strerror(err) +
+                  ")");
+  r.owner = ::getpid();
+  r.exe = exe;
+  r.request.fd = request.release();
+  r.answer.fd = answer.release();
+  r.log.fd = log.release();
+  return r;  // request_r and answer_w close here: the reader holds them now
+}
+
+bool alive(pid_t pid) {
+  int st;
+  pid_t w;
+  while ((w = waitpid(pid, &st, WNOHANG)) < 0 && errno == EINTR) {
   }
-  ::close(fds[1]);
-  auto r = std::make_unique<ChildReader>(pid, fds[0], err_fd, path, seconds, interrupter);
-  if (r->get<std::uint32_t>() != kMagic) r->fail("the reader's answer is garbled");
+  return w == 0;
+}
+
+void discard(Idle& r) {
+  if (r.pid > 0 && r.owner == ::getpid()) {
+    kill(r.pid, SIGKILL);
+    int st;
+    while (waitpid(r.pid, &st, 0) < 0 && errno == EINTR) {
+    }
+  }
+  r.pid = -1;
+}
+
+// The spare: one reader started ahead of the next read (vdb_reader_protocol.h), so that a read pays
+// for OpenVDB's loading only the first time. Scenes that read no .vdb never start one.
+struct Spare {
+  std::mutex mutex;
+  std::optional<Idle> idle;
+  ~Spare() {
+    if (idle) discard(*idle);
+  }
+};
+Spare& spare() {
+  static Spare s;
+  return s;
+}
+
+// A reader for this read (the spare when it is alive), and a new spare started behind it.
+Idle take_reader(const std::string& exe, const std::string& path) {
+  Spare& s = spare();
+  std::lock_guard<std::mutex> lock(s.mutex);
+  std::optional<Idle> r;
+  if (s.idle) {
+    if (s.idle->owner == ::getpid() && s.idle->exe == exe && alive(s.idle->pid))
+      r = std::move(s.idle);
+    else
+      discard(*s.idle);  // dead, another reader's, or a fork's copy (discard kills only its own)
+    s.idle.reset();
+  }
+  if (!r) r = spawn_reader(exe, path);
+  try {
+    s.idle = spawn_reader(exe, path);
+  } catch (const IoError&) {
+    // The next read starts its own and reports what fails then.
+  }
+  return std::move(*r);
+}
+
+bool send_request(int fd, bool list, const std::string& path, const std::string& name, double max_bytes,
+                  double seconds) {
+  std::string q;
+  auto put = [&](const void* p, std::size_t n) { q.append(static_cast<const char*>(p), n); };
+  put(&kMagic, sizeof kMagic);
+  const std::uint8_t mode = list ? 0 : 1;
+  put(&mode, 1);
+  for (const std::string* str : {&path, &name}) {
+    const std::uint64_t n = str->size();
+    put(&n, sizeof n);
+    put(str->data(), n);
+  }
+  put(&max_bytes, sizeof max_bytes);
+  put(&seconds, sizeof seconds);
+  std::size_t off = 0;
+  while (off < q.size()) {
+    // MSG_NOSIGNAL: a reader that died must not raise SIGPIPE in the host (it would end Blender).
+    ssize_t w = ::send(fd, q.data() + off, q.size() - off, MSG_NOSIGNAL);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return false;
+    off += std::size_t(w);
+  }
+  return true;
+}
+
+// Starts a read: sends the request to a reader and reads the answer's header. The ReaderProcess
+// then holds the answer's payload.
+std::unique_ptr<ReaderProcess> start(bool list, const std::string& path, const std::string& name, std::size_t max_bytes,
+                                     double seconds, Interrupter* interrupter) {
+  // OpenVDB opens the path as a C string: a NUL would silently open a shorter one.
+  if (path.find('\0') != std::string::npos) throw InvalidArgument("a .vdb path holds a NUL character");
+  if (name.find('\0') != std::string::npos) throw InvalidArgument("a grid name holds a NUL character");
+  if (path.size() > kMaxRequestString || name.size() > kMaxRequestString)
+    throw InvalidArgument("a .vdb path or grid name of more than 1 MiB");
+  if (!(seconds > 0)) seconds = vdb_read_deadline(path, max_bytes);
+  const std::string exe = reader_executable(path);
+  std::unique_ptr<ReaderProcess> r;
+  for (int attempt = 0; !r; ++attempt) {
+    // A spare can die while it waits (killed from outside, say); nothing of this read has reached
+    // OpenVDB then, so a fresh reader is started once.
+    Idle reader = attempt == 0 ? take_reader(exe, path) : spawn_reader(exe, path);
+    const bool sent = send_request(reader.request.fd, list, path, name, double(max_bytes), seconds);
+    r = std::make_unique<ReaderProcess>(reader.pid, reader.answer.release(), reader.log.release(), path, seconds,
+                                        interrupter);
+    reader.pid = -1;
+    if (!(sent && r->started())) {
+      if (attempt == 1) r->fail_child();
+      r.reset();  // kills and reaps it
+    }
+  }
   auto status = r->get<std::int32_t>();
   std::string msg = r->get_string();
   switch (status) {
@@ -432,7 +435,7 @@ std::unique_ptr<ChildReader> start(bool list, const std::string& path, const std
     case kBudget: throw BudgetExceeded(msg);
     case kNoMemory:
       throw BudgetExceeded("could not read " + path + ": reading it needed more than " +
-                           std::to_string((512.0 * 1048576.0 + 2.0 * double(max_bytes)) / 1048576.0) +
+                           std::to_string(memory_allowance(double(max_bytes)) / 1048576.0) +
                            " MiB (a damaged file, or a grid too large for max_bytes)");
     default: throw IoError("could not read " + path + ": " + msg);
   }
