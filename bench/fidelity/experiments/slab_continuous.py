@@ -1,0 +1,50 @@
+"""The continuous diffusion model alone (no grid) against Cycles' fit slabs (fit_render.py: Subsurface
+Color 0.5 / 0.7 / 0.9, 2-16 mm, lit from behind): the exit radiance E T(z0) / pi of the 1D closed form
+(thin_slab_grid.slab_green) over Cycles' mean, per channel, for two source models:
+  point:       every source at the cosine-entry mean depth z0 = 2 / (3 sigma_t'), as the bake has it;
+  distributed: the first event's depth Z = mu s, s ~ Exp(sigma_t'), mu cosine-distributed (pdf 2 mu),
+               a first flight past the slab counting as transmitted.
+'-' where Cycles' standard error is over 30 %. Needs the fit slabs' references in the cache.
+    /usr/bin/python3 experiments/slab_continuous.py [path/to/build/native]"""
+import os
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))
+sys.path.insert(0, sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, 'build', 'native'))
+sys.path.insert(0, os.path.dirname(HERE))
+sys.path.insert(0, os.path.join(ROOT, 'addon'))
+sys.path.insert(0, HERE)
+import fit_slabs  # noqa: E402
+import lucent_native as ln  # noqa: E402
+from fit_render import slab_table  # noqa: E402
+from thin_slab_grid import slab_green  # noqa: E402
+
+
+def main():
+    fdr = -1.440 + 0.710 + 0.668 + 0.0636
+    A = (1 + fdr) / (1 - fdr)
+    b = ln.calibrated_params()['absorption_floor']
+    mu = (np.arange(64) + 0.5) / 64
+    s, ws = np.polynomial.laguerre.laggauss(40)
+    for albedo, T, mean, se, _ in slab_table():
+        m = fit_slabs.medium_of(albedo)
+        st, al = np.array(m['sigma_t']), np.array(m['albedo'])
+        sa, ssp = st * (1 - al + b), st * al * (1 - m['anisotropy'])
+        point, spread = [], []
+        for c in range(3):
+            stp = sa[c] + ssp[c]
+            Tr = slab_green(T, sa[c], ssp[c], A)[1]
+            point.append(fit_slabs.E * Tr((2 / 3) / stp) / np.pi)
+            acc = sum(2 * u * (ws * np.where(u * s / stp < T, Tr(np.minimum(u * s / stp, T)), 1.0)).sum()
+                      for u in mu) / len(mu)
+            spread.append(fit_slabs.E * acc / np.pi)
+        ok = (se / np.maximum(mean, 1e-30) < 0.3) & (mean > 0)
+        cells = [' '.join(f'{q[c] / mean[c]:.2f}' if ok[c] else '-' for c in range(3)) for q in (point, spread)]
+        print(f"Color {albedo:.1f} {T * 1e3:4.0f} mm   point {cells[0]}   distributed {cells[1]}")
+
+
+if __name__ == '__main__':
+    main()
