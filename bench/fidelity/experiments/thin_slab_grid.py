@@ -6,7 +6,8 @@ boundary, the cosine-entry source depth), per channel, at several grids. No Cycl
 A W x W x T box (W = 4 cm), a sun straight on its top face, the fit slabs' material (Subsurface Color
 0.9, Radius (20, 10, 5) mm: three diffusion lengths l). It shows how the error depends on where the
 surface falls in its voxel: the grid is centred on the box, so T = n h puts both faces on voxel faces
-and T = (n + 1/4) h does not.
+and T = (n + 1/4) h does not. Where the faces are on voxel faces it also prints the bake's own
+finite-volume scheme solved in 1D (finite_volume_1d), which the 3D bake of the slab should reproduce.
     /usr/bin/python3 experiments/thin_slab_grid.py [path/to/build/native]
     TS=0.0025,0.00265625 RES=64 ...   (thicknesses in metres, resolutions)"""
 import os
@@ -38,6 +39,21 @@ def slab_green(thickness, sa, ssp, A):
     return (lambda z: u1(0) * u2(z) / (D * w) / (2 * A)), (lambda z: u1(z) * u2(thickness) / (D * w) / (2 * A))
 
 
+def finite_volume_1d(n, h, sa, ssp, A):
+    """(R, T) of the bake's own scheme in 1D: n cells of size h, the Robin face conductance
+    2 D / (h + 4 A D), all the power into the first cell (where the bake's sources land when the
+    surface is on a voxel face). Per unit source."""
+    D = 1 / (3 * (sa + ssp))
+    G = 2 * D / (h + 4 * A * D)
+    M = np.diag(np.full(n, sa * h + 2 * D / h)) - np.diag(np.full(n - 1, D / h), 1) - np.diag(np.full(n - 1, D / h), -1)
+    M[0, 0] += G - D / h
+    M[-1, -1] += G - D / h
+    if n == 1:
+        M[0, 0] = sa * h + 2 * G
+    phi = np.linalg.solve(M, np.eye(n)[0])
+    return G * phi[0], G * phi[-1]
+
+
 def bake_coefficients():
     m, _ = materials.medium_from_subsurface((0.9,) * 3, (0.02, 0.01, 0.005), 0.0, 1.4, materials.RW_SKIN, (3, 4))
     b = ln.calibrated_params()['absorption_floor']
@@ -63,8 +79,14 @@ def main():
             h = W / res
             r = ' '.join(f"{out[0][c] / (E * greens[c][0](z0[c]) / np.pi):.2f}" for c in range(3))
             t = ' '.join(f"{out[1][c] / (E * greens[c][1](z0[c]) / np.pi):.2f}" for c in range(3))
-            print(f"T {T * 1e3:6.3f} mm = {T / h:5.2f} h, res {res:4d}, l/h "
-                  f"{' '.join(f'{e / h:5.2f}' for e in ell)} | R {r} | T {t}")
+            line = (f"T {T * 1e3:6.3f} mm = {T / h:5.2f} h, res {res:4d}, l/h "
+                    f"{' '.join(f'{e / h:5.2f}' for e in ell)} | R {r} | T {t}")
+            n = int(round(T / h))
+            if abs(T / h - n) < 1e-6:  # faces on voxel faces: the 1D scheme alone, for comparison
+                fv = [finite_volume_1d(n, h, sa[c], ssp[c], A) for c in range(3)]
+                line += (" | 1D scheme R " + ' '.join(f"{fv[c][0] / greens[c][0](z0[c]):.2f}" for c in range(3)) +
+                         " T " + ' '.join(f"{fv[c][1] / greens[c][1](z0[c]):.2f}" for c in range(3)))
+            print(line)
 
 
 if __name__ == '__main__':
