@@ -212,7 +212,7 @@ void read(const std::string& path, const std::string& name, double max_bytes, Ou
 }
 
 // Virtual memory this process has mapped now: its libraries, once loaded.
-double mapped_bytes() {
+[[maybe_unused]] double mapped_bytes() {  // unused under ASan (no RLIMIT_AS there)
   std::FILE* f = std::fopen("/proc/self/statm", "r");
   if (!f) return 0;
   unsigned long long pages = 0;
