@@ -5,7 +5,8 @@ Color 0.5 / 0.7 / 0.9, 2-16 mm, lit from behind): the exit radiance E T(z0) / pi
   distributed: the first event's depth Z = mu s, s ~ Exp(sigma_t'), mu cosine-distributed (pdf 2 mu),
                a first flight past the slab counting as transmitted.
 '-' where Cycles' standard error is over 30 %. Needs the fit slabs' references in the cache.
-    /usr/bin/python3 experiments/slab_continuous.py [path/to/build/native]"""
+    /usr/bin/python3 experiments/slab_continuous.py [path/to/build/native]
+    FLOORS=0,0.002,0.003 ...   (instead: the point model's spread over the slabs for each walk-cap floor b)"""
 import os
 import sys
 
@@ -23,9 +24,30 @@ from fit_render import slab_table  # noqa: E402
 from thin_slab_grid import slab_green  # noqa: E402
 
 
+def floor_scan(floors, A):
+    """Per floor b: mean |ln(model / Cycles)| and the range of the ratio over the slabs, per colour."""
+    table = slab_table()
+    for b in floors:
+        rows = []
+        for albedo, T, mean, se, _ in table:
+            m = fit_slabs.medium_of(albedo)
+            st, al = np.array(m['sigma_t']), np.array(m['albedo'])
+            sa, ssp = st * (1 - al + b), st * al * (1 - m['anisotropy'])
+            for c in range(3):
+                if mean[c] > 0 and se[c] / mean[c] < 0.3:
+                    Tr = slab_green(T, sa[c], ssp[c], A)[1]
+                    rows.append((albedo, fit_slabs.E * Tr((2 / 3) / (sa[c] + ssp[c])) / np.pi / mean[c]))
+        r = np.array([x[1] for x in rows])
+        per = ' '.join(f"Color {a}: {min(x for c, x in rows if c == a):.2f}-{max(x for c, x in rows if c == a):.2f}"
+                       for a in sorted({c for c, _ in rows}))
+        print(f"b {b:.4f}: mean |ln ratio| {np.abs(np.log(r)).mean():.3f}, {per}")
+
+
 def main():
     fdr = -1.440 + 0.710 + 0.668 + 0.0636
     A = (1 + fdr) / (1 - fdr)
+    if os.environ.get('FLOORS'):
+        return floor_scan([float(x) for x in os.environ['FLOORS'].split(',')], A)
     b = ln.calibrated_params()['absorption_floor']
     mu = (np.arange(64) + 0.5) / 64
     s, ws = np.polynomial.laguerre.laggauss(40)
