@@ -6,7 +6,9 @@ Color 0.5 / 0.7 / 0.9, 2-16 mm, lit from behind): the exit radiance E T(z0) / pi
                a first flight past the slab counting as transmitted.
 '-' where Cycles' standard error is over 30 %. Needs the fit slabs' references in the cache.
     /usr/bin/python3 experiments/slab_continuous.py [path/to/build/native]
-    FLOORS=0,0.002,0.003 ...   (instead: the point model's spread over the slabs for each walk-cap floor b)"""
+    FLOORS=0,0.002,0.003 ...   (instead: the point model's spread over the slabs for each walk-cap floor b)
+    CAP=3 FLOORS=0.006,0.008   (the cap as survival 1 - (1 - e^{-b n})^K: sum_j (-1)^(j+1) C(K,j) T(j b))"""
+import math
 import os
 import sys
 
@@ -24,19 +26,27 @@ from fit_render import slab_table  # noqa: E402
 from thin_slab_grid import slab_green  # noqa: E402
 
 
-def floor_scan(floors, A):
-    """Per floor b: mean |ln(model / Cycles)| and the range of the ratio over the slabs, per colour."""
+def floor_scan(floors, A, K=1):
+    """Per floor b: mean |ln(model / Cycles)| and the range of the ratio over the slabs, per colour.
+    K > 1: Cycles' 256-event cap as the survival 1 - (1 - e^{-b n})^K of a path of n events instead of
+    e^{-b n}: expanded, a signed sum of K steady solutions with floors b, 2b, .. K b (each e^{-j b n} is
+    an added absorption j b sigma_t), flat for short paths and falling faster for long ones."""
     table = slab_table()
+    weights = [(-1) ** (j + 1) * math.comb(K, j) for j in range(1, K + 1)]
     for b in floors:
         rows = []
         for albedo, T, mean, se, _ in table:
             m = fit_slabs.medium_of(albedo)
             st, al = np.array(m['sigma_t']), np.array(m['albedo'])
-            sa, ssp = st * (1 - al + b), st * al * (1 - m['anisotropy'])
+            ssp = st * al * (1 - m['anisotropy'])
             for c in range(3):
                 if mean[c] > 0 and se[c] / mean[c] < 0.3:
-                    Tr = slab_green(T, sa[c], ssp[c], A)[1]
-                    rows.append((albedo, fit_slabs.E * Tr((2 / 3) / (sa[c] + ssp[c])) / np.pi / mean[c]))
+                    L = 0.0
+                    for j, w in enumerate(weights, start=1):
+                        saj = st[c] * (1 - al[c] + j * b)
+                        Tr = slab_green(T, saj, ssp[c], A)[1]
+                        L += w * fit_slabs.E * Tr((2 / 3) / (saj + ssp[c])) / np.pi
+                    rows.append((albedo, L / mean[c]))
         r = np.array([x[1] for x in rows])
         per = ' '.join(f"Color {a}: {min(x for c, x in rows if c == a):.2f}-{max(x for c, x in rows if c == a):.2f}"
                        for a in sorted({c for c, _ in rows}))
@@ -47,7 +57,7 @@ def main():
     fdr = -1.440 + 0.710 + 0.668 + 0.0636
     A = (1 + fdr) / (1 - fdr)
     if os.environ.get('FLOORS'):
-        return floor_scan([float(x) for x in os.environ['FLOORS'].split(',')], A)
+        return floor_scan([float(x) for x in os.environ['FLOORS'].split(',')], A, int(os.environ.get('CAP', 1)))
     b = ln.calibrated_params()['absorption_floor']
     mu = (np.arange(64) + 0.5) / 64
     s, ws = np.polynomial.laguerre.laggauss(40)
