@@ -16,6 +16,8 @@ write_back() without running the engine.
 
 import time
 
+import numpy as np
+
 from . import bridge, contract, gather, preview_sequence, volume_texture, writeback
 
 
@@ -56,6 +58,10 @@ def shared_mesh_owners(objects):
         if owner != ob.name:
             shared[ob.name] = owner
     return shared
+
+
+NO_POINTS = np.empty((0, 3), np.float32)
+NO_POINTS.flags.writeable = False
 
 
 def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, overrides=None, settings=None,
@@ -109,6 +115,10 @@ def gather_frame(scene, depsgraph, objects=None, for_render=False, prefs=None, o
         if not job.unchanged:
             fr.medium_source_ms += job.medium_source_ms
             fr.messages.extend(job.notes)
+            if pixel and writing:
+                # Per pixel the write-back reads the radiance grid alone (write_back), so the engine
+                # samples no points: sampling the dragon's 100k vertices took 5-7 ms of each bake.
+                job.points = NO_POINTS
         jobs.append(job)
     if jobs and not lights:
         raise gather.NoLightsError(gather.no_lights_message(notes))

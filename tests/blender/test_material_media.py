@@ -489,3 +489,33 @@ def test_a_failing_rebuild_falls_back_and_cleans_up(scene, monkeypatch):
         job.notes
     assert temporary() == set()
     assert np.isfinite(res['radiance']).all()
+
+
+def test_per_pixel_frames_sample_no_points_and_keep_their_grid(scene):
+    """Per pixel the write-back reads the radiance grid alone, so the frame asks the engine for no
+    sample points (pipeline.gather_frame): the result has none, its grid is the one a bake with the
+    points gives, and a textured colour (several colour levels, bridge._bake_levels) combines its
+    grid without them. Per vertex the points are still every evaluated vertex."""
+    from lucent import bridge, gather, pipeline
+    add_sun(energy=10.0)
+    m, _, _ = _textured_wax()
+    ob = _object(m, 'marble')
+    scene.lucent.surface = 'PIXEL'
+    scene.lucent.preset = 'DRAFT'
+    if not pipeline.per_pixel(scene):
+        pytest.skip('the engine module has no grid texture functions')
+    fr = _bake(scene)
+    assert fr.status == {'marble': 'baked'}, (fr.status, fr.messages)
+    res = fr.results['marble']
+    assert res['radiance'].shape[0] == 0 and res['volume'].ndim == 4
+    # The same frame's job with the points: the grid is the same to the bit.
+    dg = bpy.context.evaluated_depsgraph_get()
+    settings = gather.bake_settings(scene, ob).replace(return_volume=True)
+    job = gather.gather_object(ob, scene, dg, settings=settings)
+    assert job.colour_levels is not None and len(job.points) == len(ob.data.vertices)
+    full = bridge.bake(job, settings)
+    assert full['radiance'].shape[0] == len(job.points)
+    np.testing.assert_array_equal(full['volume'], res['volume'])
+    scene.lucent.surface = 'VERTEX'
+    fr = _bake(scene)
+    assert fr.results['marble']['radiance'].shape[0] == len(ob.data.vertices)
