@@ -58,6 +58,7 @@ def _setup_render(scene, engine, res=RES):
         scene.cycles.use_denoising = False
         scene.cycles.device = 'CPU'
         scene.cycles.filter_width = 0.01
+        scene.cycles.pixel_filter_type = 'BLACKMAN_HARRIS'  # set, not inherited from an earlier test
     else:
         scene.eevee.taa_render_samples = 1
 
