@@ -159,6 +159,25 @@ TEST(VdbReaderProcess, ConcurrentReadsEachGetTheirAnswer) {
   fs::remove(path);
 }
 
+// A host that reaps its children itself (SIGCHLD ignored: the kernel reaps them) still gets its
+// answers and its errors. (That a freed pid is not signalled is stop()'s check in vdb_read.cpp; a
+// pid reused by another process is not something a test can arrange.)
+TEST(VdbReaderProcess, AHostThatReapsItsChildrenStillReads) {
+  const std::string path = small_vdb("reaped.vdb");
+  struct sigaction ignore {
+  }, old{};
+  ignore.sa_handler = SIG_IGN;
+  sigemptyset(&ignore.sa_mask);
+  ASSERT_EQ(sigaction(SIGCHLD, &ignore, &old), 0);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(io::read_vdb_grid(path).data[3], 3.5f);
+    EXPECT_EQ(io::list_vdb_grids(path).size(), 1u);
+  }
+  EXPECT_THROW(io::read_vdb_grid(path, "nothing"), InvalidArgument);
+  sigaction(SIGCHLD, &old, nullptr);
+  fs::remove(path);
+}
+
 // OpenVDB opens the path as a C string: "a.vdb\0x" would open a.vdb.
 TEST(VdbReaderProcess, ANulInThePathOrNameIsInvalid) {
   const std::string path = small_vdb("nul.vdb");

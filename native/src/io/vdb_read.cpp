@@ -56,6 +56,21 @@ namespace {
 
 using namespace vdb_reader;
 
+// Kills and reaps child pid, only while it is still this process's unreaped child: a host that
+// reaps children itself (SIGCHLD ignored, or a waitpid(-1) elsewhere) may have freed the pid for
+// another process, which must not get the SIGKILL.
+void stop(pid_t pid) {
+  if (pid <= 0) return;
+  int st;
+  pid_t w;
+  while ((w = waitpid(pid, &st, WNOHANG)) < 0 && errno == EINTR) {
+  }
+  if (w != 0) return;  // reaped just now, or not ours any more
+  kill(pid, SIGKILL);
+  while (waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The parent's side: reads the framed answer with a deadline, polling the interrupter.
 class ReaderProcess {
@@ -67,12 +82,7 @@ class ReaderProcess {
     seconds_ = seconds;
   }
   ~ReaderProcess() {
-    if (pid_ > 0) {
-      kill(pid_, SIGKILL);
-      int st;
-      while (waitpid(pid_, &st, 0) < 0 && errno == EINTR) {
-      }
-    }
+    stop(pid_);
     ::close(fd_);
     if (err_fd_ >= 0) ::close(err_fd_);
   }
@@ -333,12 +343,7 @@ bool alive(pid_t pid) {
 }
 
 void discard(Idle& r) {
-  if (r.pid > 0 && r.owner == ::getpid()) {
-    kill(r.pid, SIGKILL);
-    int st;
-    while (waitpid(r.pid, &st, 0) < 0 && errno == EINTR) {
-    }
-  }
+  if (r.owner == ::getpid()) stop(r.pid);
   r.pid = -1;
 }
 
