@@ -27,10 +27,8 @@
 #include <climits>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -40,14 +38,6 @@
 #include "lucent/errors.h"
 #include "lucent/io.h"
 #include "vdb_reader_protocol.h"
-
-#if defined(__SANITIZE_ADDRESS__)
-#define LUCENT_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define LUCENT_ASAN 1
-#endif
-#endif
 
 extern char** environ;
 
@@ -239,7 +229,7 @@ std::string directory_of(const std::string& file) {
 // The folder of the binary this code was linked into: the module lucent_native*.so in an add-on,
 // the test executable in a build tree. The reader is built and shipped beside it (Makefile's addon,
 // tools/package.py).
-std::string own_directory() {
+std::string find_own_directory() {
   Dl_info info{};
   if (dladdr(reinterpret_cast<void*>(&vdb_read_deadline), &info) != 0 && info.dli_fname && *info.dli_fname) {
     char resolved[PATH_MAX];
@@ -250,6 +240,12 @@ std::string own_directory() {
   if (n <= 0) return ".";
   exe[n] = '\0';
   return directory_of(exe);
+}
+
+// Once per process: the binary does not move while it is loaded.
+const std::string& own_directory() {
+  static const std::string dir = find_own_directory();
+  return dir;
 }
 
 // The reader's path: $LUCENT_VDB_READER, else lucent_vdb_reader beside this binary. Made executable

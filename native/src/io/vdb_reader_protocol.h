@@ -15,6 +15,16 @@
 
 #include <cstdint>
 
+// Both sides size their limits by it: under ASan the reader takes no address-space limit (shadow
+// memory) and the parent gives instrumented parsing a longer deadline.
+#if defined(__SANITIZE_ADDRESS__)
+#define LUCENT_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LUCENT_ASAN 1
+#endif
+#endif
+
 namespace lucent::io::vdb_reader {
 
 enum Status : std::int32_t { kOk = 0, kInvalid = 1, kBudget = 2, kIo = 3, kNoMemory = 4 };

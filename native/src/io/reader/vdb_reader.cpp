@@ -31,14 +31,6 @@
 #include "../vdb_reader_protocol.h"
 #include "lucent/errors.h"
 
-#if defined(__SANITIZE_ADDRESS__)
-#define LUCENT_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define LUCENT_ASAN 1
-#endif
-#endif
-
 namespace lucent::io::vdb_reader {
 namespace {
 
