@@ -217,13 +217,11 @@ def _bake_levels(job, settings, progress):
     out = dict(results[k // 2])
     out['times'] = {key: sum(float(r['times'].get(key, 0.0)) for r in results) for key in results[0]['times']}
     try:
-        if len(out['radiance']) == 0:  # no sample points were asked for (per pixel): nothing to combine
-            pass
-        elif 'vertex' in cl:
-            out['radiance'] = material_field.combine_levels([r['radiance'] for r in results], cl['vertex'],
-                                                            cl['levels'])
-        else:
-            points = m.sample_grid(cl['grid'], cl['index_to_world'], job.medium.rest_vertices)
+        if len(out['radiance']):  # with no sample points (per pixel) there is nothing to combine
+            if 'vertex' in cl:
+                points = cl['vertex']
+            else:
+                points = m.sample_grid(cl['grid'], cl['index_to_world'], job.medium.rest_vertices)
             out['radiance'] = material_field.combine_levels([r['radiance'] for r in results], points, cl['levels'])
         if 'volume' in out:
             g = out['grid']

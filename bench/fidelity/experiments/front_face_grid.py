@@ -17,31 +17,16 @@ sys.path.insert(0, sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, 'bui
 sys.path.insert(0, os.path.join(ROOT, 'addon'))
 sys.path.insert(0, HERE)
 import lucent_native as ln  # noqa: E402
-import materials  # noqa: E402
 from box_mesh import box  # noqa: E402
+from thin_slab_grid import bake_coefficients, slab_green  # noqa: E402
 
 T, W, E = 0.03, 0.08, 10.0
 
 
-
-def slab_reflectance(thickness, z0, sa, ssp, A):
-    D = 1 / (3 * (sa + ssp))
-    k, zb = np.sqrt(sa / D), 2 * A * D
-    u1 = lambda z: np.sinh(k * z) + k * zb * np.cosh(k * z)  # noqa: E731
-    u2 = lambda z: np.sinh(k * (thickness - z)) + k * zb * np.cosh(k * (thickness - z))  # noqa: E731
-    w = k * u2(0) + u1(0) * (k * np.cosh(k * thickness) + k * k * zb * np.sinh(k * thickness))
-    return u1(0) * u2(z0) / (D * w) / (2 * A)
-
-
 def main():
-    m, _ = materials.medium_from_subsurface((0.9,) * 3, (0.02, 0.01, 0.005), 0.0, 1.4, materials.RW_SKIN, (3, 4))
-    b = ln.calibrated_params()['absorption_floor']
-    st, al = np.array(m['sigma_t']), np.array(m['albedo'])
-    sa, ssp = st * (1 - al + b), st * al
+    m, sa, ssp, A = bake_coefficients()
     z0 = (2.0 / 3.0) / (sa + ssp)
-    fdr = -1.440 + 0.710 + 0.668 + 0.0636  # F_dr at eta 1: the bake's index-matched boundary
-    A = (1 + fdr) / (1 - fdr)
-    R = np.array([slab_reflectance(T, z0[c], sa[c], ssp[c], A) for c in range(3)])
+    R = np.array([slab_green(T, sa[c], ssp[c], A)[0](z0[c]) for c in range(3)])
     ell = 1 / np.sqrt(3 * sa * (sa + ssp))
     v, f = box([-W / 2, -W / 2, -T / 2], [W / 2, W / 2, T / 2])
     sun = ln.Light(type='SUN', direction=[0, 0, -1], strength=E)

@@ -23,7 +23,7 @@ sys.path.insert(0, HERE)
 import fit_slabs  # noqa: E402
 import lucent_native as ln  # noqa: E402
 from fit_render import slab_table  # noqa: E402
-from thin_slab_grid import slab_green  # noqa: E402
+from thin_slab_grid import INDEX_MATCHED_A, slab_green  # noqa: E402
 
 
 def floor_scan(floors, A, K=1):
@@ -54,8 +54,7 @@ def floor_scan(floors, A, K=1):
 
 
 def main():
-    fdr = -1.440 + 0.710 + 0.668 + 0.0636
-    A = (1 + fdr) / (1 - fdr)
+    A = INDEX_MATCHED_A
     if os.environ.get('FLOORS'):
         return floor_scan([float(x) for x in os.environ['FLOORS'].split(',')], A, int(os.environ.get('CAP', 1)))
     b = ln.calibrated_params()['absorption_floor']

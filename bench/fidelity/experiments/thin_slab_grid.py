@@ -25,6 +25,8 @@ import materials  # noqa: E402
 from box_mesh import box  # noqa: E402
 
 E, W = 10.0, 0.04
+FDR_INDEX_MATCHED = -1.440 + 0.710 + 0.668 + 0.0636  # F_dr at eta 1: the bake's index-matched boundary
+INDEX_MATCHED_A = (1 + FDR_INDEX_MATCHED) / (1 - FDR_INDEX_MATCHED)  # Robin A = (1 + F_dr) / (1 - F_dr)
 
 
 def slab_green(thickness, sa, ssp, A):
@@ -58,8 +60,7 @@ def bake_coefficients():
     m, _ = materials.medium_from_subsurface((0.9,) * 3, (0.02, 0.01, 0.005), 0.0, 1.4, materials.RW_SKIN, (3, 4))
     b = ln.calibrated_params()['absorption_floor']
     st, al = np.array(m['sigma_t']), np.array(m['albedo'])
-    fdr = -1.440 + 0.710 + 0.668 + 0.0636  # F_dr at eta 1: the bake's index-matched boundary
-    return m, st * (1 - al + b), st * al, (1 + fdr) / (1 - fdr)
+    return m, st * (1 - al + b), st * al, INDEX_MATCHED_A
 
 
 def main():
