@@ -56,6 +56,10 @@ struct PaddedGrid {
   std::int64_t row_offset[9];  // offset of the row's dz = -1 voxel from u
   alignas(16) float lengths[9][4];
   alignas(16) float excluded[9][4];
+  // Candidate bit 3r + lane of relax()'s improvement mask: its offset from u, and its slot in the
+  // flattened [9][4] candidate array.
+  std::int64_t lane_offset[27];
+  int lane_slot[27];
 
   std::size_t index(int i, int j, int k) const { return (static_cast<std::size_t>(i) * dims.y + j) * dims.z + k; }
 };
@@ -71,6 +75,10 @@ void make_stencil(PaddedGrid& g, int connectivity) {
         bool used = order > 0 && !(connectivity == 6 && order > 1) && !(connectivity == 18 && order > 2);
         g.lengths[r][dz + 1] = used ? static_cast<float>(std::sqrt(static_cast<double>(order))) : inf;
         g.excluded[r][dz + 1] = used ? 0.f : 1.f;
+      }
+      for (int lane = 0; lane < 3; ++lane) {
+        g.lane_offset[3 * r + lane] = g.row_offset[r] + lane;
+        g.lane_slot[3 * r + lane] = 4 * r + lane;
       }
       g.lengths[r][3] = inf;
       g.excluded[r][3] = 1.f;
@@ -136,21 +144,30 @@ struct AtomicDist {
 
 // Relaxes the neighbours of u (value du) and calls push(v, dv) for each improvement. dist starts at
 // the cutoff bound, so "improves" already means "within the cutoff". Each row of three neighbours
-// is one SSE load of half costs and one of distances; only lanes that improve leave the vector.
+// is one SSE load of half costs and one of distances. The nine rows' comparisons are gathered into
+// one 27-bit mask first and only its set bits (about 1.5 per settled voxel) are visited: a branch
+// per row mispredicts often, and the branch-free form measured 10-22 % faster (issue 16).
 template <class Dist, class Push>
 inline void relax(const PaddedGrid& g, const Dist& dist, std::size_t u, float du, Push&& push) {
   const float* hc = g.half_cost.data();
   const __m128 hu = _mm_set1_ps(hc[u]), d0 = _mm_set1_ps(du);
+  alignas(16) float cand[9][4];
+  std::uint32_t better = 0;
   for (int r = 0; r < 9; ++r) {
     const std::size_t v0 = static_cast<std::size_t>(static_cast<std::int64_t>(u) + g.row_offset[r]);
     const __m128 half = _mm_add_ps(_mm_add_ps(hu, _mm_loadu_ps(hc + v0)), _mm_load_ps(g.excluded[r]));
-    __m128 cand = _mm_add_ps(d0, _mm_mul_ps(_mm_load_ps(g.lengths[r]), half));
-    int better = _mm_movemask_ps(_mm_cmplt_ps(cand, _mm_loadu_ps(dist.d + v0))) & 7;
-    if (!better) continue;
-    alignas(16) float c[4];
-    _mm_store_ps(c, cand);
-    for (int lane = 0; lane < 3; ++lane)
-      if ((better >> lane) & 1 && dist.lower(v0 + lane, c[lane])) push(v0 + lane, c[lane]);
+    const __m128 c = _mm_add_ps(d0, _mm_mul_ps(_mm_load_ps(g.lengths[r]), half));
+    _mm_store_ps(cand[r], c);
+    const int row_better = _mm_movemask_ps(_mm_cmplt_ps(c, _mm_loadu_ps(dist.d + v0))) & 7;
+    better |= static_cast<std::uint32_t>(row_better) << (3 * r);
+  }
+  const float* flat = &cand[0][0];
+  while (better) {
+    const int b = __builtin_ctz(better);
+    better &= better - 1;
+    const std::size_t v = static_cast<std::size_t>(static_cast<std::int64_t>(u) + g.lane_offset[b]);
+    const float dv = flat[g.lane_slot[b]];
+    if (dist.lower(v, dv)) push(v, dv);
   }
 }
 
