@@ -93,10 +93,11 @@ void make_stencil(PaddedGrid& g, int connectivity) {
 struct PathScratch::Impl {
   PaddedGrid g;
   Scratch<float> dist;
-  Scratch<std::uint32_t> tag;
+  Scratch<std::uint32_t> tag;      // the bucket queue's tags when several threads relax a bucket
+  Scratch<std::uint64_t> settled;  // its settled bits when one thread does
   std::size_t bytes() const {
     return g.half_cost.capacity() * sizeof(float) + dist.capacity() * sizeof(float) +
-           tag.capacity() * sizeof(std::uint32_t);
+           tag.capacity() * sizeof(std::uint32_t) + settled.capacity() * sizeof(std::uint64_t);
   }
 };
 
@@ -213,16 +214,28 @@ void solve_heap(const PaddedGrid& g, Scratch<float>& dist, const std::vector<Sou
   }
 }
 
-// Bucket queue. tag[v] holds the bucket v is queued in (low 31 bits) or kSettled. A node is only
-// re-queued into an earlier bucket, fewer than ring-size buckets away, so 31 bits tell buckets
-// apart, and "earlier" is the smaller distance ahead of the current bucket.
+// Bucket queue, in one of two forms.
+// - One thread: a settled bit per node, and no de-duplication. A node improved twice within one
+//   bucket is queued twice and settled by whichever entry comes first; an entry whose node is
+//   already settled is stale and skipped (distances only fall, so a node's earliest entry is in the
+//   bucket of its final value). A bit per node instead of a 32-bit tag, and no tag read on each
+//   push, measured 8-13 % faster (issue 16). A settled node improved by float rounding loses its
+//   bit and is settled again.
+// - Several threads: tag[v] holds the bucket v is queued in (low 31 bits) or kSettled. A node is
+//   only re-queued into an earlier bucket, fewer than ring-size buckets away, so 31 bits tell buckets
+//   apart, and "earlier" is the smaller distance ahead of the current bucket.
 class BucketQueue {
  public:
   static constexpr std::uint32_t kSettled = 0x80000000u, kUnqueued = 0xFFFFFFFFu;
 
-  // tag: scratch storage reused across channels (assign keeps its pages: no new page faults).
-  BucketQueue(Scratch<std::uint32_t>& tag, std::size_t nodes, std::int64_t ring_needed, int threads) : tag_(tag) {
-    tag_.assign(nodes, kUnqueued);
+  // tag, settled: scratch storage reused across channels (assign keeps its pages: no new page faults).
+  BucketQueue(Scratch<std::uint32_t>& tag, Scratch<std::uint64_t>& settled, std::size_t nodes, std::int64_t ring_needed,
+              int threads)
+      : tag_(tag), settled_(settled) {
+    if (threads == 1)
+      settled_.assign((nodes + 63) / 64, 0);
+    else
+      tag_.assign(nodes, kUnqueued);
     ring_size_ = 1;
     while (ring_size_ < ring_needed) ring_size_ <<= 1;
     lists_.assign(static_cast<std::size_t>(threads), std::vector<std::vector<std::uint32_t>>(ring_size_));
@@ -232,7 +245,21 @@ class BucketQueue {
   static std::uint32_t tag_of(std::int64_t b) { return static_cast<std::uint32_t>(b) & 0x7FFFFFFFu; }
   std::int64_t ring_size() const { return ring_size_; }
 
-  // Queue v in bucket b >= current; serial version.
+  // The one-thread form: queue v in bucket b >= current, and claim u for settling (false if stale).
+  void push_one(std::size_t v, std::int64_t b) {
+    settled_[v >> 6] &= ~(std::uint64_t(1) << (v & 63));
+    list(0, b).push_back(static_cast<std::uint32_t>(v));
+    ++pushed_[0];
+  }
+  bool claim_one(std::size_t u) {
+    const std::uint64_t bit = std::uint64_t(1) << (u & 63);
+    if (settled_[u >> 6] & bit) return false;
+    settled_[u >> 6] |= bit;
+    return true;
+  }
+
+  // The tagged form, for a bucket that one thread relaxes; push_atomic and claim_atomic for one that
+  // several threads relax. Queue v in bucket b >= current.
   void push(int thread, std::size_t v, std::int64_t b) {
     std::uint32_t t = tag_of(b);
     if (tag_[v] == t) return;  // already waiting there
@@ -288,6 +315,7 @@ class BucketQueue {
 
  private:
   Scratch<std::uint32_t>& tag_;
+  Scratch<std::uint64_t>& settled_;
   std::int64_t ring_size_;
   std::vector<std::vector<std::vector<std::uint32_t>>> lists_;  // [thread][bucket]
   std::vector<std::size_t> pushed_;                             // entries queued, per thread (stale ones included)
@@ -295,13 +323,13 @@ class BucketQueue {
 };
 
 void solve_buckets(const PaddedGrid& g, Scratch<float>& dist, Scratch<std::uint32_t>& tag,
-                   const std::vector<Source>& sources, double delta, std::int64_t ring_needed, int threads,
-                   Poller& poll) {
+                   Scratch<std::uint64_t>& settled, const std::vector<Source>& sources, double delta,
+                   std::int64_t ring_needed, int threads, Poller& poll) {
   const double base = sources.front().value;
   const double inv_delta = 1.0 / delta;
   // d >= base, so truncation is floor.
   auto bucket_of = [&](double d) { return static_cast<std::int64_t>((d - base) * inv_delta); };
-  BucketQueue q(tag, dist.size(), ring_needed, threads);
+  BucketQueue q(tag, settled, dist.size(), ring_needed, threads);
   const std::int64_t window = q.ring_size() - 1;
   std::size_t next_source = 0;
   std::int64_t k = bucket_of(sources.front().value);
@@ -313,14 +341,23 @@ void solve_buckets(const PaddedGrid& g, Scratch<float>& dist, Scratch<std::uint3
     // Sources enter the ring once their bucket is within its window.
     while (next_source < sources.size() && bucket_of(sources[next_source].value) < k + window) {
       const Source& s = sources[next_source++];
-      if (s.value <= dist[s.index]) q.push(0, s.index, std::max(bucket_of(s.value), k));
+      if (s.value > dist[s.index]) continue;
+      if (threads == 1)
+        q.push_one(s.index, std::max(bucket_of(s.value), k));
+      else
+        q.push(0, s.index, std::max(bucket_of(s.value), k));
     }
     // Process bucket k as a worklist: rounding can put a relaxed value back into bucket k itself.
     bool any = false;
     while (q.take(k, current) > 0) {
       any = true;
       const std::size_t n = current.size();
-      if (threads == 1 || n < kParallelBucket) {
+      if (threads == 1) {
+        for (std::uint32_t u : current) {
+          if (!q.claim_one(u)) continue;
+          relax(g, serial, u, dist[u], [&](std::size_t v, double dv) { q.push_one(v, std::max(bucket_of(dv), k)); });
+        }
+      } else if (n < kParallelBucket) {
         for (std::uint32_t u : current) {
           if (!q.claim(u, k)) continue;
           relax(g, serial, u, dist[u], [&](std::size_t v, double dv) { q.push(0, v, std::max(bucket_of(dv), k)); });
@@ -431,7 +468,7 @@ void solve_channel(PathScratch::Impl& ws, const glm::ivec3& dims, int channels, 
       buckets = ring <= static_cast<double>(kMaxRingBuckets) && std::isfinite(span) && span < 4e15;
     }
     if (buckets)
-      solve_buckets(g, dist, ws.tag, sources, delta, static_cast<std::int64_t>(ring), threads, poll);
+      solve_buckets(g, dist, ws.tag, ws.settled, sources, delta, static_cast<std::int64_t>(ring), threads, poll);
     else
       solve_heap(g, dist, sources, poll);
   }
