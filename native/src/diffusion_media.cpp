@@ -23,8 +23,8 @@ void diffusion_coefficients(const std::vector<Medium>& media, const std::int32_t
   build_sigma(scattering, voxel_media, density, spec, mask, channels, sigma_s);
   if (eta) {
     for (std::size_t v = 0; v < spec.count(); ++v) {
-      const std::int32_t id = voxel_media ? voxel_media[v] : 0;
-      eta[v] = mask[v] && id >= 0 && std::size_t(id) < media.size() ? media[id].ior : 1.f;
+      const std::int32_t id = voxel_media && voxel_media[v] >= 0 ? voxel_media[v] : 0;  // build_sigma's rule
+      eta[v] = mask[v] && std::size_t(id) < media.size() ? media[id].ior : 1.f;
     }
   }
 }

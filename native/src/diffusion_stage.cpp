@@ -52,8 +52,8 @@ StageMedium stage_medium(const DiffusionStageInput& in) {
   if (!uniform && in.voxel_media) {
     s.entry_depth.assign(count, 1.f);
     for (std::size_t v = 0; v < count; ++v) {
-      const std::int32_t id = in.voxel_media[v];
-      if (in.mask[v] && id >= 0 && std::size_t(id) < media.size()) s.entry_depth[v] = float(depth_of(media[id]));
+      const std::int32_t id = in.voxel_media[v] >= 0 ? in.voxel_media[v] : 0;  // build_sigma's rule for -1
+      if (in.mask[v] && std::size_t(id) < media.size()) s.entry_depth[v] = float(depth_of(media[id]));
     }
     m.entry_depth = s.entry_depth.data();
   }

@@ -496,8 +496,11 @@ TEST(Diffusion, CoefficientsFromMedia) {
   b.ior = 1.5f;
   std::vector<std::int32_t> ids(spec.count(), 0);
   for (std::size_t v = 6; v < spec.count(); ++v) ids[v] = 1;
+  ids[2] = -1;  // no medium id: medium 0, for the IOR as for the coefficients (build_sigma's rule)
   std::vector<float> sa(spec.count() * 3), ss(spec.count() * 3), eta(spec.count());
   diffusion_coefficients({a, b}, ids.data(), nullptr, spec, mask.data(), 3, 0.01, sa.data(), ss.data(), eta.data());
+  EXPECT_FLOAT_EQ(sa[3 * 2 + 0], 100 * (1 - 0.9f + 0.01f));
+  EXPECT_FLOAT_EQ(eta[2], 1.3f);
   EXPECT_EQ(sa[0], 0.f);
   EXPECT_EQ(eta[0], 1.f);
   EXPECT_FLOAT_EQ(sa[3 * 1 + 0], 100 * (1 - 0.9f + 0.01f));
