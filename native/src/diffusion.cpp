@@ -7,8 +7,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <string>
 
+#include "lucent/digest.h"
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
 
@@ -19,6 +21,23 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr float kFltMin = 1.17549435e-38f;
 
 double eta_at(const DiffusionMedium& m, std::size_t v) { return m.eta ? m.eta[v] : m.eta_uniform; }
+
+// Tests on a float's bits, as 0 / 1 words: no comparison with a NaN (which raises the
+// invalid-operation flag), and no branch, so a loop that ors them together vectorizes.
+std::uint32_t bits_of(float x) {
+  std::uint32_t b;
+  std::memcpy(&b, &x, sizeof b);
+  return b;
+}
+std::uint32_t not_finite(float x) { return std::uint32_t((bits_of(x) & 0x7F800000u) == 0x7F800000u); }
+// Not (finite and >= 0): positive finite floats are the bit patterns up to FLT_MAX's, and -0 is the
+// sign bit alone.
+std::uint32_t not_finite_non_negative(float x) {
+  const std::uint32_t b = bits_of(x);
+  return std::uint32_t(b > 0x7F7FFFFFu && b != 0x80000000u);
+}
+// 1 <= x <= 4: for positive floats the bits order as the values do; negatives and NaNs fall outside.
+bool in_ior_range(float x) { return bits_of(x) >= 0x3F800000u && bits_of(x) <= 0x40800000u; }
 
 // Exitance per unit area and per unit fluence of a boundary face: J / phi_v = 2 D / (h + 4 A D).
 double boundary_conductance(double D, double A, double h) { return 2.0 * D / (h + 4.0 * A * D); }
@@ -32,40 +51,48 @@ double boundary_conductance(double D, double A, double h) { return 2.0 * D / (h 
 std::vector<float> staircase_factors(const DiffusionMedium& m) {
   const GridSpec& s = m.spec;
   const int nx = s.dims.x, ny = s.dims.y, nz = s.dims.z;
-  const std::size_t n = s.count();
-  auto at = [&](const std::vector<std::uint8_t>& a, int i, int j, int k) -> int {
-    return i < 0 || j < 0 || k < 0 || i >= nx || j >= ny || k >= nz ? 0 : a[s.index(i, j, k)];
-  };
+  // On a grid padded by one voxel of zeros on every side, so the neighbours outside the grid read 0
+  // with no test (the loops along z vectorize). Only interior voxels are written; the pad stays 0.
+  const std::size_t sy = std::size_t(nz) + 2, sx = sy * (std::size_t(ny) + 2);
+  const std::size_t padded = sx * (std::size_t(nx) + 2);
+  auto at = [&](int i, int j) { return (std::size_t(i) + 1) * sx + (std::size_t(j) + 1) * sy + 1; };  // (i, j, 0)
+  std::vector<std::uint8_t> mask(padded, 0), by(padded, 0), bz(padded, 0);
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j) std::copy_n(m.mask + s.index(i, j, 0), nz, mask.data() + at(i, j));
   // 1D box sums of the mask along y and z (values 0..3), then the plane sums from them.
-  std::vector<std::uint8_t> mask(m.mask, m.mask + n), by(n), bz(n);
   for (int i = 0; i < nx; ++i)
-    for (int j = 0; j < ny; ++j)
+    for (int j = 0; j < ny; ++j) {
+      const std::size_t row = at(i, j);
       for (int k = 0; k < nz; ++k) {
-        const std::size_t v = s.index(i, j, k);
-        by[v] = std::uint8_t(at(mask, i, j - 1, k) + mask[v] + at(mask, i, j + 1, k));
-        bz[v] = std::uint8_t(at(mask, i, j, k - 1) + mask[v] + at(mask, i, j, k + 1));
+        const std::size_t v = row + k;
+        by[v] = std::uint8_t(mask[v - sy] + mask[v] + mask[v + sy]);
+        bz[v] = std::uint8_t(mask[v - 1] + mask[v] + mask[v + 1]);
       }
+    }
   // P_x = box_y(box_z), P_y = box_x(box_z), P_z = box_x(box_y): 3x3 sums in the planes normal to x, y, z.
-  std::vector<std::uint8_t> px(n), py(n), pz(n);
+  std::vector<std::uint8_t> px(padded, 0), py(padded, 0), pz(padded, 0);
   for (int i = 0; i < nx; ++i)
-    for (int j = 0; j < ny; ++j)
+    for (int j = 0; j < ny; ++j) {
+      const std::size_t row = at(i, j);
       for (int k = 0; k < nz; ++k) {
-        const std::size_t v = s.index(i, j, k);
-        px[v] = std::uint8_t(at(bz, i, j - 1, k) + bz[v] + at(bz, i, j + 1, k));
-        py[v] = std::uint8_t(at(bz, i - 1, j, k) + bz[v] + at(bz, i + 1, j, k));
-        pz[v] = std::uint8_t(at(by, i - 1, j, k) + by[v] + at(by, i + 1, j, k));
+        const std::size_t v = row + k;
+        px[v] = std::uint8_t(bz[v - sy] + bz[v] + bz[v + sy]);
+        py[v] = std::uint8_t(bz[v - sx] + bz[v] + bz[v + sx]);
+        pz[v] = std::uint8_t(by[v - sx] + by[v] + by[v + sx]);
       }
-  std::vector<float> f(n, 0.f);
+    }
+  std::vector<float> f(s.count(), 0.f);
   for (int i = 0; i < nx; ++i)
-    for (int j = 0; j < ny; ++j)
+    for (int j = 0; j < ny; ++j) {
+      const std::size_t row = at(i, j), out = s.index(i, j, 0);
       for (int k = 0; k < nz; ++k) {
-        const std::size_t v = s.index(i, j, k);
+        const std::size_t v = row + k;
         if (!mask[v]) continue;
-        const int gx = at(px, i + 1, j, k) - at(px, i - 1, j, k), gy = at(py, i, j + 1, k) - at(py, i, j - 1, k),
-                  gz = at(pz, i, j, k + 1) - at(pz, i, j, k - 1);
+        const int gx = px[v + sx] - px[v - sx], gy = py[v + sy] - py[v - sy], gz = pz[v + 1] - pz[v - 1];
         const double n2 = double(gx) * gx + double(gy) * gy + double(gz) * gz;
-        f[v] = n2 > 0 ? float((std::abs(gx) + std::abs(gy) + std::abs(gz)) / std::sqrt(n2)) : 1.f;
+        f[out + k] = n2 > 0 ? float((std::abs(gx) + std::abs(gy) + std::abs(gz)) / std::sqrt(n2)) : 1.f;
       }
+    }
   return f;
 }
 
@@ -91,15 +118,32 @@ int medium_neighbours(const DiffusionMedium& m, int i, int j, int k) {
   return n;
 }
 
+// Calls f(begin, end) on the padded indices of every row's active span [lo, hi) of L (multigrid.h),
+// slab-parallel. For elementwise work only, so the result is the same bits for any thread count.
+// The solver's vectors are 0 outside the spans (zeroed on a new medium, and no kernel writes there),
+// so work over the spans alone gives what work over the whole padded grid gave, in a fraction of it
+// on a sparse mesh (the bunny fills 27 % of its 64^3 grid).
+template <class F>
+void each_span(const mg::Level& L, int threads, F&& f) {
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && L.count() >= (1u << 16))
+  for (int i = 0; i < L.n.x; ++i)
+    for (int j = 0; j < L.n.y; ++j) {
+      const std::size_t r = std::size_t(i) * L.n.y + j, row = L.index(i, j, 0);
+      if (L.hi[r] > L.lo[r]) f(row + L.lo[r], row + L.hi[r]);
+    }
+}
+
 // Padded multigrid vector <-> channel c of a channels-last grid field.
 void pack(const mg::Level& L, const GridSpec& s, int C, int c, const float* src, double scale, float* dst) {
   std::fill(dst, dst + L.count(), 0.f);
   for (int i = 0; i < s.dims.x; ++i)
-    for (int j = 0; j < s.dims.y; ++j)
-      for (int k = 0; k < s.dims.z; ++k) {
+    for (int j = 0; j < s.dims.y; ++j) {
+      const std::size_t r = std::size_t(i) * L.n.y + j;
+      for (int k = L.lo[r]; k < L.hi[r]; ++k) {
         const std::size_t u = L.index(i, j, k);
         if (L.diag[u] > 0.f) dst[u] = static_cast<float>(src[s.index(i, j, k) * C + c] * scale);
       }
+    }
 }
 void unpack(const mg::Level& L, const GridSpec& s, int C, int c, const float* src, float* dst) {
   for (int i = 0; i < s.dims.x; ++i)
@@ -111,22 +155,18 @@ void unpack(const mg::Level& L, const GridSpec& s, int C, int c, const float* sr
 }
 
 // r = b - A x in double on the fine level (the outer residual of solve_diffusion).
+// Only the active spans are written (each_span): r stays 0 outside them.
 void residual_double(const mg::Level& L, const double* b, const double* x, double* r, int threads) {
   const std::size_t sx = L.stride_x(), sy = L.stride_y();
-#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && L.count() >= (1u << 16))
-  for (int i = 0; i < L.n.x; ++i)
-    for (int j = 0; j < L.n.y; ++j) {
-      const std::size_t row = L.index(i, j, 0);
-      for (int k = 0; k < L.n.z; ++k) {
-        const std::size_t v = row + k;
-        r[v] =
-            L.diag[v] > 0.f
-                ? b[v] - (double(L.diag[v]) * x[v] - (double(L.cx[v]) * x[v + sx] + double(L.cx[v - sx]) * x[v - sx] +
-                                                      double(L.cy[v]) * x[v + sy] + double(L.cy[v - sy]) * x[v - sy] +
-                                                      double(L.cz[v]) * x[v + 1] + double(L.cz[v - 1]) * x[v - 1]))
-                : 0.0;
-      }
+  each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t v = begin; v < end; ++v) {
+      r[v] = L.diag[v] > 0.f
+                 ? b[v] - (double(L.diag[v]) * x[v] - (double(L.cx[v]) * x[v + sx] + double(L.cx[v - sx]) * x[v - sx] +
+                                                       double(L.cy[v]) * x[v + sy] + double(L.cy[v - sy]) * x[v - sy] +
+                                                       double(L.cz[v]) * x[v + 1] + double(L.cz[v - 1]) * x[v - 1]))
+                 : 0.0;
     }
+  });
 }
 
 // Deterministic: per-slab partial sums added in slab order.
@@ -147,39 +187,23 @@ double dot_double(const mg::Level& L, const double* a, const double* b, int thre
   return s;
 }
 
-// A 64-bit fingerprint of everything the operator depends on (grid, mask, coefficients, IORs):
-// word-wise multiply-xorshift mixing, about a millisecond at 64^3, against several for rebuilding
-// the operator. Not cryptographic; a collision between two frames' media is vanishingly unlikely.
+// A 64-bit fingerprint of everything the operator depends on (grid, mask, coefficients, IORs): the
+// first half of their XXH3-128 digest (digest.h), which runs at memory speed (a multiply-xorshift
+// chain over the words took about 1.5 ms of a bunny @64 frame). Not cryptographic; a collision
+// between two frames' media is vanishingly unlikely.
 std::uint64_t medium_fingerprint(const DiffusionMedium& m) {
-  std::uint64_t h = 0x9E3779B97F4A7C15ull;
-  auto mix = [&h](std::uint64_t w) {
-    h ^= w + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
-    h *= 0xBF58476D1CE4E5B9ull;
-    h ^= h >> 31;
-  };
-  auto bytes = [&](const void* data, std::size_t n) {
-    const unsigned char* p = static_cast<const unsigned char*>(data);
-    std::size_t i = 0;
-    for (; i + 8 <= n; i += 8) {
-      std::uint64_t w;
-      std::memcpy(&w, p + i, 8);
-      mix(w);
-    }
-    std::uint64_t tail = 0;
-    std::memcpy(&tail, p + i, n - i);
-    mix(tail ^ n);
-  };
+  ContentDigest d;
   const std::size_t n = m.spec.count();
-  const double header[8] = {
+  const double header[9] = {
       m.spec.origin.x,       m.spec.origin.y,       m.spec.origin.z,       m.spec.voxel_size,
-      double(m.spec.dims.x), double(m.spec.dims.y), double(m.spec.dims.z), m.eta ? -1.0 : m.eta_uniform};
-  bytes(header, sizeof(header));
-  mix(std::uint64_t(m.channels));
-  bytes(m.mask, n);
-  bytes(m.sigma_a, n * m.channels * sizeof(float));
-  bytes(m.sigma_s, n * m.channels * sizeof(float));
-  if (m.eta) bytes(m.eta, n * sizeof(float));
-  return h;
+      double(m.spec.dims.x), double(m.spec.dims.y), double(m.spec.dims.z), m.eta ? -1.0 : m.eta_uniform,
+      double(m.channels)};
+  d.update(header, sizeof(header));
+  d.update(m.mask, n);
+  d.update(m.sigma_a, n * m.channels * sizeof(float));
+  d.update(m.sigma_s, n * m.channels * sizeof(float));
+  if (m.eta) d.update(m.eta, n * sizeof(float));
+  return std::stoull(d.hex().substr(0, 16), nullptr, 16);
 }
 
 }  // namespace
@@ -203,9 +227,20 @@ void validate_diffusion_medium(const DiffusionMedium& m) {
   if (!m.eta && !(m.eta_uniform >= 1.0 && m.eta_uniform <= 4.0))
     throw InvalidArgument("diffusion: eta must be in [1, 4]");
   const std::size_t n = m.spec.count();
+  // A branch-free pass over every coefficient first, masked or not (it vectorizes, and costs what
+  // the masked scan below does at the bunny's 27 % fill and less on fuller grids). None bad means no
+  // medium voxel's is; otherwise the exact scan looks at the medium voxels alone, and names the voxel.
+  const std::size_t nc = n * std::size_t(m.channels);
+  std::uint32_t bad = 0;
+  for (std::size_t i = 0; i < nc; ++i)
+    bad |= not_finite_non_negative(m.sigma_a[i]) | not_finite_non_negative(m.sigma_s[i]);
+  bool ok = bad == 0;
+  if (m.eta)
+    for (std::size_t v = 0; v < n && ok; ++v) ok = in_ior_range(m.eta[v]) || !m.mask[v];
+  if (ok) return;
   for (std::size_t v = 0; v < n; ++v) {
     if (!m.mask[v]) continue;
-    if (m.eta && !(m.eta[v] >= 1.f && m.eta[v] <= 4.f))
+    if (m.eta && !in_ior_range(m.eta[v]))
       throw InvalidArgument("diffusion: eta[" + std::to_string(v) + "] is outside [1, 4]");
     for (int c = 0; c < m.channels; ++c) {
       const float a = m.sigma_a[v * m.channels + c], s = m.sigma_s[v * m.channels + c];
@@ -342,11 +377,19 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
   const GridSpec& s = m.spec;
   const int C = m.channels;
   const std::size_t n = s.count();
-  for (std::size_t i = 0; i < n * C; ++i) {
-    if (!std::isfinite(q[i])) throw InvalidArgument("diffusion: q[" + std::to_string(i) + "] is NaN or infinite");
-    if (warm_start && !std::isfinite(phi[i]))
-      throw InvalidArgument("diffusion: warm-start phi[" + std::to_string(i) + "] is NaN or infinite");
-  }
+  // One branch-free pass (it vectorizes); the element is looked for only when one is bad.
+  auto all_finite = [n, C](const float* a) {
+    std::uint32_t bad = 0;
+    for (std::size_t i = 0; i < n * C; ++i) bad |= not_finite(a[i]);
+    return bad == 0;
+  };
+  auto refuse = [n, C](const float* a, const char* what) {
+    for (std::size_t i = 0; i < n * C; ++i)
+      if (!std::isfinite(a[i]))
+        throw InvalidArgument("diffusion: " + std::string(what) + "[" + std::to_string(i) + "] is NaN or infinite");
+  };
+  if (!all_finite(q)) refuse(q, "q");
+  if (warm_start && !all_finite(phi)) refuse(phi, "warm-start phi");
   const int threads = params.threads > 0 ? params.threads : omp_get_max_threads();
   const double h2 = s.voxel_size * s.voxel_size;
   const std::uint64_t fp = medium_fingerprint(m);
@@ -391,11 +434,15 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
     // The true residual b - A x in double, and its float copy for the inner solve.
     auto true_residual = [&] {
       residual_double(L, b.data(), x.data(), rd.data(), threads);
-      for (std::size_t v = 0; v < N; ++v) r[v] = static_cast<float>(rd[v]);
+      each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+        for (std::size_t v = begin; v < end; ++v) r[v] = static_cast<float>(rd[v]);
+      });
       return std::sqrt(dot_double(L, rd.data(), rd.data(), threads));
     };
     auto finish = [&] {
-      for (std::size_t v = 0; v < N; ++v) xf[v] = static_cast<float>(x[v]);
+      each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+        for (std::size_t v = begin; v < end; ++v) xf[v] = static_cast<float>(x[v]);
+      });
       unpack(L, s, C, c, xf.data(), phi);
     };
     auto cancel = [&](int it) {
@@ -430,23 +477,26 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
           const double pAp = mg::dot(L, p.data(), Ap.data(), threads);
           if (!(pAp > 0) || !(rz > 0)) break;  // breakdown (round-off at convergence): refine
           const float alpha = static_cast<float>(rz / pAp);
-#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && N >= (1u << 16))
-          for (std::size_t v = 0; v < N; ++v) {
-            e[v] += alpha * p[v];
-            r[v] -= alpha * Ap[v];
-          }
+          each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+            for (std::size_t v = begin; v < end; ++v) {
+              e[v] += alpha * p[v];
+              r[v] -= alpha * Ap[v];
+            }
+          });
           const double rr = mg::dot(L, r.data(), r.data(), threads);
           if (rr <= kInner * kInner * r0 || std::sqrt(rr) <= params.tolerance * bnorm) break;
           mg::v_cycle(levels, r.data(), z.data(), params.sweeps, params.coarse_sweeps, work, threads);
           const double rz_new = mg::dot(L, r.data(), z.data(), threads);
           const float beta = static_cast<float>(rz_new / rz);
           rz = rz_new;
-#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && N >= (1u << 16))
-          for (std::size_t v = 0; v < N; ++v) p[v] = z[v] + beta * p[v];
+          each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+            for (std::size_t v = begin; v < end; ++v) p[v] = z[v] + beta * p[v];
+          });
         }
       }
-#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && N >= (1u << 16))
-      for (std::size_t v = 0; v < N; ++v) x[v] += e[v];
+      each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+        for (std::size_t v = begin; v < end; ++v) x[v] += e[v];
+      });
       rnorm = true_residual();
       done = rnorm <= params.tolerance * bnorm;
     }
@@ -476,18 +526,25 @@ void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radia
     if (m.mask[v])
       for (int c = 0; c < C; ++c) any_stair |= m.sigma_a[v * C + c] + m.sigma_s[v * C + c] < thin;
   const std::vector<float> stairs = any_stair ? staircase_factors(m) : std::vector<float>();
+  // A(eta) (a rational function of eta) only where eta changes: once for a uniform IOR. NaN: none yet.
+  double last_eta = std::numeric_limits<double>::quiet_NaN(), A = 0.0;
+  const double st_floor = 1e-3 / h, inv_pi = 1.0 / kPi;  // diffusion_coefficient's floor on sigma_t'
   for (std::size_t v = 0; v < s.count(); ++v) {
+    if (!m.mask[v]) {
+      std::fill(radiance + v * C, radiance + (v + 1) * C, 0.f);
+      continue;
+    }
+    if (!(eta_at(m, v) == last_eta)) A = robin_coefficient(last_eta = eta_at(m, v));
     for (int c = 0; c < C; ++c) {
-      float L = 0.f;
-      if (m.mask[v]) {
-        const double D = diffusion_coefficient(m.sigma_a[v * C + c], m.sigma_s[v * C + c], h);
-        const double stair = any_stair ? 1.0 + staircase_weight(D, h) * (stairs[v] - 1.0) : 1.0;
-        const double J = stair * boundary_conductance(D, robin_coefficient(eta_at(m, v)), h) * double(phi[v * C + c]);
-        // A slightly negative iterate (solver tolerance) or a non-finite one emits nothing.
-        L = std::isfinite(J) ? static_cast<float>(std::min(std::max(J / kPi, 0.0), 3.4e38)) : 0.f;
-        if (L < kFltMin) L = 0.f;
-      }
-      radiance[v * C + c] = L;
+      // boundary_conductance 2 D / (h + 4 A D) with D = 1 / (3 sigma_t'), as 2 / (3 sigma_t' h + 4 A):
+      // one division per voxel and channel instead of three (this loop was a sixth of a bake).
+      const double st = std::max(double(m.sigma_a[v * C + c]) + double(m.sigma_s[v * C + c]), st_floor);
+      double g = 2.0 / (3.0 * st * h + 4.0 * A);
+      if (any_stair) g *= 1.0 + staircase_weight(1.0 / (3.0 * st), h) * (stairs[v] - 1.0);
+      const double L = g * double(phi[v * C + c]) * inv_pi;
+      // A slightly negative iterate (solver tolerance) or a non-finite one emits nothing.
+      float out = std::isfinite(L) ? static_cast<float>(std::min(std::max(L, 0.0), 3.4e38)) : 0.f;
+      radiance[v * C + c] = out < kFltMin ? 0.f : out;
     }
   }
 }

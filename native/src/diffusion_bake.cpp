@@ -43,8 +43,8 @@ void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& light
                     phi.size() == count * Ci;
   if (!warm) phi.assign(count * Ci, 0.f);
   if (state) state->channels = 0;  // until this solve is complete (a cancel leaves a partial iterate)
-  const DiffusionStats stats =
-      diffusion_stage(in, dp, state ? &state->solver : nullptr, phi.data(), warm, volume.data(), interrupter, &dt);
+  const DiffusionStats stats = diffusion_stage(in, dp, state ? &state->solver : nullptr, phi.data(), warm,
+                                               volume.data(), interrupter, &dt, state ? &state->stage : nullptr);
   if (state) {
     state->spec = spec;
     state->channels = Ci;

@@ -12,6 +12,13 @@ namespace lucent {
 namespace {
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+// n elements of v, its contents unspecified where it already had them; a buffer over four times
+// the size is given back first, so a smaller grid does not keep a big one's memory.
+void reuse(std::vector<float>& v, std::size_t n) {
+  if (v.capacity() > 4 * n) std::vector<float>().swap(v);
+  v.resize(n);
+}
 }  // namespace
 
 void bake_stage_settings(const BakeParams& params, DiffusionStageInput& in, DiffusionParams& dp) {
@@ -25,13 +32,22 @@ void bake_stage_settings(const BakeParams& params, DiffusionStageInput& in, Diff
 const float* stage_entry_eta(const DiffusionStageInput& in) { return in.index_matched ? nullptr : in.triangle_eta; }
 
 StageMedium stage_medium(const DiffusionStageInput& in) {
+  StageMedium s;
+  stage_medium(in, s);
+  return s;  // moved: the vectors keep their buffers, so the view stays valid
+}
+
+void stage_medium(const DiffusionStageInput& in, StageMedium& s) {
   if (!in.mesh || !in.lights || !in.media || !in.mask) throw InvalidArgument("diffusion_stage: missing input");
   const std::size_t count = in.spec.count();
   const int C = in.channels;
-  StageMedium s;
-  s.sigma_a.resize(count * C);
-  s.sigma_s.resize(count * C);
-  if (!in.index_matched) s.eta.resize(count);
+  s.medium = DiffusionMedium();
+  reuse(s.sigma_a, count * C);  // diffusion_coefficients writes every element
+  reuse(s.sigma_s, count * C);
+  if (!in.index_matched)
+    reuse(s.eta, count);
+  else
+    s.eta.clear();
   diffusion_coefficients(*in.media, in.voxel_media, in.density, in.spec, in.mask, C, in.absorption_floor,
                          s.sigma_a.data(), s.sigma_s.data(), in.index_matched ? nullptr : s.eta.data());
   DiffusionMedium& m = s.medium;
@@ -49,6 +65,7 @@ StageMedium stage_medium(const DiffusionStageInput& in) {
   bool uniform = true;
   for (const Medium& md : media) uniform = uniform && depth_of(md) == depth_of(media[0]);
   m.entry_depth_uniform = depth_of(media[0]);
+  s.entry_depth.clear();
   if (!uniform && in.voxel_media) {
     s.entry_depth.assign(count, 1.f);
     for (std::size_t v = 0; v < count; ++v) {
@@ -57,22 +74,24 @@ StageMedium stage_medium(const DiffusionStageInput& in) {
     }
     m.entry_depth = s.entry_depth.data();
   }
-  return s;  // moved: the vectors keep their buffers, so the view stays valid
 }
 
 DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionParams& params, DiffusionSolver* solver,
                                float* phi, bool warm_start, float* radiance, Interrupter* interrupter,
-                               DiffusionStageTimes* times) {
+                               DiffusionStageTimes* times, DiffusionStageScratch* scratch) {
   if (!phi || !radiance) throw InvalidArgument("diffusion_stage: missing input");
   const std::size_t count = in.spec.count();
   const int C = in.channels;
   DiffusionStageTimes t_local;
   DiffusionStageTimes& T = times ? *times : t_local;
   auto t = Clock::now();
-  const StageMedium sm = stage_medium(in);
-  const DiffusionMedium& m = sm.medium;
+  DiffusionStageScratch own;
+  DiffusionStageScratch& kept = scratch ? *scratch : own;
+  stage_medium(in, kept.medium);
+  const DiffusionMedium& m = kept.medium.medium;
   T.medium_ms += ms_since(t);
-  std::vector<float> q(count * C, 0.f);
+  std::vector<float>& q = kept.sources;
+  q.assign(count * C, 0.f);  // the sources add into it
   RsmParams rp;
   rp.factor = in.rsm_factor;
   rp.threads = params.threads;

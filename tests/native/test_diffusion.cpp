@@ -10,6 +10,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -464,6 +466,35 @@ TEST(Diffusion, BackLitBoxThroughThePipeline) {
   float peak = 0.f;
   for (float x : L) peak = std::max(peak, x);
   for (std::size_t v = 0; v < L.size(); ++v) ASSERT_NEAR(L2[v], L[v], 1e-4 * peak) << v;
+
+  // With a scratch kept between calls (a DiffusionState's): the same bits, on the same arrays, even
+  // when what they held is garbage (every element is overwritten or cleared).
+  DiffusionStageScratch kept;
+  const float* sigma_a0 = nullptr;
+  const float* sources0 = nullptr;
+  for (int frame = 0; frame < 2; ++frame) {
+    std::vector<float> phi3(spec.count(), 0.f), L3(spec.count(), 0.f);
+    ASSERT_TRUE(diffusion_stage(in, p, nullptr, phi3.data(), false, L3.data(), nullptr, nullptr, &kept).converged);
+    EXPECT_EQ(0, std::memcmp(L3.data(), L2.data(), L2.size() * sizeof(float))) << "frame " << frame;
+    if (frame == 0) {
+      sigma_a0 = kept.medium.sigma_a.data();
+      sources0 = kept.sources.data();
+      for (std::vector<float>* a : {&kept.medium.sigma_a, &kept.medium.sigma_s, &kept.sources})
+        std::fill(a->begin(), a->end(), std::numeric_limits<float>::quiet_NaN());
+    } else {
+      EXPECT_EQ(kept.medium.sigma_a.data(), sigma_a0);
+      EXPECT_EQ(kept.sources.data(), sources0);
+    }
+  }
+  // A grid under a quarter of the size gives the big arrays back.
+  DiffusionStageInput small = in;
+  small.spec.dims = {2, 2, 2};
+  const std::vector<std::uint8_t> small_mask(8, 1);
+  small.mask = small_mask.data();
+  const std::size_t big = kept.medium.sigma_a.capacity();
+  stage_medium(small, kept.medium);
+  EXPECT_LT(kept.medium.sigma_a.capacity(), big);
+  EXPECT_EQ(kept.medium.sigma_a.size(), 8u);
 }
 
 TEST(Diffusion, RejectsBadInput) {

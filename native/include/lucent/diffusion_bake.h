@@ -8,17 +8,20 @@
 
 #include "lucent/bake.h"
 #include "lucent/diffusion.h"
+#include "lucent/diffusion_stage.h"
 #include "lucent/plan.h"
 
 namespace lucent {
 
 // What a live preview keeps per object between frames under Model::Diffusion (issue 11): the solver
-// (its multigrid hierarchy and scratch, reused while the medium is unchanged) and the last fluence,
-// which starts the next frame's solve when the grid (dims, origin, voxel size) and the solved
-// channels are the same; otherwise the solve starts from zero. One state per object, one bake at a
-// time. A cancelled bake leaves it usable (phi then holds a finite iterate, or it is reset).
+// (its multigrid hierarchy and scratch, reused while the medium is unchanged), the stage's medium
+// and source arrays (reused on the same grid, issue 16) and the last fluence, which starts the next
+// frame's solve when the grid (dims, origin, voxel size) and the solved channels are the same;
+// otherwise the solve starts from zero. One state per object, one bake at a time. A cancelled bake
+// leaves it usable (phi then holds a finite iterate, or it is reset).
 struct DiffusionState {
   DiffusionSolver solver;
+  DiffusionStageScratch stage;
   std::vector<float> phi;  // spec.count() * channels, W/m^2, of the last bake
   GridSpec spec;
   int channels = 0;

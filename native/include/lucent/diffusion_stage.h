@@ -52,6 +52,17 @@ struct StageMedium {
   DiffusionMedium medium;
 };
 StageMedium stage_medium(const DiffusionStageInput& in);
+// The same into s, reusing its vectors: on the same grid the next frame overwrites the pages it
+// has instead of faulting in fresh ones (a vector over four times the size needed is given back).
+void stage_medium(const DiffusionStageInput& in, StageMedium& s);
+
+// What the CPU stage keeps between frames when the caller has one (DiffusionState does): the
+// medium's arrays and the sources. Measured on the bunny @64, three channels, warm: the medium
+// stage 2.4x and the bake 1.17x faster than with fresh arrays each frame (issue 16).
+struct DiffusionStageScratch {
+  StageMedium medium;
+  std::vector<float> sources;  // q, spec.count() * channels
+};
 
 // The per-triangle IORs the sources' entry Fresnel uses: in.triangle_eta, or nullptr (the medium's
 // eta, 1 when index-matched) under the index-matched boundary.
@@ -64,10 +75,11 @@ struct DiffusionStageTimes {
 // radiance: spec.count()*channels, L = J / pi (diffusion.h). solver: kept by the caller between
 // frames for the warm start and the operator reuse, or nullptr for a one-off solver; phi:
 // spec.count()*channels, the previous frame's fluence when warm_start, receives this frame's.
+// scratch: kept by the caller between frames, or nullptr for arrays of this call's own.
 // CPU: render_rsm + diffusion_sources + DiffusionSolver. Throws as its parts do (InvalidArgument,
 // BudgetExceeded, Cancelled).
 DiffusionStats diffusion_stage(const DiffusionStageInput& in, const DiffusionParams& params, DiffusionSolver* solver,
                                float* phi, bool warm_start, float* radiance, Interrupter* interrupter = nullptr,
-                               DiffusionStageTimes* times = nullptr);
+                               DiffusionStageTimes* times = nullptr, DiffusionStageScratch* scratch = nullptr);
 
 }  // namespace lucent
