@@ -15,8 +15,8 @@
 namespace lucent {
 
 // voxel_media: spec.count() ids into media (-1 takes media[0], as build_sigma does; ids outside the
-// mask are ignored), or nullptr for media[0] everywhere. sigma_a, sigma_s: spec.count()*channels (channels 1: Rec. 709 luminance,
-// as build_sigma); eta: spec.count() IORs of each voxel's medium (1 outside the mask) or nullptr.
+// mask are ignored), or nullptr for media[0] everywhere. sigma_a, sigma_s: spec.count()*channels (channels 1: Rec. 709
+// luminance, as build_sigma); eta: spec.count() IORs of each voxel's medium (1 outside the mask) or nullptr.
 // absorption_floor >= 0. 0 outside the mask.
 void diffusion_coefficients(const std::vector<Medium>& media, const std::int32_t* voxel_media,
                             const DensityField* density, const GridSpec& spec, const std::uint8_t* mask, int channels,
