@@ -148,6 +148,38 @@ def bench_bakes(ln, meshes, quick):
     return out
 
 
+DEFAULT_CASES = [('bunny', 64), ('dragon_100k', 64), ('dragon_100k', 128)]
+
+
+def bench_default_model(ln, meshes, quick):
+    """The add-on's default model (diffusion) as the live preview runs it: a BakeWorkspace and a
+    DiffusionState kept per object, the sun turning 2 degrees a frame (the solve starts from the last
+    frame's fluence), the medium_for colour medium with albedo (0.99, 0.97, 0.95), quiet, 1 and 2
+    threads. The goal rows above bake with paper (26 neighbours), as the issue's table was measured."""
+    out = []
+    for threads in (2, 1):
+        for name, res in DEFAULT_CASES:
+            V, F = meshes[name]
+            ws, state = ln.BakeWorkspace(), ln.DiffusionState()
+            med = dict(medium_for(V), albedo=(0.99, 0.97, 0.95))
+            params = ln.BakeParams(resolution=res, threads=threads, model='diffusion')
+
+            times, iterations = [], []
+            for i in range(repeats_for(res, quick) + 1):  # frame 0: operator, hierarchy and scratch
+                a = np.radians(2.0 * i)
+                light = ln.Light(type='SUN', direction=(np.sin(a), np.cos(a), 0.0), strength=5.0, color=(1, 1, 1))
+                r = ln.bake(V, F, [light], [ln.Medium(**med)], params, workspace=ws, diffusion_state=state)
+                if i > 0:
+                    times.append(r['times'])
+                    iterations.append(state.iterations)
+            row = {'mesh': name, 'resolution': res, 'threads': threads, 'iterations': int(np.median(iterations)),
+                   'stages': {k: spread([t[k + '_ms'] for t in times]) for k in STAGES}}
+            print(f'  default model {name}@{res} threads={threads}: {row["stages"]["total"][0]:.1f} ms '
+                  f'({row["iterations"]} iterations)', flush=True)
+            out.append(row)
+    return out
+
+
 def scaling(conds):
     """log-log slope of each stage's median against the grid's cell count, per mesh (quiet, warm)."""
     out = []
@@ -415,7 +447,9 @@ def write_markdown(res, path):
          f'Load average (1 min) at start {res["load_start"]}, at end {res["load_end"]}.', '',
          'Figures are medians with the 25th-75th percentile in brackets, in ms, of the engine\'s own total '
          '(times.total_ms). warm: a BakeWorkspace kept between frames (the add-on\'s path); cold: none (each '
-         'bake maps and faults in its memory). busy: one CPU-bound process of the same niceness beside it.', '',
+         'bake maps and faults in its memory). busy: one CPU-bound process of the same niceness beside it. '
+         'These bakes use model paper (26 neighbours), as the issue\'s table was measured; the add-on\'s default '
+         'model, diffusion, has its own table below.', '',
          '## The goals in every condition', '',
          '| condition | load before / after | ' + ' | '.join(f'{n}@{r} (goal {g:.0f})' for (n, r), g in GOALS.items())
          + ' |', '|---|---|' + '---|' * len(GOALS)]
@@ -431,6 +465,13 @@ def write_markdown(res, path):
         for r in c['rows']:
             L.append(f'| {r["mesh"]} | {r["resolution"]} | {"x".join(map(str, r["shape"]))} | '
                      + ' | '.join(f'{r["stages"][k][0]:.2f}' for k in STAGES) + f' | {fmt(r["call"])} |')
+    if res.get('default_model'):
+        L += ['', '## The default model: diffusion, as the live preview bakes it (median ms)', '',
+              bench_default_model.__doc__.split('\n\n')[0].replace('\n    ', ' ').strip(), '',
+              '| mesh | res | threads | CG iterations | ' + ' | '.join(STAGES) + ' |', '|---|---|---|---|' + '---|' * 8]
+        for r in res['default_model']:
+            L.append(f'| {r["mesh"]} | {r["resolution"]} | {r["threads"]} | {r["iterations"]} | '
+                     + ' | '.join(f'{r["stages"][k][0]:.2f}' for k in STAGES) + ' |')
     L += ['', '## OpenMP wait policy (2 threads, warm, median ms (25th-75th), a fresh process each)', '']
     cases = next((list(r['cases']) for r in res['policy'] if 'cases' in r), [])
     L += ['| OMP_WAIT_POLICY | load before / after | ' + ' | '.join(cases) + ' |', '|---|---|' + '---|' * len(cases)]
@@ -522,9 +563,10 @@ def targets(res):
     best = {k: min(quiet[(t, True)][k]['stages']['total'][0] for t in (1, 2)) for k in GOALS}
     out = [{'what': f'{n} @{r} bake, quiet, warm (best of 1 and 2 threads)', 'target': f'<= {g:.0f} ms',
             'measured': f'{best[(n, r)]:.1f} ms', 'met': best[(n, r)] <= g} for (n, r), g in GOALS.items()]
-    for s in res['solver']:
-        out.append({'what': f'solver vs scipy, {s["graph"]} {s["resolution"]}^3', 'target': '>= 20x',
-                    'measured': f'{s["vs_scipy"]:.1f}x', 'met': s['vs_scipy'] >= 20})
+    for s in res['solver']:  # best of 1 and 2 threads, as the bakes above (scipy runs on one)
+        best = max(s['vs_scipy'], s['vs_scipy_1thread'])
+        out.append({'what': f'solver vs scipy, {s["graph"]} {s["resolution"]}^3 (best of 1 and 2 threads)',
+                    'target': '>= 20x', 'measured': f'{best:.1f}x', 'met': best >= 20})
     for v in res['voxelizer']:
         if 'vs_mesh_to_volume' in v:
             out.append({'what': f'voxelizer vs Mesh to Volume, {v["mesh"]} {v["resolution"]}^3', 'target': '>= 200x',
@@ -549,6 +591,8 @@ def main():
            'command': 'python3 bench/bench_engine.py ' + ' '.join(sys.argv[1:])}
     print('bake', flush=True)
     res['bake'] = bench_bakes(ln, meshes, args.quick)
+    print('default model', flush=True)
+    res['default_model'] = bench_default_model(ln, meshes, args.quick)
     res['scaling'] = scaling(res['bake'])
     res['bandwidth'] = bandwidth()
     print('wait policy', flush=True)

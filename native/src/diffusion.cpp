@@ -154,18 +154,21 @@ void unpack(const mg::Level& L, const GridSpec& s, int C, int c, const float* sr
       }
 }
 
-// r = b - A x in double on the fine level (the outer residual of solve_diffusion).
-// Only the active spans are written (each_span): r stays 0 outside them.
-void residual_double(const mg::Level& L, const double* b, const double* x, double* r, int threads) {
+// r = b - A x in double on the fine level (the outer residual of solve_diffusion), over the active
+// spans only (each_span): r stays 0 outside them. With no test per voxel, so the loop vectorizes:
+// an inactive voxel has diag = 0, zero conductances and b = 0 (multigrid.h), so its r is +0 anyway.
+void residual_double(const mg::Level& L, const double* __restrict b, const double* __restrict x, double* __restrict r,
+                     int threads) {
   const std::size_t sx = L.stride_x(), sy = L.stride_y();
+  const float* __restrict diag = L.diag.data();
+  const float* __restrict cx = L.cx.data();
+  const float* __restrict cy = L.cy.data();
+  const float* __restrict cz = L.cz.data();
   each_span(L, threads, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t v = begin; v < end; ++v) {
-      r[v] = L.diag[v] > 0.f
-                 ? b[v] - (double(L.diag[v]) * x[v] - (double(L.cx[v]) * x[v + sx] + double(L.cx[v - sx]) * x[v - sx] +
-                                                       double(L.cy[v]) * x[v + sy] + double(L.cy[v - sy]) * x[v - sy] +
-                                                       double(L.cz[v]) * x[v + 1] + double(L.cz[v - 1]) * x[v - 1]))
-                 : 0.0;
-    }
+    for (std::size_t v = begin; v < end; ++v)
+      r[v] = b[v] - (double(diag[v]) * x[v] -
+                     (double(cx[v]) * x[v + sx] + double(cx[v - sx]) * x[v - sx] + double(cy[v]) * x[v + sy] +
+                      double(cy[v - sy]) * x[v - sy] + double(cz[v]) * x[v + 1] + double(cz[v - 1]) * x[v - 1]));
   });
 }
 
