@@ -7,6 +7,25 @@
 #include "lucent/radiance.h"
 
 namespace lucent {
+namespace {
+
+// field (channels per voxel on grid `from`) at the centres of grid `to`, from the nearest voxel of
+// `from`; 0 where a centre falls outside it.
+std::vector<float> resample_nearest(const GridSpec& from, const std::vector<float>& field, const GridSpec& to, int C) {
+  std::vector<float> out(to.count() * C, 0.f);
+  for (int i = 0; i < to.dims.x; ++i)
+    for (int j = 0; j < to.dims.y; ++j)
+      for (int k = 0; k < to.dims.z; ++k) {
+        const glm::dvec3 g = glm::floor((to.centre(i, j, k) - from.origin) / from.voxel_size);
+        if (!(g.x >= 0 && g.y >= 0 && g.z >= 0 && g.x < from.dims.x && g.y < from.dims.y && g.z < from.dims.z))
+          continue;
+        const std::size_t a = from.index(int(g.x), int(g.y), int(g.z)), b = to.index(i, j, k);
+        for (int c = 0; c < C; ++c) out[b * C + c] = field[a * C + c];
+      }
+  return out;
+}
+
+}  // namespace
 
 void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& lights, const std::int32_t* triangle_media,
                            const std::uint8_t* mask, const std::vector<std::int32_t>& voxel_media,
@@ -37,10 +56,17 @@ void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& light
   DiffusionStageTimes dt;
   std::vector<float> local_phi, volume(count * Ci);
   std::vector<float>& phi = state ? state->phi : local_phi;
-  // The previous frame's fluence is a guess for this one only on the same voxels and channels.
-  const bool warm = state && state->channels == Ci && state->spec.dims == spec.dims &&
-                    state->spec.origin == spec.origin && state->spec.voxel_size == spec.voxel_size &&
-                    phi.size() == count * Ci;
+  // The previous frame's fluence starts this frame's solve: as it is on the same grid, and taken at
+  // each voxel centre from the nearest previous voxel when the grid moved or was resized (a
+  // deforming mesh refits its grid every frame). It is only the initial guess: the solve still
+  // converges to its tolerance.
+  const bool same_grid = state && state->channels == Ci && state->spec.dims == spec.dims &&
+                         state->spec.origin == spec.origin && state->spec.voxel_size == spec.voxel_size &&
+                         phi.size() == count * Ci;
+  const bool moved =
+      state && !same_grid && state->channels == Ci && phi.size() == state->spec.count() * Ci && state->spec.count() > 0;
+  if (moved) phi = resample_nearest(state->spec, phi, spec, Ci);
+  const bool warm = same_grid || moved;
   if (!warm) phi.assign(count * Ci, 0.f);
   if (state) state->channels = 0;  // until this solve is complete (a cancel leaves a partial iterate)
   const DiffusionStats stats = diffusion_stage(in, dp, state ? &state->solver : nullptr, phi.data(), warm,

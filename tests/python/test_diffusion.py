@@ -92,7 +92,8 @@ def test_backends_agree(ln):
 def test_diffusion_state_warm_starts_the_next_frame(ln):
     """A live preview's per-object DiffusionState: the second frame on the same grid starts from the
     first frame's fluence (warm), needs no more iterations than a cold solve, and gives the cold
-    solve's radiance to within the solver tolerance; another grid starts cold."""
+    solve's radiance to within the solver tolerance; so does a frame on another grid (a deforming
+    mesh refits its grid), from the nearest previous voxel; other channels start cold."""
     v, f = _box([0, 0, 0], [0.048, 0.048, 0.010])
     medium = ln.Medium(sigma_t=SA + SS, albedo=SS / (SA + SS), ior=ETA)
     params = ln.BakeParams(model='diffusion', resolution=48, threads=1)
@@ -108,7 +109,12 @@ def test_diffusion_state_warm_starts_the_next_frame(ln):
     assert state.frames == 2 and state.warm and state.iterations <= cold_iterations
     cold = ln.bake(v, f, sun(1.03 * E), [medium], params)['radiance']
     np.testing.assert_allclose(warm, cold, rtol=2e-3)
-    ln.bake(v, f, sun(E), [medium], ln.BakeParams(model='diffusion', resolution=40, threads=1), diffusion_state=state)
-    assert state.frames == 3 and not state.warm
+    other_grid = ln.BakeParams(model='diffusion', resolution=40, threads=1)
+    moved = ln.bake(v, f, sun(E), [medium], other_grid, diffusion_state=state)['radiance']
+    assert state.frames == 3 and state.warm
+    np.testing.assert_allclose(moved, ln.bake(v, f, sun(E), [medium], other_grid)['radiance'], rtol=2e-3)
+    colour = ln.Medium(sigma_t=[SA + SS, 2 * (SA + SS), 3 * (SA + SS)], albedo=SS / (SA + SS), ior=ETA)
+    ln.bake(v, f, sun(E), [colour], other_grid, diffusion_state=state)
+    assert state.frames == 4 and not state.warm
     with pytest.raises((TypeError, ValueError), match='DiffusionState'):
         ln.bake(v, f, sun(E), [medium], params, diffusion_state=object())

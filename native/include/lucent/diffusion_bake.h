@@ -16,9 +16,11 @@ namespace lucent {
 // What a live preview keeps per object between frames under Model::Diffusion (issue 11): the solver
 // (its multigrid hierarchy and scratch, reused while the medium is unchanged), the stage's medium
 // and source arrays (reused on the same grid, issue 16) and the last fluence, which starts the next
-// frame's solve when the grid (dims, origin, voxel size) and the solved channels are the same;
-// otherwise the solve starts from zero. One state per object, one bake at a time. A cancelled bake
-// leaves it usable (phi then holds a finite iterate, or it is reset).
+// frame's solve when the solved channels are the same: as it is on the same grid (dims, origin,
+// voxel size), from the nearest previous voxel on a grid that moved or was resized (a deforming
+// mesh refits its grid every frame). Otherwise the solve starts from zero. One state per object,
+// one bake at a time. A cancelled bake leaves it usable (phi then holds a finite iterate, or it is
+// reset).
 struct DiffusionState {
   DiffusionSolver solver;
   DiffusionStageScratch stage;
