@@ -327,32 +327,42 @@ void diffusion_operator(const DiffusionMedium& m, int channel, mg::Level& L) {
   const int C = m.channels;
   const double h = s.voxel_size;
   mg::reset(L, s.dims);
-  const double A_uniform = robin_coefficient(m.eta_uniform);
-  auto D_at = [&](std::size_t v) {
-    return diffusion_coefficient(m.sigma_a[v * C + channel], m.sigma_s[v * C + channel], h);
-  };
   const std::size_t sx = L.stride_x(), sy = L.stride_y();
+  // Each medium voxel's D, computed once (a division) into L.inv, which finalize overwrites with
+  // 1 / diag afterwards: the faces then read their neighbours' D instead of dividing again (four D
+  // and three harmonic means a voxel cost a tenth of a deforming mesh's frame). D > 0 on the
+  // medium, and inv is 0 elsewhere (reset, and the padding): Dn > 0 is "the neighbour is medium".
+  float* Dv = L.inv.data();
+  for (int i = 0; i < s.dims.x; ++i)
+    for (int j = 0; j < s.dims.y; ++j) {
+      const std::size_t row = s.index(i, j, 0), urow = L.index(i, j, 0);
+      for (int k = 0; k < s.dims.z; ++k)
+        if (m.mask[row + k])
+          Dv[urow + k] = static_cast<float>(
+              diffusion_coefficient(m.sigma_a[(row + k) * C + channel], m.sigma_s[(row + k) * C + channel], h));
+    }
+  // A(eta) only where eta changes: once for a uniform IOR. NaN: none yet.
+  double last_eta = std::numeric_limits<double>::quiet_NaN(), A = 0.0;
   for (int i = 0; i < s.dims.x; ++i)
     for (int j = 0; j < s.dims.y; ++j)
       for (int k = 0; k < s.dims.z; ++k) {
         const std::size_t v = s.index(i, j, k);
         if (!m.mask[v]) continue;
         const std::size_t u = L.index(i, j, k);
-        const double D = D_at(v);
+        const double D = Dv[u];
         int inside = 0;
         // Harmonic mean on faces toward +x, +y, +z medium neighbours (flux continuity at interfaces).
-        auto face = [&](int a, int b, int c) -> float {
-          if (!s.contains(a, b, c) || !m.mask[s.index(a, b, c)]) return 0.f;
+        auto face = [&](std::size_t n) -> float {
+          const double Dn = Dv[n];
+          if (!(Dn > 0)) return 0.f;
           ++inside;
-          const double Dn = D_at(s.index(a, b, c));
           return static_cast<float>(2.0 * D * Dn / (D + Dn));
         };
-        L.cx[u] = face(i + 1, j, k);
-        L.cy[u] = face(i, j + 1, k);
-        L.cz[u] = face(i, j, k + 1);
-        inside += (i > 0 && m.mask[v - std::size_t(s.dims.y) * s.dims.z]) + (j > 0 && m.mask[v - s.dims.z]) +
-                  (k > 0 && m.mask[v - 1]);
-        const double A = m.eta ? robin_coefficient(m.eta[v]) : A_uniform;
+        L.cx[u] = face(u + sx);
+        L.cy[u] = face(u + sy);
+        L.cz[u] = face(u + 1);
+        inside += (Dv[u - sx] > 0) + (Dv[u - sy] > 0) + (Dv[u - 1] > 0);
+        if (!(eta_at(m, v) == last_eta)) A = robin_coefficient(last_eta = eta_at(m, v));
         const double e = double(m.sigma_a[v * C + channel]) * h * h + (6 - inside) * h * boundary_conductance(D, A, h);
         L.diag[u] = static_cast<float>(e);
       }

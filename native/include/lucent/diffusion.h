@@ -142,7 +142,8 @@ void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radia
 
 // out = the discrete operator of one channel as the finest multigrid level (multigrid.h), every row
 // divided by h: conductance D_ab between medium neighbours, e = sigma_a h^2 + sum over boundary
-// faces of 2 D h / (h + 4 A D). Its right-hand side is q h^2. Used by both backends.
+// faces of 2 D h / (h + 4 A D). Its right-hand side is q h^2. Used by both backends. out.inv holds
+// scratch (each voxel's D) until mg::finalize or mg::build_hierarchy sets it.
 void diffusion_operator(const DiffusionMedium& m, int channel, mg::Level& out);
 
 // Power bookkeeping of one channel, watts: injected sum q h^3, absorbed sum sigma_a phi h^3, and
