@@ -5,6 +5,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -13,6 +14,7 @@
 #include "lucent/digest.h"
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
+#include "lucent/interrupt.h"
 
 namespace lucent {
 namespace {
@@ -404,123 +406,162 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
   if (!all_finite(q)) refuse(q, "q");
   if (warm_start && !all_finite(phi)) refuse(phi, "warm-start phi");
   const int threads = params.threads > 0 ? params.threads : omp_get_max_threads();
-  const double h2 = s.voxel_size * s.voxel_size;
   const std::uint64_t fp = medium_fingerprint(m);
   const bool same_medium = has_medium_ && fp == fingerprint_ && int(levels_.size()) == C;
   has_medium_ = false;  // until the levels below are complete (an exception may leave them half built)
   levels_.resize(C);
+  // Channels are independent problems. With several threads and channels they are solved side by
+  // side, one thread each, with no barrier between them; the channels left over from an even split
+  // (one of three on two threads) are solved first, one at a time, with each kernel split over every
+  // thread (two barriers per red-black sweep). On this project's 2-core VM, three channels of the
+  // bunny at 64^3, against splitting every channel's kernels: the solve 1.16x faster with the light
+  // moving, 1.23x on a deforming mesh (whose operator build is serial); side by side alone, with one
+  // thread idle for the third channel, was no faster. Every channel's arithmetic is the same either
+  // way, so the result does not depend on the thread count.
+  const int across = std::max(1, std::min(threads, C));
+  const int lead = across > 1 ? C % across : C;  // solved one at a time with every thread
+  if (int(scratch_.size()) < across) scratch_.resize(across);
+  // The kernels write only inside the active spans (multigrid.h), the same for every channel, so a
+  // new medium starts from zeroed vectors.
+  if (!same_medium)
+    for (ChannelScratch& sc : scratch_) sc.zero();
+  std::vector<DiffusionStats> per(C);
+  RegionGuard guard(interrupter);
+  std::atomic<int> channels_done{0};
+  // stop(it) for a channel on thread t: the interrupter is polled from the calling thread only
+  // (thread 0 of the team, or the caller itself); the others see its stop between iterations.
+  auto solve_one = [&](int c, int t, int within) {
+    guard.run([&] {
+      auto stop = [&](int it) {
+        if (t == 0)
+          guard.poll((channels_done.load() + std::min(1.0, it / double(std::max(1, params.max_iterations)))) / C);
+        return guard.stopped();
+      };
+      per[c] = solve_channel(m, c, q, phi, warm_start, params, same_medium, scratch_[t], within, stop);
+      ++channels_done;
+    });
+  };
+  for (int c = 0; c < lead; ++c) solve_one(c, 0, threads);
+#pragma omp parallel for num_threads(across) schedule(dynamic, 1) if (across > 1)
+  for (int c = lead; c < C; ++c) solve_one(c, omp_get_thread_num(), 1);
+  guard.rethrow();
   DiffusionStats stats;
-  for (int c = 0; c < C; ++c) {
-    // The operator depends on the medium only: a frame whose medium is the previous frame's (the
-    // light moved) reuses the hierarchy.
-    if (!same_medium) {
-      if (levels_[c].empty()) levels_[c].emplace_back();
-      diffusion_operator(m, c, levels_[c][0]);
-      mg::build_hierarchy(levels_[c]);
-    }
-    const std::vector<mg::Level>& levels = levels_[c];
-    const mg::Level& L = levels[0];
-    const std::size_t N = L.count();
-    // Scratch kept between solves (same grid size: no fresh pages). The kernels write only inside
-    // the active spans (multigrid.h), the same for every channel, so a new medium starts from zeroed
-    // vectors.
-    for (std::vector<float>* a : {&bq_, &xf_, &r_, &e_, &z_, &p_, &Ap_}) {
-      if (!same_medium && c == 0) std::fill(a->begin(), a->end(), 0.f);
-      a->resize(N);
-    }
-    for (std::vector<double>* a : {&x_, &b_, &rd_}) {
-      if (!same_medium && c == 0) std::fill(a->begin(), a->end(), 0.0);
-      a->resize(N);
-    }
-    if (!same_medium && c == 0) work_.zero();
-    std::vector<float>&bq = bq_, &xf = xf_, &r = r_, &e = e_, &z = z_, &p = p_, &Ap = Ap_;
-    std::vector<double>&x = x_, &b = b_, &rd = rd_;
-    mg::Workspace& work = work_;
-    pack(L, s, C, c, q, h2, bq.data());
-    if (warm_start)
-      pack(L, s, C, c, phi, 1.0, xf.data());
-    else
-      std::fill(xf.begin(), xf.end(), 0.f);
-    std::copy(xf.begin(), xf.end(), x.begin());
-    std::copy(bq.begin(), bq.end(), b.begin());
-    const double bnorm = std::sqrt(dot_double(L, b.data(), b.data(), threads));
-    // The true residual b - A x in double, and its float copy for the inner solve.
-    auto true_residual = [&] {
-      residual_double(L, b.data(), x.data(), rd.data(), threads);
-      each_span(L, threads, [&](std::size_t begin, std::size_t end) {
-        for (std::size_t v = begin; v < end; ++v) r[v] = static_cast<float>(rd[v]);
-      });
-      return std::sqrt(dot_double(L, rd.data(), rd.data(), threads));
-    };
-    auto finish = [&] {
-      each_span(L, threads, [&](std::size_t begin, std::size_t end) {
-        for (std::size_t v = begin; v < end; ++v) xf[v] = static_cast<float>(x[v]);
-      });
-      unpack(L, s, C, c, xf.data(), phi);
-    };
-    auto cancel = [&](int it) {
-      if (interrupter && interrupter->poll((c + std::min(1.0, it / double(std::max(1, params.max_iterations)))) / C)) {
-        finish();
-        throw Cancelled();
-      }
-    };
-    int it = 0;
-    double rnorm = bnorm > 0 ? true_residual() : 0.0;
-    bool done = rnorm <= params.tolerance * bnorm;
-    // Mixed-precision iterative refinement: the residual and the iterate are double (a float
-    // iterate cannot reach a relative residual much below eps * cond(A)); each correction A e = r is
-    // solved in float by CG (Hestenes & Stiefel) preconditioned by one symmetric V-cycle, to a
-    // relative residual of kInner (or by one V-cycle when krylov is off).
-    constexpr double kInner = 1e-3;
-    while (!done && it < params.max_iterations) {
-      if (!params.krylov) {
-        cancel(it);
-        ++it;
-        mg::v_cycle(levels, r.data(), e.data(), params.sweeps, params.coarse_sweeps, work, threads);
-      } else {
-        mg::zero_spans(L, e.data());
-        const double r0 = mg::dot(L, r.data(), r.data(), threads);
-        mg::v_cycle(levels, r.data(), z.data(), params.sweeps, params.coarse_sweeps, work, threads);
-        p = z;
-        double rz = mg::dot(L, r.data(), z.data(), threads);
-        while (it < params.max_iterations) {
-          cancel(it);
-          ++it;
-          mg::apply(L, p.data(), Ap.data(), threads);
-          const double pAp = mg::dot(L, p.data(), Ap.data(), threads);
-          if (!(pAp > 0) || !(rz > 0)) break;  // breakdown (round-off at convergence): refine
-          const float alpha = static_cast<float>(rz / pAp);
-          each_span(L, threads, [&](std::size_t begin, std::size_t end) {
-            for (std::size_t v = begin; v < end; ++v) {
-              e[v] += alpha * p[v];
-              r[v] -= alpha * Ap[v];
-            }
-          });
-          const double rr = mg::dot(L, r.data(), r.data(), threads);
-          if (rr <= kInner * kInner * r0 || std::sqrt(rr) <= params.tolerance * bnorm) break;
-          mg::v_cycle(levels, r.data(), z.data(), params.sweeps, params.coarse_sweeps, work, threads);
-          const double rz_new = mg::dot(L, r.data(), z.data(), threads);
-          const float beta = static_cast<float>(rz_new / rz);
-          rz = rz_new;
-          each_span(L, threads, [&](std::size_t begin, std::size_t end) {
-            for (std::size_t v = begin; v < end; ++v) p[v] = z[v] + beta * p[v];
-          });
-        }
-      }
-      each_span(L, threads, [&](std::size_t begin, std::size_t end) {
-        for (std::size_t v = begin; v < end; ++v) x[v] += e[v];
-      });
-      rnorm = true_residual();
-      done = rnorm <= params.tolerance * bnorm;
-    }
-    finish();
-    stats.iterations = std::max(stats.iterations, it);
-    const double rel = bnorm > 0 ? rnorm / bnorm : 0.0;
-    stats.residual = std::max(stats.residual, rel);
-    stats.converged = stats.converged && done;
+  for (const DiffusionStats& st : per) {
+    stats.iterations = std::max(stats.iterations, st.iterations);
+    stats.residual = std::max(stats.residual, st.residual);
+    stats.converged = stats.converged && st.converged;
   }
   has_medium_ = true;
   fingerprint_ = fp;
+  return stats;
+}
+
+template <class Poll>
+DiffusionStats DiffusionSolver::solve_channel(const DiffusionMedium& m, int c, const float* q, float* phi,
+                                              bool warm_start, const DiffusionParams& params, bool same_medium,
+                                              ChannelScratch& sc, int threads, Poll&& stop) {
+  const GridSpec& s = m.spec;
+  const int C = m.channels;
+  const double h2 = s.voxel_size * s.voxel_size;
+  // The operator depends on the medium only: a frame whose medium is the previous frame's (the
+  // light moved) reuses the hierarchy.
+  if (!same_medium) {
+    if (levels_[c].empty()) levels_[c].emplace_back();
+    diffusion_operator(m, c, levels_[c][0]);
+    mg::build_hierarchy(levels_[c]);
+  }
+  const std::vector<mg::Level>& levels = levels_[c];
+  const mg::Level& L = levels[0];
+  const std::size_t N = L.count();
+  // Scratch kept between solves (same grid size: no fresh pages), zeroed by solve() on a new medium.
+  for (std::vector<float>* a : {&sc.bq, &sc.xf, &sc.r, &sc.e, &sc.z, &sc.p, &sc.Ap}) a->resize(N);
+  for (std::vector<double>* a : {&sc.x, &sc.b, &sc.rd}) a->resize(N);
+  std::vector<float>&bq = sc.bq, &xf = sc.xf, &r = sc.r, &e = sc.e, &z = sc.z, &p = sc.p, &Ap = sc.Ap;
+  std::vector<double>&x = sc.x, &b = sc.b, &rd = sc.rd;
+  mg::Workspace& work = sc.work;
+  pack(L, s, C, c, q, h2, bq.data());
+  if (warm_start)
+    pack(L, s, C, c, phi, 1.0, xf.data());
+  else
+    std::fill(xf.begin(), xf.end(), 0.f);
+  std::copy(xf.begin(), xf.end(), x.begin());
+  std::copy(bq.begin(), bq.end(), b.begin());
+  const double bnorm = std::sqrt(dot_double(L, b.data(), b.data(), threads));
+  // The true residual b - A x in double, and its float copy for the inner solve.
+  auto true_residual = [&] {
+    residual_double(L, b.data(), x.data(), rd.data(), threads);
+    each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t v = begin; v < end; ++v) r[v] = static_cast<float>(rd[v]);
+    });
+    return std::sqrt(dot_double(L, rd.data(), rd.data(), threads));
+  };
+  auto finish = [&] {
+    each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t v = begin; v < end; ++v) xf[v] = static_cast<float>(x[v]);
+    });
+    unpack(L, s, C, c, xf.data(), phi);
+  };
+  DiffusionStats stats;
+  int it = 0;
+  double rnorm = bnorm > 0 ? true_residual() : 0.0;
+  bool done = rnorm <= params.tolerance * bnorm;
+  // Mixed-precision iterative refinement: the residual and the iterate are double (a float
+  // iterate cannot reach a relative residual much below eps * cond(A)); each correction A e = r is
+  // solved in float by CG (Hestenes & Stiefel) preconditioned by one symmetric V-cycle, to a
+  // relative residual of kInner (or by one V-cycle when krylov is off). A stop (cancel, or another
+  // channel's error) leaves phi with the iterate so far.
+  constexpr double kInner = 1e-3;
+  while (!done && it < params.max_iterations) {
+    if (!params.krylov) {
+      if (stop(it)) {
+        finish();
+        return stats;
+      }
+      ++it;
+      mg::v_cycle(levels, r.data(), e.data(), params.sweeps, params.coarse_sweeps, work, threads);
+    } else {
+      mg::zero_spans(L, e.data());
+      const double r0 = mg::dot(L, r.data(), r.data(), threads);
+      mg::v_cycle(levels, r.data(), z.data(), params.sweeps, params.coarse_sweeps, work, threads);
+      p = z;
+      double rz = mg::dot(L, r.data(), z.data(), threads);
+      while (it < params.max_iterations) {
+        if (stop(it)) {
+          finish();
+          return stats;
+        }
+        ++it;
+        mg::apply(L, p.data(), Ap.data(), threads);
+        const double pAp = mg::dot(L, p.data(), Ap.data(), threads);
+        if (!(pAp > 0) || !(rz > 0)) break;  // breakdown (round-off at convergence): refine
+        const float alpha = static_cast<float>(rz / pAp);
+        each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+          for (std::size_t v = begin; v < end; ++v) {
+            e[v] += alpha * p[v];
+            r[v] -= alpha * Ap[v];
+          }
+        });
+        const double rr = mg::dot(L, r.data(), r.data(), threads);
+        if (rr <= kInner * kInner * r0 || std::sqrt(rr) <= params.tolerance * bnorm) break;
+        mg::v_cycle(levels, r.data(), z.data(), params.sweeps, params.coarse_sweeps, work, threads);
+        const double rz_new = mg::dot(L, r.data(), z.data(), threads);
+        const float beta = static_cast<float>(rz_new / rz);
+        rz = rz_new;
+        each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+          for (std::size_t v = begin; v < end; ++v) p[v] = z[v] + beta * p[v];
+        });
+      }
+    }
+    each_span(L, threads, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t v = begin; v < end; ++v) x[v] += e[v];
+    });
+    rnorm = true_residual();
+    done = rnorm <= params.tolerance * bnorm;
+  }
+  finish();
+  stats.iterations = it;
+  stats.residual = bnorm > 0 ? rnorm / bnorm : 0.0;
+  stats.converged = done;
   return stats;
 }
 

@@ -349,6 +349,22 @@ TEST(Diffusion, EnergyBalanceOnAHeterogeneousSphere) {
     std::printf("balance c%d: injected %.6e absorbed %.6e exitant %.6e\n", c, b.injected, b.absorbed, b.exitant);
     EXPECT_NEAR(b.absorbed + b.exitant, b.injected, 1e-4 * b.injected);
   }
+  // Two threads solve the three channels side by side (DiffusionSolver): the same bits, from a new
+  // solver and from one whose operator and scratch are kept (the second solve reuses them), and a
+  // cancel from the calling thread stops every channel and throws Cancelled.
+  p.threads = 2;
+  DiffusionSolver solver;
+  for (int round = 0; round < 2; ++round) {
+    std::vector<float> two(pb.phi.size(), 0.f);
+    ASSERT_TRUE(solver.solve(m, pb.q.data(), two.data(), false, p).converged);
+    EXPECT_EQ(0, std::memcmp(two.data(), pb.phi.data(), two.size() * sizeof(float))) << "round " << round;
+  }
+  struct Stop : Interrupter {
+    bool poll(double) override { return true; }
+  } stop;
+  std::vector<float> partial(pb.phi.size(), 0.f);
+  EXPECT_THROW(solver.solve(m, pb.q.data(), partial.data(), false, p, &stop), Cancelled);
+  for (float x : partial) ASSERT_TRUE(std::isfinite(x));
 }
 
 TEST(Diffusion, WarmStartDeterminismVcyclesAndCancel) {

@@ -36,6 +36,7 @@
 // both regimes (test_diffusion.cpp, TiltedSlabEmitsAsTheAlignedOne; docs/model.md).
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -122,18 +123,35 @@ DiffusionStats solve_diffusion(const DiffusionMedium& m, const float* q, float* 
 // first frame (fresh pages cost microseconds each on this project's virtual machines), and when
 // the medium is the previous call's (same grid, mask, coefficients and IORs, compared by a 64-bit
 // fingerprint) it reuses the operator and its hierarchy instead of rebuilding them.
+// With several threads and channels, the channels are solved side by side, one thread each (those
+// left over from an even split first, one at a time, on every thread).
 class DiffusionSolver {
  public:
   DiffusionStats solve(const DiffusionMedium& m, const float* q, float* phi, bool warm_start,
                        const DiffusionParams& params = {}, Interrupter* interrupter = nullptr);
 
  private:
+  // One channel's solve vectors; one set per channel solved at once.
+  struct ChannelScratch {
+    mg::Workspace work;
+    std::vector<float> bq, xf, r, e, z, p, Ap;
+    std::vector<double> x, b, rd;
+    void zero() {
+      for (std::vector<float>* a : {&bq, &xf, &r, &e, &z, &p, &Ap}) std::fill(a->begin(), a->end(), 0.f);
+      for (std::vector<double>* a : {&x, &b, &rd}) std::fill(a->begin(), a->end(), 0.0);
+      work.zero();
+    }
+  };
+  // stop(iteration) -> true to stop; called between iterations.
+  template <class Stop>
+  DiffusionStats solve_channel(const DiffusionMedium& m, int c, const float* q, float* phi, bool warm_start,
+                               const DiffusionParams& params, bool same_medium, ChannelScratch& scratch, int threads,
+                               Stop&& stop);
+
   std::vector<std::vector<mg::Level>> levels_;  // per channel
+  std::vector<ChannelScratch> scratch_;
   std::uint64_t fingerprint_ = 0;
   bool has_medium_ = false;
-  mg::Workspace work_;
-  std::vector<float> bq_, xf_, r_, e_, z_, p_, Ap_;
-  std::vector<double> x_, b_, rd_;
 };
 
 // Emission radiance L = J / pi per voxel and channel (see the note at the top), 0 outside the mask;
