@@ -15,6 +15,7 @@
 #include "lucent/errors.h"
 #include "lucent/fresnel.h"
 #include "lucent/interrupt.h"
+#include "lucent/resources.h"
 
 namespace lucent {
 namespace {
@@ -405,7 +406,8 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
   };
   if (!all_finite(q)) refuse(q, "q");
   if (warm_start && !all_finite(phi)) refuse(phi, "warm-start phi");
-  const int threads = params.threads > 0 ? params.threads : omp_get_max_threads();
+  // More threads than the hardware has only oversubscribe it (and each would keep a channel's scratch).
+  const int threads = params.threads > 0 ? clamp_threads(params.threads) : omp_get_max_threads();
   const std::uint64_t fp = medium_fingerprint(m);
   const bool same_medium = has_medium_ && fp == fingerprint_ && int(levels_.size()) == C;
   has_medium_ = false;  // until the levels below are complete (an exception may leave them half built)

@@ -106,8 +106,11 @@ BakePlan plan_bake(const MeshView& mesh_in, const std::vector<Light>& lights, co
   // Diffusion (diffusion_stage.h) also keeps, per voxel: sigma_a, sigma_s', q and phi per channel
   // and one IOR (4 (4 Ci + 1)), a multigrid hierarchy per channel (five floats on the padded fine
   // grid, 8/7 of it with the coarse levels: about 23 Ci) and the solver's scratch (7 floats and 3
-  // doubles: 52).
-  if (params.model == Model::Diffusion) plan.bytes += double(plan.spec.count()) * (4.0 * (4 * Ci + 1) + 23.0 * Ci + 52);
+  // doubles: 52) for each channel solved at once (one per thread, up to Ci: DiffusionSolver).
+  const int threads = params.threads > 0 ? clamp_threads(params.threads) : hardware_threads();
+  const int at_once = std::max(1, std::min(Ci, threads));
+  if (params.model == Model::Diffusion)
+    plan.bytes += double(plan.spec.count()) * (4.0 * (4 * Ci + 1) + 23.0 * Ci + 52.0 * at_once);
   // The budget is never more than the machine has free (resources.h: one budget for everything).
   const std::size_t budget = effective_budget(params.voxelize.memory_budget);
   if (plan.bytes > double(budget))
