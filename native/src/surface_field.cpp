@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <string>
 
 #include <omp.h>
@@ -109,6 +110,9 @@ SurfaceMap map_to_surface(const MeshView& mesh, const GridSpec& spec, const std:
         }
         if (!(j0 <= j1)) continue;
         __atomic_fetch_add(&out.samples, std::uint64_t(j1 - j0 + 1), __ATOMIC_RELAXED);
+        // Neighbouring samples of a row mostly land in the same voxel, whose distance to this
+        // triangle does not depend on the sample: measured once per run of samples in one voxel.
+        glm::ivec3 last_lo(std::numeric_limits<int>::min()), last_hi(std::numeric_limits<int>::min());
         for (int j = int(j0); j <= int(j1); ++j) {
           glm::dvec3 p = a + (b - a) * (double(i) / s) + (c - a) * (double(j) / s);
           // Every voxel whose CLOSED box holds the sample: a face lying exactly on a voxel
@@ -117,6 +121,9 @@ SurfaceMap map_to_surface(const MeshView& mesh, const GridSpec& spec, const std:
           // Clamped before the cast: a sample just outside the box must not overflow int.
           glm::dvec3 u = glm::clamp((p - spec.origin) / h, glm::dvec3(-2.0), glm::dvec3(spec.dims + 2));
           glm::ivec3 lo(glm::floor(u - 1e-7)), hi(glm::floor(u + 1e-7));
+          if (lo == last_lo && hi == last_hi) continue;
+          last_lo = lo;
+          last_hi = hi;
           for (int x = lo.x; x <= hi.x; ++x)
             for (int y = lo.y; y <= hi.y; ++y)
               for (int z = lo.z; z <= hi.z; ++z) {
