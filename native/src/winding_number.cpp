@@ -22,6 +22,20 @@ double solid_angle(const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c
   double det = glm::dot(x, glm::cross(y, z));
   double den = lx * ly * lz + glm::dot(x, y) * lz + glm::dot(y, z) * lx + glm::dot(z, x) * ly;
   if (det == 0.0 && den >= 0.0) return 0.0;  // in the plane (or degenerate), outside the triangle
+  // Most triangles of a winding-number sum are far from q: den > 0 and |det| << den. There
+  // atan2(det, den) = atan(x), x = det / den, whose odd series to x^17 leaves less than
+  // x^19 / 19 < 1e-18 |x| for |x| < 1/8: the value to within rounding, at a fraction of atan2's
+  // cost (it was half of a tied voxel's exact sum: 130 ties of Suzanne cost 6.5 ms of a 10 ms
+  // voxelization, issue 16).
+  if (den > 0.0) {
+    const double x = det / den;
+    if (std::fabs(x) < 0.125) {
+      const double x2 = x * x;
+      double s = 1.0 / 17;
+      for (double n : {15.0, 13.0, 11.0, 9.0, 7.0, 5.0, 3.0, 1.0}) s = 1.0 / n - x2 * s;
+      return 2.0 * x * s;
+    }
+  }
   return 2.0 * std::atan2(det, den);
 }
 
