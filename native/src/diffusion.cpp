@@ -42,6 +42,24 @@ std::uint32_t not_finite_non_negative(float x) {
 // 1 <= x <= 4: for positive floats the bits order as the values do; negatives and NaNs fall outside.
 bool in_ior_range(float x) { return bits_of(x) >= 0x3F800000u && bits_of(x) <= 0x40800000u; }
 
+// sigma_t' = sigma_a + sigma_s', floored at 1e-3 / h so that D = 1 / (3 sigma_t') stays finite where
+// a voxel has no medium coefficients (diffusion_coefficient, the sources' depth and the exitance).
+double floored_extinction(double sigma_a, double sigma_s, double h) { return std::max(sigma_a + sigma_s, 1e-3 / h); }
+
+// A(eta), the Robin coefficient, computed only where eta changes along a scan of the voxels: once for
+// a uniform IOR (a rational function of eta, per voxel and channel it was a measurable share of the
+// operator and the exitance).
+class RobinByEta {
+ public:
+  double operator()(double eta) {
+    if (!(eta == eta_)) A_ = robin_coefficient(eta_ = eta);  // NaN at first: none yet
+    return A_;
+  }
+
+ private:
+  double eta_ = std::numeric_limits<double>::quiet_NaN(), A_ = 0.0;
+};
+
 // Exitance per unit area and per unit fluence of a boundary face: J / phi_v = 2 D / (h + 4 A D).
 double boundary_conductance(double D, double A, double h) { return 2.0 * D / (h + 4.0 * A * D); }
 
@@ -220,7 +238,7 @@ double robin_coefficient(double eta) {
 }
 
 double diffusion_coefficient(double sigma_a, double sigma_s, double voxel_size) {
-  return 1.0 / (3.0 * std::max(sigma_a + sigma_s, 1e-3 / voxel_size));
+  return 1.0 / (3.0 * floored_extinction(sigma_a, sigma_s, voxel_size));
 }
 
 void validate_diffusion_medium(const DiffusionMedium& m) {
@@ -306,7 +324,7 @@ void diffusion_sources(const std::vector<RsmTexel>& texels, const DiffusionMediu
       const double flux =
           C == 1 ? 0.2126 * t.flux.x + 0.7152 * t.flux.y + 0.0722 * t.flux.z : double(t.flux[std::min(c, 2)]);
       if (!(flux > 0)) continue;
-      const double st = std::max(double(m.sigma_a[v0 * C + c]) + m.sigma_s[v0 * C + c], 1e-3 / h);
+      const double st = floored_extinction(m.sigma_a[v0 * C + c], m.sigma_s[v0 * C + c], h);
       double depth = (m.entry_depth ? double(m.entry_depth[v0]) : m.entry_depth_uniform) / st;
       glm::dvec3 at = s.centre(0, 0, 0);
       bool placed = false;
@@ -344,8 +362,7 @@ void diffusion_operator(const DiffusionMedium& m, int channel, mg::Level& L) {
           Dv[urow + k] = static_cast<float>(
               diffusion_coefficient(m.sigma_a[(row + k) * C + channel], m.sigma_s[(row + k) * C + channel], h));
     }
-  // A(eta) only where eta changes: once for a uniform IOR. NaN: none yet.
-  double last_eta = std::numeric_limits<double>::quiet_NaN(), A = 0.0;
+  RobinByEta robin;
   for (int i = 0; i < s.dims.x; ++i)
     for (int j = 0; j < s.dims.y; ++j)
       for (int k = 0; k < s.dims.z; ++k) {
@@ -365,8 +382,8 @@ void diffusion_operator(const DiffusionMedium& m, int channel, mg::Level& L) {
         L.cy[u] = face(u + sy);
         L.cz[u] = face(u + 1);
         inside += (Dv[u - sx] > 0) + (Dv[u - sy] > 0) + (Dv[u - 1] > 0);
-        if (!(eta_at(m, v) == last_eta)) A = robin_coefficient(last_eta = eta_at(m, v));
-        const double e = double(m.sigma_a[v * C + channel]) * h * h + (6 - inside) * h * boundary_conductance(D, A, h);
+        const double e = double(m.sigma_a[v * C + channel]) * h * h +
+                         (6 - inside) * h * boundary_conductance(D, robin(eta_at(m, v)), h);
         L.diag[u] = static_cast<float>(e);
       }
   for (int i = 0; i < s.dims.x; ++i)
@@ -458,10 +475,10 @@ DiffusionStats DiffusionSolver::solve(const DiffusionMedium& m, const float* q, 
   return stats;
 }
 
-template <class Poll>
+template <class Stop>
 DiffusionStats DiffusionSolver::solve_channel(const DiffusionMedium& m, int c, const float* q, float* phi,
                                               bool warm_start, const DiffusionParams& params, bool same_medium,
-                                              ChannelScratch& sc, int threads, Poll&& stop) {
+                                              ChannelScratch& sc, int threads, Stop&& stop) {
   const GridSpec& s = m.spec;
   const int C = m.channels;
   const double h2 = s.voxel_size * s.voxel_size;
@@ -582,19 +599,18 @@ void diffusion_radiance(const DiffusionMedium& m, const float* phi, float* radia
     if (m.mask[v])
       for (int c = 0; c < C; ++c) any_stair |= m.sigma_a[v * C + c] + m.sigma_s[v * C + c] < thin;
   const std::vector<float> stairs = any_stair ? staircase_factors(m) : std::vector<float>();
-  // A(eta) (a rational function of eta) only where eta changes: once for a uniform IOR. NaN: none yet.
-  double last_eta = std::numeric_limits<double>::quiet_NaN(), A = 0.0;
-  const double st_floor = 1e-3 / h, inv_pi = 1.0 / kPi;  // diffusion_coefficient's floor on sigma_t'
+  RobinByEta robin;
+  const double inv_pi = 1.0 / kPi;
   for (std::size_t v = 0; v < s.count(); ++v) {
     if (!m.mask[v]) {
       std::fill(radiance + v * C, radiance + (v + 1) * C, 0.f);
       continue;
     }
-    if (!(eta_at(m, v) == last_eta)) A = robin_coefficient(last_eta = eta_at(m, v));
+    const double A = robin(eta_at(m, v));
     for (int c = 0; c < C; ++c) {
       // boundary_conductance 2 D / (h + 4 A D) with D = 1 / (3 sigma_t'), as 2 / (3 sigma_t' h + 4 A):
       // one division per voxel and channel instead of three (this loop was a sixth of a bake).
-      const double st = std::max(double(m.sigma_a[v * C + c]) + double(m.sigma_s[v * C + c]), st_floor);
+      const double st = floored_extinction(m.sigma_a[v * C + c], m.sigma_s[v * C + c], h);
       double g = 2.0 / (3.0 * st * h + 4.0 * A);
       if (any_stair) g *= 1.0 + staircase_weight(1.0 / (3.0 * st), h) * (stairs[v] - 1.0);
       const double L = g * double(phi[v * C + c]) * inv_pi;
