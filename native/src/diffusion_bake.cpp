@@ -60,13 +60,10 @@ void finish_diffusion_bake(const BakePlan& plan, const std::vector<Light>& light
   // each voxel centre from the nearest previous voxel when the grid moved or was resized (a
   // deforming mesh refits its grid every frame). It is only the initial guess: the solve still
   // converges to its tolerance.
-  const bool same_grid = state && state->channels == Ci && state->spec.dims == spec.dims &&
-                         state->spec.origin == spec.origin && state->spec.voxel_size == spec.voxel_size &&
-                         phi.size() == count * Ci;
-  const bool moved =
-      state && !same_grid && state->channels == Ci && phi.size() == state->spec.count() * Ci && state->spec.count() > 0;
-  if (moved) phi = resample_nearest(state->spec, phi, spec, Ci);
-  const bool warm = same_grid || moved;
+  const bool warm = state && state->channels == Ci && state->spec.count() > 0 && phi.size() == state->spec.count() * Ci;
+  const bool same_grid = state && state->spec.dims == spec.dims && state->spec.origin == spec.origin &&
+                         state->spec.voxel_size == spec.voxel_size;
+  if (warm && !same_grid) phi = resample_nearest(state->spec, phi, spec, Ci);
   if (!warm) phi.assign(count * Ci, 0.f);
   if (state) state->channels = 0;  // until this solve is complete (a cancel leaves a partial iterate)
   const DiffusionStats stats = diffusion_stage(in, dp, state ? &state->solver : nullptr, phi.data(), warm,
