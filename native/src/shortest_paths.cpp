@@ -231,8 +231,8 @@ class BucketQueue {
   // tag, settled: scratch storage reused across channels (assign keeps its pages: no new page faults).
   BucketQueue(Scratch<std::uint32_t>& tag, Scratch<std::uint64_t>& settled, std::size_t nodes, std::int64_t ring_needed,
               int threads)
-      : tag_(tag), settled_(settled) {
-    if (threads == 1)
+      : tag_(tag), settled_(settled), one_thread_(threads == 1) {
+    if (one_thread_)
       settled_.assign((nodes + 63) / 64, 0);
     else
       tag_.assign(nodes, kUnqueued);
@@ -245,22 +245,15 @@ class BucketQueue {
   static std::uint32_t tag_of(std::int64_t b) { return static_cast<std::uint32_t>(b) & 0x7FFFFFFFu; }
   std::int64_t ring_size() const { return ring_size_; }
 
-  // The one-thread form: queue v in bucket b >= current, and claim u for settling (false if stale).
-  void push_one(std::size_t v, std::int64_t b) {
-    settled_[v >> 6] &= ~(std::uint64_t(1) << (v & 63));
-    list(0, b).push_back(static_cast<std::uint32_t>(v));
-    ++pushed_[0];
-  }
-  bool claim_one(std::size_t u) {
-    const std::uint64_t bit = std::uint64_t(1) << (u & 63);
-    if (settled_[u >> 6] & bit) return false;
-    settled_[u >> 6] |= bit;
-    return true;
-  }
-
-  // The tagged form, for a bucket that one thread relaxes; push_atomic and claim_atomic for one that
-  // several threads relax. Queue v in bucket b >= current.
+  // For a bucket that one thread relaxes, in either form: queue v in bucket b >= current.
+  // push_atomic and claim_atomic are the tagged form's for a bucket that several threads relax.
   void push(int thread, std::size_t v, std::int64_t b) {
+    if (one_thread_) {
+      settled_[v >> 6] &= ~(std::uint64_t(1) << (v & 63));
+      list(0, b).push_back(static_cast<std::uint32_t>(v));
+      ++pushed_[0];
+      return;
+    }
     std::uint32_t t = tag_of(b);
     if (tag_[v] == t) return;  // already waiting there
     tag_[v] = t;
@@ -284,6 +277,12 @@ class BucketQueue {
 
   // Claim u for settling in bucket k; false if stale or taken.
   bool claim(std::size_t u, std::int64_t k) {
+    if (one_thread_) {
+      const std::uint64_t bit = std::uint64_t(1) << (u & 63);
+      if (settled_[u >> 6] & bit) return false;
+      settled_[u >> 6] |= bit;
+      return true;
+    }
     if (tag_[u] != tag_of(k)) return false;
     tag_[u] = kSettled;
     return true;
@@ -316,6 +315,7 @@ class BucketQueue {
  private:
   Scratch<std::uint32_t>& tag_;
   Scratch<std::uint64_t>& settled_;
+  const bool one_thread_;  // the settled-bit form (settled_), else the tagged one (tag_)
   std::int64_t ring_size_;
   std::vector<std::vector<std::vector<std::uint32_t>>> lists_;  // [thread][bucket]
   std::vector<std::size_t> pushed_;                             // entries queued, per thread (stale ones included)
@@ -341,23 +341,14 @@ void solve_buckets(const PaddedGrid& g, Scratch<float>& dist, Scratch<std::uint3
     // Sources enter the ring once their bucket is within its window.
     while (next_source < sources.size() && bucket_of(sources[next_source].value) < k + window) {
       const Source& s = sources[next_source++];
-      if (s.value > dist[s.index]) continue;
-      if (threads == 1)
-        q.push_one(s.index, std::max(bucket_of(s.value), k));
-      else
-        q.push(0, s.index, std::max(bucket_of(s.value), k));
+      if (s.value <= dist[s.index]) q.push(0, s.index, std::max(bucket_of(s.value), k));
     }
     // Process bucket k as a worklist: rounding can put a relaxed value back into bucket k itself.
     bool any = false;
     while (q.take(k, current) > 0) {
       any = true;
       const std::size_t n = current.size();
-      if (threads == 1) {
-        for (std::uint32_t u : current) {
-          if (!q.claim_one(u)) continue;
-          relax(g, serial, u, dist[u], [&](std::size_t v, double dv) { q.push_one(v, std::max(bucket_of(dv), k)); });
-        }
-      } else if (n < kParallelBucket) {
+      if (threads == 1 || n < kParallelBucket) {
         for (std::uint32_t u : current) {
           if (!q.claim(u, k)) continue;
           relax(g, serial, u, dist[u], [&](std::size_t v, double dv) { q.push(0, v, std::max(bucket_of(dv), k)); });
