@@ -161,14 +161,13 @@ def bench_default_model(ln, meshes, quick):
         for name, res in DEFAULT_CASES:
             V, F = meshes[name]
             ws, state = ln.BakeWorkspace(), ln.DiffusionState()
-            med = dict(medium_for(V), albedo=(0.99, 0.97, 0.95))
+            media = [ln.Medium(**medium_for(V), albedo=(0.99, 0.97, 0.95))]
             params = ln.BakeParams(resolution=res, threads=threads, model='diffusion')
-
             times, iterations = [], []
             for i in range(repeats_for(res, quick) + 1):  # frame 0: operator, hierarchy and scratch
                 a = np.radians(2.0 * i)
                 light = ln.Light(type='SUN', direction=(np.sin(a), np.cos(a), 0.0), strength=5.0, color=(1, 1, 1))
-                r = ln.bake(V, F, [light], [ln.Medium(**med)], params, workspace=ws, diffusion_state=state)
+                r = ln.bake(V, F, [light], media, params, workspace=ws, diffusion_state=state)
                 if i > 0:
                     times.append(r['times'])
                     iterations.append(state.iterations)

@@ -129,7 +129,8 @@ void bind_bake(py::module_& m) {
   py::class_<DiffusionState>(m, "DiffusionState",
                              R"doc(What a live preview keeps per object between frames under model='diffusion': the
 solver's multigrid hierarchy and the last fluence, which starts the next bake's solve (warm start;
-CPU backend), resampled to the nearest voxel when the grid moved or was resized. Pass the same object to bake(..., diffusion_state=) every frame.
+CPU backend), resampled to the nearest voxel when the grid moved or was resized. Pass the same
+object to bake(..., diffusion_state=) every frame.
 frames: bakes that used it; warm: the last one started from the previous fluence; iterations and
 residual: of its last solve.)doc")
       .def(py::init<>())
