@@ -36,6 +36,11 @@ Medium grey_medium(double sa, double ss, double eta) {
 }
 
 // A grid with per-voxel coefficients owned by the test.
+// Cancels at the first poll.
+struct StopNow : Interrupter {
+  bool poll(double) override { return true; }
+};
+
 struct Problem {
   GridSpec spec;
   int C = 1;
@@ -359,9 +364,7 @@ TEST(Diffusion, EnergyBalanceOnAHeterogeneousSphere) {
     ASSERT_TRUE(solver.solve(m, pb.q.data(), two.data(), false, p).converged);
     EXPECT_EQ(0, std::memcmp(two.data(), pb.phi.data(), two.size() * sizeof(float))) << "round " << round;
   }
-  struct Stop : Interrupter {
-    bool poll(double) override { return true; }
-  } stop;
+  StopNow stop;
   std::vector<float> partial(pb.phi.size(), 0.f);
   EXPECT_THROW(solver.solve(m, pb.q.data(), partial.data(), false, p, &stop), Cancelled);
   for (float x : partial) ASSERT_TRUE(std::isfinite(x));
@@ -407,9 +410,7 @@ TEST(Diffusion, WarmStartDeterminismVcyclesAndCancel) {
   float peak = 0.f;
   for (float x : cold) peak = std::max(peak, x);
   for (std::size_t v = 0; v < vc.size(); ++v) ASSERT_NEAR(vc[v], cold[v], 1e-3 * cold[v] + 1e-4 * peak);
-  struct Stop : Interrupter {
-    bool poll(double) override { return true; }
-  } stop;
+  StopNow stop;
   EXPECT_THROW(solve_diffusion(m, pb.q.data(), vc.data(), false, p, &stop), Cancelled);
 }
 
